@@ -1,0 +1,37 @@
+# Two commands for a fresh Debian machine with Python 3.11:
+#   make demo   runs the main job on the shipped sample
+#   make test   runs the test suite
+# Both create or update the virtual environment in .venv/ first.
+
+PYTHON ?= python3.11
+VENV := .venv
+VPY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+APT_PACKAGES := blender libusb-1.0-0 xvfb xauth python3.11-venv
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: setup system-packages demo test bench addon
+
+setup: system-packages $(STAMP)
+
+system-packages:
+	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+		echo "Installing Debian packages:$$missing"; \
+		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing; \
+	fi
+
+$(STAMP): pyproject.toml constraints.txt
+	[ -x $(VPY) ] || $(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install -q --upgrade pip
+	$(VPY) -m pip install -q -c constraints.txt -e ".[test]"
+	touch $(STAMP)
+
+demo: setup
+	$(VPY) -m workface.cli.demo
+
+test: setup
+	$(VPY) -m pytest
+
+bench: setup
+	$(VPY) bench/run_all.py

@@ -1,0 +1,3 @@
+from workface.cli import main
+
+raise SystemExit(main())
