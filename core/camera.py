@@ -1,0 +1,259 @@
+"""Pinhole cameras in COLMAP's conventions: intrinsics, distortion and the ``cam_from_world`` pose.
+
+Frames: the world frame is the BIM frame (metres, Z up). The camera frame is COLMAP's: the
+camera looks down +Z, with +X to the right of the image and +Y down. A pose is stored as
+``cam_from_world``: ``x_cam = rotation @ x_world + translation``.
+
+Intrinsic parameters follow COLMAP's camera models and parameter order:
+
+========================  =======================================
+model                     params
+========================  =======================================
+``SIMPLE_PINHOLE``        f, cx, cy
+``PINHOLE``               fx, fy, cx, cy
+``SIMPLE_RADIAL``         f, cx, cy, k
+``RADIAL``                f, cx, cy, k1, k2
+``OPENCV``                fx, fy, cx, cy, k1, k2, p1, p2
+========================  =======================================
+
+Pixel coordinates are COLMAP's too: the centre of the top-left pixel is (0.5, 0.5).
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from workface.errors import WorkfaceError
+
+#: Number of parameters of each supported COLMAP camera model.
+MODEL_PARAM_COUNT = {
+    "SIMPLE_PINHOLE": 3,
+    "PINHOLE": 4,
+    "SIMPLE_RADIAL": 4,
+    "RADIAL": 5,
+    "OPENCV": 8,
+}
+
+#: The paper's cameras (Table 1) and a small one for tests: (width, height, f, cx, cy).
+CAMERA_PRESETS = {
+    "sim-2048": (2048, 1536, 1525.1, 1024.0, 768.0),
+    "zed2i": (2208, 1242, 1063.6, 1107.2, 632.1),
+    # Same field of view as sim-2048, at 640 x 480.
+    "test": (640, 480, 1525.1 * 640 / 2048, 320.0, 240.0),
+}
+
+
+@dataclass(frozen=True)
+class Camera:
+    """One image's camera: COLMAP intrinsics plus the ``cam_from_world`` pose.
+
+    Attributes
+    ----------
+    image_name : str
+        File name of the image, relative to its photo folder.
+    model : str
+        COLMAP camera model name, one of :data:`MODEL_PARAM_COUNT`.
+    width, height : int
+        Image size in pixels.
+    params : (k,) float64
+        Intrinsic parameters in COLMAP order for ``model``.
+    rotation : (3, 3) float64
+        Rotation of ``cam_from_world``.
+    translation : (3,) float64
+        Translation of ``cam_from_world``.
+    """
+
+    image_name: str
+    model: str
+    width: int
+    height: int
+    params: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+
+    def __post_init__(self):
+        if self.model not in MODEL_PARAM_COUNT:
+            raise WorkfaceError(f"unsupported camera model {self.model!r} for {self.image_name}; "
+                                f"supported: {', '.join(MODEL_PARAM_COUNT)}")
+        params = np.asarray(self.params, dtype=np.float64).reshape(-1)
+        if params.size != MODEL_PARAM_COUNT[self.model]:
+            raise WorkfaceError(f"camera {self.image_name}: model {self.model} takes "
+                                f"{MODEL_PARAM_COUNT[self.model]} parameters, got {params.size}")
+        rotation = np.asarray(self.rotation, dtype=np.float64).reshape(3, 3)
+        if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6) or np.linalg.det(rotation) <= 0:
+            raise WorkfaceError(f"camera {self.image_name}: rotation is not a proper rotation matrix")
+        if self.width <= 0 or self.height <= 0:
+            raise WorkfaceError(f"camera {self.image_name}: image size must be positive")
+        object.__setattr__(self, "params", params)
+        object.__setattr__(self, "rotation", rotation)
+        object.__setattr__(self, "translation", np.asarray(self.translation, dtype=np.float64).reshape(3))
+
+    @property
+    def focal_lengths(self) -> tuple[float, float]:
+        """(fx, fy) in pixels."""
+        if self.model in ("PINHOLE", "OPENCV"):
+            return float(self.params[0]), float(self.params[1])
+        return float(self.params[0]), float(self.params[0])
+
+    @property
+    def principal_point(self) -> tuple[float, float]:
+        """(cx, cy) in pixels."""
+        if self.model in ("PINHOLE", "OPENCV"):
+            return float(self.params[2]), float(self.params[3])
+        return float(self.params[1]), float(self.params[2])
+
+    @property
+    def K(self) -> np.ndarray:
+        """(3, 3) float64 calibration matrix (distortion not included)."""
+        fx, fy = self.focal_lengths
+        cx, cy = self.principal_point
+        return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def distortion(self) -> np.ndarray:
+        """OpenCV-ordered distortion coefficients (k1, k2, p1, p2), zeros where the model has none."""
+        coefficients = np.zeros(4)
+        if self.model == "SIMPLE_RADIAL":
+            coefficients[0] = self.params[3]
+        elif self.model == "RADIAL":
+            coefficients[:2] = self.params[3:5]
+        elif self.model == "OPENCV":
+            coefficients[:] = self.params[4:8]
+        return coefficients
+
+    @property
+    def center_world(self) -> np.ndarray:
+        """(3,) float64 projection centre in world coordinates."""
+        return -self.rotation.T @ self.translation
+
+    @property
+    def world_from_cam_rotation(self) -> np.ndarray:
+        """(3, 3) float64 rotation taking camera-frame directions to the world frame."""
+        return self.rotation.T
+
+    @property
+    def viewing_direction_world(self) -> np.ndarray:
+        """(3,) float64 unit vector of the optical axis (+Z of the camera) in world coordinates."""
+        return self.rotation[2].copy()
+
+    def cam_from_world(self, points_world: np.ndarray) -> np.ndarray:
+        """Transform ``(n, 3)`` world points into the camera frame, ``(n, 3) float64``."""
+        points_world = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+        return points_world @ self.rotation.T + self.translation
+
+    def img_from_cam(self, points_cam: np.ndarray) -> np.ndarray:
+        """Project ``(n, 3)`` camera-frame points to ``(n, 2) float64`` pixels, with distortion.
+
+        Points at or behind the camera (z <= 0) give NaN pixels.
+        """
+        points_cam = np.asarray(points_cam, dtype=np.float64).reshape(-1, 3)
+        z = points_cam[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.where(z > 0, points_cam[:, 0] / z, np.nan)
+            v = np.where(z > 0, points_cam[:, 1] / z, np.nan)
+        u, v = self._distort(u, v)
+        fx, fy = self.focal_lengths
+        cx, cy = self.principal_point
+        return np.column_stack([fx * u + cx, fy * v + cy])
+
+    def project(self, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Project world points into the image.
+
+        Parameters
+        ----------
+        points_world : (n, 3) float64
+
+        Returns
+        -------
+        pixels : (n, 2) float64
+            COLMAP pixel coordinates; NaN for points behind the camera.
+        depth : (n,) float64
+            Z in the camera frame (negative behind the camera).
+        """
+        points_cam = self.cam_from_world(points_world)
+        return self.img_from_cam(points_cam), points_cam[:, 2].copy()
+
+    def in_image(self, pixels: np.ndarray) -> np.ndarray:
+        """``(n,) bool``: which ``(n, 2)`` pixel coordinates fall inside the image."""
+        pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+        with np.errstate(invalid="ignore"):
+            return ((pixels[:, 0] >= 0) & (pixels[:, 0] < self.width)
+                    & (pixels[:, 1] >= 0) & (pixels[:, 1] < self.height))
+
+    def rays_world(self, pixels: np.ndarray) -> np.ndarray:
+        """Unit viewing rays in world coordinates, ``(n, 3) float64``, for ``(n, 2)`` pixels.
+
+        Distortion is removed by fixed-point iteration, as COLMAP does.
+        """
+        pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+        fx, fy = self.focal_lengths
+        cx, cy = self.principal_point
+        u_distorted = (pixels[:, 0] - cx) / fx
+        v_distorted = (pixels[:, 1] - cy) / fy
+        u, v = u_distorted.copy(), v_distorted.copy()
+        if np.any(self.distortion):
+            for _ in range(100):
+                u_estimate, v_estimate = self._distort(u, v)
+                u = u + (u_distorted - u_estimate)
+                v = v + (v_distorted - v_estimate)
+        directions_cam = np.column_stack([u, v, np.ones_like(u)])
+        directions_cam /= np.linalg.norm(directions_cam, axis=1, keepdims=True)
+        return directions_cam @ self.rotation
+
+    def with_pose(self, rotation: np.ndarray, translation: np.ndarray) -> "Camera":
+        """The same intrinsics at another ``cam_from_world`` pose."""
+        return replace(self, rotation=rotation, translation=translation)
+
+    def _distort(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Apply the model's distortion to normalized image coordinates (COLMAP's formulas)."""
+        k1, k2, p1, p2 = self.distortion
+        if not (k1 or k2 or p1 or p2):
+            return u, v
+        uu, vv, uv = u * u, v * v, u * v
+        r2 = uu + vv
+        radial = k1 * r2 + k2 * r2 * r2
+        du = u * radial + 2.0 * p1 * uv + p2 * (r2 + 2.0 * uu)
+        dv = v * radial + 2.0 * p2 * uv + p1 * (r2 + 2.0 * vv)
+        return u + du, v + dv
+
+
+def cam_from_world_look_at(eye: np.ndarray, target: np.ndarray,
+                           up: np.ndarray = (0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+    """The ``cam_from_world`` pose of a camera at ``eye`` looking at ``target``.
+
+    Parameters
+    ----------
+    eye, target : (3,) float64
+        Camera centre and the point it looks at, in world coordinates.
+    up : (3,) float64
+        World direction that appears up in the image.
+
+    Returns
+    -------
+    rotation : (3, 3) float64
+    translation : (3,) float64
+    """
+    eye = np.asarray(eye, dtype=np.float64)
+    forward = np.asarray(target, dtype=np.float64) - eye
+    norm = np.linalg.norm(forward)
+    if norm == 0:
+        raise WorkfaceError("camera target coincides with the camera centre")
+    forward /= norm
+    right = np.cross(forward, np.asarray(up, dtype=np.float64))
+    if np.linalg.norm(right) < 1e-9:
+        # Looking straight along `up`: any right vector will do; pick world X.
+        right = np.cross(forward, [0.0, 1.0, 0.0]) if abs(forward[0]) > 0.9 else np.cross(forward, [1.0, 0.0, 0.0])
+        right = -right
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    rotation = np.vstack([right, down, forward])
+    return rotation, -rotation @ eye
+
+
+def camera_preset(name: str, image_name: str, rotation: np.ndarray, translation: np.ndarray) -> Camera:
+    """A PINHOLE camera with the intrinsics of a named preset (see :data:`CAMERA_PRESETS`)."""
+    if name not in CAMERA_PRESETS:
+        raise WorkfaceError(f"unknown camera preset {name!r}; choose from {', '.join(CAMERA_PRESETS)}")
+    width, height, focal, cx, cy = CAMERA_PRESETS[name]
+    return Camera(image_name=image_name, model="PINHOLE", width=width, height=height,
+                  params=np.array([focal, focal, cx, cy]), rotation=rotation, translation=translation)
