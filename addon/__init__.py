@@ -1,0 +1,1 @@
+"""Workface's Blender add-on: the only package that imports bpy."""

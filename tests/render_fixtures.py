@@ -1,0 +1,1 @@
+"""Session-scoped simulator renders shared by the photo-based tests (filled in by the simulator work)."""

@@ -1,0 +1,1 @@
+"""Evaluation: the paper's experiments reproduced end to end (simulator, reconstruction, detection)."""
