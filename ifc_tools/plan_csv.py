@@ -1,0 +1,178 @@
+"""The linear plan as a table: ``ID,Step,Name,Material`` CSV out of a model, and checked back in.
+
+``ID`` is the element's GlobalId and ``Step`` its plan step. A CSV with only ``ID,Step`` is
+accepted too: that is the format of the method's published reference plans. A plan is only
+written into a model once all of it is valid, so a bad file never leaves a half-tagged model.
+"""
+
+import csv
+import io
+import os
+import tempfile
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import ifcopenshell
+
+from workface.errors import WorkfaceError
+from workface.ifc_tools.elements import physical_elements
+from workface.ifc_tools.materials import material_name
+from workface.ifc_tools.tags import clear_step, get_step, set_step
+
+PLAN_COLUMNS = ("ID", "Step", "Name", "Material")
+REQUIRED_COLUMNS = ("ID", "Step")
+
+
+@dataclass(frozen=True)
+class PlanRow:
+    """One element of the plan."""
+
+    global_id: str
+    step: int
+    name: str = ""
+    material: str = ""
+
+
+def model_plan(model: ifcopenshell.file) -> tuple[list[PlanRow], list[ifcopenshell.entity_instance]]:
+    """The plan tagged in ``model``: rows of the tagged elements by step (then file order), and the untagged elements."""
+    rows, untagged = [], []
+    for element in physical_elements(model):
+        step = get_step(element)
+        if step is None:
+            untagged.append(element)
+        else:
+            rows.append(PlanRow(element.GlobalId, step, element.Name or "", material_name(element) or ""))
+    rows.sort(key=lambda row: row.step)
+    return rows, untagged
+
+
+def rows_for_steps(model: ifcopenshell.file, steps: Mapping[str, int]) -> list[PlanRow]:
+    """Plan rows for ``steps`` (GlobalId -> step), with names and materials from ``model``, by step."""
+    rows = []
+    for global_id, step in steps.items():
+        element = model.by_guid(global_id)
+        rows.append(PlanRow(global_id, step, element.Name or "", material_name(element) or ""))
+    return sorted(rows, key=lambda row: row.step)
+
+
+def plan_csv_text(rows: Iterable[PlanRow]) -> str:
+    """``rows`` as ``ID,Step,Name,Material`` CSV text."""
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(PLAN_COLUMNS)
+    writer.writerows((row.global_id, row.step, row.name, row.material) for row in rows)
+    return text.getvalue()
+
+
+def write_plan_csv(path: str | os.PathLike, rows: Iterable[PlanRow]) -> Path:
+    """Write ``rows`` as an ``ID,Step,Name,Material`` CSV, atomically."""
+    return write_text_atomic(path, plan_csv_text(rows))
+
+
+def read_plan_csv(path: str | os.PathLike) -> dict[str, int]:
+    """GlobalId -> step from a plan CSV (``ID,Step`` and optionally ``Name,Material``), in file order.
+
+    Raises
+    ------
+    WorkfaceError
+        If the file is missing or unreadable, lacks the ``ID`` or ``Step`` column, repeats an ID,
+        or has a step that is not a positive integer; the message names the line.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise WorkfaceError(f"{path}: no such file")
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as stream:
+            reader = csv.reader(stream)
+            header = [name.strip() for name in next(reader, [])]
+            missing = [column for column in REQUIRED_COLUMNS if column not in header]
+            if missing:
+                raise WorkfaceError(f"{path}: the plan needs the columns {','.join(REQUIRED_COLUMNS)}; missing {', '.join(missing)}")
+            id_index, step_index = header.index("ID"), header.index("Step")
+            steps: dict[str, int] = {}
+            for row in reader:
+                if not any(cell.strip() for cell in row):
+                    continue
+                line = reader.line_num
+                global_id = row[id_index].strip() if id_index < len(row) else ""
+                if not global_id:
+                    raise WorkfaceError(f"{path}:{line}: empty ID")
+                if global_id in steps:
+                    raise WorkfaceError(f"{path}:{line}: ID {global_id} appears twice")
+                steps[global_id] = _step(row[step_index] if step_index < len(row) else "", f"{path}:{line}")
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise WorkfaceError(f"{path}: not a readable CSV file ({error})") from error
+    return steps
+
+
+def check_plan(steps: Mapping[str, int], known_ids: Iterable[str], renumber: bool = False) -> dict[str, int]:
+    """Validate ``steps`` against the model's elements; return the plan to write.
+
+    Without ``renumber`` the steps must be exactly 1..N; with it, they are renumbered 1..N
+    keeping their order (steps 2, 5, 5, 9 become 1, 2, 2, 3).
+
+    Raises
+    ------
+    WorkfaceError
+        If an ID is not an element of the model, or the step numbers have gaps (without ``renumber``).
+    """
+    known = set(known_ids)
+    unknown = [global_id for global_id in steps if global_id not in known]
+    if unknown:
+        shown = ", ".join(unknown[:5]) + (f" and {len(unknown) - 5} more" if len(unknown) > 5 else "")
+        raise WorkfaceError(f"{len(unknown)} plan IDs are not elements of the model: {shown}")
+    numbers = sorted(set(steps.values()))
+    if renumber:
+        new_number = {old: new for new, old in enumerate(numbers, start=1)}
+        return {global_id: new_number[step] for global_id, step in steps.items()}
+    gaps = sorted(set(range(1, numbers[-1] + 1)) - set(numbers)) if numbers else []
+    if gaps:
+        shown = ", ".join(map(str, gaps[:10])) + (" ..." if len(gaps) > 10 else "")
+        raise WorkfaceError(f"the plan has no elements in steps {shown}; use --renumber to close the gaps")
+    return dict(steps)
+
+
+def apply_plan(model: ifcopenshell.file, steps: Mapping[str, int]) -> list[ifcopenshell.entity_instance]:
+    """Tag the elements of ``steps`` with their step and clear the step of every other element.
+
+    The model then holds exactly this plan. Returns the elements left untagged.
+    """
+    by_step: dict[int, list[ifcopenshell.entity_instance]] = {}
+    for global_id, step in steps.items():
+        by_step.setdefault(step, []).append(model.by_guid(global_id))
+    for step, entities in sorted(by_step.items()):
+        set_step(model, entities, step)
+    untagged = [element for element in physical_elements(model) if element.GlobalId not in steps]
+    clear_step(model, untagged)
+    return untagged
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` through a temporary file in the same folder and ``os.replace``."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise WorkfaceError(f"{path}: folder {folder} does not exist")
+    fd, staged = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as stream:
+            stream.write(text)
+        os.chmod(staged, 0o644)
+        os.replace(staged, path)
+    except BaseException:
+        if os.path.exists(staged):
+            os.unlink(staged)
+        raise
+    return path
+
+
+def _step(text: str, where: str) -> int:
+    text = text.strip()
+    try:
+        step = int(text)
+    except ValueError:
+        raise WorkfaceError(f"{where}: step {text!r} is not an integer") from None
+    if step < 1:
+        raise WorkfaceError(f"{where}: step {step} is not positive (steps count from 1)")
+    return step

@@ -1,0 +1,145 @@
+"""MS Project XML schedules: tasks, outline nesting, predecessor links, and the element mapping CSV."""
+
+import datetime
+
+import pytest
+
+from workface.errors import WorkfaceError
+from workface.ifc_tools.msproject import read_msproject, read_task_mapping, with_products
+from workface.ifc_tools.plan_from_schedule import plan_from_tasks
+from workface.ifc_tools.task_graph import derived_starts, leaf_task_graph, order_tasks
+
+NAMESPACE = "http://schemas.microsoft.com/project"
+
+
+def msp_task(uid, name, level=1, start=None, finish=None, links=()):
+    """One MSPDI Task record; ``links`` are (predecessor UID, type, LinkLag[, LagFormat, default 7 = days])."""
+    dates = f"<Start>{start}</Start><Finish>{finish or start}</Finish>" if start else ""
+    predecessors = "".join(
+        f"<PredecessorLink><PredecessorUID>{p}</PredecessorUID><Type>{t}</Type><LinkLag>{lag}</LinkLag>"
+        f"<LagFormat>{fmt[0] if fmt else 7}</LagFormat></PredecessorLink>"
+        for p, t, lag, *fmt in links
+    )
+    return f"<Task><UID>{uid}</UID><ID>{uid}</ID><Name>{name}</Name><OutlineLevel>{level}</OutlineLevel>{dates}{predecessors}</Task>"
+
+
+def write_msp(path, *tasks):
+    path.write_text(f'<?xml version="1.0"?><Project xmlns="{NAMESPACE}"><Name>t</Name><Tasks>{"".join(tasks)}</Tasks></Project>')
+    return path
+
+
+def test_schependomlaan_order_respects_all_48_links(data_dir):
+    schedule = read_msproject(data_dir / "schedules" / "schependomlaan-msproject.xml")
+    assert len(schedule.tasks) == 157
+    assert len(schedule.links) == 48
+
+    ordered = order_tasks(leaf_task_graph(schedule))
+    position = {task.key: index for index, task in enumerate(ordered)}
+    assert len(ordered) == 157
+    broken = [link for link in schedule.links if position[link.predecessor] >= position[link.successor]]
+    assert broken == []
+
+
+def test_schependomlaan_link_types_and_lag_are_read(data_dir):
+    schedule = read_msproject(data_dir / "schedules" / "schependomlaan-msproject.xml")
+    types = [link.sequence_type for link in schedule.links]
+    assert types.count("FINISH_START") == 44
+    assert types.count("START_START") == 4
+    # One start-to-start link has LinkLag 4800 tenths of a minute: 8 hours.
+    assert [link.lag for link in schedule.links if link.lag] == [datetime.timedelta(hours=8)]
+
+
+def test_outline_levels_nest_tasks_and_summary_links_reach_the_leaves(tmp_path):
+    path = write_msp(
+        tmp_path / "nested.xml",
+        msp_task(1, "Roof", 1),
+        msp_task(2, "Rafters", 2, "2024-01-01T08:00:00"),
+        msp_task(3, "Tiles", 2, "2024-01-02T08:00:00"),
+        msp_task(4, "Walls", 1, links=[(1, 1, 0)]),
+        msp_task(5, "Ground floor", 2, "2023-12-01T08:00:00"),
+        msp_task(6, "Upper floors", 2),
+        msp_task(7, "First floor", 3, "2023-12-02T08:00:00"),
+    )
+    schedule = read_msproject(path)
+    parents = {task.name: task.parent for task in schedule.tasks}
+    assert parents == {"Roof": None, "Rafters": "1", "Tiles": "1", "Walls": None, "Ground floor": "4", "Upper floors": "4", "First floor": "6"}
+    # The walls are dated earlier, but the link says the whole roof comes first.
+    names = [task.name for task in order_tasks(leaf_task_graph(schedule))]
+    assert names == ["Rafters", "Tiles", "Ground floor", "First floor"]
+
+
+def test_link_types_zero_to_three_map_to_ifc_sequence_types(tmp_path):
+    path = write_msp(
+        tmp_path / "types.xml",
+        msp_task(1, "A", start="2024-01-01T08:00:00"),
+        msp_task(2, "B", links=[(1, 0, 0), (1, 1, 0), (1, 2, 0), (1, 3, 600)]),
+    )
+    links = read_msproject(path).links
+    assert [link.sequence_type for link in links] == ["FINISH_FINISH", "FINISH_START", "START_FINISH", "START_START"]
+    assert links[3].lag == datetime.timedelta(hours=1)
+
+
+def test_percentage_lag_is_a_fraction_of_the_predecessor(tmp_path):
+    # LagFormat 19 (%): LinkLag is the percentage itself; the forward pass scales the predecessor's duration.
+    path = write_msp(
+        tmp_path / "percent.xml",
+        msp_task(1, "A", start="2024-01-01T08:00:00", finish="2024-01-05T08:00:00"),
+        msp_task(2, "B", links=[(1, 1, 50, 19)]),
+    )
+    schedule = read_msproject(path)
+    assert schedule.links[0].lag == 0.5
+    starts = derived_starts(leaf_task_graph(schedule))
+    assert starts["2"] - starts["1"] == datetime.timedelta(days=6)
+
+
+def test_mapping_by_uid_and_by_name(tmp_path):
+    schedule = read_msproject(
+        write_msp(
+            tmp_path / "s.xml",
+            msp_task(1, "Footing", start="2024-01-01T08:00:00"),
+            msp_task(2, "Masonry", start="2024-01-02T08:00:00"),
+            msp_task(3, "Masonry", start="2024-01-03T08:00:00"),
+        )
+    )
+    by_uid = tmp_path / "uid.csv"
+    by_uid.write_text("GlobalId,TaskID\nF1,1\nW1,2\nW2,3\nX,99\n")
+    mapping = read_task_mapping(by_uid, schedule)
+    assert mapping.products == {"1": ["F1"], "2": ["W1"], "3": ["W2"]}
+    assert mapping.unknown_tasks == ["99"]
+
+    by_name = tmp_path / "name.csv"
+    by_name.write_text("GUID;TaskName\nF1; footing \nW1;Masonry\n")
+    mapping = read_task_mapping(by_name, schedule)
+    assert mapping.products == {"1": ["F1"], "2": ["W1"], "3": ["W1"]}
+    assert mapping.ambiguous_names == {"Masonry": ["2", "3"]}
+
+    tasks = order_tasks(leaf_task_graph(with_products(schedule, mapping.products)))
+    plan = plan_from_tasks(tasks, ["F1", "W1"])
+    assert plan.steps == {"F1": 1, "W1": 2}
+    assert [task.key for task in plan.tasks_without_new_elements] == ["3"]
+
+
+def test_schependomlaan_event_log_maps_elements_by_task_name(data_dir):
+    schedule = read_msproject(data_dir / "schedules" / "schependomlaan-msproject.xml")
+    mapping = read_task_mapping(data_dir / "schedules" / "schependomlaan-eventlog-as-planned.csv", schedule)
+    mapped_ids = {global_id for products in mapping.products.values() for global_id in products}
+    assert len(mapped_ids) == 3505
+    assert mapping.unknown_tasks == []
+
+
+def test_mapping_without_a_task_column_is_rejected(tmp_path):
+    schedule = read_msproject(write_msp(tmp_path / "s.xml", msp_task(1, "A")))
+    path = tmp_path / "bad.csv"
+    path.write_text("GlobalId,Colour\nX,red\n")
+    with pytest.raises(WorkfaceError, match="task column"):
+        read_task_mapping(path, schedule)
+
+
+def test_not_an_msproject_file_is_a_clear_error(tmp_path):
+    path = tmp_path / "other.xml"
+    path.write_text("<root><child/></root>")
+    with pytest.raises(WorkfaceError, match="not an MS Project XML"):
+        read_msproject(path)
+    path.write_text("not xml at all")
+    with pytest.raises(WorkfaceError, match="not an MS Project XML"):
+        read_msproject(path)

@@ -1,0 +1,262 @@
+"""``workface plan``: derive the linear plan (from 4D data or geometry), check tasks, move plans in and out.
+
+derive       plan from the model's IFC schedule, an MS Project schedule, or the geometry
+tasks        the ordered leaf tasks alone (Step,TaskID,Name), to check the order before tagging
+export       the tagged plan as ID,Step,Name,Material CSV
+import       a plan CSV into the model (validated first; nothing is written on error)
+to-schedule  the tagged plan as an IfcWorkSchedule that Bonsai and other 4D tools show
+"""
+
+import argparse
+import csv
+import datetime
+import io
+import sys
+from pathlib import Path
+
+from workface.errors import WorkfaceError
+
+STEP_SIZE_HELP = "geometry steps: 'face' (one wall face or straight run of a course), 'course', or a number of elements"
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "plan",
+        help="derive, check, export, import and write back the linear plan",
+        description=__doc__.split("\n\n", 1)[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    actions = parser.add_subparsers(dest="plan_command", metavar="ACTION", required=True)
+    _add_derive(actions)
+    _add_tasks(actions)
+    _add_export(actions)
+    _add_import(actions)
+    _add_to_schedule(actions)
+
+
+def _add_derive(actions) -> None:
+    parser = actions.add_parser(
+        "derive",
+        help="derive the plan from 4D data or geometry",
+        description="Derive the linear plan. --from schedule orders the leaf tasks of the model's IFC work "
+        "schedule (or of --msp FILE.xml joined to elements by --msp-map) and gives each task that builds "
+        "elements one step. --from geometry orders the elements so that nothing comes before what carries it, "
+        "course by course. The plan is printed as CSV unless -o names a .csv file; --write tags the model "
+        "(in place, or into the .ifc given with -o).",
+    )
+    parser.add_argument("model", type=Path, help="IFC model")
+    parser.add_argument("--from", dest="source", choices=("schedule", "geometry"), required=True, help="what to derive the plan from")
+    parser.add_argument("--schedule", metavar="NAME", help="IfcWorkSchedule name (default: all schedules)")
+    parser.add_argument("--msp", type=Path, metavar="FILE.xml", help="MS Project XML schedule instead of the IFC one")
+    parser.add_argument("--msp-map", type=Path, metavar="FILE.csv", help="CSV of GlobalId and TaskID (UID) or TaskName")
+    parser.add_argument(
+        "--unscheduled", choices=("leave", "last"), default="leave",
+        help="elements in no task: leave them untagged (default) or put them in one last step",
+    )
+    parser.add_argument("--step-size", default="face", help=STEP_SIZE_HELP + " (default: face)")
+    parser.add_argument("--tolerance", type=float, metavar="METRES",
+                        help="largest gap between an underside and the top it rests on (default 0.015, above a mortar joint)")
+    parser.add_argument("-o", "--output", type=Path, action="append", default=[], metavar="FILE",
+                        help="plan.csv and/or, with --write, OUT.ifc (may be given twice)")
+    parser.add_argument("--write", action="store_true", help="tag the elements with their steps and save the model")
+    parser.add_argument("--no-backup", action="store_true", help="do not keep MODEL.ifc.bak when saving in place")
+    parser.set_defaults(func=run_derive)
+
+
+def _add_tasks(actions) -> None:
+    parser = actions.add_parser(
+        "tasks",
+        help="list the ordered leaf tasks (Step,TaskID,Name)",
+        description="Print the leaf tasks in plan order with columns Step,TaskID,Name (TaskID: IFC Identification "
+        "or MS Project UID). Works on an MS Project file without a model.",
+    )
+    parser.add_argument("model", type=Path, nargs="?", help="IFC model with 4D data (not needed with --msp)")
+    parser.add_argument("--schedule", metavar="NAME", help="IfcWorkSchedule name (default: all schedules)")
+    parser.add_argument("--msp", type=Path, metavar="FILE.xml", help="MS Project XML schedule")
+    parser.add_argument("-o", "--output", type=Path, metavar="tasks.csv", help="write the CSV here instead of stdout")
+    parser.set_defaults(func=run_tasks)
+
+
+def _add_export(actions) -> None:
+    parser = actions.add_parser("export", help="write the tagged plan as ID,Step,Name,Material CSV")
+    parser.add_argument("model", type=Path, help="IFC model")
+    parser.add_argument("-o", "--output", type=Path, metavar="plan.csv", help="write the CSV here instead of stdout")
+    parser.set_defaults(func=run_export)
+
+
+def _add_import(actions) -> None:
+    parser = actions.add_parser(
+        "import",
+        help="tag the model with a plan CSV",
+        description="Read an ID,Step[,Name,Material] CSV, check it (known IDs, positive integer steps, no gaps) "
+        "and tag the elements; elements not in the CSV lose their step. Nothing is written if the CSV is invalid.",
+    )
+    parser.add_argument("model", type=Path, help="IFC model")
+    parser.add_argument("plan", type=Path, help="plan CSV")
+    parser.add_argument("--renumber", action="store_true", help="close gaps in the step numbers instead of refusing them")
+    parser.add_argument("-o", "--output", type=Path, metavar="OUT.ifc", help="write the tagged model here instead of in place")
+    parser.add_argument("--no-backup", action="store_true", help="do not keep MODEL.ifc.bak when saving in place")
+    parser.set_defaults(func=run_import)
+
+
+def _add_to_schedule(actions) -> None:
+    parser = actions.add_parser(
+        "to-schedule",
+        help="write the tagged plan as an IFC work schedule",
+        description="Write the tagged plan as an IfcWorkSchedule: one IfcTask per step, FINISH_START sequences "
+        "between consecutive steps, the elements as task outputs, one working day per step. A schedule of the "
+        "same name is replaced.",
+    )
+    parser.add_argument("model", type=Path, help="IFC model with a tagged plan")
+    parser.add_argument("--name", default="Workface plan", help="work schedule name (default 'Workface plan')")
+    parser.add_argument("--start", type=_date, metavar="YYYY-MM-DD", help="day of step 1 (default today)")
+    parser.add_argument("-o", "--output", type=Path, metavar="OUT.ifc", help="write the model here instead of in place")
+    parser.add_argument("--no-backup", action="store_true", help="do not keep MODEL.ifc.bak when saving in place")
+    parser.set_defaults(func=run_to_schedule)
+
+
+def run_derive(args) -> int:
+    from workface.ifc_tools.model_io import open_ifc
+    from workface.ifc_tools.plan_csv import apply_plan, plan_csv_text, rows_for_steps, write_plan_csv
+
+    csv_outputs = [path for path in args.output if path.suffix.lower() != ".ifc"]
+    ifc_outputs = [path for path in args.output if path.suffix.lower() == ".ifc"]
+    if len(csv_outputs) > 1 or len(ifc_outputs) > 1:
+        raise WorkfaceError("give at most one plan .csv and one .ifc with -o")
+    if ifc_outputs and not args.write:
+        raise WorkfaceError(f"-o {ifc_outputs[0]} is a model: add --write to tag and save it")
+    if args.source == "geometry" and (args.msp or args.msp_map or args.schedule):
+        raise WorkfaceError("--schedule, --msp and --msp-map only apply to --from schedule")
+
+    model = open_ifc(args.model)
+    if args.source == "schedule":
+        steps, lines = _schedule_steps(model, args)
+    else:
+        steps, lines = _geometry_steps(model, args)
+    for line in lines:
+        print(line, file=sys.stderr)
+
+    rows = rows_for_steps(model, steps)
+    if csv_outputs:
+        write_plan_csv(csv_outputs[0], rows)
+        print(f"plan written: {csv_outputs[0]}", file=sys.stderr)
+    elif not args.write:
+        sys.stdout.write(plan_csv_text(rows))
+    if args.write:
+        apply_plan(model, steps)
+        target = _save(model, args.model, ifc_outputs[0] if ifc_outputs else None, args.no_backup)
+        print(f"tagged {len(steps)} elements in {max(steps.values(), default=0)} steps: {target}", file=sys.stderr)
+    return 0
+
+
+def run_tasks(args) -> int:
+    from workface.ifc_tools.model_io import open_ifc
+    from workface.ifc_tools.plan_csv import write_text_atomic
+    from workface.ifc_tools.plan_from_schedule import ordered_tasks
+
+    if (args.model is None) == (args.msp is None):
+        raise WorkfaceError("give either MODEL.ifc or --msp FILE.xml")
+    if args.msp is not None and args.schedule:
+        raise WorkfaceError("--schedule names an IFC work schedule; it does not apply to --msp")
+    model = open_ifc(args.model) if args.model is not None else None
+    tasks, _ = ordered_tasks(model, args.schedule, args.msp)
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(("Step", "TaskID", "Name"))
+    writer.writerows((position, task.identification, task.name) for position, task in enumerate(tasks, start=1))
+    if args.output is not None:
+        write_text_atomic(args.output, text.getvalue())
+        print(f"{len(tasks)} tasks written: {args.output}", file=sys.stderr)
+    else:
+        sys.stdout.write(text.getvalue())
+    return 0
+
+
+def run_export(args) -> int:
+    from workface.ifc_tools.model_io import open_ifc
+    from workface.ifc_tools.plan_csv import model_plan, plan_csv_text, write_plan_csv
+
+    rows, untagged = model_plan(open_ifc(args.model))
+    if not rows:
+        raise WorkfaceError(f"{args.model}: no element has a plan step; derive or import a plan first")
+    if untagged:
+        print(f"{len(untagged)} elements have no step and are not in the plan", file=sys.stderr)
+    if args.output is not None:
+        write_plan_csv(args.output, rows)
+        print(f"{len(rows)} elements in {max(row.step for row in rows)} steps: {args.output}", file=sys.stderr)
+    else:
+        sys.stdout.write(plan_csv_text(rows))
+    return 0
+
+
+def run_import(args) -> int:
+    from workface.ifc_tools.elements import physical_elements
+    from workface.ifc_tools.model_io import open_ifc
+    from workface.ifc_tools.plan_csv import apply_plan, check_plan, read_plan_csv
+
+    steps = read_plan_csv(args.plan)
+    model = open_ifc(args.model)
+    steps = check_plan(steps, (element.GlobalId for element in physical_elements(model)), renumber=args.renumber)
+    untagged = apply_plan(model, steps)
+    target = _save(model, args.model, args.output, args.no_backup)
+    print(f"tagged {len(steps)} elements in {max(steps.values(), default=0)} steps, {len(untagged)} untagged: {target}", file=sys.stderr)
+    return 0
+
+
+def run_to_schedule(args) -> int:
+    from workface.cli._progress import ProgressBar
+    from workface.ifc_tools.model_io import open_ifc
+    from workface.ifc_tools.plan_csv import model_plan
+    from workface.ifc_tools.work_schedule import write_work_schedule
+
+    model = open_ifc(args.model)
+    rows, _ = model_plan(model)
+    if not rows:
+        raise WorkfaceError(f"{args.model}: no element has a plan step; derive or import a plan first")
+    steps: dict[int, list] = {}
+    for row in rows:
+        steps.setdefault(row.step, []).append(model.by_guid(row.global_id))
+    with ProgressBar("work schedule") as progress:
+        write_work_schedule(model, steps, name=args.name, start=args.start, progress=progress)
+    target = _save(model, args.model, args.output, args.no_backup)
+    print(f"work schedule {args.name!r}: {len(steps)} tasks for {len(rows)} elements: {target}", file=sys.stderr)
+    return 0
+
+
+def _schedule_steps(model, args) -> tuple[dict[str, int], list[str]]:
+    from workface.ifc_tools.plan_from_schedule import derive_schedule_plan
+
+    if args.msp is not None and args.schedule:
+        raise WorkfaceError("--schedule names an IFC work schedule; it does not apply to --msp")
+    plan, lines = derive_schedule_plan(model, args.schedule, args.msp, args.msp_map, args.unscheduled)
+    if not plan.steps:
+        raise WorkfaceError("no task of the schedule outputs an element of the model; nothing to plan")
+    return plan.steps, lines
+
+
+def _geometry_steps(model, args) -> tuple[dict[str, int], list[str]]:
+    from workface.cli._progress import ProgressBar
+    from workface.ifc_tools.elements import load_elements
+    from workface.ifc_tools.plan_from_geometry import derive_geometry_plan, parse_step_size
+
+    step_size = parse_step_size(args.step_size)
+    options = {} if args.tolerance is None else {"tolerance": args.tolerance}
+    with ProgressBar("geometry plan") as progress:
+        elements = load_elements(model, progress=lambda fraction, stage: progress(0.8 * fraction, stage))
+        plan = derive_geometry_plan(elements, step_size=step_size, progress=lambda fraction, stage: progress(0.8 + 0.2 * fraction, stage), **options)
+    return plan.steps, plan.report_lines()
+
+
+def _save(model, source: Path, output: Path | None, no_backup: bool) -> Path:
+    from workface.ifc_tools.model_io import save_ifc_atomic
+
+    target = output if output is not None else source
+    in_place = output is None or (output.exists() and output.resolve() == source.resolve())
+    return save_ifc_atomic(model, target, backup=in_place and not no_backup)
+
+
+def _date(text: str) -> datetime.date:
+    try:
+        return datetime.date.fromisoformat(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a date (YYYY-MM-DD)") from None
