@@ -1,0 +1,100 @@
+"""Plan-step and material tags, stored in the IFC model itself so that any IFC tool keeps them.
+
+The plan step is the IfcInteger property ``Step`` of a custom property set ``Workface_Plan``
+on each element (one set per element, so re-tagging one element never changes another). The
+material is a real IfcRelAssociatesMaterial to an IfcMaterial; re-tagging replaces the old
+association instead of stacking a second one, which IFC readers would resolve arbitrarily.
+"""
+
+from collections.abc import Iterable
+
+import ifcopenshell
+import ifcopenshell.api.material
+import ifcopenshell.api.pset
+import ifcopenshell.util.element
+
+from workface.errors import WorkfaceError
+
+PLAN_PSET = "Workface_Plan"
+STEP_PROPERTY = "Step"
+
+
+def get_step(entity: ifcopenshell.entity_instance) -> int | None:
+    """The element's plan step, or None if it has no (integer) step tag."""
+    step = ifcopenshell.util.element.get_pset(entity, PLAN_PSET, STEP_PROPERTY, should_inherit=False)
+    if isinstance(step, bool) or not isinstance(step, int):
+        return None
+    return step
+
+
+def set_step(model: ifcopenshell.file, entities: Iterable[ifcopenshell.entity_instance], step: int) -> None:
+    """Tag every entity with plan ``step`` (a positive integer), overwriting an earlier step."""
+    if isinstance(step, bool) or not isinstance(step, int) or step < 1:
+        raise WorkfaceError(f"plan step must be a positive integer, not {step!r}")
+    for entity in entities:
+        pset = _plan_pset(entity)
+        if pset is None:
+            pset = ifcopenshell.api.pset.add_pset(model, product=entity, name=PLAN_PSET)
+        # A Python int makes edit_pset write IfcInteger, the type the tag is read back as.
+        ifcopenshell.api.pset.edit_pset(model, pset=pset, properties={STEP_PROPERTY: step})
+
+
+def clear_step(model: ifcopenshell.file, entities: Iterable[ifcopenshell.entity_instance]) -> None:
+    """Remove the plan-step tag (the whole ``Workface_Plan`` set) from every entity that has one."""
+    for entity in entities:
+        pset = _plan_pset(entity)
+        if pset is not None:
+            ifcopenshell.api.pset.remove_pset(model, product=entity, pset=pset)
+
+
+def set_material(
+    model: ifcopenshell.file,
+    entities: Iterable[ifcopenshell.entity_instance],
+    name: str,
+    category: str | None = None,
+) -> ifcopenshell.entity_instance:
+    """Associate every entity with the IfcMaterial called ``name``, replacing its old material association.
+
+    An existing IfcMaterial of that name is reused; otherwise one is created with ``category``
+    (IFC2X3 materials have no category, so it is dropped there). Returns the IfcMaterial.
+    """
+    if not name or not name.strip():
+        raise WorkfaceError("material name must not be empty")
+    products = list(entities)
+    material = find_material(model, name) or _new_material(model, name, category)
+    if not products:
+        return material
+    associated = [product for product in products if _direct_material(product) is not None]
+    if associated:
+        ifcopenshell.api.material.unassign_material(model, products=associated)
+    ifcopenshell.api.material.assign_material(model, products=products, type="IfcMaterial", material=material)
+    return material
+
+
+def find_material(model: ifcopenshell.file, name: str) -> ifcopenshell.entity_instance | None:
+    """The first IfcMaterial named ``name`` (exact match), or None."""
+    for material in model.by_type("IfcMaterial"):
+        if material.Name == name:
+            return material
+    return None
+
+
+def _new_material(model: ifcopenshell.file, name: str, category: str | None) -> ifcopenshell.entity_instance:
+    if model.schema == "IFC2X3":
+        return ifcopenshell.api.material.add_material(model, name=name)
+    return ifcopenshell.api.material.add_material(model, name=name, category=category)
+
+
+def _direct_material(product: ifcopenshell.entity_instance) -> ifcopenshell.entity_instance | None:
+    """The material associated with the product itself, not inherited from its type."""
+    return ifcopenshell.util.element.get_material(product, should_inherit=False)
+
+
+def _plan_pset(entity: ifcopenshell.entity_instance) -> ifcopenshell.entity_instance | None:
+    """The entity's own ``Workface_Plan`` property set, or None."""
+    for relation in getattr(entity, "IsDefinedBy", None) or ():
+        if relation.is_a("IfcRelDefinesByProperties"):
+            definition = relation.RelatingPropertyDefinition
+            if definition.is_a("IfcPropertySet") and definition.Name == PLAN_PSET:
+                return definition
+    return None
