@@ -14,3 +14,10 @@ def report(progress: ProgressCallback | None, fraction: float, stage: str) -> No
     """Call ``progress`` if there is one."""
     if progress is not None:
         progress(min(max(fraction, 0.0), 1.0), stage)
+
+
+def subrange(progress: ProgressCallback | None, start: float, end: float) -> ProgressCallback | None:
+    """A callback for one stage of a longer job: its 0..1 maps onto ``start..end`` of ``progress``."""
+    if progress is None:
+        return None
+    return lambda fraction, stage: progress(start + (end - start) * fraction, stage)

@@ -13,7 +13,7 @@ import ifcopenshell
 import ifcopenshell.util.element
 import numpy as np
 
-from workface.core.progress import ProgressCallback, report
+from workface.core.progress import ProgressCallback, report, subrange
 from workface.ifc_tools.geometry import tessellate
 from workface.ifc_tools.materials import material_name
 from workface.ifc_tools.model_io import open_ifc
@@ -106,7 +106,7 @@ def load_elements(
     model = model_or_path if isinstance(model_or_path, ifcopenshell.file) else open_ifc(model_or_path)
     report(progress, 0.0, "reading elements")
     products = physical_elements(model)
-    meshes = tessellate(model, products, progress=_subrange(progress, 0.05, 0.95))
+    meshes = tessellate(model, products, progress=subrange(progress, 0.05, 0.95))
     elements = []
     for product in products:
         mesh = meshes.get(product.id())
@@ -149,9 +149,3 @@ def storey_name(product: ifcopenshell.entity_instance) -> str | None:
 def _parts_have_geometry(product: ifcopenshell.entity_instance, meshes) -> bool:
     parts = ifcopenshell.util.element.get_decomposition(product)
     return any(part.id() in meshes for part in parts)
-
-
-def _subrange(progress: ProgressCallback | None, start: float, end: float) -> ProgressCallback | None:
-    if progress is None:
-        return None
-    return lambda fraction, stage: progress(start + (end - start) * fraction, stage)

@@ -35,7 +35,7 @@ import ifcopenshell.api.type
 import ifcopenshell.api.unit
 import ifcopenshell.guid
 
-from workface.core.progress import ProgressCallback, report
+from workface.core.progress import ProgressCallback, report, subrange
 from workface.ifc_tools.tags import set_material, set_step
 from workface.ifc_tools.work_schedule import write_work_schedule
 from workface.sample_models.bond import UNIT_LABELS, UnitPlacement
@@ -110,20 +110,13 @@ def build_model(
     for number, (step, members) in enumerate(steps.items()):
         set_step(model, members, step)
         report(progress, 0.6 + 0.15 * number / len(steps), "tagging plan steps")
-    schedule = write_work_schedule(model, steps, start=SCHEDULE_START, progress=_subrange(progress, 0.75, 0.95))
+    schedule = write_work_schedule(model, steps, start=SCHEDULE_START, progress=subrange(progress, 0.75, 0.95))
     schedule.CreationDate = FIXED_TIMESTAMP
     report(progress, 0.95, "writing the 4D schedule")
     sort_unordered_sets(model)
     assign_deterministic_global_ids(model, seed)
     report(progress, 1.0, "model built")
     return model
-
-
-def _subrange(progress: ProgressCallback | None, start: float, end: float) -> ProgressCallback | None:
-    """A callback mapping a sub-task's [0, 1] onto [start, end] of ``progress``."""
-    if progress is None:
-        return None
-    return lambda fraction, stage: report(progress, start + (end - start) * fraction, stage)
 
 
 def _spatial_structure(model: ifcopenshell.file, project_name: str):

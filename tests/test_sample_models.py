@@ -1,5 +1,7 @@
 """The sample masonry models: sizes of the paper's experiments, sound geometry, a buildable plan, valid IFC."""
 
+import subprocess
+import sys
 from collections import Counter, defaultdict
 from dataclasses import dataclass
 
@@ -226,14 +228,20 @@ def test_units_share_type_geometry_through_mapped_items_and_carry_styled_materia
 
 
 @pytest.mark.parametrize("kind", ["foundation", "cmu-corner"])
-def test_regeneration_reproduces_the_committed_file(kind):
+def test_regeneration_reproduces_the_committed_file(kind, tmp_path):
+    # A fresh process, as a user runs it: entity numbering in ifcopenshell.api depends on
+    # what else the process has opened before.
+    regenerated = tmp_path / SAMPLE_FILES[kind].name
+    subprocess.run([sys.executable, "-m", "workface", "sample", kind, "-o", str(regenerated)],
+                   check=True, capture_output=True)
     committed = ifcopenshell.open(str(SAMPLE_FILES[kind]))
-    regenerated = generate_sample(kind)
-    ids = {unit.Name: unit.GlobalId for unit in regenerated.by_type("IfcBuildingElementPart")}
+    ids = {unit.Name: unit.GlobalId for unit in ifcopenshell.open(str(regenerated)).by_type("IfcBuildingElementPart")}
     assert ids == {unit.Name: unit.GlobalId for unit in committed.by_type("IfcBuildingElementPart")}, (
         f"regenerate with: workface sample {kind} -o {SAMPLE_FILES[kind].name}"
     )
-    assert regenerated.to_string() == SAMPLE_FILES[kind].read_text(), f"regenerate with: workface sample {kind} -o {SAMPLE_FILES[kind].name}"
+    assert regenerated.read_bytes() == SAMPLE_FILES[kind].read_bytes(), (
+        f"regenerate with: workface sample {kind} -o {SAMPLE_FILES[kind].name}"
+    )
 
 
 def test_global_ids_follow_the_seed():
