@@ -1,1 +1,55 @@
-"""Session-scoped simulator renders shared by the photo-based tests (filled in by the simulator work)."""
+"""Session-scoped simulator renders shared by the photo-based tests.
+
+``cmu_corner_photos`` is the paper's CMU corner built through step 3, seen by the ``group4``
+rig (4 cameras, 17.5 degrees apart, facing the workface: step 4's unit) with the ``test``
+preset (640 x 480, 8 samples), noon light, with the depth pass. The folder holds the PNGs,
+``cameras.json`` and the ground truth (``truth.json``, ``truth/``) that only evaluation may read.
+
+Renders are cached in pytest's cache folder (``.pytest_cache``), so re-runs take seconds;
+``pytest --cache-clear`` renders afresh.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SAMPLE_MODELS = Path(__file__).resolve().parents[1] / "sample_models"
+CMU_CORNER_BUILT_THROUGH = 3
+
+
+def render_rig_photos(model: Path, built_through: int, out_dir: Path, cache_dir: Path, rig_name: str = "group4",
+                      **options) -> Path:
+    """Render ``model`` built through ``built_through`` with a rig preset facing the workface."""
+    from workface.addon.simulator import render_site
+    from workface.core.rigs import rig_preset, workface_bbox
+    from workface.ifc_tools.elements import load_elements
+
+    elements = load_elements(model)
+    shaped = [e for e in elements if e.has_geometry]
+    boxes = np.array([e.bbox for e in shaped]).reshape(-1, 2, 3)
+    steps = np.array([-1 if e.step is None else e.step for e in shaped])
+    rig = rig_preset(rig_name, elements.bbox, workface_bbox(boxes, steps, built_through))
+    cameras = rig.cameras(options.pop("preset", "test"))
+    return render_site(model, built_through, cameras, out_dir, cache_dir=cache_dir, elements=elements, **options)
+
+
+@pytest.fixture(scope="session")
+def render_cache_dir(request) -> Path:
+    """The render cache shared by the test session (and kept between sessions)."""
+    return Path(request.config.cache.mkdir("workface-renders"))
+
+
+@pytest.fixture(scope="session")
+def cmu_corner_ifc() -> Path:
+    path = SAMPLE_MODELS / "cmu_corner.ifc"
+    if not path.is_file():
+        pytest.fail(f"sample model missing: {path} (python -m workface.sample_models writes it)")
+    return path
+
+
+@pytest.fixture(scope="session")
+def cmu_corner_photos(cmu_corner_ifc, render_cache_dir, tmp_path_factory) -> Path:
+    """Folder of 4 PNG photos + cameras.json of cmu_corner built through step 3 (see the module docstring)."""
+    return render_rig_photos(cmu_corner_ifc, CMU_CORNER_BUILT_THROUGH, tmp_path_factory.mktemp("cmu_corner_photos"),
+                             render_cache_dir, depth=True)

@@ -1,0 +1,76 @@
+"""``workface simulate``: render site photos of an IFC model built through a plan step."""
+
+import argparse
+from pathlib import Path
+
+RIG_PRESETS = ("group4", "around8", "tripod12")
+LIGHTING = ("morning", "noon", "evening", "overcast")
+RENDER_PRESETS = ("test", "sim-2048", "zed2i")
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "simulate",
+        help="render photos of the model built through step K (Blender Cycles)",
+        description="Render photos of MODEL built through plan step K with Blender Cycles, with exact camera "
+                    "poses (cameras.json) and, for evaluation only, object masks (truth.json, truth/).",
+    )
+    parser.add_argument("model", type=Path, metavar="MODEL.ifc")
+    parser.add_argument("--built-through", type=int, required=True, metavar="K",
+                        help="show the elements placed at steps <= K (0 shows none)")
+    rig = parser.add_mutually_exclusive_group(required=True)
+    rig.add_argument("--rig", type=Path, metavar="RIG.json", help="camera rig JSON")
+    rig.add_argument("--rig-preset", choices=RIG_PRESETS,
+                     help="rig computed from the model's bounds, facing the workface (step K+1)")
+    parser.add_argument("--lighting", choices=LIGHTING, default="noon")
+    parser.add_argument("--occluders", type=int, default=0, metavar="N",
+                        help="objects placed in front of the workface (default 0)")
+    parser.add_argument("--seed", type=int, default=0, metavar="S", help="seed placing the occluders")
+    parser.add_argument("--preset", choices=RENDER_PRESETS, default="test",
+                        help="camera and render preset (default test: 640x480, 8 samples)")
+    parser.add_argument("--samples", type=int, help="Cycles samples (overrides the preset)")
+    parser.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=None,
+                        help="denoise with OpenImageDenoise when available (default: the preset's)")
+    parser.add_argument("--depth", action="store_true", help="also write the depth pass (truth/*.depth.npy)")
+    parser.add_argument("--workers", type=int, default=2, help="parallel render processes, at most 2 (default 2)")
+    parser.add_argument("--no-cache", action="store_true", help="render even if cached, and keep nothing")
+    parser.add_argument("--cache-dir", type=Path, help="render cache (default $WORKFACE_RENDER_CACHE or "
+                                                        "~/.cache/workface/renders)")
+    parser.add_argument("--blender", action="store_true",
+                        help="render with the `blender` binary on PATH instead of the bpy module")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="PHOTO_DIR")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from workface.addon.simulator import render_site
+    from workface.cli._progress import ProgressBar
+    from workface.core.rigs import read_rig, rig_preset, workface_bbox, write_rig
+    from workface.errors import WorkfaceError
+    from workface.ifc_tools.elements import load_elements
+
+    if args.occluders < 0:
+        raise WorkfaceError("--occluders must be 0 or more")
+    if not 1 <= args.workers <= 2:
+        raise WorkfaceError("--workers must be 1 or 2")
+    with ProgressBar("reading model") as progress:
+        elements = load_elements(args.model, progress=progress)
+    if args.rig is not None:
+        rig = read_rig(args.rig)
+    else:
+        shaped = [e for e in elements if e.has_geometry]
+        boxes = np.array([e.bbox for e in shaped]).reshape(-1, 2, 3)
+        steps = np.array([-1 if e.step is None else e.step for e in shaped])
+        rig = rig_preset(args.rig_preset, elements.bbox, workface_bbox(boxes, steps, args.built_through))
+    cameras = rig.cameras(args.preset)
+    with ProgressBar("simulate") as progress:
+        out_dir = render_site(args.model, args.built_through, cameras, args.output, lighting=args.lighting,
+                              occluders=args.occluders, seed=args.seed, preset=args.preset, samples=args.samples,
+                              denoise=args.denoise, depth=args.depth, workers=args.workers,
+                              cache_dir=args.cache_dir, use_cache=not args.no_cache,
+                              runtime="blender" if args.blender else None, elements=elements, progress=progress)
+    write_rig(rig, out_dir / "rig.json")
+    print(f"{len(cameras)} photos of {args.model.name} built through step {args.built_through} in {out_dir}")
+    return 0
