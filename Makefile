@@ -27,11 +27,18 @@ $(STAMP): pyproject.toml constraints.txt
 	$(VPY) -m pip install -q -c constraints.txt -e ".[test]"
 	touch $(STAMP)
 
+DEMO_PHOTOS := sample_models/photos/foundation_built_through_23
+DEMO_OUT ?= demo-output
+
 demo: setup
-	$(VPY) -m workface.cli.demo
+	blender -b --factory-startup --python-exit-code 1 --python addon/batch.py -- \
+		sample_models/foundation.ifc --photos $(DEMO_PHOTOS) --expect-step 24 -o $(DEMO_OUT)
 
 test: setup
 	$(VPY) -m pytest
 
 bench: setup
 	$(VPY) bench/run_all.py
+
+addon: setup
+	$(VPY) addon/build_extension.py

@@ -1,0 +1,109 @@
+"""The evaluation: Table 2 rows, scoring against the rendered step, and the quick grid end to end."""
+
+import json
+
+import numpy as np
+import pytest
+
+from workface.cli import main
+from workface.core.detection import detect_progress
+from workface.core.synthetic_cloud import synthesize_cloud
+from workface.evaluation import grid
+from workface.evaluation.capture import case_cameras, work_face
+from workface.evaluation.scoring import material_class, score_case
+from workface.evaluation.table import ROW_KEYS, aggregate, margins
+from workface.ifc_tools.elements import load_elements
+from workface.jobs.detect import planned_elements
+
+
+@pytest.fixture(scope="module")
+def foundation(sample_dir):
+    return planned_elements(load_elements(sample_dir / "foundation.ifc"))
+
+
+def test_the_grid_has_the_papers_reconstruction_counts():
+    assert len(grid.simulation_cases()) == 57
+    counts = {setting: sum(c.setting == setting for c in grid.physical_cases())
+              for setting in ("physical morning", "physical noon", "physical evening")}
+    assert counts == {"physical morning": 8, "physical noon": 18, "physical evening": 8}
+    assert any(c.built_through == 23 for c in grid.occluded_cases())
+    keys = [case.key for case in grid.full_grid()]
+    assert len(keys) == len(set(keys))
+
+
+def test_material_names_fall_into_the_papers_columns():
+    assert material_class("Standard brick") == "brick"
+    assert material_class("CMU") == "cmu"
+    assert material_class("Concrete (Nominal)") == "other"
+
+
+def test_the_camera_group_faces_the_work_face_of_the_next_step(foundation):
+    case = grid.EvaluationCase("simulation", "foundation", 23, preset="test")
+    cameras = case_cameras(case, foundation)
+    face = work_face(foundation, 23)
+    assert {element.step for element in face} == {23, 24}
+    points = np.concatenate([element.vertices for element in face])
+    for camera in cameras:
+        pixels, depth = camera.project(points)
+        seen = camera.in_image(pixels) & (depth > 0)
+        assert seen.mean() > 0.9
+
+
+def test_a_step_found_too_early_is_mistaken_and_counts_the_brick_difference(foundation):
+    built_through = 23
+    case = grid.EvaluationCase("simulation", "foundation", built_through, preset="test")
+    cameras = case_cameras(case, foundation)
+    board = detect_progress(foundation, cameras, synthesize_cloud(foundation, cameras, built_through).points)
+    materials = {element.id: element.material for element in foundation}
+
+    right = score_case(board, materials, built_through)
+    assert not right.mistaken
+    assert min(right.current_p) > 0.25
+    assert right.not_selected == {"brick": 0, "cmu": 0}
+
+    # Scored as if only step 19 were built: detection's step 24 (7 bricks) is then a mistake
+    # against step 20 (8 bricks), one brick not selected.
+    wrong = score_case(board, materials, 19)
+    assert wrong.mistaken
+    assert wrong.not_selected["brick"] == 1
+
+
+def _record(setting, model, current_p, mistaken, bricks=0):
+    return {"case": {"setting": setting, "model": model},
+            "score": {"current_p": current_p, "present_p": current_p, "absent_p": [0.0, 0.1],
+                      "mistaken": mistaken, "not_selected": {"brick": bricks, "cmu": 0}},
+            "seconds": {"render": 1.0, "reconstruct": 2.0, "detect": 0.5}}
+
+
+def test_rows_aggregate_cases_in_the_documented_schema_beside_the_paper():
+    rows = aggregate([_record("simulation", "foundation", [0.5, 1.0], False),
+                      _record("simulation", "foundation", [0.3], True, bricks=1),
+                      _record("quick", "cmu_corner", [0.9], False)])
+    simulation, quick = rows
+    assert set(ROW_KEYS) <= set(simulation)
+    assert (simulation["reconstructions"], simulation["min_p"], simulation["max_p"]) == (2, 0.3, 1.0)
+    assert simulation["avg_p"] == pytest.approx(0.6)
+    assert (simulation["mistaken_steps"], simulation["bricks_not_selected"]) == (1, 1)
+    assert simulation["seconds"] == 7.0
+    assert simulation["paper"]["reconstructions"] == 57
+    assert quick["paper"] is None
+
+
+def test_margins_report_both_distributions_against_the_threshold():
+    margin = margins([_record("quick", "cmu_corner", [0.6, 0.9], False)], threshold=0.25)
+    assert margin["current_step_margin"] == pytest.approx(0.35)
+    assert margin["absent_margin"] == pytest.approx(0.15)
+    assert margin["absent_above_threshold"] == 0
+
+
+@pytest.mark.slow
+def test_quick_grid_detects_every_step_and_writes_the_results_file(tmp_path):
+    output = tmp_path / "docs"
+    status = main(["evaluate", "--quick", "--work", str(tmp_path / "work"), "-o", str(output)])
+    rows = json.loads((output / "evaluation.json").read_text())
+    assert status == 0
+    assert [row["mistaken_steps"] for row in rows] == [0]
+    assert rows[0]["reconstructions"] == 3
+    assert set(ROW_KEYS) <= set(rows[0])
+    assert rows[0]["min_p"] > 0.25
+    assert (output / "evaluation.md").read_text().startswith("# Workface evaluation")

@@ -1,0 +1,102 @@
+"""``workface evaluate``: reproduce the paper's Table 2 with Workface's own pipeline."""
+
+import shutil
+from pathlib import Path
+
+from workface.errors import WorkfaceError
+
+GRIDS = ("full", "simulation", "lighting", "physical", "occluded")
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "evaluate", help="run the evaluation grid (simulator → reconstruct → detect) and write Table 2",
+        description="Render the sample models at plan steps, reconstruct, detect and score each case "
+                    "against the rendered step; write evaluation.json and evaluation.md.")
+    parser.add_argument("--quick", action="store_true",
+                        help="the CI grid: cmu_corner at 3 steps with the test preset; exits 1 on a mistaken step")
+    parser.add_argument("--grid", choices=GRIDS, action="append",
+                        help="rows to run; repeat for several (default: full)")
+    parser.add_argument("--preset", default="sim-2048", help="camera preset of the foundation rows (default: sim-2048)")
+    parser.add_argument("--subset", type=int, metavar="N",
+                        help="run at most N cases of each setting, spread over its steps (the full grid takes hours)")
+    parser.add_argument("--work", type=Path, default=Path("evaluation-work"),
+                        help="folder for photos, reports and per-case results; a re-run resumes from it")
+    parser.add_argument("--workers", type=int, default=1, help="cases run in parallel (default: 1)")
+    parser.add_argument("-o", "--output", type=Path, default=Path("docs"),
+                        help="folder for evaluation.json, evaluation.md and figures (default: docs)")
+    parser.set_defaults(func=run)
+
+
+def _cases(args):
+    from workface.evaluation import grid
+
+    if args.quick:
+        return grid.quick_grid()
+    choose = {"full": grid.full_grid, "simulation": grid.simulation_cases, "lighting": grid.lighting_cases,
+              "occluded": grid.occluded_cases, "physical": lambda preset: grid.physical_cases()}
+    cases = [case for name in args.grid or ["full"] for case in choose[name](args.preset)]
+    if args.subset is not None:
+        if args.subset < 1:
+            raise WorkfaceError("--subset must be at least 1")
+        cases = grid.subset(cases, args.subset)
+    return cases
+
+
+def _model_paths() -> dict[str, Path]:
+    from workface.sample_models import SAMPLE_DIR
+
+    paths = {"foundation": SAMPLE_DIR / "foundation.ifc", "cmu_corner": SAMPLE_DIR / "cmu_corner.ifc"}
+    missing = [str(path) for path in paths.values() if not path.exists()]
+    if missing:
+        raise WorkfaceError(f"sample models missing: {', '.join(missing)} (make them with `workface sample`)")
+    return paths
+
+
+def run(args) -> int:
+    import sys
+    import time
+
+    from workface.cli._progress import ProgressBar
+    from workface.core.detection import DetectionParameters
+    from workface.evaluation import table
+    from workface.evaluation.runner import run_grid
+
+    if args.workers < 1:
+        raise WorkfaceError("--workers must be at least 1")
+    cases = _cases(args)
+    started = time.perf_counter()
+    with ProgressBar("evaluate") as progress:
+        results = run_grid(cases, _model_paths(), args.work, workers=args.workers, progress=progress)
+    wall_seconds = time.perf_counter() - started
+    rows = table.aggregate(results)
+    threshold = DetectionParameters().threshold
+    margin = table.margins(results, threshold)
+    output = args.output
+    figures = [table.plot_distributions(results, threshold, output / "evaluation-p-histogram.png").name]
+    failure = _copy_failure_board(results, args.work, output)
+    if failure is not None:
+        figures.append(failure)
+    command = "workface evaluate " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else "workface evaluate"
+    stage_seconds = sum(sum(r["seconds"].values()) for r in results)
+    table.write_json(output / "evaluation.json", rows)
+    markdown = table.markdown(rows, margin, stage_seconds, figures, command)
+    (output / "evaluation.md").write_text(markdown)
+    print(markdown)
+    mistaken = sum(row["mistaken_steps"] for row in rows if row["setting"] != "sim. occluded")
+    print(f"{len(results)} reconstructions, {mistaken} mistaken steps without occlusion, "
+          f"{wall_seconds:.0f} s wall time", file=sys.stderr)
+    return 1 if mistaken else 0
+
+
+def _copy_failure_board(results, work: Path, output: Path) -> str | None:
+    """Copy the progress board of the paper's failure case (step 23 occluded), if it ran."""
+    for result in results:
+        case = result["case"]
+        if case["occluders"] and case["built_through"] == 23:
+            board = Path(work) / result["report_dir"] / "board.png"
+            if board.exists():
+                target = output / "evaluation-occluded-step23-board.png"
+                shutil.copyfile(board, target)
+                return target.name
+    return None

@@ -1,0 +1,91 @@
+"""Running the evaluation grid: render, reconstruct, detect and score each case, resumably.
+
+Each case's record is written to ``<work>/results/<key>.json`` when the case finishes, so an
+interrupted run resumes where it stopped. Cases run in parallel worker processes. The
+simulator's render cache makes re-runs of the same photos free.
+
+Only the simulator sees ``built_through``: the reconstruction and the detection get the photos
+and their cameras, and the case's truth is used afterwards, to score.
+"""
+
+import json
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from workface.core.progress import ProgressCallback, report
+from workface.evaluation.grid import EvaluationCase
+from workface.evaluation.table import write_json
+
+
+def result_path(work_dir: Path, case: EvaluationCase) -> Path:
+    return Path(work_dir) / "results" / f"{case.key}.json"
+
+
+def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
+    """Render, reconstruct, detect and score one case; write and return its record.
+
+    Returns
+    -------
+    dict with ``case``, ``key``, ``score`` (see :class:`scoring.CaseScore`), ``seconds`` per
+    stage and ``report_dir``.
+    """
+    from workface.addon.simulator import render_site
+    from workface.evaluation.capture import case_cameras
+    from workface.evaluation.scoring import score_case
+    from workface.ifc_tools.elements import load_elements
+    from workface.jobs.detect import planned_elements, run_detection
+    from workface.jobs.reconstruct import reconstruct
+
+    case_dir = Path(work_dir) / "cases" / case.key
+    elements = planned_elements(load_elements(model_path))
+    seconds = {}
+
+    started = time.perf_counter()
+    photo_dir = render_site(model_path, case.built_through, case_cameras(case, elements), case_dir / "photos",
+                            lighting=case.lighting, occluders=case.occluders, seed=case.seed, preset=case.preset)
+    seconds["render"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    known_poses = case.rig != "tripod12"
+    cloud, cameras = reconstruct(photo_dir, cameras=photo_dir / "cameras.json" if known_poses else None,
+                                 dense="sgbm", quality="low" if known_poses else "high")
+    seconds["reconstruct"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    result = run_detection(model_path, cloud, cameras, case_dir / "report")
+    seconds["detect"] = time.perf_counter() - started
+
+    materials = {element.id: element.material for element in elements}
+    record = {
+        "case": case.to_dict(),
+        "key": case.key,
+        "score": score_case(result.board, materials, case.built_through).to_dict(),
+        "seconds": seconds,
+        "report_dir": str((case_dir / "report").relative_to(work_dir)),
+    }
+    write_json(result_path(work_dir, case), record)
+    return record
+
+
+def run_grid(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,
+             workers: int = 1, progress: ProgressCallback | None = None) -> list[dict]:
+    """Run every case not already finished in ``work_dir``; return all records in grid order."""
+    work_dir = Path(work_dir)
+    pending = [case for case in cases if not result_path(work_dir, case).exists()]
+    done = len(cases) - len(pending)
+    report(progress, done / max(len(cases), 1), f"{done} of {len(cases)} cases done")
+    if workers <= 1:
+        for case in pending:
+            run_case(case, model_paths[case.model], work_dir)
+            done += 1
+            report(progress, done / len(cases), f"{case.key}")
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(run_case, case, model_paths[case.model], work_dir): case for case in pending}
+            for future in as_completed(futures):
+                future.result()
+                done += 1
+                report(progress, done / len(cases), futures[future].key)
+    return [json.loads(result_path(work_dir, case).read_text()) for case in cases]

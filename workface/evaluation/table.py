@@ -1,0 +1,173 @@
+"""Table 2 for Workface: aggregate case results into rows, beside the paper's numbers.
+
+Writes ``evaluation.json`` (the rows, in the documented schema) and ``evaluation.md`` (the
+table, the P distributions and the margin to the threshold, and the timings).
+"""
+
+import json
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+#: The paper's Table 2: reconstructions, min / avg / max P, mistaken steps, bricks and CMUs
+#: not selected.
+PAPER_TABLE2 = {
+    "morning": (8, 0.429, 0.744, 0.995, 0, 0, 0),
+    "afternoon": (18, 0.502, 0.830, 1.0, 0, 0, 0),
+    "evening": (8, 0.497, 0.702, 0.881, 0, 0, 0),
+    "simulation": (57, 0.289, 0.831, 1.0, 0, 0, 0),
+    "sim. occluded": (2, 0.0, 0.585, 1.0, 2, 1, 0),
+}
+
+#: Which paper row a Workface setting reproduces.
+PAPER_ROW_OF_SETTING = {
+    "physical morning": "morning",
+    "physical noon": "afternoon",
+    "physical evening": "evening",
+    "simulation": "simulation",
+    "sim. occluded": "sim. occluded",
+}
+
+STAGES = ("render", "reconstruct", "detect")
+ROW_KEYS = ("setting", "model", "reconstructions", "min_p", "avg_p", "max_p", "mistaken_steps",
+            "bricks_not_selected", "cmus_not_selected", "seconds")
+
+
+def paper_row(setting: str) -> dict | None:
+    """The paper's row for ``setting`` as a dict with the row keys, or None."""
+    name = PAPER_ROW_OF_SETTING.get(setting)
+    if name is None:
+        return None
+    values = dict(zip(ROW_KEYS[2:9], PAPER_TABLE2[name]))
+    return {"setting": name, **values}
+
+
+def aggregate(results: Sequence[dict]) -> list[dict]:
+    """One row per (setting, model) over the case results, in first-seen order.
+
+    Parameters
+    ----------
+    results : sequence of dict
+        Case records with ``case``, ``score`` and ``seconds`` (see ``runner.run_case``).
+    """
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for result in results:
+        groups.setdefault((result["case"]["setting"], result["case"]["model"]), []).append(result)
+    return [_row(setting, model, group) for (setting, model), group in groups.items()]
+
+
+def _row(setting: str, model: str, group: list[dict]) -> dict:
+    current_p = np.array([p for r in group for p in r["score"]["current_p"]], dtype=np.float64)
+    seconds = {stage: float(sum(r["seconds"].get(stage, 0.0) for r in group)) for stage in STAGES}
+    row = {
+        "setting": setting,
+        "model": model,
+        "reconstructions": len(group),
+        "min_p": _rounded(current_p.min()) if current_p.size else None,
+        "avg_p": _rounded(current_p.mean()) if current_p.size else None,
+        "max_p": _rounded(current_p.max()) if current_p.size else None,
+        "mistaken_steps": sum(bool(r["score"]["mistaken"]) for r in group),
+        "bricks_not_selected": sum(r["score"]["not_selected"].get("brick", 0) for r in group),
+        "cmus_not_selected": sum(r["score"]["not_selected"].get("cmu", 0) for r in group),
+        "seconds": round(sum(seconds.values()), 1),
+        "seconds_by_stage": {stage: round(value, 1) for stage, value in seconds.items()},
+        "paper": paper_row(setting),
+    }
+    return row
+
+
+def _rounded(value: float) -> float:
+    return round(float(value), 3)
+
+
+def margins(results: Sequence[dict], threshold: float) -> dict:
+    """The distributions of P for built and not-built elements, and their margins to the threshold."""
+    present = np.array([p for r in results for p in r["score"]["present_p"]], dtype=np.float64)
+    absent = np.array([p for r in results for p in r["score"]["absent_p"]], dtype=np.float64)
+    current = np.array([p for r in results for p in r["score"]["current_p"]], dtype=np.float64)
+    return {
+        "threshold": threshold,
+        "current_step_min_p": _rounded(current.min()) if current.size else None,
+        "current_step_margin": _rounded(current.min() - threshold) if current.size else None,
+        "absent_max_p": _rounded(absent.max()) if absent.size else None,
+        "absent_margin": _rounded(threshold - absent.max()) if absent.size else None,
+        "present_below_threshold": int((present < threshold).sum()),
+        "present_count": int(present.size),
+        "absent_above_threshold": int((absent >= threshold).sum()),
+        "absent_count": int(absent.size),
+    }
+
+
+def write_json(path: Path, payload) -> Path:
+    """Write ``payload`` as indented JSON, atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, staged = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as stream:
+        json.dump(payload, stream, indent=2)
+        stream.write("\n")
+    os.replace(staged, path)
+    return path
+
+
+def plot_distributions(results: Sequence[dict], threshold: float, path: Path) -> Path:
+    """Histogram of P for built (present) and not-built (absent) elements, with the threshold."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    present = [p for r in results for p in r["score"]["present_p"]]
+    absent = [p for r in results for p in r["score"]["absent_p"]]
+    figure, axes = plt.subplots(figsize=(6.4, 3.6), dpi=120)
+    bins = np.linspace(0.0, 1.0, 41)
+    axes.hist(present, bins=bins, alpha=0.7, color="#2e9e44", label=f"built ({len(present)})")
+    axes.hist(absent, bins=bins, alpha=0.7, color="#c8312b", label=f"not built ({len(absent)})")
+    axes.axvline(threshold, color="black", linestyle="--", label=f"threshold {threshold}")
+    axes.set_xlabel("P = O / (O + E) at the element's own step")
+    axes.set_ylabel("elements")
+    axes.set_yscale("log")
+    axes.legend()
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path)
+    plt.close(figure)
+    return path
+
+
+def markdown(rows: Sequence[dict], margin: dict, total_seconds: float, figures: Sequence[str],
+             command: str) -> str:
+    """The evaluation report as Markdown."""
+    lines = ["# Workface evaluation: Table 2 reproduced", "",
+             f"Made with `{command}` (total {total_seconds / 60:.1f} min).", "",
+             "| setting | model | # rec. | min P | avg P | max P | mistaken steps | bricks not sel. "
+             "| CMUs not sel. | s (render / reconstruct / detect) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        stages = " / ".join(f"{row['seconds_by_stage'][s]:.0f}" for s in STAGES)
+        lines.append(_table_line(row, "Workface", stages))
+        if row["paper"] is not None:
+            lines.append(_table_line(row["paper"] | {"model": "paper"}, "paper", ""))
+    lines += ["", "## Margin to the threshold", "",
+              f"- current-step elements: min P {margin['current_step_min_p']} "
+              f"(margin {margin['current_step_margin']} above {margin['threshold']})",
+              f"- elements not yet built: max P {margin['absent_max_p']} "
+              f"(margin {margin['absent_margin']} below the threshold)",
+              f"- built elements below the threshold: {margin['present_below_threshold']} "
+              f"of {margin['present_count']}; not-built elements at or above it: "
+              f"{margin['absent_above_threshold']} of {margin['absent_count']}", ""]
+    lines += [f"![{Path(figure).stem}]({figure})" for figure in figures]
+    return "\n".join(lines) + "\n"
+
+
+def _table_line(row: dict, source: str, stages: str) -> str:
+    def number(value):
+        return "–" if value is None else f"{value:g}"
+
+    setting = row["setting"] if source == "Workface" else f"*paper: {row['setting']}*"
+    return (f"| {setting} | {row['model']} | {row['reconstructions']} | {number(row['min_p'])} "
+            f"| {number(row['avg_p'])} | {number(row['max_p'])} | {row['mistaken_steps']} "
+            f"| {row['bricks_not_selected']} | {row['cmus_not_selected']} | {stages} |")
