@@ -22,12 +22,12 @@ Workface cameras JSON::
 
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import pycolmap
 
+from workface.core.atomic_files import write_json_atomic
 from workface.core.camera import Camera
 from workface.errors import WorkfaceError
 
@@ -133,17 +133,7 @@ def cameras_to_json(cameras: list[Camera]) -> dict:
 
 def write_cameras_json(cameras: list[Camera], path: str | os.PathLike) -> Path:
     """Write ``cameras`` as Workface cameras JSON, atomically; returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(descriptor, "w") as stream:
-            json.dump(cameras_to_json(cameras), stream, indent=1)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    return write_json_atomic(path, cameras_to_json(cameras))
 
 
 def _read_reconstruction(folder: Path) -> pycolmap.Reconstruction:

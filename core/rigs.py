@@ -22,12 +22,12 @@ All coordinates are world (BIM) metres, Z up.
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from workface.core.atomic_files import write_json_atomic
 from workface.core.camera import Camera, cam_from_world_look_at, camera_preset
 from workface.errors import WorkfaceError
 
@@ -119,17 +119,7 @@ def read_rig(path: str | os.PathLike) -> Rig:
 
 def write_rig(rig: Rig, path: str | os.PathLike) -> Path:
     """Write ``rig`` as JSON, atomically; returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(descriptor, "w") as stream:
-            json.dump(rig.to_json(), stream, indent=1)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    return write_json_atomic(path, rig.to_json())
 
 
 def around(center: np.ndarray, radius: float, height: float, count: int = 8, target: np.ndarray | None = None,

@@ -8,13 +8,13 @@ written into a model once all of it is valid, so a bad file never leaves a half-
 import csv
 import io
 import os
-import tempfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import ifcopenshell
 
+from workface.core.atomic_files import write_text_atomic
 from workface.errors import WorkfaceError
 from workface.ifc_tools.elements import physical_elements
 from workface.ifc_tools.materials import material_name
@@ -146,25 +146,6 @@ def apply_plan(model: ifcopenshell.file, steps: Mapping[str, int]) -> list[ifcop
     untagged = [element for element in physical_elements(model) if element.GlobalId not in steps]
     clear_step(model, untagged)
     return untagged
-
-
-def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` through a temporary file in the same folder and ``os.replace``."""
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise WorkfaceError(f"{path}: folder {folder} does not exist")
-    fd, staged = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as stream:
-            stream.write(text)
-        os.chmod(staged, 0o644)
-        os.replace(staged, path)
-    except BaseException:
-        if os.path.exists(staged):
-            os.unlink(staged)
-        raise
-    return path
 
 
 def _step(text: str, where: str) -> int:

@@ -35,6 +35,7 @@ from workface.addon.simulator.scene_spec import build_scene_spec, save_scene_spe
 from workface.addon.simulator.truth import depth_path, write_mask, write_truth
 from workface.addon.simulator.workers import (MAX_WORKERS, default_runtime, run_jobs, runtime_name,
                                               threads_per_worker)
+from workface.core.atomic_files import staged_path
 from workface.core.blender_frames import blender_from_camera
 from workface.core.camera import Camera
 from workface.core.camera_io import cameras_to_json, write_cameras_json
@@ -220,9 +221,8 @@ def _publish(out_dir: Path, cameras, keys, cache: RenderCache, depth: bool) -> N
 
 
 def _copy_atomic(source: Path, destination: Path) -> None:
-    temporary = destination.with_name(f".{destination.name}.partial")
-    shutil.copyfile(source, temporary)
-    os.replace(temporary, destination)
+    with staged_path(destination) as staged:
+        shutil.copyfile(source, staged)
 
 
 __all__ = ["render_site"]

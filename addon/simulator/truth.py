@@ -16,11 +16,12 @@ float32`` NPY, metres along the optical axis, ``inf`` where the ray hit nothing.
 
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from workface.core.atomic_files import staged_path, write_json_atomic
 
 TRUTH_FILE = "truth.json"
 TRUTH_FOLDER = "truth"
@@ -56,10 +57,9 @@ def write_mask(photo_dir: Path, image_name: str, mask: np.ndarray) -> Path:
     """Write an ``(h, w) uint16`` mask as a 16-bit PNG, atomically."""
     path = mask_path(photo_dir, image_name)
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.stem}.partial.png")
-    if not cv2.imwrite(str(temporary), np.asarray(mask, np.uint16)):
-        raise OSError(f"cannot write {temporary}")
-    os.replace(temporary, path)
+    with staged_path(path) as staged:
+        if not cv2.imwrite(str(staged), np.asarray(mask, np.uint16)):
+            raise OSError(f"cannot write {path}")
     return path
 
 
@@ -72,9 +72,4 @@ def write_truth(photo_dir: Path, image_names: list[str], objects: dict, depth: b
         "masks": {name: mask_path(Path(""), name).as_posix() for name in image_names},
         "depth": {name: depth_path(Path(""), name).as_posix() for name in image_names} if depth else None,
     }
-    path = photo_dir / TRUTH_FILE
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", dir=photo_dir)
-    with os.fdopen(descriptor, "w") as stream:
-        json.dump(document, stream, indent=1)
-    os.replace(temporary, path)
-    return path
+    return write_json_atomic(photo_dir / TRUTH_FILE, document)

@@ -12,7 +12,6 @@ temporary name and renamed, so a killed worker leaves no partial output.
 """
 
 import json
-import os
 import runpy
 import sys
 from pathlib import Path
@@ -87,17 +86,19 @@ def _denoiser_available() -> bool:
 
 
 def _save_render(result, scene, path: Path) -> None:
-    temporary = path.with_name(f".{path.stem}.partial{path.suffix}")
-    result.save_render(str(temporary), scene=scene)
-    os.replace(temporary, path)
+    from workface.core.atomic_files import staged_path
+
+    with staged_path(path) as staged:
+        result.save_render(str(staged), scene=scene)
 
 
 def _save_npy(array, path: Path) -> None:
     import numpy as np
 
-    temporary = path.with_name(f".{path.name}.partial.npy")
-    np.save(temporary, array)
-    os.replace(temporary, path)
+    from workface.core.atomic_files import staged_path
+
+    with staged_path(path) as staged:
+        np.save(staged, array)
 
 
 def main(argv: list[str]) -> int:

@@ -4,13 +4,12 @@ Writes ``evaluation.json`` (the rows, in the documented schema) and ``evaluation
 table, the P distributions and the margin to the threshold, and the timings).
 """
 
-import json
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
+from workface.core.atomic_files import write_json_atomic
 
 #: The paper's Table 2: reconstructions, min / avg / max P, mistaken steps, bricks and CMUs
 #: not selected.
@@ -103,14 +102,7 @@ def margins(results: Sequence[dict], threshold: float) -> dict:
 
 def write_json(path: Path, payload) -> Path:
     """Write ``payload`` as indented JSON, atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, staged = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as stream:
-        json.dump(payload, stream, indent=2)
-        stream.write("\n")
-    os.replace(staged, path)
-    return path
+    return write_json_atomic(path, payload, indent=2)
 
 
 def plot_distributions(results: Sequence[dict], threshold: float, path: Path) -> Path:
