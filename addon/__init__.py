@@ -1,1 +1,73 @@
-"""Workface's Blender add-on: the only package that imports bpy."""
+"""Workface's Blender add-on: the only package that imports bpy.
+
+It stays thin, the way Bonsai keeps its core apart from its operators: operators gather input
+from the UI, call plain functions of ``workface.ifc_tools``, ``workface.core`` and
+``workface.jobs`` (tested without Blender), and show the result. Runs as a legacy add-on on
+Blender 3.4+ (``bl_info``) and as an extension on 4.2+ (``blender_manifest.toml``).
+
+Importing the package does not import bpy, so ``workface.addon.simulator`` and the batch script
+can be found without it; ``register`` pulls in the Blender modules.
+
+On Blender 3.4 to 4.1 (e.g. Debian's ``blender``), link this folder into the add-ons folder under
+a name of its own (``workface`` would hide the package) and enable "Workface"::
+
+    ln -s "$PWD/addon" ~/.config/blender/3.4/scripts/addons/workface_addon
+
+Loaded that way by a Blender whose Python has no Workface, it adds the checkout's ``.venv``
+(or ``$WORKFACE_VENV``) through ``site_bootstrap.py`` first.
+"""
+
+import runpy
+from pathlib import Path
+
+try:
+    import workface  # noqa: F401
+except ImportError:
+    runpy.run_path(str(Path(__file__).resolve().with_name("site_bootstrap.py")), run_name="<run_path>")
+
+bl_info = {
+    "name": "Workface",
+    "author": "Workface contributors",
+    "version": (0, 1, 0),
+    "blender": (3, 4, 0),
+    "location": "3D View > Sidebar > Workface",
+    "description": "Tag IFC elements with plan steps, import site photos, detect progress, colour the model by it",
+    "doc_url": "",
+    "category": "Import-Export",
+}
+
+
+def _modules():
+    from . import (
+        model_session,
+        operators_detect,
+        operators_model,
+        operators_photos,
+        operators_plan,
+        panels,
+        properties,
+    )
+
+    return properties, model_session, (operators_model, operators_plan, operators_photos, operators_detect, panels)
+
+
+def register():
+    properties, model_session, class_modules = _modules()
+    import bpy
+
+    properties.register()
+    for module in class_modules:
+        for cls in module.CLASSES:
+            bpy.utils.register_class(cls)
+    model_session.register()
+
+
+def unregister():
+    properties, model_session, class_modules = _modules()
+    import bpy
+
+    model_session.unregister()
+    for module in reversed(class_modules):
+        for cls in reversed(module.CLASSES):
+            bpy.utils.unregister_class(cls)
+    properties.unregister()

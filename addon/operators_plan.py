@@ -1,0 +1,161 @@
+"""Plan panel operators: tag selected elements, select a step, colour, derive and write the plan."""
+
+import bpy
+from bpy.props import EnumProperty, IntProperty
+
+from workface.errors import WorkfaceError
+
+from . import coloring, model_session, plan_derivation, tagging
+from .properties import PLAN_SOURCES
+
+
+def _path_or_none(path: str) -> str | None:
+    return bpy.path.abspath(path) if path else None
+
+
+def _selected_elements(context) -> list:
+    elements = set(model_session.element_objects(context.scene))
+    return [obj for obj in context.selected_objects if obj in elements]
+
+
+class WORKFACE_OT_set_step(bpy.types.Operator):
+    """Tag the selected elements with the step (or with the step after the highest in use)"""
+
+    bl_idname = "workface.set_step"
+    bl_label = "Set Step"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        props = context.scene.workface
+        try:
+            objects = _selected_elements(context)
+            step = tagging.next_step(model_session.element_objects(context.scene)) if props.use_next_step else props.step_value
+            tagging.set_step(context.scene, objects, step)
+        except WorkfaceError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{len(objects)} elements tagged with step {step}")
+        return {"FINISHED"}
+
+
+class WORKFACE_OT_set_material(bpy.types.Operator):
+    """Associate the selected elements with the chosen IFC material (or the new name, if one is typed)"""
+
+    bl_idname = "workface.set_material"
+    bl_label = "Set Material"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        props = context.scene.workface
+        name = props.new_material.strip() or props.material_choice
+        try:
+            objects = _selected_elements(context)
+            tagging.set_material(context.scene, objects, name)
+        except WorkfaceError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        props.new_material = ""
+        self.report({"INFO"}, f"{len(objects)} elements are now {name}")
+        return {"FINISHED"}
+
+
+class WORKFACE_OT_select_step(bpy.types.Operator):
+    """Select the elements of a plan step"""
+
+    bl_idname = "workface.select_step"
+    bl_label = "Select Step"
+    bl_options = {"REGISTER", "UNDO"}
+
+    step: IntProperty(name="Step", min=0, description="0 selects the untagged elements")
+
+    def execute(self, context):
+        members = set(tagging.objects_of_step(context.scene, self.step))
+        for obj in context.view_layer.objects:
+            obj.select_set(obj in members)
+        if members:
+            context.view_layer.objects.active = next(iter(members))
+        self.report({"INFO"}, f"{len(members)} elements in step {self.step}")
+        return {"FINISHED"}
+
+
+class WORKFACE_OT_color_by_step(bpy.types.Operator):
+    """Colour elements by plan step (blue first, red last); untagged ones magenta"""
+
+    bl_idname = "workface.color_by_step"
+    bl_label = "Colour by Step"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        untagged = coloring.color_by_step(model_session.element_objects(context.scene))
+        coloring.use_object_colors(context.scene)
+        if untagged:
+            self.report({"WARNING"}, f"{untagged} elements have no step (magenta)")
+        return {"FINISHED"}
+
+
+class WORKFACE_OT_highlight_untagged(bpy.types.Operator):
+    """Colour untagged elements magenta, tagged ones grey"""
+
+    bl_idname = "workface.highlight_untagged"
+    bl_label = "Highlight Untagged"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        untagged = coloring.highlight_untagged(model_session.element_objects(context.scene))
+        coloring.use_object_colors(context.scene)
+        self.report({"INFO"}, f"{untagged} untagged elements")
+        return {"FINISHED"}
+
+
+class WORKFACE_OT_derive_plan(bpy.types.Operator):
+    """Tag every element with a step derived from the work schedule, an MS Project file or the geometry"""
+
+    bl_idname = "workface.derive_plan"
+    bl_label = "Derive Plan"
+    bl_options = {"REGISTER", "UNDO"}
+
+    source: EnumProperty(name="Source", items=PLAN_SOURCES, default="GEOMETRY")
+
+    def invoke(self, context, event):
+        self.source = context.scene.workface.plan_source
+        return self.execute(context)
+
+    def execute(self, context):
+        scene = context.scene
+        try:
+            props = scene.workface
+            tagged, step_count = plan_derivation.derive_plan(
+                scene, self.source, _path_or_none(props.msproject_path), _path_or_none(props.msproject_map_path)
+            )
+        except WorkfaceError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{tagged} elements tagged in {step_count} steps")
+        return {"FINISHED"}
+
+
+class WORKFACE_OT_write_work_schedule(bpy.types.Operator):
+    """Write the plan into the IFC as an IfcWorkSchedule (one task per step), for Bonsai and other 4D tools"""
+
+    bl_idname = "workface.write_work_schedule"
+    bl_label = "Write Work Schedule"
+
+    def execute(self, context):
+        try:
+            step_count = plan_derivation.write_schedule(context.scene)
+        except WorkfaceError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"work schedule with {step_count} tasks written (save the IFC to keep it)")
+        return {"FINISHED"}
+
+
+CLASSES = (
+    WORKFACE_OT_set_step,
+    WORKFACE_OT_set_material,
+    WORKFACE_OT_select_step,
+    WORKFACE_OT_color_by_step,
+    WORKFACE_OT_highlight_untagged,
+    WORKFACE_OT_derive_plan,
+    WORKFACE_OT_write_work_schedule,
+)

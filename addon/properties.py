@@ -1,0 +1,148 @@
+"""Property groups: per object (the element's tags), per scene (inputs and results of the panels)."""
+
+import bpy
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+
+from . import model_session, step_view
+
+PLAN_SOURCES = (
+    ("WORK_SCHEDULE", "Work schedule", "Steps from the IFC's IfcWorkSchedule (task outputs in sequence)"),
+    ("MS_PROJECT", "MS Project", "Steps from an MS Project XML file and a CSV mapping its tasks to elements"),
+    ("GEOMETRY", "Geometry", "Steps from the geometry: bottom-up courses, supports before what they carry"),
+)
+
+RIG_PRESETS = (
+    ("group4", "Group of 4", "The paper's 4-camera group facing the largest wall face"),
+    ("around8", "Around 8", "8 cameras at 45 degree intervals"),
+    ("tripod12", "Tripod 12", "The paper's 12-image tripod pattern"),
+)
+
+RENDER_PRESETS = (
+    ("test", "Test (640 x 480)", "Small and quick, same field of view as sim-2048"),
+    ("sim-2048", "sim-2048", "The paper's simulated camera: 2048 x 1536, f = 1525.1 px"),
+    ("zed2i", "ZED 2i", "The paper's physical camera: 2208 x 1242, f = 1063.6 px"),
+)
+
+# Blender keeps only a pointer to the strings of dynamic enum items: the list must outlive the call.
+_material_items: list[tuple[str, str, str]] = []
+
+
+def _ifc_material_items(self, context):
+    names = model_session.material_names(context.scene)
+    _material_items[:] = [(name, name, f"IFC material {name}") for name in names] or [
+        ("", "(no materials)", "The IFC has no materials yet: type a new name")
+    ]
+    return _material_items
+
+
+def _update_built_through(self, context):
+    step_view.show_built_through(context.scene, self.built_through if self.use_built_through else None)
+
+
+class WorkfaceObjectProperties(bpy.types.PropertyGroup):
+    """The Workface tags of one element object; the IFC follows these (also after undo)."""
+
+    global_id: StringProperty(name="GlobalId", description="GlobalId of the IFC element this object stands for")
+    ifc_class: StringProperty(name="IFC class")
+    step: IntProperty(name="Step", description="Plan step that places this element; 0 = untagged", min=0)
+    material: StringProperty(name="Material", description="Name of the element's IfcMaterial")
+    probability: FloatProperty(
+        name="Probability", description="Detected P(observed) at the evaluated step; negative = not visible", default=-1.0
+    )
+    detected: BoolProperty(name="Detected")
+    evaluated_step: IntProperty(name="Evaluated step", description="Plan step whose probability is shown; 0 = none")
+
+
+class WorkfaceDeliveryItem(bpy.types.PropertyGroup):
+    """One line of the delivery list: a material and how many elements of it the next step needs."""
+
+    material: StringProperty()
+    count: IntProperty()
+
+
+class WorkfaceDetectionProperties(bpy.types.PropertyGroup):
+    """The method's parameters, with the paper's defaults."""
+
+    voxel_size: FloatProperty(
+        name="Voxel size (δ)", default=0.0254, min=0.001, soft_max=0.2, precision=4, unit="LENGTH",
+        description="Voxel width; the paper used 1 inch",
+    )
+    density: FloatProperty(
+        name="Density (ρ)", default=15500.0, min=100.0, soft_max=100000.0,
+        description="As-planned surface sampling density in points per m²",
+    )
+    threshold: FloatProperty(
+        name="Threshold", default=0.25, min=0.0, max=1.0,
+        description="An element counts as built when occupied / (occupied + empty) exceeds this",
+    )
+    max_distance: FloatProperty(
+        name="Distance", default=4.0, min=0.1, soft_max=50.0, unit="LENGTH",
+        description="Voxels farther than this from a camera count as blocked for that image",
+    )
+
+
+class WorkfaceSceneProperties(bpy.types.PropertyGroup):
+    ifc_path: StringProperty(name="IFC file", subtype="FILE_PATH")
+
+    material_choice: EnumProperty(name="Material", items=_ifc_material_items, description="A material of the IFC")
+    new_material: StringProperty(name="New material", description="Name of a material to add (leave empty to use the chosen one)")
+    step_value: IntProperty(name="Step", default=1, min=1)
+    use_next_step: BoolProperty(name="Next step", description="Tag with the step after the highest step in use")
+
+    use_built_through: BoolProperty(name="Show built through step", update=_update_built_through)
+    built_through: IntProperty(name="Built through", min=0, default=0, update=_update_built_through)
+
+    plan_source: EnumProperty(name="Source", items=PLAN_SOURCES, default="GEOMETRY")
+    msproject_path: StringProperty(name="MS Project XML", subtype="FILE_PATH")
+    msproject_map_path: StringProperty(
+        name="Task mapping", subtype="FILE_PATH", description="CSV with a GlobalId column and a task UID or task name column"
+    )
+
+    photos_dir: StringProperty(name="Photos", subtype="DIR_PATH")
+    cameras_path: StringProperty(
+        name="Cameras", subtype="FILE_PATH", description="COLMAP model folder or Workface cameras JSON; empty = look in the photos folder"
+    )
+    simulate_step: IntProperty(name="Built through", min=0, default=1)
+    rig_preset: EnumProperty(name="Rig", items=RIG_PRESETS, default="group4")
+    render_preset: EnumProperty(name="Camera", items=RENDER_PRESETS, default="test")
+    use_selected_cameras: BoolProperty(name="From selected cameras", description="Render from the selected camera objects instead of a rig")
+    simulate_dir: StringProperty(name="Output", subtype="DIR_PATH")
+
+    detection: PointerProperty(type=WorkfaceDetectionProperties)
+    report_dir: StringProperty(name="Report folder", subtype="DIR_PATH")
+    stage: StringProperty(name="Stage")
+    has_result: BoolProperty()
+    current_step: IntProperty(name="Current step")
+    step_count: IntProperty(name="Steps in plan")
+    deliveries: CollectionProperty(type=WorkfaceDeliveryItem)
+    board_image: StringProperty(name="Progress board image")
+
+
+CLASSES = (
+    WorkfaceObjectProperties,
+    WorkfaceDeliveryItem,
+    WorkfaceDetectionProperties,
+    WorkfaceSceneProperties,
+)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Object.workface = PointerProperty(type=WorkfaceObjectProperties)
+    bpy.types.Scene.workface = PointerProperty(type=WorkfaceSceneProperties)
+
+
+def unregister():
+    del bpy.types.Scene.workface
+    del bpy.types.Object.workface
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
