@@ -1,0 +1,105 @@
+"""Point cloud files: PLY, PCD, XYZ, LAS and LAZ in; atomic PLY (and PCD, XYZ) out."""
+
+import laspy
+import numpy as np
+import open3d as o3d
+import pytest
+
+from workface.core.cloud_io import PointCloud, read_cloud, write_cloud
+from workface.errors import WorkfaceError
+
+
+@pytest.fixture
+def cloud() -> PointCloud:
+    rng = np.random.default_rng(3)
+    normals = rng.normal(size=(200, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    # Far from the origin, as site coordinates are: float32 would lose millimetres here.
+    return PointCloud(rng.uniform(0, 10, (200, 3)) + [512_000.0, 4_300_000.0, 120.0],
+                      rng.uniform(0, 1, (200, 3)), normals)
+
+
+def test_ply_round_trip_keeps_float64_coordinates_colours_and_normals(tmp_path, cloud):
+    path = write_cloud(tmp_path / "cloud.ply", cloud)
+    back = read_cloud(path)
+    np.testing.assert_array_equal(back.points, cloud.points)
+    np.testing.assert_allclose(back.colors, cloud.colors, atol=0.5 / 255 + 1e-9)
+    np.testing.assert_allclose(back.normals, cloud.normals, atol=1e-6)
+
+
+def test_written_ply_is_read_by_open3d_itself(tmp_path, cloud):
+    geometry = o3d.io.read_point_cloud(str(write_cloud(tmp_path / "cloud.ply", cloud)))
+    np.testing.assert_array_equal(np.asarray(geometry.points), cloud.points)
+    assert geometry.has_colors() and geometry.has_normals()
+
+
+@pytest.mark.parametrize("suffix", [".xyz", ".xyzrgb", ".pcd"])
+def test_other_open3d_formats_round_trip(tmp_path, cloud, suffix):
+    near_origin = PointCloud(cloud.points - cloud.points.min(axis=0), cloud.colors)
+    back = read_cloud(write_cloud(tmp_path / f"cloud{suffix}", near_origin))
+    np.testing.assert_allclose(back.points, near_origin.points, atol=1e-5)
+    if suffix != ".xyz":
+        np.testing.assert_allclose(back.colors, near_origin.colors, atol=1 / 255)
+
+
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_las_and_laz_give_scaled_coordinates_and_unit_colours(tmp_path, cloud, suffix):
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.scales = [0.001, 0.001, 0.001]
+    header.offsets = cloud.points.min(axis=0).round()
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = cloud.points.T
+    red, green, blue = (cloud.colors * 65535).astype(np.uint16).T
+    las.red, las.green, las.blue = red, green, blue
+    las.write(str(tmp_path / f"cloud{suffix}"))
+
+    back = read_cloud(tmp_path / f"cloud{suffix}")
+    np.testing.assert_allclose(back.points, cloud.points, atol=0.0006)
+    np.testing.assert_allclose(back.colors, cloud.colors, atol=1 / 65535 + 1e-9)
+
+
+def test_transform_moves_points_and_only_rotates_normals(tmp_path, cloud):
+    angle = np.pi / 3
+    rotation = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+    transform = np.eye(4)
+    transform[:3, :3] = 2.0 * rotation
+    transform[:3, 3] = [1.0, -2.0, 3.0]
+    back = read_cloud(write_cloud(tmp_path / "cloud.ply", cloud), transform=transform)
+    np.testing.assert_allclose(back.points, 2.0 * cloud.points @ rotation.T + [1.0, -2.0, 3.0])
+    np.testing.assert_allclose(back.normals, cloud.normals @ rotation.T, atol=1e-6)
+
+
+def test_a_file_that_declares_no_points_reads_as_an_empty_cloud(tmp_path):
+    back = read_cloud(write_cloud(tmp_path / "empty.ply", PointCloud(np.empty((0, 3)))))
+    assert back.points.shape == (0, 3)
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".pcd", ".las"])
+def test_a_corrupt_file_is_a_clear_error(tmp_path, suffix):
+    path = tmp_path / f"broken{suffix}"
+    path.write_text("this is not a point cloud\n")
+    with pytest.raises(WorkfaceError, match="broken"):
+        read_cloud(path)
+
+
+def test_missing_file_and_unknown_format_are_clear_errors(tmp_path):
+    with pytest.raises(WorkfaceError, match="not found"):
+        read_cloud(tmp_path / "absent.ply")
+    (tmp_path / "cloud.obj").write_text("v 0 0 0\n")
+    with pytest.raises(WorkfaceError, match="unsupported point cloud format .obj"):
+        read_cloud(tmp_path / "cloud.obj")
+
+
+def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, cloud):
+    target = write_cloud(tmp_path / "cloud.pcd", cloud)
+    before = target.read_bytes()
+    with pytest.raises(WorkfaceError, match="empty cloud"):
+        write_cloud(target, PointCloud(np.empty((0, 3))))
+    assert target.read_bytes() == before
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["cloud.pcd"]
+
+
+def test_writing_where_no_folder_can_be_made_is_a_clear_error(tmp_path, cloud):
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(WorkfaceError, match="cannot write"):
+        write_cloud(tmp_path / "a_file" / "cloud.ply", cloud)

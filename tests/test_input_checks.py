@@ -1,0 +1,92 @@
+"""Bad detection input gets one clear message instead of a silently wrong board."""
+
+import numpy as np
+import pytest
+
+from workface.core.camera import cam_from_world_look_at, camera_preset
+from workface.core.input_checks import (check_cameras_see_model, check_cloud_alignment, check_cloud_points,
+                                        check_plan, model_surface_samples)
+from workface.core.planned import PlannedElement
+from workface.errors import WorkfaceError
+
+# A 4 m x 0.2 m x 2 m wall as two triangles per face (only the long faces matter here).
+WALL_VERTICES = np.array([[0, 0, 0], [4, 0, 0], [4, 0, 2], [0, 0, 2], [0, 0.2, 0], [4, 0.2, 0], [4, 0.2, 2], [0, 0.2, 2.0]])
+WALL_FACES = np.array([[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6]])
+WALL = PlannedElement(id="wall", name="Wall", material="CMU", step=1, vertices=WALL_VERTICES, faces=WALL_FACES)
+BOUNDS = np.array([[0, 0, 0], [4, 0.2, 2.0]])
+
+
+def camera(eye, target, name="cam"):
+    rotation, translation = cam_from_world_look_at(np.array(eye, float), np.array(target, float))
+    return camera_preset("test", name, rotation, translation)
+
+
+def test_a_plan_without_elements_is_refused():
+    with pytest.raises(WorkfaceError, match="no elements"):
+        check_plan([])
+
+
+def test_an_empty_cloud_is_refused():
+    with pytest.raises(WorkfaceError, match="empty"):
+        check_cloud_points(np.empty((0, 3)))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_nan_or_infinite_points_are_refused_with_their_count(bad):
+    points = np.zeros((10, 3))
+    points[[2, 7], 1] = bad
+    with pytest.raises(WorkfaceError, match="2 of 10 points with NaN or infinite"):
+        check_cloud_points(points)
+
+
+def test_a_cloud_on_the_model_passes_even_with_surroundings():
+    rng = np.random.default_rng(0)
+    on_wall = rng.uniform(BOUNDS[0], BOUNDS[1], (300, 3))
+    surroundings = rng.uniform(-20, 20, (600, 3))
+    assert check_cloud_alignment(np.vstack([on_wall, surroundings]), BOUNDS) > 0.3
+
+
+def test_a_cloud_mostly_outside_the_model_asks_whether_it_is_aligned():
+    rng = np.random.default_rng(0)
+    # The same wall in an unaligned reconstruction frame: shifted by 100 m and scaled down.
+    unaligned = 0.1 * rng.uniform(BOUNDS[0], BOUNDS[1], (1000, 3)) + [100.0, 50.0, 3.0]
+    with pytest.raises(WorkfaceError, match="is the cloud aligned to the model"):
+        check_cloud_alignment(unaligned, BOUNDS)
+
+
+def test_cameras_facing_the_model_pass_and_one_looking_away_is_named():
+    facing = camera([2, -3, 1], [2, 0, 1], "facing.png")
+    away = camera([2, -3, 1], [2, -6, 1], "away.png")
+    warnings = check_cameras_see_model([facing, away], [WALL], max_distance=4.0)
+    assert warnings == ["camera away.png sees none of the model"]
+
+
+def test_a_close_camera_that_sees_only_the_middle_of_a_large_face_sees_the_model():
+    close = camera([2, -0.5, 1], [2, 0, 1])
+    # None of the wall's corners is in view at 0.5 m; points inside its faces are.
+    assert check_cameras_see_model([close], [WALL], max_distance=4.0) == []
+
+
+def test_cameras_that_see_none_of_the_model_are_refused():
+    away = camera([2, -3, 1], [2, -6, 1])
+    with pytest.raises(WorkfaceError, match="none of the 1 cameras sees the model: are the cameras in the model's frame"):
+        check_cameras_see_model([away], [WALL], max_distance=4.0)
+
+
+def test_cameras_beyond_the_distance_threshold_are_refused_with_the_distance():
+    far = camera([2, -20, 1], [2, 0, 1])
+    with pytest.raises(WorkfaceError, match=r"20\.00 m away.*--max-distance"):
+        check_cameras_see_model([far], [WALL], max_distance=4.0)
+
+
+def test_no_cameras_at_all_is_refused():
+    with pytest.raises(WorkfaceError, match="no cameras"):
+        check_cameras_see_model([], [WALL], max_distance=4.0)
+
+
+def test_surface_samples_lie_on_the_triangles_and_cover_their_interior():
+    samples = model_surface_samples([WALL])
+    assert np.all((samples >= BOUNDS[0] - 1e-12) & (samples <= BOUNDS[1] + 1e-12))
+    on_front = samples[samples[:, 1] == 0]
+    interior = (on_front[:, 0] > 0.5) & (on_front[:, 0] < 3.5) & (on_front[:, 2] > 0.25) & (on_front[:, 2] < 1.75)
+    assert interior.sum() >= 4

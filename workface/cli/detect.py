@@ -1,0 +1,82 @@
+"""``workface detect``: the current step of an IFC plan from an as-built point cloud, and what to deliver."""
+
+import argparse
+from pathlib import Path
+
+from workface.errors import WorkfaceError
+
+CAMERAS_HELP = ("a COLMAP model folder (cameras and images, .bin or .txt) or a Workface cameras JSON file "
+                "({\"format\": \"workface-cameras\", \"version\": 1, \"cameras\": [{\"image\", \"model\", \"width\", "
+                "\"height\", \"params\", \"cam_from_world\": {\"rotation\", \"translation\"}}]})")
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "detect", help="detect construction progress and list the materials to deliver",
+        description="Compare an as-built point cloud (in the model's frame) with the IFC plan at every step, "
+                    "find the current step and write report.json, board.csv, board.png and voxels.ply. "
+                    "Defaults are the paper's parameters.")
+    parser.add_argument("model", type=Path, metavar="MODEL.ifc", help="the plan: elements tagged with plan steps")
+    parser.add_argument("--cloud", type=Path, required=True, metavar="ASBUILT",
+                        help="as-built point cloud: PLY, PCD, XYZ, LAS or LAZ, aligned to the model")
+    parser.add_argument("--cameras", type=Path, required=True, metavar="CAMERAS", help=CAMERAS_HELP)
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
+    parser.add_argument("--voxel", type=float, metavar="METRES", help="voxel width δ (default 0.0254)")
+    parser.add_argument("--density", type=float, metavar="POINTS_PER_M2",
+                        help="as-planned sampling density ρ (default 15500)")
+    parser.add_argument("--threshold", type=float, metavar="P", help="progress threshold on P = O/(O+E) (default 0.25)")
+    parser.add_argument("--max-distance", type=float, metavar="METRES",
+                        help="voxels farther than this from a camera are blocked for it (default 4)")
+    parser.add_argument("--min-distance", type=float, metavar="METRES",
+                        help="voxels nearer than this to a camera are blocked for it (default 0)")
+    parser.add_argument("--pixel-stride", type=int, metavar="N",
+                        help="rasterise voxel footprints on every N-th pixel (default 1, the paper's full resolution)")
+    parser.add_argument("--bounds", type=float, nargs=6, metavar=("XMIN", "YMIN", "ZMIN", "XMAX", "YMAX", "ZMAX"),
+                        help="only elements inside these world bounds are detected (default: the whole model)")
+    parser.set_defaults(func=run)
+
+
+def parameters_from_args(args: argparse.Namespace):
+    """DetectionParameters with every option the user gave overriding the paper's default."""
+    import dataclasses
+
+    import numpy as np
+
+    from workface.core.detection import DetectionParameters
+
+    overrides = {name: value for name, value in (
+        ("voxel_size", args.voxel), ("density", args.density), ("threshold", args.threshold),
+        ("max_distance", args.max_distance), ("min_distance", args.min_distance),
+        ("pixel_stride", args.pixel_stride)) if value is not None}
+    if args.bounds is not None:
+        bounds = np.array(args.bounds, dtype=np.float64).reshape(2, 3)
+        if np.any(bounds[0] >= bounds[1]):
+            raise WorkfaceError("--bounds needs XMIN < XMAX, YMIN < YMAX and ZMIN < ZMAX")
+        overrides["bounds"] = bounds
+    try:
+        return dataclasses.replace(DetectionParameters(), **overrides)
+    except (TypeError, ValueError) as error:
+        raise WorkfaceError(f"invalid detection parameters: {error}") from error
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+    import warnings
+
+    from workface.cli._progress import ProgressBar
+    from workface.jobs.detect import DetectionWarning, run_detection
+
+    parameters = parameters_from_args(args)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DetectionWarning)
+        with ProgressBar("detect") as progress:
+            result = run_detection(args.model, args.cloud, args.cameras, args.output, parameters, progress=progress)
+    for warning in caught:
+        if issubclass(warning.category, DetectionWarning):
+            print(f"workface: warning: {warning.message}", file=sys.stderr)
+    board = result.board
+    print(f"Last completed step: {board.last_completed_step}; current step: {board.current_step} "
+          f"of {result.report['n_steps']}")
+    print(result.delivery.summary())
+    print(f"Report written to {result.out_dir}")
+    return 0
