@@ -1,0 +1,89 @@
+"""Benchmark of photos → dense cloud: time per stage for 4 images at 1024 x 768 and 2048 x 1536.
+
+The photos are simulator renders of ``cmu_corner`` built through step 3, seen by the ``group4``
+rig with the ``sim-2048`` preset (the paper's camera); the 1024 x 768 set is the same renders
+halved (with the cameras' intrinsics halved). Each configuration is reconstructed with known
+poses ``--repeats`` times; the table gives the median seconds per stage (check images, features
+and matching, sparse triangulation, dense SGBM + fusion), the number of stereo pairs and points,
+and the total relative to the 1024 x 768 baseline of the same run.
+
+Run ``python bench/bench_reconstruct.py [--repeats 3] [--samples 16]``. Other processes on the
+machine inflate the times.
+"""
+
+import argparse
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+STAGES = ("check_images", "features_and_matching", "sparse", "dense")
+
+
+def render_photos(out_dir: Path, samples: int) -> Path:
+    """Renders of cmu_corner at 2048 x 1536 (cached with the test renders)."""
+    sys.path.insert(0, str(REPO / "tests"))
+    from render_fixtures import CMU_CORNER_BUILT_THROUGH, SAMPLE_MODELS, render_rig_photos
+
+    cache = REPO / ".pytest_cache" / "d" / "workface-renders"
+    cache.mkdir(parents=True, exist_ok=True)
+    return render_rig_photos(SAMPLE_MODELS / "cmu_corner.ifc", CMU_CORNER_BUILT_THROUGH, out_dir, cache,
+                             preset="sim-2048", samples=samples)
+
+
+def halved(photos: Path, out_dir: Path) -> Path:
+    """The photos and cameras at half resolution."""
+    from workface.core.camera import Camera
+    from workface.core.camera_io import read_cameras, write_cameras_json
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cameras = []
+    for camera in read_cameras(photos / "cameras.json"):
+        image = cv2.imread(str(photos / camera.image_name))
+        cv2.imwrite(str(out_dir / camera.image_name), cv2.resize(image, (camera.width // 2, camera.height // 2),
+                                                                  interpolation=cv2.INTER_AREA))
+        fx, fy, cx, cy = camera.params
+        cameras.append(Camera(camera.image_name, "PINHOLE", camera.width // 2, camera.height // 2,
+                              np.array([fx, fy, cx, cy]) / 2, camera.rotation, camera.translation))
+    write_cameras_json(cameras, out_dir / "cameras.json")
+    return out_dir
+
+
+def measure(photos: Path, quality: str, repeats: int) -> dict:
+    from workface.jobs.reconstruct import run_reconstruction
+
+    runs = [run_reconstruction(photos, photos / "cameras.json", "sgbm", quality) for _ in range(repeats)]
+    row = {stage: float(np.median([r.timings[stage] for r in runs])) for stage in STAGES}
+    row["total"] = float(np.median([sum(r.timings.values()) for r in runs]))
+    row["pairs"] = len(runs[0].pairs)
+    row["points"] = len(runs[0].cloud)
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3, help="runs per configuration (median reported)")
+    parser.add_argument("--samples", type=int, default=16, help="Cycles samples for the renders")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="bench-reconstruct-") as temporary:
+        full = render_photos(Path(temporary) / "2048", args.samples)
+        half = halved(full, Path(temporary) / "1024")
+        configurations = [("1024x768", half, "low"), ("2048x1536", full, "low"), ("2048x1536", full, "high")]
+        rows = [(size, quality, measure(photos, quality, args.repeats)) for size, photos, quality in configurations]
+        shutil.rmtree(full, ignore_errors=True)
+    baseline = rows[0][2]["total"]
+    header = f"{'images':>10} {'quality':>7} " + " ".join(f"{s:>22}" for s in STAGES) + \
+        f" {'total s':>8} {'vs 1024':>7} {'pairs':>5} {'points':>9}"
+    print(f"4 images, known poses, median of {args.repeats} runs (seconds)")
+    print(header)
+    for size, quality, row in rows:
+        print(f"{size:>10} {quality:>7} " + " ".join(f"{row[s]:>22.2f}" for s in STAGES) +
+              f" {row['total']:>8.2f} {row['total'] / baseline:>7.2f} {row['pairs']:>5d} {row['points']:>9d}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,418 @@
+"""Bringing an as-built cloud into the BIM frame, with a similarity transform and a quality verdict.
+
+Three ways, all ending in the same :class:`AlignmentResult` that states fitness and RMSE:
+
+1. known poses: the identity, verified against the as-planned surface (:func:`verify_alignment`);
+2. a given 4 x 4 similarity: CloudCompare's ``transformation matrix:`` text or a JSON file
+   (:func:`read_transform`);
+3. automatic (:func:`align_automatically`): FPFH features + RANSAC for the coarse pose, a scale
+   search for SfM models of unknown scale, then point-to-plane ICP with scale refinement.
+
+Fitness is the fraction of as-built points within ``max_distance`` of the as-planned surface, RMSE
+the root mean square of those points' distances. The quality gate (:func:`require_quality`)
+refuses to go on when either is worse than its threshold.
+
+A similarity maps ``x_target = scale * rotation @ x_source + translation``; its 4 x 4 matrix is
+``[[scale * rotation, translation], [0, 0, 0, 1]]``.
+"""
+
+import json
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from workface.core.camera import Camera
+from workface.core.progress import ProgressCallback, report
+from workface.core.surface_sampling import sample_surface
+from workface.errors import WorkfaceError
+
+#: Default quality gate: at least this fraction of points near the plan, and at most this RMSE (m).
+MIN_FITNESS = 0.5
+MAX_RMSE = 0.02
+#: Fewer as-built points than this inside the plan's box means the cloud is not on the plan at all.
+MIN_POINTS_NEAR_PLAN = 100
+#: A coarse registration fitting fewer points than this (at 1.5 feature voxels) is retried or rescaled.
+COARSE_MIN_FITNESS = 0.6
+RANSAC_ITERATIONS = 20_000
+
+
+@dataclass(frozen=True)
+class Similarity:
+    """``x_target = scale * rotation @ x_source + translation``.
+
+    Attributes
+    ----------
+    scale : float
+    rotation : (3, 3) float64
+    translation : (3,) float64
+    """
+
+    scale: float
+    rotation: np.ndarray
+    translation: np.ndarray
+
+    @classmethod
+    def identity(cls) -> "Similarity":
+        return cls(1.0, np.eye(3), np.zeros(3))
+
+    @classmethod
+    def from_matrix(cls, matrix: np.ndarray) -> "Similarity":
+        """Decompose a ``(4, 4)`` (or ``(3, 4)``) similarity matrix; raises WorkfaceError if it is not one."""
+        matrix = np.asarray(matrix, dtype=np.float64)
+        if matrix.shape not in ((4, 4), (3, 4)) or not np.all(np.isfinite(matrix)):
+            raise WorkfaceError(f"a transform must be a finite 4 x 4 matrix, got shape {matrix.shape}")
+        if matrix.shape == (4, 4) and not np.allclose(matrix[3], [0, 0, 0, 1], atol=1e-9):
+            raise WorkfaceError("the transform's last row must be 0 0 0 1 (no projective part)")
+        linear = matrix[:3, :3]
+        determinant = np.linalg.det(linear)
+        if determinant <= 0:
+            raise WorkfaceError("the transform mirrors or flattens space (determinant <= 0)")
+        scale = float(np.cbrt(determinant))
+        rotation = linear / scale
+        if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-4):
+            raise WorkfaceError("the transform is not a similarity (rotation, uniform scale, translation)")
+        u, _, vt = np.linalg.svd(rotation)
+        return cls(scale, u @ vt, matrix[:3, 3].copy())
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(4, 4) float64 homogeneous matrix."""
+        matrix = np.eye(4)
+        matrix[:3, :3] = self.scale * self.rotation
+        matrix[:3, 3] = self.translation
+        return matrix
+
+    def apply(self, points: np.ndarray) -> np.ndarray:
+        """Transform ``(n, 3)`` points, returns ``(n, 3) float64``."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return self.scale * points @ self.rotation.T + self.translation
+
+    def apply_to_directions(self, directions: np.ndarray) -> np.ndarray:
+        """Rotate ``(n, 3)`` direction vectors (normals), returns ``(n, 3) float64``."""
+        return np.asarray(directions, dtype=np.float64).reshape(-1, 3) @ self.rotation.T
+
+    def inverse(self) -> "Similarity":
+        rotation = self.rotation.T
+        return Similarity(1.0 / self.scale, rotation, -(rotation @ self.translation) / self.scale)
+
+    def compose(self, first: "Similarity") -> "Similarity":
+        """The similarity applying ``first``, then ``self``."""
+        return Similarity(self.scale * first.scale, self.rotation @ first.rotation,
+                          self.scale * self.rotation @ first.translation + self.translation)
+
+    def apply_to_camera(self, camera: Camera) -> Camera:
+        """The camera posed in the target frame (its frame scaled with the scene, which projection ignores)."""
+        rotation = camera.rotation @ self.rotation.T
+        translation = self.scale * camera.translation - rotation @ self.translation
+        return camera.with_pose(rotation, translation)
+
+    def rotation_angle_deg(self) -> float:
+        """Angle of the rotation part, degrees."""
+        cosine = np.clip((np.trace(self.rotation) - 1.0) / 2.0, -1.0, 1.0)
+        return float(np.degrees(np.arccos(cosine)))
+
+
+@dataclass(frozen=True)
+class AlignmentResult:
+    """A similarity from the as-built frame to the BIM frame, with its measured quality.
+
+    Attributes
+    ----------
+    transform : Similarity
+    fitness : float
+        Fraction of the as-built points inside the plan's box that lie within ``max_distance``
+        of the as-planned surface.
+    rmse : float
+        RMS distance of those points to the surface, metres.
+    method : str
+        ``"identity"``, ``"given"`` or ``"automatic"``.
+    max_distance : float
+        Inlier distance the fitness was measured with, metres.
+    """
+
+    transform: Similarity
+    fitness: float
+    rmse: float
+    method: str
+    max_distance: float
+
+    def to_dict(self) -> dict:
+        return {"method": self.method, "fitness": self.fitness, "rmse": self.rmse,
+                "max_distance": self.max_distance, "scale": self.transform.scale,
+                "matrix": self.transform.matrix.tolist()}
+
+
+def similarity_umeyama(source: np.ndarray, target: np.ndarray, with_scale: bool = True) -> Similarity:
+    """Least-squares similarity taking ``source`` onto ``target`` (Umeyama 1991).
+
+    Parameters
+    ----------
+    source, target : (n, 3) float64
+        Corresponding points, n >= 3 and not collinear.
+    with_scale : bool
+        Estimate the scale; otherwise it is fixed at 1.
+    """
+    source = np.asarray(source, dtype=np.float64).reshape(-1, 3)
+    target = np.asarray(target, dtype=np.float64).reshape(-1, 3)
+    if len(source) != len(target) or len(source) < 3:
+        raise WorkfaceError("a similarity needs at least 3 corresponding points")
+    source_mean, target_mean = source.mean(axis=0), target.mean(axis=0)
+    source_centered, target_centered = source - source_mean, target - target_mean
+    covariance = target_centered.T @ source_centered / len(source)
+    u, singular, vt = np.linalg.svd(covariance)
+    if singular[1] < 1e-12 * max(singular[0], 1e-300):
+        raise WorkfaceError("the corresponding points are collinear; the similarity is undetermined")
+    sign = np.eye(3)
+    sign[2, 2] = np.sign(np.linalg.det(u) * np.linalg.det(vt)) or 1.0
+    rotation = u @ sign @ vt
+    variance = (source_centered ** 2).sum() / len(source)
+    scale = float(np.trace(np.diag(singular) @ sign) / variance) if with_scale else 1.0
+    return Similarity(scale, rotation, target_mean - scale * rotation @ source_mean)
+
+
+def read_transform(path: str | os.PathLike) -> Similarity:
+    """Read a similarity from CloudCompare's text layout or from JSON.
+
+    CloudCompare writes (and the method's reference plans used)::
+
+        transformation matrix:
+        0.99 -0.01 0.00 1.25
+        ...four rows of four numbers...
+
+    Plain text holding just 16 numbers is accepted too. JSON is either a 4 x 4 list of lists or
+    ``{"matrix": [[...], ...]}``.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as error:
+        raise WorkfaceError(f"cannot read transform file {path}: {error}") from error
+    stripped = text.strip()
+    if stripped.startswith(("{", "[")):
+        try:
+            document = json.loads(stripped)
+        except json.JSONDecodeError as error:
+            raise WorkfaceError(f"{path} is not valid JSON: {error}") from error
+        matrix = document.get("matrix") if isinstance(document, dict) else document
+        try:
+            return Similarity.from_matrix(np.array(matrix, dtype=np.float64))
+        except (TypeError, ValueError) as error:
+            raise WorkfaceError(f"{path}: \"matrix\" must be a 4 x 4 list of numbers") from error
+    body = re.split(r"transformation matrix\s*:", text, flags=re.IGNORECASE)[-1]
+    numbers = re.findall(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?", body)
+    if len(numbers) < 16:
+        raise WorkfaceError(f"{path} holds no 4 x 4 transformation matrix (found {len(numbers)} numbers)")
+    return Similarity.from_matrix(np.array(numbers[:16], dtype=np.float64).reshape(4, 4))
+
+
+def surface_samples(vertices: np.ndarray, faces: np.ndarray, spacing: float = 0.01,
+                    max_points: int = 400_000) -> np.ndarray:
+    """Equally spaced points on a triangle mesh, ``spacing`` apart (coarser if that would exceed ``max_points``).
+
+    Parameters
+    ----------
+    vertices : (v, 3) float64
+    faces : (m, 3) int64
+
+    Returns
+    -------
+    (n, 3) float64
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    if len(faces) == 0:
+        raise WorkfaceError("the as-planned surface has no triangles")
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
+    return sample_surface(vertices, faces, density=min(1.0 / spacing ** 2, max_points / max(area, 1e-12)))
+
+
+def measure_fit(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                max_distance: float = 0.05) -> tuple[float, float]:
+    """Fitness and RMSE of ``(n, 3)`` points against a triangle mesh (exact point-to-triangle distances).
+
+    Returns
+    -------
+    fitness : float
+        Fraction of points within ``max_distance`` of the mesh.
+    rmse : float
+        RMS distance of those points (NaN when there are none).
+    """
+    distances = mesh_distances(points, vertices, faces)
+    inliers = distances <= max_distance
+    if not inliers.any():
+        return 0.0, float("nan")
+    return float(inliers.mean()), float(np.sqrt(np.mean(distances[inliers] ** 2)))
+
+
+def mesh_distances(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``(n,) float64`` unsigned distance of each ``(n, 3)`` point to the triangle mesh."""
+    import open3d as o3d
+
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(np.asarray(vertices, dtype=np.float32)),
+                        o3d.core.Tensor(np.asarray(faces, dtype=np.uint32)))
+    query = o3d.core.Tensor(np.asarray(points, dtype=np.float32).reshape(-1, 3))
+    return scene.compute_distance(query).numpy().astype(np.float64)
+
+
+def verify_alignment(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                     transform: Similarity | None = None, method: str = "identity",
+                     max_distance: float = 0.05) -> AlignmentResult:
+    """Measure how well ``transform`` (identity if None) puts the as-built points on the plan.
+
+    Only points inside the plan's bounding box (grown by ``max_distance``) are judged: a site
+    cloud reaches beyond the model (ground, neighbours), and those points say nothing about the fit.
+    """
+    transform = transform or Similarity.identity()
+    moved = transform.apply(points)
+    vertices = np.asarray(vertices, dtype=np.float64)
+    low, high = vertices.min(axis=0) - max_distance, vertices.max(axis=0) + max_distance
+    inside = np.all((moved >= low) & (moved <= high), axis=1)
+    if inside.sum() < MIN_POINTS_NEAR_PLAN:
+        return AlignmentResult(transform, 0.0, float("nan"), method, max_distance)
+    fitness, rmse = measure_fit(moved[inside], vertices, faces, max_distance)
+    return AlignmentResult(transform, fitness, rmse, method, max_distance)
+
+
+def require_quality(result: AlignmentResult, min_fitness: float = MIN_FITNESS,
+                    max_rmse: float = MAX_RMSE) -> AlignmentResult:
+    """The quality gate: return ``result`` if good enough, else raise WorkfaceError saying why."""
+    if not (result.fitness >= min_fitness) or not (result.rmse <= max_rmse):
+        raise WorkfaceError(
+            f"alignment ({result.method}) is too poor to report progress: fitness {result.fitness:.2f} "
+            f"(need >= {min_fitness:.2f}), RMSE {result.rmse * 1000:.1f} mm (need <= {max_rmse * 1000:.1f} mm) "
+            f"within {result.max_distance * 100:.0f} cm of the plan; give --transform or check the inputs")
+    return result
+
+
+def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                        estimate_scale: bool = True, voxel_size: float | None = None,
+                        max_distance: float = 0.05, seed: int = 0,
+                        progress: ProgressCallback | None = None) -> AlignmentResult:
+    """Register an as-built cloud to the as-planned surface: FPFH + RANSAC, scale search, scaled ICP.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        As-built cloud in its own frame (metric if ``estimate_scale`` is False).
+    vertices : (v, 3) float64, faces : (m, 3) int64
+        As-planned surface in the BIM frame.
+    estimate_scale : bool
+        The source is an SfM model of unknown scale: the scale is found first from the clouds'
+        spreads, then refined by ICP.
+    voxel_size : float, optional
+        Feature scale in the BIM frame; default 1/40 of the plan's bounding-box diagonal.
+    max_distance : float
+        Inlier distance for the reported fitness and RMSE, metres.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) < 100:
+        raise WorkfaceError(f"the as-built cloud has only {len(points)} points; too few to align")
+    target = surface_samples(vertices, faces)
+    diagonal = float(np.linalg.norm(target.max(axis=0) - target.min(axis=0)))
+    voxel_size = voxel_size or diagonal / 40.0
+    report(progress, 0.05, "alignment: coarse scale")
+    initial_scale = _spread(target) / _spread(points) if estimate_scale else 1.0
+    # The spread ratio is only a guess when the photos saw part of the plan: try a few scales.
+    scales = initial_scale * np.array([1.0, 0.8, 1.25, 0.64, 1.5625]) if estimate_scale else np.array([1.0])
+    best = None
+    for index, scale in enumerate(scales):
+        report(progress, 0.1 + 0.6 * index / len(scales), f"alignment: FPFH registration at scale {scale:.3g}")
+        coarse = _coarse_registration(points * scale, target, voxel_size, seed)
+        coarse = Similarity(coarse.scale * scale, coarse.rotation, coarse.translation)
+        fitness, _ = _cloud_fit(coarse.apply(points), target, 1.5 * voxel_size)
+        if best is None or fitness > best[0]:
+            best = (fitness, coarse)
+        if fitness >= COARSE_MIN_FITNESS:
+            break
+    report(progress, 0.75, "alignment: point-to-plane ICP")
+    transform = _scaled_icp(points, target, best[1], voxel_size, estimate_scale)
+    report(progress, 0.95, "alignment: measuring fit")
+    result = verify_alignment(points, vertices, faces, transform, "automatic", max_distance)
+    report(progress, 1.0, "alignment: done")
+    return result
+
+
+def _spread(points: np.ndarray) -> float:
+    """RMS distance to the centroid: a scale measure robust enough for a first scale guess."""
+    return float(np.sqrt(((points - np.median(points, axis=0)) ** 2).sum(axis=1).mean()))
+
+
+def _point_cloud(points: np.ndarray, voxel_size: float):
+    import open3d as o3d
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    cloud = cloud.voxel_down_sample(voxel_size)
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel_size, max_nn=30))
+    return cloud
+
+
+def _coarse_registration(points: np.ndarray, target: np.ndarray, voxel_size: float, seed: int) -> Similarity:
+    """FPFH features + fast global registration, RANSAC if that fits poorly; rigid (``points`` are scaled already)."""
+    import open3d as o3d
+
+    registration = o3d.pipelines.registration
+    o3d.utility.random.seed(seed)
+    source_cloud, target_cloud = _point_cloud(points, voxel_size), _point_cloud(target, voxel_size)
+    feature_parameters = o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel_size, max_nn=100)
+    source_features = registration.compute_fpfh_feature(source_cloud, feature_parameters)
+    target_features = registration.compute_fpfh_feature(target_cloud, feature_parameters)
+    result = registration.registration_fgr_based_on_feature_matching(
+        source_cloud, target_cloud, source_features, target_features,
+        registration.FastGlobalRegistrationOption(maximum_correspondence_distance=1.5 * voxel_size))
+    if result.fitness < COARSE_MIN_FITNESS:
+        result = registration.registration_ransac_based_on_feature_matching(
+            source_cloud, target_cloud, source_features, target_features, True, 1.5 * voxel_size,
+            registration.TransformationEstimationPointToPoint(False), 3,
+            [registration.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+             registration.CorrespondenceCheckerBasedOnDistance(1.5 * voxel_size)],
+            registration.RANSACConvergenceCriteria(RANSAC_ITERATIONS, 0.999))
+    return Similarity.from_matrix(result.transformation)
+
+
+def _cloud_fit(points: np.ndarray, target: np.ndarray, distance: float) -> tuple[float, float]:
+    from scipy.spatial import cKDTree
+
+    nearest, _ = cKDTree(target).query(points, distance_upper_bound=distance)
+    inliers = np.isfinite(nearest)
+    if not inliers.any():
+        return 0.0, float("nan")
+    return float(inliers.mean()), float(np.sqrt(np.mean(nearest[inliers] ** 2)))
+
+
+def _scaled_icp(points: np.ndarray, target: np.ndarray, initial: Similarity, voxel_size: float,
+                estimate_scale: bool) -> Similarity:
+    """Refine with ICP, shrinking the correspondence distance; the scale is refined point-to-point.
+
+    Open3D's point-to-plane estimation is rigid only, so each round first refines the scale (and
+    pose) point-to-point with scaling, then the pose point-to-plane.
+    """
+    import open3d as o3d
+
+    registration = o3d.pipelines.registration
+    transform = initial.matrix
+    target_full = _point_cloud(target, voxel_size / 4)
+    # Coarse to fine: (correspondence distance, sampling) in units of the feature voxel.
+    for distance, spacing in ((3.0, 1.0), (1.0, 0.5), (0.3, 0.25)):
+        source_cloud = _point_cloud(points, spacing * voxel_size / max(Similarity.from_matrix(transform).scale, 1e-12))
+        target_cloud = target_full if spacing == 0.25 else target_full.voxel_down_sample(spacing * voxel_size)
+        criteria = registration.ICPConvergenceCriteria(max_iteration=30)
+        if estimate_scale:
+            transform = registration.registration_icp(
+                source_cloud, target_cloud, distance * voxel_size, transform,
+                registration.TransformationEstimationPointToPoint(True), criteria).transformation
+        scale = Similarity.from_matrix(transform).scale
+        scaled = o3d.geometry.PointCloud(source_cloud)
+        scaled.scale(scale, center=np.zeros(3))
+        rigid_initial = transform.copy()
+        rigid_initial[:3, :3] /= scale
+        rigid = registration.registration_icp(
+            scaled, target_cloud, distance * voxel_size, rigid_initial,
+            registration.TransformationEstimationPointToPlane(), criteria).transformation
+        transform = rigid.copy()
+        transform[:3, :3] *= scale
+    return Similarity.from_matrix(transform)

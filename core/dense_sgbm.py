@@ -1,0 +1,186 @@
+"""Dense stereo on the CPU: OpenCV's semi-global block matching on pose-rectified image pairs.
+
+Each pair is rectified from its poses (:mod:`workface.core.rectification`), matched with
+``cv2.StereoSGBM`` (block size 3: the small block keeps brick edges and joints sharp), and every
+valid disparity becomes a world point. :mod:`workface.core.depth_fusion` then keeps the points
+other pairs agree with.
+"""
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import cv2
+import numpy as np
+
+from workface.core.camera import Camera
+from workface.core.rectification import RectifiedPair, rectify_pair, seen_by
+
+#: Triangulation angles (degrees) between the viewing directions a stereo pair may have.
+MIN_PAIR_ANGLE = 3.0
+MAX_PAIR_ANGLE = 45.0
+#: A pair must see at least this many points of interest in common.
+MIN_COMMON_POINTS = 20
+
+
+@dataclass(frozen=True)
+class PairCloud:
+    """The world points one rectified pair produced.
+
+    Attributes
+    ----------
+    left_index, right_index : int
+        Indices of the pair's cameras in the camera list.
+    points : (n, 3) float64
+        World points.
+    colors : (n, 3) float64
+        RGB in [0, 1], from the left image.
+    normals : (n, 3) float64
+        Unit surface normals from the disparity map's neighbours, facing the left camera.
+    """
+
+    left_index: int
+    right_index: int
+    points: np.ndarray
+    colors: np.ndarray
+    normals: np.ndarray
+
+
+def select_pairs(cameras: list[Camera], points_of_interest: np.ndarray, max_pairs_per_image: int = 3) -> list[tuple[int, int]]:
+    """Stereo pairs worth matching, best first.
+
+    A pair qualifies when its cameras see enough points of interest in common and their
+    triangulation angle at those points lies in [MIN_PAIR_ANGLE, MAX_PAIR_ANGLE]. Pairs near 15
+    degrees rank first; each image joins at most ``max_pairs_per_image`` pairs.
+
+    Parameters
+    ----------
+    cameras : list[Camera]
+    points_of_interest : (n, 3) float64
+        Scene points (sparse SfM points, BIM box corners).
+
+    Returns
+    -------
+    list of (i, j) index pairs into ``cameras``.
+    """
+    points = np.asarray(points_of_interest, dtype=np.float64).reshape(-1, 3)
+    visible = np.array([seen_by(camera, points) for camera in cameras])
+    candidates = []
+    for i, j in combinations(range(len(cameras)), 2):
+        common = points[visible[i] & visible[j]]
+        if len(common) < min(MIN_COMMON_POINTS, len(points)):
+            continue
+        centre = np.median(common, axis=0)
+        ray_i = centre - cameras[i].center_world
+        ray_j = centre - cameras[j].center_world
+        cosine = ray_i @ ray_j / (np.linalg.norm(ray_i) * np.linalg.norm(ray_j))
+        angle = float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
+        if MIN_PAIR_ANGLE <= angle <= MAX_PAIR_ANGLE:
+            candidates.append((abs(angle - 15.0), i, j))
+    pairs, uses = [], np.zeros(len(cameras), dtype=int)
+    for _, i, j in sorted(candidates):
+        if uses[i] < max_pairs_per_image and uses[j] < max_pairs_per_image:
+            pairs.append((i, j))
+            uses[i] += 1
+            uses[j] += 1
+    return pairs
+
+
+def rectify_for_stereo(left: Camera, right: Camera, points_of_interest: np.ndarray,
+                       max_side: int | None) -> RectifiedPair:
+    """Rectify a pair, scaled down so the longer original side is at most ``max_side`` pixels."""
+    longest = max(left.width, left.height, right.width, right.height)
+    scale = 1.0 if max_side is None else min(1.0, max_side / longest)
+    return rectify_pair(left, right, points_of_interest, resolution_scale=scale)
+
+
+def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.ndarray,
+                   block_size: int = 3) -> np.ndarray:
+    """Left-view disparity of a rectified pair.
+
+    Parameters
+    ----------
+    left_gray, right_gray : (height, width) uint8
+        Rectified grey images.
+
+    Returns
+    -------
+    (height, width) float32 disparity in pixels, NaN where SGBM found none.
+    """
+    channels = 1
+    matcher = cv2.StereoSGBM_create(
+        minDisparity=pair.min_disparity, numDisparities=pair.num_disparities, blockSize=block_size,
+        P1=8 * channels * block_size ** 2, P2=32 * channels * block_size ** 2,
+        disp12MaxDiff=1, preFilterCap=63, uniquenessRatio=10,
+        speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+    raw = matcher.compute(left_gray, right_gray)
+    disparity = raw.astype(np.float32) / 16.0
+    disparity[raw <= (pair.min_disparity - 1) * 16] = np.nan
+    return disparity
+
+
+def _valid_mask(pair: RectifiedPair, side: str, erode: int) -> np.ndarray:
+    """(height, width) bool: rectified pixels that come from inside the original image."""
+    camera = pair.left if side == "left" else pair.right
+    ones = np.full((camera.height, camera.width), 255, dtype=np.uint8)
+    mask = pair.rectify(ones, side, interpolation=cv2.INTER_NEAREST)
+    if erode > 0:
+        mask = cv2.erode(mask, np.ones((2 * erode + 1, 2 * erode + 1), np.uint8))
+    return mask > 0
+
+
+def disparity_to_world(pair: RectifiedPair, disparity: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World points and normals of the valid disparities.
+
+    Returns
+    -------
+    points : (n, 3) float64
+    normals : (n, 3) float64
+        From the cross product of the neighbouring points along rows and columns, facing the
+        left camera; points whose neighbours are missing are dropped (they sit on depth edges).
+    pixel_indices : (n, 2) int64
+        (row, column) of each point on the rectified canvas.
+    """
+    depth = pair.depth_rect_from_disparity(disparity.astype(np.float64))
+    rows, cols = np.mgrid[0:pair.height, 0:pair.width]
+    points_rect = np.stack([(cols - pair.cx_left) * depth / pair.focal,
+                            (rows - pair.cy) * depth / pair.focal, depth], axis=-1)
+    along_cols = np.full_like(points_rect, np.nan)
+    along_rows = np.full_like(points_rect, np.nan)
+    along_cols[:, 1:-1] = points_rect[:, 2:] - points_rect[:, :-2]
+    along_rows[1:-1] = points_rect[2:] - points_rect[:-2]
+    normals_rect = np.cross(along_cols, along_rows)
+    length = np.linalg.norm(normals_rect, axis=-1)
+    valid = np.isfinite(depth) & np.isfinite(length) & (length > 0)
+    rows, cols = np.nonzero(valid)
+    normals_rect = normals_rect[rows, cols] / length[rows, cols, None]
+    points_rect = points_rect[rows, cols]
+    flip = np.einsum("ij,ij->i", normals_rect, points_rect) > 0
+    normals_rect[flip] *= -1
+    points_world = points_rect @ pair.rect_from_world + pair.left.center_world
+    return points_world, normals_rect @ pair.rect_from_world, np.column_stack([rows, cols])
+
+
+def match_pair(pair: RectifiedPair, left_rgb: np.ndarray, right_rgb: np.ndarray,
+               left_index: int, right_index: int, block_size: int = 3) -> PairCloud:
+    """Rectify, match and triangulate one pair.
+
+    Parameters
+    ----------
+    left_rgb, right_rgb : (H, W, 3) uint8
+        The original images of ``pair.left`` and ``pair.right``.
+    """
+    left_rect = pair.rectify(left_rgb, "left")
+    right_rect = pair.rectify(right_rgb, "right")
+    disparity = sgbm_disparity(pair, cv2.cvtColor(left_rect, cv2.COLOR_RGB2GRAY),
+                               cv2.cvtColor(right_rect, cv2.COLOR_RGB2GRAY), block_size)
+    # Matches next to either canvas' empty border compare image content with black.
+    disparity[~_valid_mask(pair, "left", block_size)] = np.nan
+    right_valid = _valid_mask(pair, "right", block_size)
+    rows, cols = np.nonzero(np.isfinite(disparity))
+    right_cols = np.round(cols - disparity[rows, cols]).astype(np.int64)
+    inside_right = (right_cols >= 0) & (right_cols < pair.width)
+    inside_right[inside_right] = right_valid[rows[inside_right], right_cols[inside_right]]
+    disparity[rows[~inside_right], cols[~inside_right]] = np.nan
+    points, normals, pixels = disparity_to_world(pair, disparity)
+    colors = left_rect[pixels[:, 0], pixels[:, 1]].astype(np.float64) / 255.0
+    return PairCloud(left_index, right_index, points, colors, normals)

@@ -1,0 +1,199 @@
+"""Fusing the point sets of several stereo pairs with a multi-view consistency check.
+
+Every pair's points are rendered into depth maps of the pair's two cameras (a z-buffer on a
+grid ``DEPTH_MAP_STRIDE`` times coarser than the image, so the maps have few holes). A point of
+pair *a* counts as supported by pair *b* when, in one of *b*'s cameras, it projects onto a depth
+that agrees with its own within a relative tolerance. Points with too little support are
+dropped: this removes SGBM's mismatches, which different pairs do not repeat. Each kept point
+moves to the mean of its own and its supporters' estimates along the supporting camera's ray
+(pairs with different baselines err differently, so the mean is closer to the surface), and the
+kept points are averaged per small voxel.
+
+``pycolmap.stereo_fusion`` would need COLMAP's dense workspace (undistorted images, depth *and*
+normal maps per image, patch-match configuration) and does not average across pairs; it is used
+on the CUDA path, where patch-match writes that workspace.
+"""
+
+import numpy as np
+
+from workface.core.camera import Camera
+from workface.core.dense_sgbm import PairCloud
+from workface.core.progress import ProgressCallback, report
+
+#: Depth maps for the consistency check are this many times coarser than the images.
+DEPTH_MAP_STRIDE = 2
+#: Default merge voxel as a fraction of the median depth.
+MERGE_VOXEL_PER_DEPTH = 0.0013
+
+
+def depth_map(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MAP_STRIDE,
+              relative_tolerance: float = 0.004) -> np.ndarray:
+    """Depth of ``(n, 3)`` points per cell of a ``stride``-coarse pixel grid of ``camera``.
+
+    A cell holds the mean depth of its points, or, where they spread over more than the
+    tolerance (a depth edge), the nearest one: the minimum alone would bias every depth towards
+    the camera.
+
+    Returns
+    -------
+    (ceil(height / stride), ceil(width / stride)) float64, +inf where no point falls.
+    """
+    _, rows, cols, depth = _projection(camera, points_world, stride)
+    shape = (-(-camera.height // stride), -(-camera.width // stride))
+    cells = rows * shape[1] + cols
+    size = shape[0] * shape[1]
+    counts = np.bincount(cells, minlength=size)
+    mean = np.bincount(cells, weights=depth, minlength=size) / np.maximum(counts, 1)
+    nearest = np.full(size, np.inf)
+    farthest = np.full(size, -np.inf)
+    np.minimum.at(nearest, cells, depth)
+    np.maximum.at(farthest, cells, depth)
+    edge = farthest - nearest > relative_tolerance * nearest
+    grid = np.where(edge, nearest, mean)
+    grid[counts == 0] = np.inf
+    return grid.reshape(shape)
+
+
+def _projection(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MAP_STRIDE):
+    """Which ``(n,) bool`` points fall in the image, and their grid cells (rows, cols) and depths."""
+    pixels, depth = camera.project(points_world)
+    inside = (depth > 0) & camera.in_image(pixels)
+    rows = (pixels[inside, 1] // stride).astype(np.int64)
+    cols = (pixels[inside, 0] // stride).astype(np.int64)
+    return inside, rows, cols, depth[inside]
+
+
+def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_tolerance: float = 0.004,
+                      progress: ProgressCallback | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Check every pair cloud against the others.
+
+    Returns
+    -------
+    For each cloud: ``support (n,) int`` (how many *other* pairs agree with each point),
+    ``violations (n,) int`` (how many other pairs see *through* it: a camera of theirs looks past
+    the point at a surface clearly farther away, which a real surface would have hidden) and
+    ``refined (n, 3) float64`` (each point averaged with the agreeing estimates).
+    """
+    maps = {}
+    for index, cloud in enumerate(clouds):
+        for camera_index in (cloud.left_index, cloud.right_index):
+            maps[index, camera_index] = depth_map(cameras[camera_index], cloud.points,
+                                                  relative_tolerance=relative_tolerance)
+    results = []
+    for index, cloud in enumerate(clouds):
+        report(progress, index / len(clouds), f"fusion: consistency of pair {index + 1} of {len(clouds)}")
+        support = np.zeros(len(cloud.points), dtype=np.int64)
+        violations = np.zeros(len(cloud.points), dtype=np.int64)
+        position_sum = cloud.points.copy()
+        estimates = np.ones(len(cloud.points))
+        projections = {}
+        for other_index, other in enumerate(clouds):
+            if other_index == index:
+                continue
+            agrees = np.zeros(len(cloud.points), dtype=bool)
+            sees_through = np.zeros(len(cloud.points), dtype=bool)
+            for camera_index in (other.left_index, other.right_index):
+                if camera_index not in projections:
+                    projections[camera_index] = _projection(cameras[camera_index], cloud.points)
+                inside, rows, cols, depth = projections[camera_index]
+                reference = maps[other_index, camera_index][rows, cols]
+                close = np.abs(reference - depth) <= relative_tolerance * depth
+                where = np.flatnonzero(inside)[close]
+                centre = cameras[camera_index].center_world
+                # The other pair's estimate: the same ray from this camera, at the other pair's depth.
+                position_sum[where] += centre + (cloud.points[where] - centre) * (reference[close] / depth[close])[:, None]
+                estimates[where] += 1
+                agrees[where] = True
+                beyond = np.isfinite(reference) & (reference > (1.0 + relative_tolerance) * depth)
+                sees_through[np.flatnonzero(inside)[beyond]] = True
+            support += agrees
+            violations += sees_through & ~agrees
+        results.append((support, violations, position_sum / estimates[:, None]))
+    report(progress, 1.0, "fusion: consistency done")
+    return results
+
+
+def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support: int = 1, max_violations: int = 1,
+                     relative_tolerance: float = 0.004, merge_voxel: float | None = None,
+                     progress: ProgressCallback | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Keep the points at least ``min_support`` other pairs agree with, refined and merged per voxel.
+
+    Parameters
+    ----------
+    clouds : list[PairCloud]
+    cameras : list[Camera]
+        The cameras the clouds' indices refer to.
+    min_support : int
+        Other pairs that must agree; lowered to what is possible when there are few pairs.
+    max_violations : int
+        Other pairs that may see through a point (SGBM's foreground fattening at silhouettes
+        puts points where other views see the background).
+    relative_tolerance : float
+        Depth agreement, as a fraction of the depth.
+    merge_voxel : float, optional
+        Points within one voxel of this size are averaged into one; default 0.0013 times the
+        median depth (4 mm at 3 m), so that it also suits SfM models of unknown scale.
+
+    Returns
+    -------
+    points : (n, 3) float64
+    colors : (n, 3) float64
+    normals : (n, 3) float64
+        Unit normals facing the cameras.
+    """
+    min_support = min(min_support, len(clouds) - 1)
+    checked = consistent_points(clouds, cameras, relative_tolerance, progress)
+    points, colors, normals = [], [], []
+    for cloud, (support, violations, refined) in zip(clouds, checked):
+        keep = (support >= min_support) & (violations <= max_violations)
+        points.append(refined[keep])
+        colors.append(cloud.colors[keep])
+        normals.append(cloud.normals[keep])
+    if not points:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3))
+    points = np.concatenate(points)
+    if merge_voxel is None:
+        merge_voxel = MERGE_VOXEL_PER_DEPTH * _median_depth(clouds, cameras)
+    points, colors, normals = voxel_average(points, merge_voxel,
+                                            np.concatenate(colors), np.concatenate(normals))
+    lengths = np.linalg.norm(normals, axis=1, keepdims=True)
+    return points, colors, normals / np.where(lengths > 0, lengths, 1.0)
+
+
+def _median_depth(clouds: list[PairCloud], cameras: list[Camera]) -> float:
+    depths = [cameras[c.left_index].project(c.points[::97])[1] for c in clouds if len(c.points)]
+    return float(np.median(np.concatenate(depths))) if depths else 1.0
+
+
+def voxel_average(points: np.ndarray, voxel: float, *attributes: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Average ``(n, 3)`` points (and each ``(n, k)`` attribute) over the cells of a grid of size ``voxel``."""
+    if len(points) == 0:
+        return (points, *attributes)
+    cells = np.floor(points / voxel).astype(np.int64)
+    cells -= cells.min(axis=0)
+    extent = cells.max(axis=0) + 1
+    # One integer key per cell: sorting a 1-D array is far faster than np.unique(axis=0).
+    keys = (cells[:, 0] * extent[1] + cells[:, 1]) * extent[2] + cells[:, 2]
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+
+    def mean(values: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.bincount(inverse, weights=column, minlength=len(counts))
+                                for column in values.T]) / counts[:, None]
+
+    return (mean(points), *(mean(a) for a in attributes))
+
+
+def oriented_normals_from_cameras(points: np.ndarray, cameras: list[Camera], neighbours: int = 12) -> np.ndarray:
+    """``(n, 3)`` unit normals of a sparse cloud from its nearest neighbours, facing the nearest camera."""
+    import open3d as o3d
+
+    if len(points) == 0:
+        return np.zeros((0, 3))
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(neighbours))
+    normals = np.asarray(cloud.normals).copy()
+    centres = np.array([camera.center_world for camera in cameras])
+    nearest = centres[np.argmin(((points[:, None, :] - centres[None]) ** 2).sum(axis=2), axis=1)]
+    flip = np.einsum("ij,ij->i", normals, nearest - points) < 0
+    normals[flip] *= -1
+    return normals

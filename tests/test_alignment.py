@@ -1,0 +1,113 @@
+"""Alignment of as-built clouds to the plan: identity check, given transforms, automatic registration."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from workface.core.alignment import (Similarity, align_automatically, read_transform, require_quality,
+                                     similarity_umeyama, surface_samples, verify_alignment)
+from workface.core.camera import Camera, cam_from_world_look_at
+from workface.errors import WorkfaceError
+
+
+def box_mesh(low, high) -> tuple[np.ndarray, np.ndarray]:
+    low, high = np.asarray(low, float), np.asarray(high, float)
+    vertices = np.array([[(high if i & (1 << k) else low)[k] for k in range(3)] for i in range(8)])
+    quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    faces = [(a, b, c) for a, b, c, _ in quads] + [(a, c, d) for a, _, c, d in quads]
+    return vertices, np.array(faces, dtype=np.int64)
+
+
+def corner_site() -> tuple[np.ndarray, np.ndarray]:
+    """An L of walls on a slab with a pier: asymmetric, so the registration has one answer."""
+    parts = [box_mesh((0, 0, -0.2), (4, 3, 0)), box_mesh((0, 0, 0), (4, 0.2, 1.2)),
+             box_mesh((0, 0.2, 0), (0.2, 3, 1.2)), box_mesh((2.5, 1.5, 0), (2.9, 1.9, 0.6))]
+    offsets = np.cumsum([0] + [len(v) for v, _ in parts])[:-1]
+    return np.concatenate([v for v, _ in parts]), np.concatenate([f + o for (_, f), o in zip(parts, offsets)])
+
+
+@pytest.fixture(scope="module")
+def site():
+    vertices, faces = corner_site()
+    rng = np.random.default_rng(3)
+    cloud = surface_samples(vertices, faces, spacing=0.02)
+    cloud = cloud[cloud[:, 2] > -0.01] + rng.normal(0, 0.002, size=(len(cloud[cloud[:, 2] > -0.01]), 3))
+    return vertices, faces, cloud
+
+
+def random_similarity(rng: np.random.Generator) -> Similarity:
+    axis = rng.normal(size=3)
+    rotation = Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(rng.uniform(5, 30))).as_matrix()
+    direction = rng.normal(size=3)
+    translation = direction / np.linalg.norm(direction) * rng.uniform(0.1, 0.5)
+    return Similarity(float(np.exp(rng.uniform(np.log(0.5), np.log(2.0)))), rotation, translation)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_automatic_alignment_recovers_a_perturbed_cloud(site, seed):
+    vertices, faces, cloud = site
+    perturbation = random_similarity(np.random.default_rng(seed))
+    result = align_automatically(perturbation.apply(cloud), vertices, faces, estimate_scale=True, seed=seed)
+    recovered = result.transform.compose(perturbation)
+    moved = np.linalg.norm(recovered.apply(cloud) - cloud, axis=1)
+    assert moved.max() < 0.01
+    assert recovered.rotation_angle_deg() < 0.5
+    assert result.fitness > 0.95 and result.rmse < 0.005
+
+
+def test_identity_is_verified_with_fitness_and_rmse(site):
+    vertices, faces, cloud = site
+    result = verify_alignment(cloud, vertices, faces)
+    assert result.method == "identity"
+    assert result.fitness > 0.99 and result.rmse == pytest.approx(0.002, rel=0.3)
+    require_quality(result)
+
+
+def test_a_shifted_cloud_fails_the_quality_gate(site):
+    vertices, faces, cloud = site
+    result = verify_alignment(cloud + [0.3, 0.2, 0.1], vertices, faces)
+    with pytest.raises(WorkfaceError, match="too poor to report progress"):
+        require_quality(result)
+
+
+def test_cloudcompare_transformation_matrix_text_is_read(tmp_path):
+    rotation = Rotation.from_euler("z", 20, degrees=True).as_matrix()
+    matrix = np.eye(4)
+    matrix[:3, :3] = 1.5 * rotation
+    matrix[:3, 3] = [1.0, -2.0, 0.5]
+    text = "Timestamp: 2024\ntransformation matrix:\n" + "\n".join(" ".join(f"{v:.12f}" for v in row) for row in matrix)
+    (tmp_path / "t.txt").write_text(text + "\n")
+    transform = read_transform(tmp_path / "t.txt")
+    assert transform.scale == pytest.approx(1.5)
+    np.testing.assert_allclose(transform.matrix, matrix, atol=1e-9)
+    (tmp_path / "t.json").write_text(json.dumps({"matrix": matrix.tolist()}))
+    np.testing.assert_allclose(read_transform(tmp_path / "t.json").matrix, matrix, atol=1e-12)
+
+
+@pytest.mark.parametrize("content", ["transformation matrix:\n1 0 0\n0 1 0", '{"matrix": [[1, 0], [0, 1]]}',
+                                     "transformation matrix:\n-1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1"])
+def test_bad_transform_files_are_refused(tmp_path, content):
+    (tmp_path / "bad.txt").write_text(content)
+    with pytest.raises(WorkfaceError):
+        read_transform(tmp_path / "bad.txt")
+
+
+def test_umeyama_recovers_a_similarity_exactly():
+    rng = np.random.default_rng(5)
+    truth = random_similarity(rng)
+    source = rng.normal(size=(20, 3))
+    estimate = similarity_umeyama(source, truth.apply(source))
+    np.testing.assert_allclose(estimate.matrix, truth.matrix, atol=1e-10)
+
+
+def test_similarity_moves_cameras_with_the_scene():
+    rng = np.random.default_rng(8)
+    transform = random_similarity(rng)
+    camera = Camera("a.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
+                    *cam_from_world_look_at(np.array([1.0, -3.0, 1.5]), np.zeros(3)))
+    points = rng.uniform(-0.5, 0.5, size=(10, 3))
+    moved = transform.apply_to_camera(camera)
+    np.testing.assert_allclose(moved.project(transform.apply(points))[0], camera.project(points)[0], atol=1e-8)
+    np.testing.assert_allclose(moved.center_world, transform.apply(camera.center_world[None])[0], atol=1e-9)

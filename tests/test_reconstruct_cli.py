@@ -1,0 +1,103 @@
+"""The reconstruct, align and run commands: outputs, messages, exit codes, nothing half-written."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from workface.cli import main
+from workface.core.camera_io import read_cameras, write_cameras_json
+from workface.core.cloud_io import PointCloud, read_cloud, write_cloud
+
+
+@pytest.fixture(scope="module")
+def reconstructed(cmu_corner_photos, tmp_path_factory):
+    """`workface reconstruct` run once on the cmu_corner renders with their known cameras."""
+    out = tmp_path_factory.mktemp("reconstruct_cli") / "asbuilt.ply"
+    code = main(["reconstruct", str(cmu_corner_photos), "--cameras", str(cmu_corner_photos / "cameras.json"),
+                 "-o", str(out)])
+    return code, out
+
+
+def test_reconstruct_writes_the_cloud_and_the_sparse_model_next_to_it(reconstructed, cmu_corner_photos):
+    code, out = reconstructed
+    assert code == 0
+    cloud = read_cloud(out)
+    assert len(cloud) > 10_000 and cloud.colors is not None and cloud.normals is not None
+    cameras = read_cameras(out.parent / "asbuilt_sparse")
+    assert len(cameras) == 4
+    summary = json.loads((out.parent / "asbuilt_reconstruction.json").read_text())
+    assert summary["frame"] == "bim" and summary["sfm"]["num_registered"] == 4
+    assert len(summary["dense_pairs"]) >= 4
+    assert read_cameras(out.parent / "asbuilt_cameras.json")[0].image_name == cameras[0].image_name
+
+
+def test_align_verifies_the_identity_of_a_known_pose_cloud(reconstructed, cmu_corner_ifc, capsys):
+    _, out = reconstructed
+    aligned = out.parent / "aligned.ply"
+    assert main(["align", str(out), str(cmu_corner_ifc), "-o", str(aligned)]) == 0
+    assert "fitness" in capsys.readouterr().out
+    np.testing.assert_allclose(read_cloud(aligned).points, read_cloud(out).points)
+    assert json.loads(aligned.with_suffix(".alignment.json").read_text())["method"] == "identity"
+
+
+def test_align_with_a_cloudcompare_matrix_moves_the_cloud(tmp_path, cmu_corner_ifc):
+    from workface.jobs.run import plan_surface
+    from workface.core.alignment import surface_samples
+
+    vertices, faces = plan_surface(cmu_corner_ifc)
+    points = surface_samples(vertices, faces, spacing=0.02)
+    write_cloud(tmp_path / "shifted.ply", PointCloud(points - [1.0, 2.0, 0.0]))
+    (tmp_path / "t.txt").write_text("transformation matrix:\n1 0 0 1\n0 1 0 2\n0 0 1 0\n0 0 0 1\n")
+    assert main(["align", str(tmp_path / "shifted.ply"), str(cmu_corner_ifc), "--transform", str(tmp_path / "t.txt"),
+                 "-o", str(tmp_path / "aligned.ply")]) == 0
+    np.testing.assert_allclose(read_cloud(tmp_path / "aligned.ply").points, points, atol=1e-9)
+
+
+def test_a_failed_alignment_exits_2_and_writes_nothing(tmp_path, cmu_corner_ifc, capsys):
+    from workface.jobs.run import plan_surface
+    from workface.core.alignment import surface_samples
+
+    vertices, faces = plan_surface(cmu_corner_ifc)
+    write_cloud(tmp_path / "off.ply", PointCloud(surface_samples(vertices, faces, spacing=0.02) + [3.0, 0, 0]))
+    assert main(["align", str(tmp_path / "off.ply"), str(cmu_corner_ifc), "-o", str(tmp_path / "aligned.ply")]) == 2
+    assert "too poor to report progress" in capsys.readouterr().err
+    assert not (tmp_path / "aligned.ply").exists()
+
+
+def test_reconstruct_with_a_missing_image_exits_2_and_leaves_no_output(cmu_corner_photos, tmp_path, capsys):
+    cameras = read_cameras(cmu_corner_photos / "cameras.json")
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for camera in cameras[1:]:
+        shutil.copy(cmu_corner_photos / camera.image_name, photos / camera.image_name)
+    write_cameras_json(cameras, tmp_path / "cameras.json")
+    out = tmp_path / "out" / "asbuilt.ply"
+    assert main(["reconstruct", str(photos), "--cameras", str(tmp_path / "cameras.json"), "-o", str(out)]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith("workface: error:") and cameras[0].image_name in error
+    assert not out.exists() and not (tmp_path / "out" / "asbuilt_sparse").exists()
+
+
+def test_patchmatch_without_cuda_is_refused_clearly(cmu_corner_photos, tmp_path, capsys):
+    import pycolmap
+
+    if pycolmap.has_cuda:
+        pytest.skip("this pycolmap has CUDA; the refusal only applies without it")
+    out = tmp_path / "asbuilt.ply"
+    assert main(["reconstruct", str(cmu_corner_photos), "--cameras", str(cmu_corner_photos / "cameras.json"),
+                 "--dense", "patchmatch", "-o", str(out)]) == 2
+    assert "CUDA" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_run_goes_from_photos_to_a_progress_report(cmu_corner_photos, cmu_corner_ifc, tmp_path, capsys):
+    out = tmp_path / "report"
+    assert main(["run", str(cmu_corner_ifc), "--photos", str(cmu_corner_photos),
+                 "--cameras", str(cmu_corner_photos / "cameras.json"), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "alignment (identity)" in printed and "current step" in printed
+    report = json.loads((out / "report.json").read_text())
+    assert report["inputs"]["n_cameras"] == 4
+    assert (out / "asbuilt.ply").is_file() and (out / "alignment.json").is_file()

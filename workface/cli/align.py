@@ -1,0 +1,44 @@
+"""``workface align``: bring an as-built cloud into the IFC model's frame, with fitness and RMSE."""
+
+from pathlib import Path
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "align", help="align an as-built cloud to the IFC model",
+        description="Without options the cloud is taken to be in the model's frame and the identity is verified. "
+                    "--transform applies a 4 x 4 similarity (CloudCompare 'transformation matrix:' text or JSON "
+                    "{\"matrix\": [[...]]}); --auto registers automatically (FPFH + RANSAC, scaled point-to-plane "
+                    "ICP). Fitness and RMSE are always reported; a poor fit is refused.")
+    parser.add_argument("cloud", type=Path, metavar="ASBUILT", help="as-built cloud: PLY, PCD, XYZ, LAS or LAZ")
+    parser.add_argument("model", type=Path, metavar="MODEL.ifc", help="the plan")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--transform", type=Path, metavar="FILE", help="4 x 4 similarity, CloudCompare text or JSON")
+    group.add_argument("--auto", action="store_true", help="register automatically")
+    parser.add_argument("--metric", action="store_true",
+                        help="with --auto: the cloud is metric (e.g. a laser scan), estimate no scale")
+    parser.add_argument("--max-distance", type=float, default=0.05, metavar="METRES",
+                        help="inlier distance for fitness and RMSE (default 0.05)")
+    parser.add_argument("--min-fitness", type=float, metavar="F", help="quality gate: least fitness (default 0.5)")
+    parser.add_argument("--max-rmse", type=float, metavar="METRES", help="quality gate: largest RMSE (default 0.02)")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="ALIGNED.ply", help="aligned cloud")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import json
+
+    from workface.cli._progress import ProgressBar
+    from workface.core.cloud_io import atomic_output, read_cloud, write_cloud
+    from workface.jobs.run import align_to_model
+
+    cloud = read_cloud(args.cloud)
+    with ProgressBar("align") as progress:
+        aligned, result = align_to_model(cloud, args.model, args.transform, args.auto, not args.metric,
+                                         args.max_distance, args.min_fitness, args.max_rmse, progress)
+    write_cloud(args.output, aligned)
+    with atomic_output(args.output.with_suffix(".alignment.json")) as temporary:
+        temporary.write_text(json.dumps(result.to_dict(), indent=1))
+    print(f"alignment ({result.method}): fitness {result.fitness:.3f}, RMSE {result.rmse * 1000:.1f} mm, "
+          f"scale {result.transform.scale:.4f} -> {args.output}")
+    return 0

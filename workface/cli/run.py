@@ -1,0 +1,34 @@
+"""``workface run``: photos to progress report in one command (reconstruct, align, detect)."""
+
+from pathlib import Path
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "run", help="reconstruct, align and detect in one command",
+        description="Reconstruct the photos (as `workface reconstruct`), align the cloud to the model (identity "
+                    "verified with known cameras, automatic without) and detect progress (as `workface detect`). "
+                    "REPORT_DIR receives asbuilt.ply with its sparse model and cameras, alignment.json and the report.")
+    parser.add_argument("model", type=Path, metavar="MODEL.ifc", help="the plan: elements tagged with plan steps")
+    parser.add_argument("--photos", type=Path, required=True, metavar="PHOTO_DIR", help="folder of site photos")
+    parser.add_argument("--cameras", type=Path, metavar="CAMERAS", help="known cameras with poses in the BIM frame")
+    parser.add_argument("--dense", choices=("sgbm", "patchmatch", "none"), default="sgbm", help="dense method")
+    parser.add_argument("--quality", choices=("low", "high"), default="low", help="reconstruction quality")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from workface.cli._progress import ProgressBar
+    from workface.jobs.run import run_pipeline
+    from workface.jobs.reconstruct import quiet_colmap_logging
+
+    quiet_colmap_logging()
+    with ProgressBar("run") as progress:
+        result = run_pipeline(args.model, args.photos, args.output, args.cameras, args.dense, args.quality,
+                              progress=progress)
+    alignment = result.alignment
+    board = result.detection.board
+    print(f"alignment ({alignment.method}): fitness {alignment.fitness:.3f}, RMSE {alignment.rmse * 1000:.1f} mm")
+    print(f"current step {board.current_step} (last completed {board.last_completed_step}) -> {args.output}")
+    return 0

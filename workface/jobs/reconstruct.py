@@ -1,0 +1,284 @@
+"""From a folder of site photos to a dense as-built cloud: SfM, dense stereo, fusion.
+
+With known cameras (poses in the BIM frame) the cloud comes out in the BIM frame. Without,
+the poses come from incremental SfM and the cloud is in the SfM model's frame, unless camera
+centres or control points in the BIM frame are given; otherwise align it afterwards
+(:mod:`workface.core.alignment`, ``workface align --auto``).
+
+:func:`write_reconstruction` writes the cloud and, next to it, the sparse model and the cameras,
+so that ``workface detect`` can use them.
+"""
+
+import json
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from workface.core.alignment import Similarity
+from workface.core.camera import Camera
+from workface.core.cloud_io import PointCloud, atomic_output, write_cloud
+from workface.core.progress import ProgressCallback, report
+from workface.errors import WorkfaceError
+
+DENSE_METHODS = ("sgbm", "patchmatch", "none")
+QUALITIES = ("low", "high")
+#: Longest image side SGBM works at, per quality (None: full resolution).
+SGBM_MAX_SIDE = {"low": 1024, "high": None}
+
+
+@dataclass
+class ReconstructionResult:
+    """Everything a reconstruction produced.
+
+    Attributes
+    ----------
+    cloud : PointCloud
+        Dense (or sparse, with ``dense="none"``) cloud with colours and normals.
+    cameras : list[Camera]
+        Registered cameras, in the cloud's frame.
+    sparse : workface.core.sfm.SparseModel
+        The sparse model, in the cloud's frame.
+    frame : str
+        ``"bim"`` when the cloud is in the BIM frame, ``"sfm"`` when it still needs aligning.
+    pairs : list[tuple[str, str]]
+        Image pairs matched densely.
+    timings : dict[str, float]
+        Seconds per stage.
+    """
+
+    cloud: PointCloud
+    cameras: list[Camera]
+    sparse: object
+    frame: str
+    pairs: list[tuple[str, str]] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        return {"frame": self.frame, "n_points": len(self.cloud), "sfm": self.sparse.stats.to_dict(),
+                "dense_pairs": [list(p) for p in self.pairs], "timings": self.timings}
+
+
+def quiet_colmap_logging() -> None:
+    """Keep COLMAP's per-step INFO and WARNING log lines off the terminal; progress bars say what happens."""
+    import pycolmap
+
+    pycolmap.logging.minloglevel = 2
+
+
+def reconstruct(photo_dir: str | os.PathLike, cameras: str | os.PathLike | Sequence[Camera] | None = None,
+                dense: str = "sgbm", quality: str = "low", progress: ProgressCallback | None = None,
+                **options) -> tuple[PointCloud, list[Camera]]:
+    """Dense as-built cloud and cameras from site photos; see :func:`run_reconstruction` for ``options``."""
+    result = run_reconstruction(photo_dir, cameras, dense, quality, progress, **options)
+    return result.cloud, result.cameras
+
+
+def run_reconstruction(photo_dir: str | os.PathLike,
+                       cameras: str | os.PathLike | Sequence[Camera] | None = None,
+                       dense: str = "sgbm", quality: str = "low", progress: ProgressCallback | None = None,
+                       *, region: np.ndarray | None = None,
+                       camera_centres: Mapping[str, np.ndarray] | None = None,
+                       control_points: str | os.PathLike | None = None,
+                       work_dir: str | os.PathLike | None = None) -> ReconstructionResult:
+    """Reconstruct the photos in ``photo_dir``.
+
+    Parameters
+    ----------
+    photo_dir : path-like
+        Folder of images (PNG, JPEG, TIFF).
+    cameras : path-like or sequence of Camera, optional
+        Known cameras with poses in the BIM frame (cameras JSON or COLMAP model). Every camera
+        must name an image in ``photo_dir``; images without a camera are ignored.
+    dense : {"sgbm", "patchmatch", "none"}
+        Dense method: OpenCV SGBM on the CPU, COLMAP patch-match (CUDA only), or the sparse points.
+    quality : {"low", "high"}
+        ``low`` caps SIFT at 1600 px and SGBM at 1024 px on the long side; ``high`` uses full resolution.
+    region : (2, 3) float64, optional
+        BIM-frame box (min, max) of the scene, e.g. the model's bounding box; with known poses it
+        bounds the stereo search together with the sparse points.
+    camera_centres : mapping of image name to (3,) float64, optional
+        Unknown poses only: BIM-frame camera centres to bring the model into the BIM frame.
+    control_points : path-like, optional
+        Unknown poses only: control points JSON (see :func:`workface.core.sfm.read_control_points`).
+    work_dir : path-like, optional
+        Folder for COLMAP's database and models; a temporary folder by default.
+    """
+    if dense not in DENSE_METHODS:
+        raise WorkfaceError(f"unknown dense method {dense!r}; choose from {', '.join(DENSE_METHODS)}")
+    if quality not in QUALITIES:
+        raise WorkfaceError(f"unknown quality {quality!r}; choose from {', '.join(QUALITIES)}")
+    if dense == "patchmatch":
+        from workface.core.patchmatch import patchmatch_available
+
+        if not patchmatch_available():
+            raise WorkfaceError("--dense patchmatch needs a pycolmap built with CUDA, and this one has none; "
+                                "use --dense sgbm")
+    if work_dir is None:
+        with tempfile.TemporaryDirectory(prefix="workface-sfm-") as temporary:
+            return _reconstruct(Path(photo_dir), cameras, dense, quality, progress, region, camera_centres,
+                                control_points, Path(temporary))
+    work = Path(work_dir)
+    work.mkdir(parents=True, exist_ok=True)
+    return _reconstruct(Path(photo_dir), cameras, dense, quality, progress, region, camera_centres,
+                        control_points, work)
+
+
+def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_centres, control_points,
+                 work: Path) -> ReconstructionResult:
+    from workface.core import sfm
+    from workface.core.camera_io import read_cameras
+
+    timings = {}
+    started = time.perf_counter()
+    image_names = sfm.list_images(photo_dir)
+    known = None
+    if cameras is not None:
+        known = read_cameras(cameras) if isinstance(cameras, (str, os.PathLike)) else list(cameras)
+        known = sfm.match_cameras_to_images(known, image_names)
+        image_names = [c.image_name for c in known]
+    if len(image_names) < 2:
+        raise WorkfaceError(f"need at least 2 images to reconstruct, {photo_dir} has {len(image_names)}")
+    report(progress, 0.0, f"checking {len(image_names)} images")
+    sfm.check_images(photo_dir, image_names, known)
+    timings["check_images"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    database = work / "database.db"
+    sfm.extract_and_match(photo_dir, image_names, database, known, quality, subrange(progress, 0.02, 0.3))
+    timings["features_and_matching"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    sparse_progress = subrange(progress, 0.3, 0.4)
+    if known is not None:
+        model = sfm.triangulate_known_poses(known, photo_dir, database, work / "sparse", sparse_progress)
+        frame = "bim"
+    else:
+        model = sfm.map_unknown_poses(len(image_names), photo_dir, database, work / "sparse", sparse_progress)
+        model, frame = _to_bim_frame(model, camera_centres, control_points)
+    timings["sparse"] = time.perf_counter() - started
+    if model.stats.num_points == 0:
+        raise WorkfaceError("no 3D points could be triangulated: the photos do not overlap enough")
+
+    started = time.perf_counter()
+    dense_progress = subrange(progress, 0.4, 1.0)
+    pairs: list[tuple[str, str]] = []
+    if dense == "sgbm":
+        points_of_interest = _points_of_interest(model, region if frame == "bim" else None)
+        points, colors, normals, pairs = _sgbm(photo_dir, model.cameras, points_of_interest, quality, dense_progress)
+    elif dense == "patchmatch":
+        from workface.core.patchmatch import patchmatch_dense
+
+        sparse_dir = work / "sparse_for_dense"
+        sparse_dir.mkdir(exist_ok=True)
+        model.reconstruction.write_binary(str(sparse_dir))
+        points, colors, normals = patchmatch_dense(sparse_dir, photo_dir, work / "dense", quality, dense_progress)
+    else:
+        from workface.core.depth_fusion import oriented_normals_from_cameras
+
+        points, colors = model.points, model.colors
+        normals = oriented_normals_from_cameras(points, model.cameras)
+    timings["dense"] = time.perf_counter() - started
+    if len(points) == 0:
+        raise WorkfaceError("dense stereo produced no points (no image pair matched)")
+    report(progress, 1.0, f"{len(points)} points")
+    return ReconstructionResult(PointCloud(points, colors, normals), model.cameras, model, frame, pairs, timings)
+
+
+def _to_bim_frame(model, camera_centres, control_points):
+    from workface.core import sfm
+
+    if camera_centres is not None:
+        return model.transformed(sfm.align_to_camera_centres(model, dict(camera_centres))), "bim"
+    if control_points is not None:
+        return model.transformed(sfm.align_to_control_points(model, sfm.read_control_points(control_points))), "bim"
+    return model, "sfm"
+
+
+def _points_of_interest(model, region: np.ndarray | None) -> np.ndarray:
+    """Sparse points (inside ``region`` when given) plus the region's corners: they bound the stereo search."""
+    points = model.points
+    if region is None:
+        return points
+    region = np.asarray(region, dtype=np.float64).reshape(2, 3)
+    inside = np.all((points >= region[0]) & (points <= region[1]), axis=1)
+    corners = np.array([[region[i >> k & 1, k] for k in range(3)] for i in range(8)])
+    return np.vstack([points[inside], corners])
+
+
+def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray, quality: str,
+          progress: ProgressCallback | None):
+    from workface.core import dense_sgbm, depth_fusion
+    from workface.core.sfm import read_image
+
+    pairs = dense_sgbm.select_pairs(cameras, points_of_interest)
+    if not pairs:
+        raise WorkfaceError("no image pair suits dense stereo (too little overlap, or baselines too short or too wide)")
+    images: dict[int, np.ndarray] = {}
+    clouds = []
+    for number, (i, j) in enumerate(pairs):
+        report(progress, 0.75 * number / len(pairs),
+               f"dense: pair {number + 1} of {len(pairs)} ({cameras[i].image_name} + {cameras[j].image_name})")
+        for index in (i, j):
+            if index not in images:
+                images[index] = read_image(photo_dir / cameras[index].image_name)
+        rectified = dense_sgbm.rectify_for_stereo(cameras[i], cameras[j], points_of_interest, SGBM_MAX_SIDE[quality])
+        clouds.append(dense_sgbm.match_pair(rectified, images[i], images[j], i, j))
+    points, colors, normals = depth_fusion.fuse_pair_clouds(clouds, cameras, progress=subrange(progress, 0.75, 1.0))
+    return points, colors, normals, [(cameras[i].image_name, cameras[j].image_name) for i, j in pairs]
+
+
+def write_reconstruction(result: ReconstructionResult, output: str | os.PathLike) -> dict[str, Path]:
+    """Write the cloud to ``output`` (PLY) and, next to it, the sparse model, cameras and a summary.
+
+    Next to ``ASBUILT.ply`` go ``ASBUILT_sparse/`` (COLMAP text model), ``ASBUILT_cameras.json``
+    and ``ASBUILT_reconstruction.json``. The cloud is written last, each file atomically, so an
+    interrupted run leaves no cloud that looks complete.
+    """
+    from workface.core.camera_io import write_cameras_json
+
+    output = Path(output)
+    if output.suffix.lower() != ".ply":
+        raise WorkfaceError(f"the as-built cloud is written as PLY; {output} does not end in .ply")
+    stem = output.parent / output.stem
+    paths = {"sparse": Path(f"{stem}_sparse"), "cameras": Path(f"{stem}_cameras.json"),
+             "summary": Path(f"{stem}_reconstruction.json"), "cloud": output}
+    output.parent.mkdir(parents=True, exist_ok=True)
+    _write_model_folder(result.sparse.reconstruction, paths["sparse"])
+    write_cameras_json(result.cameras, paths["cameras"])
+    with atomic_output(paths["summary"]) as temporary:
+        temporary.write_text(json.dumps(result.summary(), indent=1))
+    write_cloud(output, result.cloud)
+    return paths
+
+
+def _write_model_folder(reconstruction, folder: Path) -> None:
+    """Write a COLMAP text model into a temporary sibling folder, then swap it in."""
+    temporary = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    try:
+        reconstruction.write_text(str(temporary))
+        if folder.exists():
+            shutil.rmtree(folder)
+        os.replace(temporary, folder)
+    except BaseException:
+        shutil.rmtree(temporary, ignore_errors=True)
+        raise
+
+
+def apply_similarity(result: ReconstructionResult, transform: Similarity) -> ReconstructionResult:
+    """The reconstruction moved into the BIM frame by ``transform``."""
+    cloud = result.cloud.transformed(transform.matrix)
+    return ReconstructionResult(cloud, [transform.apply_to_camera(c) for c in result.cameras],
+                                result.sparse.transformed(transform), "bim", result.pairs, result.timings)
+
+
+def subrange(progress: ProgressCallback | None, start: float, end: float) -> ProgressCallback | None:
+    """A callback reporting ``fraction`` in [0, 1] as ``start + (end - start) * fraction`` to ``progress``."""
+    if progress is None:
+        return None
+    return lambda fraction, stage: progress(start + (end - start) * fraction, stage)

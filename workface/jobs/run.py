@@ -1,0 +1,113 @@
+"""Photos to progress report in one go: reconstruct, align to the plan, detect.
+
+:func:`align_to_model` is also what ``workface align`` runs.
+"""
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from workface.core.alignment import AlignmentResult, Similarity, align_automatically, require_quality, verify_alignment
+from workface.core.cloud_io import PointCloud
+from workface.core.progress import ProgressCallback, report
+from workface.jobs.reconstruct import subrange
+from workface.errors import WorkfaceError
+
+
+@dataclass
+class RunResult:
+    """What ``workface run`` produced: the reconstruction summary, the alignment and the detection."""
+
+    reconstruction: object
+    alignment: AlignmentResult
+    detection: object
+
+
+def plan_surface(model) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices ``(v, 3)`` and faces ``(m, 3)`` of every element with geometry, in the BIM frame."""
+    from workface.ifc_tools.elements import load_elements
+
+    elements = [e for e in load_elements(model) if e.has_geometry]
+    if not elements:
+        raise WorkfaceError(f"{model} has no element with geometry to align to")
+    offsets = np.cumsum([0] + [len(e.vertices) for e in elements])[:-1]
+    return (np.concatenate([e.vertices for e in elements]),
+            np.concatenate([e.faces + offset for e, offset in zip(elements, offsets)]))
+
+
+def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Similarity | None = None,
+                   automatic: bool = False, estimate_scale: bool = True, max_distance: float = 0.05,
+                   min_fitness: float | None = None, max_rmse: float | None = None,
+                   progress: ProgressCallback | None = None) -> tuple[PointCloud, AlignmentResult]:
+    """Bring ``cloud`` into the plan's frame and check the fit (the quality gate raises WorkfaceError).
+
+    Parameters
+    ----------
+    cloud : PointCloud
+    model : path-like or ifcopenshell.file
+    transform : path-like or Similarity, optional
+        A given similarity (CloudCompare text or JSON file); without it and without
+        ``automatic`` the cloud is taken to be in the BIM frame already (verified).
+    automatic : bool
+        Register automatically (FPFH + RANSAC, then scaled point-to-plane ICP).
+    estimate_scale : bool
+        With ``automatic``: the cloud's scale is unknown (an SfM model without metric poses).
+    """
+    from workface.core.alignment import MAX_RMSE, MIN_FITNESS, read_transform
+
+    if transform is not None and automatic:
+        raise WorkfaceError("give either a transform or automatic alignment, not both")
+    report(progress, 0.0, "alignment: reading the plan")
+    vertices, faces = plan_surface(model)
+    if automatic:
+        result = align_automatically(cloud.points, vertices, faces, estimate_scale=estimate_scale,
+                                     max_distance=max_distance, progress=progress)
+    else:
+        given = transform if isinstance(transform, Similarity) or transform is None else read_transform(transform)
+        result = verify_alignment(cloud.points, vertices, faces, given, "given" if given else "identity", max_distance)
+    require_quality(result, MIN_FITNESS if min_fitness is None else min_fitness,
+                    MAX_RMSE if max_rmse is None else max_rmse)
+    report(progress, 1.0, f"alignment: fitness {result.fitness:.2f}, RMSE {result.rmse * 1000:.1f} mm")
+    return cloud.transformed(result.transform.matrix), result
+
+
+def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, out_dir: str | os.PathLike,
+                 cameras: str | os.PathLike | None = None, dense: str = "sgbm", quality: str = "low",
+                 parameters=None, progress: ProgressCallback | None = None) -> RunResult:
+    """Reconstruct the photos, align the cloud to the model, detect progress, write everything to ``out_dir``.
+
+    ``out_dir`` receives ``asbuilt.ply`` (+ sparse model and cameras next to it), ``alignment.json``
+    and the detection report. With known cameras the alignment is the verified identity; without,
+    it is automatic, and the cameras follow the cloud into the BIM frame.
+    """
+    import json
+
+    from workface.core.cloud_io import atomic_output
+    from workface.core.detection import DetectionParameters
+    from workface.jobs.detect import run_detection
+    from workface.jobs.reconstruct import apply_similarity, run_reconstruction, write_reconstruction
+    from workface.ifc_tools.model_io import open_ifc
+
+    out_dir = Path(out_dir)
+    model = open_ifc(model_path)
+    reconstruction = run_reconstruction(photo_dir, cameras, dense, quality, subrange(progress, 0.0, 0.6),
+                                        region=_model_box(model))
+    _, alignment = align_to_model(reconstruction.cloud, model, automatic=reconstruction.frame != "bim",
+                                  progress=subrange(progress, 0.6, 0.7))
+    reconstruction = apply_similarity(reconstruction, alignment.transform)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = write_reconstruction(reconstruction, out_dir / "asbuilt.ply")
+    with atomic_output(out_dir / "alignment.json") as temporary:
+        temporary.write_text(json.dumps(alignment.to_dict(), indent=1))
+    detection = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, out_dir,
+                              parameters or DetectionParameters(), progress=subrange(progress, 0.7, 1.0))
+    report(progress, 1.0, f"written to {paths['cloud'].parent}")
+    return RunResult(reconstruction, alignment, detection)
+
+
+def _model_box(model) -> np.ndarray:
+    vertices, _ = plan_surface(model)
+    return np.stack([vertices.min(axis=0), vertices.max(axis=0)])
+
