@@ -22,10 +22,8 @@ finds the project's packages and ``.venv`` itself through ``site_bootstrap.py`` 
 """
 
 import argparse
-import os
 import runpy
 import sys
-import tempfile
 from pathlib import Path
 
 EXIT_OK, EXIT_MISMATCH, EXIT_BAD_INPUT = 0, 1, 2
@@ -108,14 +106,11 @@ def render_workbench(scene, path: Path) -> Path:
     shading.show_shadows = False
     scene.render.image_settings.file_format = "PNG"
     scene.render.film_transparent = False
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
-    os.close(descriptor)
-    try:
-        scene.render.filepath = temporary
+    from workface.core.atomic_files import staged_path
+
+    with staged_path(path) as staged:
+        scene.render.filepath = str(staged)
         _render_still()
-        os.replace(temporary, path)
-    finally:
-        Path(temporary).unlink(missing_ok=True)
     return path
 
 
@@ -129,9 +124,10 @@ def save_blend(path: Path) -> Path:
     """Save the open file as ``path`` atomically (a copy: the session keeps its own file name)."""
     import bpy
 
-    temporary = path.with_name(f".{path.stem}.saving.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=str(temporary), copy=True, compress=True)
-    os.replace(temporary, path)
+    from workface.core.atomic_files import staged_path
+
+    with staged_path(path) as staged:
+        bpy.ops.wm.save_as_mainfile(filepath=str(staged), copy=True, compress=True)
     return path
 
 

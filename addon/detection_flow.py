@@ -19,7 +19,7 @@ import numpy as np
 from mathutils import Vector
 
 from workface.core.camera import Camera
-from workface.core.progress import ProgressCallback, report
+from workface.core.progress import ProgressCallback, subrange
 from workface.errors import WorkfaceError
 from workface.ifc_tools import model_io, progress_pset
 
@@ -83,22 +83,18 @@ def model_region(objects, margin: float) -> np.ndarray:
     return np.stack([corners.min(axis=0) - margin, corners.max(axis=0) + margin])
 
 
-def _share(progress: ProgressCallback | None, start: float, end: float) -> ProgressCallback:
-    return lambda fraction, stage: report(progress, start + (end - start) * fraction, stage)
-
-
 def run(inputs: DetectionInputs, progress: ProgressCallback | None = None):
     """Reconstruct and detect; returns ``workface.jobs.detect.DetectionResult``. Touches no bpy data."""
     from workface.jobs.detect import run_detection
     from workface.jobs.reconstruct import reconstruct
 
     cloud, cameras = reconstruct(
-        inputs.photos_dir, cameras=list(inputs.cameras), progress=_share(progress, 0.0, RECONSTRUCTION_SHARE),
+        inputs.photos_dir, cameras=list(inputs.cameras), progress=subrange(progress, 0.0, RECONSTRUCTION_SHARE),
         region=inputs.region,
     )
     return run_detection(
         inputs.model_path, cloud, cameras, inputs.out_dir, inputs.parameters,
-        progress=_share(progress, RECONSTRUCTION_SHARE, 1.0),
+        progress=subrange(progress, RECONSTRUCTION_SHARE, 1.0),
     )
 
 

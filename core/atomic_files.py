@@ -12,6 +12,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from workface.errors import WorkfaceError
+
 
 @contextlib.contextmanager
 def staged_path(path: str | os.PathLike) -> Iterator[Path]:
@@ -21,8 +23,11 @@ def staged_path(path: str | os.PathLike) -> Iterator[Path]:
     extension (Open3D, OpenCV, numpy) write the right one.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".partial{path.suffix}", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        descriptor, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".partial{path.suffix}", dir=path.parent)
+    except OSError as error:
+        raise WorkfaceError(f"cannot write {path}: {error.strerror or error}") from error
     os.close(descriptor)
     staged = Path(name)
     try:

@@ -6,15 +6,13 @@ empty :class:`PointCloud` (the caller decides whether that is acceptable), anyth
 yields no points is an error. Colours are RGB in [0, 1] whatever the file stores.
 """
 
-from collections.abc import Iterator
-import contextlib
-from dataclasses import dataclass
 import os
+from dataclasses import dataclass
 from pathlib import Path
-import tempfile
 
 import numpy as np
 
+from workface.core.atomic_files import staged_path
 from workface.errors import WorkfaceError
 
 #: Suffixes read and written through Open3D.
@@ -110,36 +108,12 @@ def write_cloud(path: str | os.PathLike, cloud: PointCloud) -> Path:
     if suffix not in OPEN3D_SUFFIXES:
         raise WorkfaceError(f"{path}: cannot write point clouds as {suffix or '(no suffix)'}; "
                             f"use one of {', '.join(OPEN3D_SUFFIXES)}")
-    with atomic_output(path) as temporary:
+    with staged_path(path) as temporary:
         if suffix == ".ply":
             _write_ply(temporary, cloud)
         else:
             _write_open3d(temporary, cloud)
     return path
-
-
-@contextlib.contextmanager
-def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path next to ``path``; on success it replaces ``path`` atomically.
-
-    The temporary name keeps the suffix (writers such as Open3D pick the format from it) and
-    gets the permissions of a newly created file. On error it is removed and ``path`` is untouched.
-    """
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        descriptor, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    except OSError as error:
-        raise WorkfaceError(f"cannot write {path}: {error.strerror or error}") from error
-    os.close(descriptor)
-    temporary = Path(name)
-    try:
-        yield temporary
-        os.chmod(temporary, 0o666 & ~_umask())
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
 
 
 def _write_ply(path: Path, cloud: PointCloud) -> None:
@@ -178,12 +152,6 @@ def _write_open3d(path: Path, cloud: PointCloud) -> None:
         geometry.normals = o3d.utility.Vector3dVector(cloud.normals)
     if not o3d.io.write_point_cloud(str(path), geometry, write_ascii=False, compressed=False):
         raise WorkfaceError(f"{path.name}: Open3D could not write the point cloud")
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def _read_open3d(path: Path) -> PointCloud:

@@ -28,7 +28,8 @@ import platform
 
 import numpy as np
 
-from workface.core.cloud_io import PointCloud, atomic_output, write_cloud
+from workface.core.atomic_files import staged_path
+from workface.core.cloud_io import PointCloud, write_cloud
 from workface.core.delivery import Delivery
 from workface.core.detection import ProgressBoard
 from workface.core.planned import PlannedElement
@@ -71,7 +72,7 @@ def write_report(out_dir: str | Path, board: ProgressBoard, elements: Sequence[P
     write_board_png(out_dir / BOARD_PNG_NAME, board)
     write_voxels(out_dir / VOXELS_NAME, board, evaluated_step(board))
     # Last, so that a fresh report.json means the other files of its run are complete.
-    with atomic_output(out_dir / REPORT_NAME) as temporary:
+    with staged_path(out_dir / REPORT_NAME) as temporary:
         temporary.write_text(json.dumps(content, indent=1, allow_nan=False) + "\n")
     return content
 
@@ -141,7 +142,7 @@ def write_board_csv(path: str | Path, board: ProgressBoard, elements: Sequence[P
     cells = texts[np.rint(np.nan_to_num(probability, nan=0.0).clip(0.0, 1.0) * 10_000).astype(np.int64)]
     cells[placed & np.isnan(probability)] = NOT_VISIBLE
     cells[~placed] = ""
-    with atomic_output(path) as temporary, open(temporary, "w", newline="") as stream:
+    with staged_path(path) as temporary, open(temporary, "w", newline="") as stream:
         writer = csv.writer(stream)
         writer.writerow(["element ID", "material", "step"] + [f"s{int(step)}" for step in board.steps])
         for index, row_cells in zip(order, cells):
@@ -158,7 +159,7 @@ def board_row_order(board: ProgressBoard) -> np.ndarray:
 def write_board_png(path: str | Path, board: ProgressBoard) -> Path:
     """Draw the progress board heat map (see the module docstring) as PNG."""
     figure = board_figure(board)
-    with atomic_output(path) as temporary:
+    with staged_path(path) as temporary:
         figure.savefig(temporary, format="png")
     return Path(path)
 

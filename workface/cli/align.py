@@ -29,7 +29,8 @@ def run(args) -> int:
     import json
 
     from workface.cli._progress import ProgressBar
-    from workface.core.cloud_io import atomic_output, read_cloud, write_cloud
+    from workface.core.atomic_files import staged_path
+    from workface.core.cloud_io import read_cloud, write_cloud
     from workface.jobs.run import align_to_model
 
     cloud = read_cloud(args.cloud)
@@ -37,7 +38,7 @@ def run(args) -> int:
         aligned, result = align_to_model(cloud, args.model, args.transform, args.auto, not args.metric,
                                          args.max_distance, args.min_fitness, args.max_rmse, progress)
     write_cloud(args.output, aligned)
-    with atomic_output(args.output.with_suffix(".alignment.json")) as temporary:
+    with staged_path(args.output.with_suffix(".alignment.json")) as temporary:
         temporary.write_text(json.dumps(result.to_dict(), indent=1))
     print(f"alignment ({result.method}): fitness {result.fitness:.3f}, RMSE {result.rmse * 1000:.1f} mm, "
           f"scale {result.transform.scale:.4f} -> {args.output}")

@@ -27,7 +27,7 @@ from workface.core.detection import DetectionParameters, ProgressBoard, detect_p
 from workface.core.input_checks import (check_cameras_see_model, check_cloud_alignment, check_cloud_points,
                                         check_plan)
 from workface.core.planned import PlannedElement
-from workface.core.progress import ProgressCallback, report
+from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.report import check_report_folder, n_steps, write_report
 
 #: Material of elements whose model gives none; they are still delivered, under this name.
@@ -120,7 +120,7 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DetectionWarning)
         started = time.perf_counter()
-        elements = load_planned_elements(model, progress=_subrange(progress, 0.0, 0.15))
+        elements = load_planned_elements(model, progress=subrange(progress, 0.0, 0.15))
         timings["load_model"] = time.perf_counter() - started
 
         started = time.perf_counter()
@@ -136,7 +136,7 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
         for message in check_cameras_see_model(cameras, elements, parameters.max_distance, parameters.min_distance):
             warnings.warn(message, DetectionWarning, stacklevel=2)
 
-        board = detect_progress(elements, cameras, cloud.points, parameters, progress=_subrange(progress, 0.2, 0.95))
+        board = detect_progress(elements, cameras, cloud.points, parameters, progress=subrange(progress, 0.2, 0.95))
     delivery = plan_delivery(elements, board.current_step, n_steps(board))
     report(progress, 0.95, "writing the report")
     content = write_report(out_dir, board, elements, delivery, extra={
@@ -162,9 +162,3 @@ def _warn(message: str, elements) -> None:
 def _elements_bounds(elements: Sequence[PlannedElement]) -> np.ndarray:
     boxes = np.array([element.bbox for element in elements])
     return np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
-
-
-def _subrange(progress: ProgressCallback | None, start: float, end: float) -> ProgressCallback | None:
-    if progress is None:
-        return None
-    return lambda fraction, stage: progress(start + (end - start) * fraction, stage)

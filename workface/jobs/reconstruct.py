@@ -22,8 +22,9 @@ import numpy as np
 
 from workface.core.alignment import Similarity
 from workface.core.camera import Camera
-from workface.core.cloud_io import PointCloud, atomic_output, write_cloud
-from workface.core.progress import ProgressCallback, report
+from workface.core.atomic_files import staged_path
+from workface.core.cloud_io import PointCloud, write_cloud
+from workface.core.progress import ProgressCallback, report, subrange
 from workface.errors import WorkfaceError
 
 DENSE_METHODS = ("sgbm", "patchmatch", "none")
@@ -251,7 +252,7 @@ def write_reconstruction(result: ReconstructionResult, output: str | os.PathLike
     output.parent.mkdir(parents=True, exist_ok=True)
     _write_model_folder(result.sparse.reconstruction, paths["sparse"])
     write_cameras_json(result.cameras, paths["cameras"])
-    with atomic_output(paths["summary"]) as temporary:
+    with staged_path(paths["summary"]) as temporary:
         temporary.write_text(json.dumps(result.summary(), indent=1))
     write_cloud(output, result.cloud)
     return paths
@@ -275,10 +276,3 @@ def apply_similarity(result: ReconstructionResult, transform: Similarity) -> Rec
     cloud = result.cloud.transformed(transform.matrix)
     return ReconstructionResult(cloud, [transform.apply_to_camera(c) for c in result.cameras],
                                 result.sparse.transformed(transform), "bim", result.pairs, result.timings)
-
-
-def subrange(progress: ProgressCallback | None, start: float, end: float) -> ProgressCallback | None:
-    """A callback reporting ``fraction`` in [0, 1] as ``start + (end - start) * fraction`` to ``progress``."""
-    if progress is None:
-        return None
-    return lambda fraction, stage: progress(start + (end - start) * fraction, stage)

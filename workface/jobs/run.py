@@ -11,8 +11,7 @@ import numpy as np
 
 from workface.core.alignment import AlignmentResult, Similarity, align_automatically, require_quality, verify_alignment
 from workface.core.cloud_io import PointCloud
-from workface.core.progress import ProgressCallback, report
-from workface.jobs.reconstruct import subrange
+from workface.core.progress import ProgressCallback, report, subrange
 from workface.errors import WorkfaceError
 
 
@@ -84,7 +83,7 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     """
     import json
 
-    from workface.core.cloud_io import atomic_output
+    from workface.core.atomic_files import staged_path
     from workface.core.detection import DetectionParameters
     from workface.jobs.detect import run_detection
     from workface.jobs.reconstruct import apply_similarity, run_reconstruction, write_reconstruction
@@ -99,7 +98,7 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     reconstruction = apply_similarity(reconstruction, alignment.transform)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = write_reconstruction(reconstruction, out_dir / "asbuilt.ply")
-    with atomic_output(out_dir / "alignment.json") as temporary:
+    with staged_path(out_dir / "alignment.json") as temporary:
         temporary.write_text(json.dumps(alignment.to_dict(), indent=1))
     detection = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, out_dir,
                               parameters or DetectionParameters(), progress=subrange(progress, 0.7, 1.0))
