@@ -1,0 +1,89 @@
+"""Eq. 3 and the plan traversal that finds the current step (paper §3.4.3).
+
+The probability of observing element e when the model is evaluated at step k is
+``P = O / (O + E)`` over the voxels e owns in ``V_k`` that are visible (eq. 3); with no visible
+voxel (O + E = 0) the element is *not visible* (NaN, white on the board). An element is detected
+when P is greater than the threshold.
+
+The traversal goes from the last step N down to 1 along the board's diagonal: step k is complete
+when its elements, evaluated at k, are detected. Not-visible elements are left out of that test:
+their P is undefined, which is no evidence that they are missing; but a step with no visible
+element at all gives no evidence that it was built, so it is not complete (the paper requires the
+images to show the elements of the last placed step). The current step is the step after the
+first complete one found; if none is complete it is the first step.
+"""
+
+import numpy as np
+
+
+def element_probability(occupied: np.ndarray, empty: np.ndarray, placed: np.ndarray) -> np.ndarray:
+    """Eq. 3 for every element and step column.
+
+    Parameters
+    ----------
+    occupied, empty : (E, K) int64
+        Occupied and empty voxel counts.
+    placed : (E, K) bool
+        Whether the element is placed by the column's step.
+
+    Returns
+    -------
+    (E, K) float64
+        O / (O + E); NaN where not placed or O + E = 0.
+    """
+    total = occupied + empty
+    with np.errstate(invalid="ignore", divide="ignore"):
+        probability = occupied / total
+    probability[(total == 0) | ~placed] = np.nan
+    return probability
+
+
+def detected(probability: np.ndarray, threshold: float) -> np.ndarray:
+    """``(E, K) bool``: probability greater than ``threshold`` (NaN is not detected)."""
+    with np.errstate(invalid="ignore"):
+        return np.nan_to_num(probability, nan=-np.inf) > threshold
+
+
+def complete_columns(element_column: np.ndarray, probability: np.ndarray, threshold: float) -> np.ndarray:
+    """``(K,) bool``: for each step column j, whether the step's own elements, evaluated at j, make it complete.
+
+    Parameters
+    ----------
+    element_column : (E,) int64
+        Step column of each element.
+    probability : (E, K) float64
+    threshold : float
+    """
+    n_columns = probability.shape[1]
+    diagonal = probability[np.arange(len(element_column)), element_column]
+    visible = ~np.isnan(diagonal)
+    missed = visible & ~detected(diagonal, threshold)
+    any_visible = np.bincount(element_column[visible], minlength=n_columns) > 0
+    any_missed = np.bincount(element_column[missed], minlength=n_columns) > 0
+    return any_visible & ~any_missed
+
+
+def traverse_plan(steps: np.ndarray, complete: np.ndarray) -> tuple[int, int]:
+    """The backwards traversal from step N.
+
+    Parameters
+    ----------
+    steps : (K,) int64
+        Sorted plan steps.
+    complete : (K,) bool
+        :func:`complete_columns`.
+
+    Returns
+    -------
+    last_completed_step : int
+        Plan step of the last complete column found going backwards, 0 if none.
+    current_step : int
+        The next plan step after it (``steps[0]`` if none, ``steps[-1] + 1`` when the last step is complete).
+    """
+    found = np.flatnonzero(complete)
+    if len(found) == 0:
+        return 0, int(steps[0]) if len(steps) else 1
+    column = int(found[-1])
+    if column == len(steps) - 1:
+        return int(steps[column]), int(steps[column]) + 1
+    return int(steps[column]), int(steps[column + 1])

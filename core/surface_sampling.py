@@ -1,0 +1,199 @@
+"""Equally spaced points on element surfaces at a given density (paper §3.3).
+
+The paper associates each voxel with the element that has the most points in it, which is only
+fair if every element's point cloud ``P_e`` has the same density rho of *equally spaced*
+points. So the sampling is a deterministic square lattice, not random sampling: every plane
+carries the lattice of spacing ``s = 1 / sqrt(rho)``
+
+    x = o + (i + 1/2) s u + (j + 1/2) s v,    i, j integers,
+
+where ``n`` is the plane's unit normal (sign fixed so its largest component is positive),
+``o`` the foot of the perpendicular from the world origin, and ``u, v`` in-plane axes derived
+from ``n`` alone. Each triangle keeps the lattice points inside it (edges included), so
+coplanar triangles of one face share one lattice, and a point on an edge shared by two
+coplanar triangles of the same element is kept once.
+"""
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from workface.errors import WorkfaceError
+
+#: Relative tolerance (in lattice spacings) for lattice points on a triangle's edges.
+_EDGE_TOLERANCE = 1e-9
+#: Decimals to which plane normals and offsets are rounded to recognise coplanar triangles.
+_PLANE_DECIMALS = 9
+
+
+def lattice_spacing(density: float) -> float:
+    """Spacing in metres of the square lattice with ``density`` points per square metre."""
+    if not density > 0:
+        raise WorkfaceError(f"sampling density must be positive, got {density}")
+    return 1.0 / np.sqrt(density)
+
+
+def sample_surface(vertices: np.ndarray, faces: np.ndarray, density: float) -> np.ndarray:
+    """Equally spaced points on one triangle mesh.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+    faces : (m, 3) int64
+    density : float
+        Points per square metre.
+
+    Returns
+    -------
+    (p, 3) float64
+        Lattice points on the surface, in a deterministic order.
+    """
+    points, _ = sample_meshes([(vertices, faces)], density)
+    return points
+
+
+def sample_meshes(meshes: Sequence[tuple[np.ndarray, np.ndarray]], density: float) -> tuple[np.ndarray, np.ndarray]:
+    """Equally spaced points on several meshes at once.
+
+    Parameters
+    ----------
+    meshes : sequence of ((n_i, 3) float64 vertices, (m_i, 3) int64 faces)
+    density : float
+        Points per square metre.
+
+    Returns
+    -------
+    points : (p, 3) float64
+    mesh_index : (p,) int64
+        Index into ``meshes`` of each point; points are grouped by mesh, in mesh order.
+    """
+    spacing = lattice_spacing(density)
+    corners, mesh_of_triangle = _triangle_corners(meshes)
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    length = np.linalg.norm(normal, axis=1)
+    keep = length > 1e-12 * max(1.0, float(np.abs(corners).max(initial=0.0))) ** 2
+    corners, mesh_of_triangle, normal = corners[keep], mesh_of_triangle[keep], normal[keep] / length[keep, None]
+    normal = _canonical_sign(normal)
+    u_axis, v_axis = _plane_axes(normal)
+    offset = np.einsum("ij,ij->i", normal, corners[:, 0])
+    plane_id = _plane_ids(mesh_of_triangle, normal, offset)
+    flat = np.stack([np.einsum("tkj,tj->tk", corners, u_axis), np.einsum("tkj,tj->tk", corners, v_axis)], axis=2)
+    triangle, i, j, boundary = _lattice_points_in_triangles(flat / spacing)
+    # Only points on a triangle's boundary can also belong to a coplanar neighbour triangle.
+    keep = ~boundary
+    keep[np.flatnonzero(boundary)[_first_of_each_key(plane_id[triangle[boundary]], i[boundary], j[boundary])]] = True
+    first = np.flatnonzero(keep)
+    triangle, i, j = triangle[first], i[first], j[first]
+    # Points come grouped by triangle, so per-triangle vectors expand with repeat, not gathers.
+    per_triangle = np.bincount(triangle, minlength=len(normal))
+    x = ((i + 0.5) * spacing)[:, None]
+    y = ((j + 0.5) * spacing)[:, None]
+    points = np.repeat(normal * offset[:, None], per_triangle, axis=0)
+    points += x * np.repeat(u_axis, per_triangle, axis=0)
+    points += y * np.repeat(v_axis, per_triangle, axis=0)
+    return points, np.repeat(mesh_of_triangle, per_triangle)
+
+
+def _triangle_corners(meshes: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, 3, 3)`` corners of all triangles and ``(t,)`` mesh index of each."""
+    corners, owners = [], []
+    for index, (vertices, faces) in enumerate(meshes):
+        vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+        faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+        corners.append(vertices[faces])
+        owners.append(np.full(len(faces), index, dtype=np.int64))
+    if not corners:
+        return np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64)
+    return np.concatenate(corners), np.concatenate(owners)
+
+
+def _first_of_each_key(plane: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Sorted indices of the first occurrence of each ``(plane, i, j)`` triple (all ``(p,) int64``)."""
+    if len(plane) == 0:
+        return np.zeros(0, dtype=np.int64)
+    i = i - i.min()
+    j = j - j.min()
+    key = (plane * (i.max() + 1) + i) * (j.max() + 1) + j
+    _, first = np.unique(key, return_index=True)
+    first.sort()
+    return first
+
+
+def _canonical_sign(normal: np.ndarray) -> np.ndarray:
+    """Flip ``(t, 3)`` unit normals so that each one's largest-magnitude component is positive."""
+    dominant = np.abs(normal).argmax(axis=1)
+    sign = np.sign(normal[np.arange(len(normal)), dominant])
+    return normal * sign[:, None]
+
+
+def _plane_axes(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """In-plane unit axes ``u, v`` (each ``(t, 3)``) that depend only on the normal."""
+    helper = np.eye(3)[np.abs(normal).argmin(axis=1)]
+    u_axis = np.cross(helper, normal)
+    u_axis /= np.linalg.norm(u_axis, axis=1, keepdims=True)
+    return u_axis, np.cross(normal, u_axis)
+
+
+def _plane_ids(mesh_of_triangle: np.ndarray, normal: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """``(t,) int64`` id shared by the coplanar, equally oriented triangles of one mesh."""
+    rounded = np.round(np.column_stack([normal, offset]), _PLANE_DECIMALS) + 0.0
+    table = np.column_stack([mesh_of_triangle.astype(np.float64), rounded])
+    _, plane_id = np.unique(table, axis=0, return_inverse=True)
+    return plane_id.reshape(-1)
+
+
+def _lattice_points_in_triangles(flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Integer lattice points ``(i + 1/2, j + 1/2)`` inside 2-D triangles (edges included).
+
+    Works row by row: each lattice row ``y = j + 1/2`` crossing a triangle cuts it in one
+    interval of x, whose lattice points are taken without a per-point test.
+
+    Parameters
+    ----------
+    flat : (t, 3, 2) float64
+        Triangle corners in lattice units.
+
+    Returns
+    -------
+    triangle, i, j : (p,) int64
+        Triangle index and lattice indices of each point.
+    boundary : (p,) bool
+        Points on (within tolerance of) the triangle's boundary.
+    """
+    y_low = np.ceil(flat[:, :, 1].min(axis=1) - 0.5 - _EDGE_TOLERANCE).astype(np.int64)
+    y_high = np.floor(flat[:, :, 1].max(axis=1) - 0.5 + _EDGE_TOLERANCE).astype(np.int64)
+    rows = np.maximum(y_high - y_low + 1, 0)
+    triangle = np.repeat(np.arange(len(flat)), rows)
+    j = y_low[triangle] + np.arange(rows.sum()) - np.repeat(np.cumsum(rows) - rows, rows)
+    x_low, x_high = _row_intervals(flat[triangle], j + 0.5)
+    i_low = np.ceil(x_low - 0.5 - _EDGE_TOLERANCE).astype(np.int64)
+    count = np.maximum(np.floor(x_high - 0.5 + _EDGE_TOLERANCE).astype(np.int64) - i_low + 1, 0)
+    row_of_point = np.repeat(np.arange(len(triangle)), count)
+    position = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    i = i_low[row_of_point] + position
+    y = j + 0.5
+    on_edge_row = ((np.abs(y - flat[triangle, :, 1].min(axis=1)) <= _EDGE_TOLERANCE)
+                   | (np.abs(y - flat[triangle, :, 1].max(axis=1)) <= _EDGE_TOLERANCE))
+    starts_on_edge = np.abs(x_low - (i_low + 0.5)) <= _EDGE_TOLERANCE
+    ends_on_edge = np.abs(x_high - (i_low + count - 0.5)) <= _EDGE_TOLERANCE
+    boundary = (on_edge_row[row_of_point] | ((position == 0) & starts_on_edge[row_of_point])
+                | ((position == count[row_of_point] - 1) & ends_on_edge[row_of_point]))
+    return triangle[row_of_point], i, j[row_of_point], boundary
+
+
+def _row_intervals(corners: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x extent of ``(r, 3, 2)`` triangles on the horizontal lines ``(r,)`` y; empty gives low > high."""
+    x_low = np.full(len(y), np.inf)
+    x_high = np.full(len(y), -np.inf)
+    for start, end in ((0, 1), (1, 2), (2, 0)):
+        x0, y0 = corners[:, start, 0], corners[:, start, 1]
+        x1, y1 = corners[:, end, 0], corners[:, end, 1]
+        crosses = (np.minimum(y0, y1) - _EDGE_TOLERANCE <= y) & (y <= np.maximum(y0, y1) + _EDGE_TOLERANCE)
+        dy = y1 - y0
+        flat_edge = np.abs(dy) < _EDGE_TOLERANCE
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fraction = np.clip(np.where(flat_edge, 0.0, (y - y0) / dy), 0.0, 1.0)
+        x = x0 + fraction * (x1 - x0)
+        x_low = np.where(crosses, np.minimum(x_low, np.where(flat_edge, np.minimum(x0, x1), x)), x_low)
+        x_high = np.where(crosses, np.maximum(x_high, np.where(flat_edge, np.maximum(x0, x1), x)), x_high)
+    return x_low, x_high

@@ -1,0 +1,114 @@
+"""Footprints, covering and blocked voxels per image (paper §3.4.1)."""
+
+import numpy as np
+import pytest
+import trimesh
+from matplotlib.path import Path
+from scipy.spatial import ConvexHull
+
+import workface.core.visibility as visibility
+from workface.core.camera import Camera, cam_from_world_look_at
+from workface.core.visibility import ImageView, shielded_from, visible_until
+
+SIZE = 0.05
+
+
+def camera(model="PINHOLE", params=(90.0, 90.0, 60.0, 45.0), eye=(0.3, -1.2, 0.6), target=(0.1, 0.1, 0.1)):
+    rotation, translation = cam_from_world_look_at(np.array(eye), np.array(target))
+    return Camera("i", model, 120, 90, np.array(params), rotation, translation)
+
+
+def random_boxes(seed, count=40):
+    return np.random.default_rng(seed).uniform([-0.3, -0.2, -0.2], [0.4, 0.4, 0.4], (count, 3))
+
+
+def footprint_sets(pixel, cube, count):
+    return [set(pixel[cube == index].tolist()) for index in range(count)]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_footprint_without_distortion_is_the_convex_hull_fill_of_the_projected_corners(seed):
+    view = ImageView.of(camera())
+    boxes = random_boxes(seed)
+    pixel, cube = (np.concatenate(part) for part in zip(*view.footprints(boxes, SIZE)))
+    centres = np.stack(np.meshgrid(np.arange(120) + 0.5, np.arange(90) + 0.5), axis=-1).reshape(-1, 2)
+    for index, footprint in enumerate(footprint_sets(pixel, cube, len(boxes))):
+        corners = boxes[index] + SIZE * np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
+        projected, _ = view.camera.project(corners)
+        hull = projected[ConvexHull(projected).vertices]
+        # The sign of matplotlib's radius depends on the outline's orientation: try both ways round.
+        inside = (Path(hull).contains_points(centres, radius=1e-9)
+                  | Path(hull[::-1]).contains_points(centres, radius=1e-9))
+        assert footprint == set(np.flatnonzero(inside).tolist())
+
+
+@pytest.mark.parametrize("model, params", [("PINHOLE", (90.0, 90.0, 60.0, 45.0)),
+                                           ("OPENCV", (90.0, 88.0, 59.5, 45.5, -0.12, 0.03, 0.002, -0.001))])
+def test_footprint_is_the_set_of_pixels_whose_ray_meets_the_voxel(model, params):
+    view = ImageView.of(camera(model, params))
+    boxes = random_boxes(5, count=12)
+    pixel, cube = (np.concatenate(part) for part in zip(*view.footprints(boxes, SIZE)))
+    centres = np.stack(np.meshgrid(np.arange(120) + 0.5, np.arange(90) + 0.5), axis=-1).reshape(-1, 2)
+    rays = view.camera.rays_world(centres)
+    for index, footprint in enumerate(footprint_sets(pixel, cube, len(boxes))):
+        mesh = trimesh.creation.box(bounds=[boxes[index], boxes[index] + SIZE])
+        hits = mesh.ray.intersects_any(np.repeat(view.center[None], len(rays), axis=0), rays)
+        assert footprint == set(np.flatnonzero(hits).tolist())
+
+
+def test_a_voxel_behind_the_camera_has_no_footprint():
+    view = ImageView.of(camera(eye=(0.0, -1.0, 0.0), target=(0.0, 0.0, 0.0)))
+    behind = np.array([[0.0, -1.5, 0.0], [-0.025, -1.01, -0.025]])
+    assert all(len(pixel) == 0 for pixel, _ in view.footprints(behind, SIZE))
+
+
+def test_a_stride_samples_every_other_pixel_of_the_full_footprint():
+    boxes = random_boxes(1)
+    full, _ = (np.concatenate(part) for part in zip(*ImageView.of(camera()).footprints(boxes, SIZE)))
+    strided, _ = (np.concatenate(part) for part in zip(*ImageView.of(camera(), stride=2).footprints(boxes, SIZE)))
+    on_lattice = (full % 120 % 2 == 1) & (full // 120 % 2 == 1)
+    assert np.array_equal(np.sort(strided), np.sort(full[on_lattice]))
+
+
+def wall_and_target(wall_birth, target_birth):
+    """A 5x5 wall of voxels in front of one voxel, as seen by the camera."""
+    wall = np.array([[x, 0.0, z] for x in np.arange(-2, 3) * SIZE for z in np.arange(-2, 3) * SIZE])
+    box_min = np.vstack([wall, [[0.0, 0.3, 0.0]]])
+    birth = np.array([wall_birth] * len(wall) + [target_birth])
+    return box_min, birth
+
+
+@pytest.mark.parametrize("wall_birth, target_birth, expected", [(0, 0, 0), (0, 1, 1), (2, 0, 2), (1, 1, 1)])
+def test_a_voxel_behind_a_wall_is_blocked_from_the_step_the_wall_is_placed(wall_birth, target_birth, expected):
+    view = ImageView.of(camera(eye=(0.025, -1.0, 0.025), target=(0.025, 0.3, 0.025)))
+    box_min, birth = wall_and_target(wall_birth, target_birth)
+    until = visible_until(view, np.zeros(3), box_min, SIZE, birth, 3, 4.0, 0.0)
+    assert until[-1] == expected
+    assert np.all(until[:-1] == 3)
+
+
+def test_voxels_beyond_the_distance_threshold_or_too_near_are_blocked_but_still_hide_others():
+    view = ImageView.of(camera(eye=(0.025, -1.0, 0.025), target=(0.025, 0.3, 0.025)))
+    box_min, birth = wall_and_target(0, 0)
+    assert np.all(visible_until(view, np.zeros(3), box_min, SIZE, birth, 3, 1.2, 0.0)[-1:] == 0)
+    too_near = visible_until(view, np.zeros(3), box_min, SIZE, birth, 3, 4.0, 1.1)
+    assert np.all(too_near == 0)
+
+
+def test_culling_voxels_shielded_from_birth_changes_no_label():
+    """The shortcut is exact: with it switched off the visible intervals are identical."""
+    rng = np.random.default_rng(3)
+    cells = np.argwhere(rng.random((10, 10, 10)) < 0.85)
+    box_min = cells * SIZE
+    birth = rng.integers(0, 6, len(cells))
+    view = ImageView.of(camera(eye=(0.9, -0.8, 0.7), target=(0.25, 0.25, 0.25)))
+    until = visible_until(view, np.zeros(3), box_min, SIZE, birth, 6, 4.0, 0.0)
+    shield = shielded_from(cells, SIZE, np.zeros(3), view.center, birth, np.ones(len(cells), bool), 6)
+    assert np.sum(shield <= birth) > 100  # the shortcut does cull here
+    original = visibility.shielded_from
+    try:
+        visibility.shielded_from = lambda cells, *args: np.full(len(cells), 6)
+        unculled = visible_until(view, np.zeros(3), box_min, SIZE, birth, 6, 4.0, 0.0)
+    finally:
+        visibility.shielded_from = original
+    assert np.array_equal(until, unculled)
