@@ -83,7 +83,7 @@ def run(args) -> int:
     markdown = table.markdown(rows, margin, stage_seconds, figures, command)
     (output / "evaluation.md").write_text(markdown)
     print(markdown)
-    mistaken = sum(row["mistaken_steps"] for row in rows if row["setting"] != "sim. occluded")
+    mistaken = sum(row["mistaken_steps"] for row in rows if not row["setting"].startswith("sim. occluded"))
     print(f"{len(results)} reconstructions, {mistaken} mistaken steps without occlusion, "
           f"{wall_seconds:.0f} s wall time", file=sys.stderr)
     return 1 if mistaken else 0
@@ -93,7 +93,7 @@ def _copy_failure_board(results, work: Path, output: Path) -> str | None:
     """Copy the progress board of the paper's failure case (step 23 occluded), if it ran."""
     for result in results:
         case = result["case"]
-        if case["occluders"] and case["built_through"] == 23:
+        if case["occluders"] and case["built_through"] == 23 and not case.get("occlusion_aware"):
             board = Path(work) / result["report_dir"] / "board.png"
             if board.exists():
                 target = output / "evaluation-occluded-step23-board.png"

@@ -40,6 +40,8 @@ class EvaluationCase:
         Camera preset (``sim-2048``, ``zed2i``, ``test``).
     occluders : int
     seed : int
+    occlusion_aware : bool
+        Detect with Workface's occlusion-aware mode instead of the paper's method.
     """
 
     setting: str
@@ -51,12 +53,14 @@ class EvaluationCase:
     preset: str = "sim-2048"
     occluders: int = 0
     seed: int = 0
+    occlusion_aware: bool = False
 
     @property
     def key(self) -> str:
         """A file-name-safe identifier, stable between runs, used to resume."""
         return (f"{self.setting}-{self.model}-k{self.built_through:02d}-{self.rig}{self.position}"
-                f"-{self.lighting}-{self.preset}-o{self.occluders}-s{self.seed}")
+                f"-{self.lighting}-{self.preset}-o{self.occluders}-s{self.seed}"
+                + ("-aware" if self.occlusion_aware else ""))
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -102,8 +106,12 @@ def physical_cases() -> list[EvaluationCase]:
 
 
 def occluded_cases(preset: str = "sim-2048") -> list[EvaluationCase]:
-    """``foundation`` with an occluder in front of the work face, including the paper's step 23."""
-    return [EvaluationCase("sim. occluded", "foundation", k, occluders=1, seed=k, preset=preset)
+    """``foundation`` with an occluder in front of the work face, including the paper's step 23.
+
+    Each scene is detected twice: with the paper's method and with the occlusion-aware mode.
+    """
+    return [EvaluationCase(setting, "foundation", k, occluders=1, seed=k, preset=preset, occlusion_aware=aware)
+            for setting, aware in (("sim. occluded", False), ("sim. occluded, occlusion-aware", True))
             for k in OCCLUDED_STEPS]
 
 

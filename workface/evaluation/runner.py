@@ -32,6 +32,7 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     stage and ``report_dir``.
     """
     from workface.addon.simulator import render_site
+    from workface.core.detection import DetectionParameters
     from workface.evaluation.capture import case_cameras
     from workface.evaluation.scoring import score_case
     from workface.ifc_tools.elements import load_elements
@@ -54,7 +55,8 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     seconds["reconstruct"] = time.perf_counter() - started
 
     started = time.perf_counter()
-    result = run_detection(model_path, cloud, cameras, case_dir / "report")
+    result = run_detection(model_path, cloud, cameras, case_dir / "report",
+                           DetectionParameters(occlusion_aware=case.occlusion_aware))
     seconds["detect"] = time.perf_counter() - started
 
     materials = {element.id: element.material for element in elements}
