@@ -37,8 +37,9 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     from workface.evaluation.scoring import score_case
     from workface.ifc_tools.elements import load_elements
     from workface.jobs.detect import planned_elements, run_detection
-    from workface.jobs.reconstruct import reconstruct
+    from workface.jobs.reconstruct import quiet_colmap_logging, reconstruct
 
+    quiet_colmap_logging()
     case_dir = Path(work_dir) / "cases" / case.key
     elements = planned_elements(load_elements(model_path))
     seconds = {}
