@@ -20,7 +20,6 @@ Workface cameras JSON::
 ``cam_from_world`` with the rotation as a row-major 3 x 3 matrix.
 """
 
-import json
 import os
 from pathlib import Path
 
@@ -28,6 +27,7 @@ import numpy as np
 import pycolmap
 
 from workface.core.atomic_files import write_json_atomic
+from workface.core.json_documents import read_document
 from workface.core.camera import Camera
 from workface.errors import WorkfaceError
 
@@ -144,14 +144,7 @@ def _read_reconstruction(folder: Path) -> pycolmap.Reconstruction:
 
 
 def _read_cameras_json(path: Path) -> list[Camera]:
-    try:
-        document = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise WorkfaceError(f"{path} is not a Workface cameras JSON file: {error}") from error
-    if not isinstance(document, dict) or document.get("format") != JSON_FORMAT:
-        raise WorkfaceError(f"{path} is not a Workface cameras JSON file (expected \"format\": \"{JSON_FORMAT}\")")
-    if document.get("version") != JSON_VERSION:
-        raise WorkfaceError(f"{path}: unsupported cameras JSON version {document.get('version')!r}")
+    document = read_document(path, JSON_FORMAT, JSON_VERSION, "Workface cameras JSON")
     cameras = []
     for index, entry in enumerate(document.get("cameras", [])):
         try:

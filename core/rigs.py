@@ -20,7 +20,6 @@ the named presets ``group4``, ``around8`` and ``tripod12`` from the model's boun
 All coordinates are world (BIM) metres, Z up.
 """
 
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from workface.core.atomic_files import write_json_atomic
+from workface.core.json_documents import read_document
 from workface.core.camera import Camera, cam_from_world_look_at, camera_preset
 from workface.errors import WorkfaceError
 
@@ -92,16 +92,7 @@ class Rig:
 def read_rig(path: str | os.PathLike) -> Rig:
     """Read a rig JSON file (see the module docstring)."""
     path = Path(path)
-    try:
-        document = json.loads(path.read_text())
-    except FileNotFoundError as error:
-        raise WorkfaceError(f"rig not found: {path}") from error
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise WorkfaceError(f"{path} is not a rig JSON file: {error}") from error
-    if not isinstance(document, dict) or document.get("format") != RIG_FORMAT:
-        raise WorkfaceError(f"{path} is not a rig JSON file (expected \"format\": \"{RIG_FORMAT}\")")
-    if document.get("version") != RIG_VERSION:
-        raise WorkfaceError(f"{path}: unsupported rig version {document.get('version')!r}")
+    document = read_document(path, RIG_FORMAT, RIG_VERSION, "rig JSON")
     viewpoints = []
     for index, entry in enumerate(document.get("cameras", [])):
         try:
