@@ -31,7 +31,7 @@ MANIFEST = ADDON_DIR / "blender_manifest.toml"
 
 #: What Workface imports that Blender does not ship (Blender ships numpy), with their own imports.
 DEPENDENCIES = (
-    "ifcopenshell", "open3d", "pycolmap", "networkx", "trimesh", "opencv-python-headless", "scipy",
+    "ifcopenshell", "open3d", "pycolmap", "numba", "llvmlite", "networkx", "trimesh", "opencv-python-headless", "scipy",
     "matplotlib", "contourpy", "cycler", "fonttools", "kiwisolver", "pyparsing", "python-dateutil", "pillow",
     "laspy", "lazrs", "manifold3d", "rtree", "shapely",
 )

@@ -137,7 +137,7 @@ def row(label, elements, steps, images, stride, voxels, wall, cpu, peak, transcr
             f"{peak:>7.2f} {transcription:>10.1f} {ratio:>6.0f} {same:>10}")
 
 
-def paper_workloads(repeats: int, strides: list[int], transcription: bool) -> None:
+def paper_workloads(repeats: int, strides: list[int], transcription: bool, names: list[str]) -> None:
     """The foundation (box meshes and foundation.ifc), 4 cameras: median fast time vs the transcription.
 
     The transcription runs once per workload, at the first stride (its cost hardly depends on it).
@@ -145,6 +145,8 @@ def paper_workloads(repeats: int, strides: list[int], transcription: bool) -> No
     sys.path.insert(0, str(REPO / "tests"))
     from paper_transcription import transcribe_board
     for name, label in (("boxes", "foundation box"), ("ifc", "foundation.ifc")):
+        if name not in names:
+            continue
         data = workload(name, 447, 4)
         if data is None:
             print(f"{label:<15} (not available)")
@@ -182,12 +184,14 @@ def main(argv=None) -> int:
     parser.add_argument("--strides", type=int, nargs="+", default=[1, 3], help="pixel strides to measure")
     parser.add_argument("--no-transcription", action="store_true", help="skip the slow per-step transcription")
     parser.add_argument("--no-paper", action="store_true", help="skip the foundation workloads")
+    parser.add_argument("--paper-workloads", nargs="+", choices=("boxes", "ifc"), default=["boxes", "ifc"],
+                        help="foundation workloads to run (box meshes, foundation.ifc)")
     parser.add_argument("--sizes", nargs="*", default=["447x4", "447x50", "10000x4", "10000x50", "50000x4", "50000x50"],
                         help="scaling runs as ELEMENTSxIMAGES")
     args = parser.parse_args(argv)
     print(HEADER, flush=True)
     if not args.no_paper:
-        paper_workloads(args.repeats, args.strides, not args.no_transcription)
+        paper_workloads(args.repeats, args.strides, not args.no_transcription, args.paper_workloads)
     scaling([tuple(int(part) for part in size.split("x")) for size in args.sizes], args.strides)
     return 0
 

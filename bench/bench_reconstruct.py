@@ -5,7 +5,9 @@ rig with the ``sim-2048`` preset (the paper's camera); the 1024 x 768 set is the
 halved (with the cameras' intrinsics halved). Each configuration is reconstructed with known
 poses ``--repeats`` times; the table gives the median seconds per stage (check images, features
 and matching, sparse triangulation, dense SGBM + fusion), the number of stereo pairs and points,
-and the total relative to the 1024 x 768 baseline of the same run.
+and the total relative to the 1024 x 768 baseline of the same run. Last, the whole job from the
+1024 x 768 photos to the materials list (``workface run``: reconstruct, verify the alignment,
+detect, write the report) is timed the same way.
 
 Run ``python bench/bench_reconstruct.py [--repeats 3] [--samples 16]``. Other processes on the
 machine inflate the times.
@@ -64,6 +66,25 @@ def measure(photos: Path, quality: str, repeats: int) -> dict:
     return row
 
 
+def end_to_end(photos: Path, repeats: int) -> tuple[float, dict, str]:
+    """Median seconds of ``workface run`` on the photos, its last run's stage times, and what it delivers next."""
+    import time
+
+    from workface.jobs.run import run_pipeline
+
+    seconds, result = [], None
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory(prefix="bench-run-") as out_dir:
+            started = time.perf_counter()
+            result = run_pipeline(REPO / "sample_models" / "cmu_corner.ifc", photos, out_dir, photos / "cameras.json")
+            seconds.append(time.perf_counter() - started)
+    report = result.detection.report
+    stages = {"reconstruct": sum(result.reconstruction.timings.values()),
+              "detect": sum(report["timings"].values())}
+    deliver = ", ".join(f"{item['count']} x {item['material']}" for item in report["deliver"]) or "complete"
+    return float(np.median(seconds)), stages, f"step {report['current_step']}: {deliver}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, help="runs per configuration (median reported)")
@@ -74,6 +95,7 @@ def main() -> None:
         half = halved(full, Path(temporary) / "1024")
         configurations = [("1024x768", half, "low"), ("2048x1536", full, "low"), ("2048x1536", full, "high")]
         rows = [(size, quality, measure(photos, quality, args.repeats)) for size, photos, quality in configurations]
+        run_seconds, run_stages, delivered = end_to_end(half, args.repeats)
         shutil.rmtree(full, ignore_errors=True)
     baseline = rows[0][2]["total"]
     header = f"{'images':>10} {'quality':>7} " + " ".join(f"{s:>22}" for s in STAGES) + \
@@ -83,6 +105,8 @@ def main() -> None:
     for size, quality, row in rows:
         print(f"{size:>10} {quality:>7} " + " ".join(f"{row[s]:>22.2f}" for s in STAGES) +
               f" {row['total']:>8.2f} {row['total'] / baseline:>7.2f} {row['pairs']:>5d} {row['points']:>9d}")
+    print(f"photos to materials list (workface run, 4 images at 1024x768): {run_seconds:.1f} s "
+          f"(reconstruct {run_stages['reconstruct']:.1f} s, detect {run_stages['detect']:.1f} s); {delivered}")
 
 
 if __name__ == "__main__":

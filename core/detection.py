@@ -33,7 +33,7 @@ from workface.core.plan_traversal import complete_columns, detected, element_pro
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report
 from workface.core.surface_sampling import sample_meshes
-from workface.core.visibility import ImageView, visible_until
+from workface.core.visibility import ImageView, NearbyVoxels, visible_until
 from workface.core.voxel_grid import (Ownership, VoxelGrid, build_voxel_grid, count_element_cells, grid_origin,
                                       ownership)
 from workface.core.voxel_labels import CellSet, occupied_until
@@ -320,6 +320,8 @@ def voxelize_elements(elements: Sequence[PlannedElement],
 
 #: Elements are sampled in batches of about this many triangles, to bound memory.
 _TRIANGLES_PER_BATCH = 20_000
+#: Edge of the chunks used to find each image's voxels within the distance threshold (metres).
+_CHUNK_SIZE = 0.5
 #: Threads for element batches and images (numpy releases the GIL in its array loops; 2 cores).
 _WORKERS = 2
 
@@ -347,19 +349,24 @@ def blocked_columns(grid: VoxelGrid, birth: np.ndarray, cameras: Sequence[Camera
     image, the ids of pixels hidden by unplanned occluders), not blocked in ``MIN_VIEWS`` images.
     """
     box_min = grid.origin + grid.cells * grid.voxel_size
+    nearby = NearbyVoxels(grid.centers, _CHUNK_SIZE)
 
-    def image_until(index: int) -> np.ndarray:
-        return visible_until(ImageView.of(cameras[index], parameters.pixel_stride), grid.origin, box_min,
-                             grid.voxel_size, birth, n_columns, parameters.max_distance, parameters.min_distance,
-                             None if covered is None else covered[index])
+    def image_until(index: int) -> tuple[np.ndarray, np.ndarray]:
+        camera = cameras[index]
+        near = nearby.within(camera.center_world, parameters.max_distance)
+        return near, visible_until(ImageView.of(camera, parameters.pixel_stride), grid.origin, box_min[near],
+                                   grid.voxel_size, birth[near], n_columns, parameters.max_distance,
+                                   parameters.min_distance, None if covered is None else covered[index])
 
     until = birth.copy()
     per_image = []
     with ThreadPoolExecutor(max_workers=_WORKERS) as pool:
-        for index, image in enumerate(pool.map(image_until, range(len(cameras)))):
+        for index, (near, near_until) in enumerate(pool.map(image_until, range(len(cameras)))):
             if covered is None:
-                until = np.maximum(until, image)
+                until[near] = np.maximum(until[near], near_until)
             else:
+                image = birth.copy()
+                image[near] = near_until
                 per_image.append(image)
             report(progress, 0.1 + 0.8 * (index + 1) / len(cameras), f"visibility in image {index + 1}/{len(cameras)}")
     if covered is not None and len(per_image) >= MIN_VIEWS:

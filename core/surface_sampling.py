@@ -17,6 +17,7 @@ coplanar triangles of the same element is kept once.
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from workface.errors import WorkfaceError
 
@@ -86,12 +87,23 @@ def sample_meshes(meshes: Sequence[tuple[np.ndarray, np.ndarray]], density: floa
     triangle, i, j = triangle[first], i[first], j[first]
     # Points come grouped by triangle, so per-triangle vectors expand with repeat, not gathers.
     per_triangle = np.bincount(triangle, minlength=len(normal))
-    x = ((i + 0.5) * spacing)[:, None]
-    y = ((j + 0.5) * spacing)[:, None]
-    points = np.repeat(normal * offset[:, None], per_triangle, axis=0)
-    points += x * np.repeat(u_axis, per_triangle, axis=0)
-    points += y * np.repeat(v_axis, per_triangle, axis=0)
+    points = _plane_points(normal * offset[:, None], u_axis, v_axis, per_triangle, (i + 0.5) * spacing,
+                           (j + 0.5) * spacing)
     return points, np.repeat(mesh_of_triangle, per_triangle)
+
+
+@njit(cache=True, nogil=True)
+def _plane_points(base, u_axis, v_axis, per_triangle, x, y):
+    """``(p, 3)`` points ``base + x u + y v`` of each triangle's plane; points come grouped by triangle."""
+    points = np.empty((x.shape[0], 3))
+    index = 0
+    for triangle in range(per_triangle.shape[0]):
+        for _ in range(per_triangle[triangle]):
+            for axis in range(3):
+                points[index, axis] = base[triangle, axis] + x[index] * u_axis[triangle, axis] + y[index] * v_axis[
+                    triangle, axis]
+            index += 1
+    return points
 
 
 def _triangle_corners(meshes: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:

@@ -29,26 +29,24 @@ Blocked
 
 The fast path. ``V_k`` only grows with k, so a voxel, once covered, stays covered: it is
 visible in image i exactly for the step columns ``birth(v) <= j < c_i(v)``. One distance-
-ordered pass finds every ``c_i(v)``: for each (pixel, voxel) pair of the footprints, sorted by
-pixel and traversal order, the earliest birth among the nearer voxels on that pixel ray tells
-from which column the voxel stops being first on that ray; ``c_i(v)`` is the latest such
-column over the voxel's pixels. Exact shortcuts keep the pair count down: voxels beyond
-``max_distance``, behind the camera or outside the image cannot hide the others and are
-skipped; a voxel that every ray reaches only through nearer voxels born no later than itself
-(found by a sweep over the grid cells, :func:`shielded_from`) is covered from birth and is not
-rasterised; and pairs on pixels already taken by an earlier-born nearer voxel are dropped before
-the sort.
+ordered pass finds every ``c_i(v)``: visiting the voxels nearest first, each pixel keeps the
+earliest birth among the voxels met so far on its ray; that tells from which column the voxel
+stops being first on that ray, and ``c_i(v)`` is the latest such column over the voxel's pixels
+(a compiled loop, :mod:`workface.core.footprint_raster`). Exact shortcuts keep the work down:
+voxels beyond ``max_distance``, behind the camera or outside the image cannot hide the others
+and are skipped, and a voxel that every ray reaches only through nearer voxels born no later
+than itself (found by a sweep over the grid cells, :func:`shielded_from`) is covered from birth
+and is not rasterised.
 """
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
 from workface.core.camera import Camera
-
-#: Cap on (pixel, voxel) candidates examined at once, to bound memory.
-_CANDIDATES_PER_CHUNK = 2_000_000
-
+from workface.core.footprint_raster import raster_footprints
+from workface.core.voxel_grid import pack_cells, unpack_keys
 
 @lru_cache(maxsize=2)
 def _pixel_rays_cam(model: str, width: int, height: int, params: tuple[float, ...]) -> np.ndarray:
@@ -112,17 +110,17 @@ class ImageView:
         corners = (box_min[:, None, :] + voxel_size * _UNIT_CORNERS[None]).reshape(-1, 3)
         return self.camera.project(corners)[0].reshape(-1, 8, 2)
 
-    def in_image(self, box_min: np.ndarray, voxel_size: float) -> np.ndarray:
-        """``(n,) bool``: cubes in front of the camera whose pixel search range meets the image."""
-        front = self.in_front(box_min, voxel_size)
-        result = np.zeros(len(box_min), dtype=bool)
-        pixels = self.projected_corners(box_min[front], voxel_size)
-        result[front] = _samples(_pixel_ranges(pixels, self.margin, self.camera.width, self.camera.height,
-                                               self.stride), self.stride) > 0
-        return result
+    def raster_input(self, box_min: np.ndarray, voxel_size: float) -> "RasterInput":
+        """What :func:`~workface.core.footprint_raster.raster_footprints` needs for cubes in front of the camera."""
+        box_min = np.asarray(box_min, dtype=np.float64).reshape(-1, 3)
+        pixels = self.projected_corners(box_min, voxel_size)
+        boxes = _pixel_ranges(pixels, self.margin, self.camera.width, self.camera.height, self.stride)
+        if self.margin == 0:
+            return RasterInput(pixels, np.zeros((len(box_min), 3)), boxes, np.zeros((0, 3)))
+        return RasterInput(np.zeros((0, 8, 2)), box_min - self.center, boxes, self.inverse_rays)
 
-    def footprints(self, box_min: np.ndarray, voxel_size: float, chunk: int = _CANDIDATES_PER_CHUNK):
-        """Footprints of cubes, as batches of (pixel, cube) pairs whose pixel ray meets the cube.
+    def footprints(self, box_min: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
+        """All (pixel, cube) pairs of the cubes' footprints.
 
         Without distortion the footprint is filled row by row from the convex hull of the
         projected corners (every pixel centre inside it is a hit, no per-pixel test); with
@@ -133,11 +131,9 @@ class ImageView:
         box_min : (n, 3) float64
             Minimum corners of the cubes.
         voxel_size : float
-        chunk : int
-            Approximate number of candidate pixels per batch.
 
-        Yields
-        ------
+        Returns
+        -------
         pixel : (p,) int64
             Row-major pixel id ``row * width + col``.
         cube : (p,) int64
@@ -145,47 +141,40 @@ class ImageView:
         """
         box_min = np.asarray(box_min, dtype=np.float64).reshape(-1, 3)
         front = np.flatnonzero(self.in_front(box_min, voxel_size))
-        pixels = self.projected_corners(box_min[front], voxel_size)
-        boxes = _pixel_ranges(pixels, self.margin, self.camera.width, self.camera.height, self.stride)
-        area = _samples(boxes, self.stride)
-        for part in _chunks_by_total(area, chunk):
-            if self.margin == 0:
-                pixel, cube = _hull_fill(pixels[part], boxes[part], self.camera.width, self.stride)
-            else:
-                pixel, cube = self._ray_hits(box_min[front[part]], boxes[part], area[part], voxel_size)
-            yield pixel, front[part][cube]
+        raster = self.raster_input(box_min[front], voxel_size)
+        capacity = max(int(_samples(raster.boxes, self.stride).sum()), 1)
+        pixel, cube = np.empty(capacity, dtype=np.int64), np.empty(capacity, dtype=np.int64)
+        none = np.zeros(len(front), dtype=np.int32)
+        count = raster_footprints(raster.corners, raster.low, raster.boxes, raster.inverse_rays, self.camera.width,
+                                  self.stride, voxel_size, none, np.zeros(0, dtype=np.int32), none, pixel, cube)
+        return pixel[:count], front[cube[:count]]
 
-    def footprints_by_rays(self, box_min: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
-        """All (pixel, cube) pairs by the per-pixel ray test, whatever the distortion (the definition)."""
-        box_min = np.asarray(box_min, dtype=np.float64).reshape(-1, 3)
-        front = np.flatnonzero(self.in_front(box_min, voxel_size))
-        pixels = self.projected_corners(box_min[front], voxel_size)
-        boxes = _pixel_ranges(pixels, 1, self.camera.width, self.camera.height, self.stride)
-        area = _samples(boxes, self.stride)
-        pixel, cube = self._ray_hits(box_min[front], boxes, area, voxel_size)
-        return pixel, front[cube]
 
-    def _ray_hits(self, box_min: np.ndarray, boxes: np.ndarray, area: np.ndarray,
-                  voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
-        """Slab test of every candidate pixel of the given pixel ranges against its cube."""
-        cube = np.repeat(np.arange(len(boxes)), area)
-        local = np.arange(len(cube)) - np.repeat(np.cumsum(area) - area, area)
-        stride = self.stride
-        width = np.maximum((boxes[:, 2] - boxes[:, 0]) // stride + 1, 1)[cube]
-        pixel = ((boxes[cube, 1] + stride * (local // width)) * self.camera.width
-                 + boxes[cube, 0] + stride * (local % width))
-        inverse = self.inverse_rays[pixel]
-        low = box_min - self.center
-        t_near = np.full(len(cube), -np.inf)
-        t_far = np.full(len(cube), np.inf)
-        with np.errstate(invalid="ignore"):
-            for axis in range(3):
-                t_low = low[cube, axis] * inverse[:, axis]
-                t_high = (low[cube, axis] + voxel_size) * inverse[:, axis]
-                t_near = np.fmax(t_near, np.fmin(t_low, t_high))
-                t_far = np.fmin(t_far, np.fmax(t_low, t_high))
-        hit = (t_near <= t_far) & (t_far >= 0)
-        return pixel[hit], cube[hit]
+@dataclass(frozen=True)
+class RasterInput:
+    """Cubes ready for :func:`~workface.core.footprint_raster.raster_footprints` (m cubes in front of a camera).
+
+    Attributes
+    ----------
+    corners : (m, 8, 2) float64
+        Projected corners without distortion; shape (0, 8, 2) with distortion, where the ray test is used.
+    low : (m, 3) float64
+        Minimum corners relative to the camera centre (used by the ray test).
+    boxes : (m, 4) int64
+        Sampled pixel ranges to search (:func:`_pixel_ranges`).
+    inverse_rays : (height * width, 3) float64
+        Component-wise inverse pixel rays for the ray test; shape (0, 3) without distortion.
+    """
+
+    corners: np.ndarray
+    low: np.ndarray
+    boxes: np.ndarray
+    inverse_rays: np.ndarray
+
+    def take(self, index: np.ndarray) -> "RasterInput":
+        """The cubes ``index``, in that order."""
+        corners = self.corners[index] if len(self.corners) else self.corners
+        return RasterInput(corners, self.low[index], self.boxes[index], self.inverse_rays)
 
 
 def _pixel_ranges(pixels: np.ndarray, margin: int, width: int, height: int, stride: int = 1) -> np.ndarray:
@@ -222,48 +211,37 @@ def _samples(boxes: np.ndarray, stride: int) -> np.ndarray:
 
 #: Corners of the unit cube; corner index = 4x + 2y + z.
 _UNIT_CORNERS = np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
-#: The 12 edges of a cube as pairs of indices into :data:`_UNIT_CORNERS` (corner = 4x + 2y + z).
-_CUBE_EDGES = np.array([(corner, corner | bit) for corner in range(8) for bit in (4, 2, 1) if not corner & bit])
+class NearbyVoxels:
+    """Voxels grouped into cubic chunks, to find those near a camera without touching the others.
 
+    On a large site most voxels are beyond an image's distance threshold; they can neither be
+    seen nor hide anything that could be (whatever they hide is farther still), so each image's
+    pass needs only the voxels of the chunks that reach within the threshold.
 
-def _hull_fill(pixels: np.ndarray, boxes: np.ndarray, width: int, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Sampled pixel centres inside the convex hull of each cube's ``(n, 8, 2)`` projected corners.
-
-    A row of pixel centres cuts the hull in one interval, whose ends are the extreme crossings
-    of the row with the projected cube edges (the hull's outline is made of cube edges; a
-    horizontal edge's ends are also ends of non-horizontal edges, so those are enough).
+    Parameters
+    ----------
+    centers : (V, 3) float64
+        Voxel centres.
+    chunk_size : float
+        Chunk edge in metres.
     """
-    rows = np.maximum((boxes[:, 3] - boxes[:, 1]) // stride + 1, 0)
-    cube = np.repeat(np.arange(len(boxes)), rows)
-    row = boxes[cube, 1] + stride * (np.arange(len(cube)) - np.repeat(np.cumsum(rows) - rows, rows))
-    start, end = pixels[:, _CUBE_EDGES[:, 0]], pixels[:, _CUBE_EDGES[:, 1]]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inverse_dy = 1.0 / (end[..., 1] - start[..., 1])
-        fraction = (row[:, None] + 0.5 - np.repeat(start[..., 1], rows, axis=0)) * np.repeat(inverse_dy, rows, axis=0)
-        crosses = (fraction >= 0.0) & (fraction <= 1.0)
-        x = np.repeat(start[..., 0], rows, axis=0) + fraction * np.repeat(end[..., 0] - start[..., 0], rows, axis=0)
-    x_low = np.where(crosses, x, np.inf).min(axis=1)
-    x_high = np.where(crosses, x, -np.inf).max(axis=1)
-    finite = np.isfinite(x_low)
-    first = np.ceil(np.where(finite, x_low, 0.0) - 0.5).astype(np.int64)
-    last = np.floor(np.where(finite, x_high, -1.0) - 0.5).astype(np.int64)
-    column_low = _snap_up(np.maximum(first, boxes[cube, 0]), stride)
-    column_high = _snap_down(np.minimum(last, boxes[cube, 2]), stride)
-    count = np.where(finite, np.maximum((column_high - column_low) // stride + 1, 0), 0)
-    row_of_pair = np.repeat(np.arange(len(cube)), count)
-    column = column_low[row_of_pair] + stride * (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count))
-    return row[row_of_pair] * width + column, cube[row_of_pair]
 
+    def __init__(self, centers: np.ndarray, chunk_size: float):
+        chunk_keys = pack_cells(np.floor(np.asarray(centers, dtype=np.float64) / chunk_size).astype(np.int64))
+        self._order = np.argsort(chunk_keys, kind="stable")
+        sorted_keys = chunk_keys[self._order]
+        self._starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1], True])
+        self._chunk_centers = (unpack_keys(sorted_keys[self._starts[:-1]]) + 0.5) * chunk_size
+        self._chunk_radius = 0.5 * np.sqrt(3.0) * chunk_size
 
-def _chunks_by_total(sizes: np.ndarray, cap: int) -> list[np.ndarray]:
-    """Consecutive index ranges of ``sizes`` whose totals stay under ``cap`` (a single item may exceed it)."""
-    if len(sizes) == 0:
-        return []
-    cumulative = np.cumsum(sizes)
-    bucket = cumulative // max(cap, 1)
-    starts = np.flatnonzero(np.r_[True, bucket[1:] != bucket[:-1]])
-    ends = np.r_[starts[1:], len(sizes)]
-    return [np.arange(start, end) for start, end in zip(starts, ends)]
+    def within(self, point: np.ndarray, distance: float) -> np.ndarray:
+        """``(m,) int64`` ascending indices of the voxels whose centres may lie within ``distance`` of ``point``.
+
+        Every voxel within ``distance`` is included; some a little farther may be too.
+        """
+        reach = np.linalg.norm(self._chunk_centers - point, axis=1) - self._chunk_radius <= distance
+        parts = [self._order[start:stop] for start, stop in zip(self._starts[:-1][reach], self._starts[1:][reach])]
+        return np.sort(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
 
 
 def distances(centers: np.ndarray, camera: Camera) -> np.ndarray:
@@ -370,35 +348,35 @@ def visible_until(view: ImageView, origin: np.ndarray, box_min: np.ndarray, voxe
     near_enough = distance <= max_distance
     # Only voxels in front, within range and with pixels in the image can be seen or hide others.
     candidate = np.flatnonzero(front & near_enough)
-    candidate = candidate[view.in_image(box_min[candidate], voxel_size)]
+    raster = view.raster_input(box_min[candidate], voxel_size)
+    in_image = _samples(raster.boxes, view.stride) > 0
+    candidate, raster = candidate[in_image], raster.take(np.flatnonzero(in_image))
     cells = np.rint((box_min[candidate] - origin) / voxel_size).astype(np.int64)
     shield = shielded_from(cells, voxel_size, origin, view.center, birth[candidate],
                            np.ones(len(candidate), dtype=bool), n_columns)
-    drawn_index = candidate[shield > birth[candidate]]
-    order = np.lexsort((drawn_index, distance[drawn_index]))
-    drawn_index = drawn_index[order]
+    drawn = np.flatnonzero(shield > birth[candidate])
+    drawn = drawn[np.lexsort((candidate[drawn], distance[candidate[drawn]]))]
+    drawn_index = candidate[drawn]
     until = birth.copy()
     until[drawn_index] = np.maximum(birth[drawn_index], _columns_first_on_ray(
-        view, box_min[drawn_index], voxel_size, birth[drawn_index], n_columns, covered_pixels))
+        view, raster.take(drawn), voxel_size, birth[drawn_index], n_columns, covered_pixels))
     too_near = distance < min_distance
     until[too_near] = birth[too_near]
     return until
 
 
-def _columns_first_on_ray(view: ImageView, box_min: np.ndarray, voxel_size: float, birth: np.ndarray,
+def _columns_first_on_ray(view: ImageView, raster: RasterInput, voxel_size: float, birth: np.ndarray,
                           n_columns: int, covered_pixels: np.ndarray | None = None) -> np.ndarray:
     """Per voxel (given in traversal order), the column until which it is first along one of its pixel rays.
 
-    Footprint pairs are made in traversal order, a batch at a time. ``nearest_birth`` holds, per
-    pixel, the earliest birth among the voxels of earlier batches on that pixel: a pair whose
-    voxel is born no earlier than that is covered there at every step and is dropped before the
-    only sort, which orders the remaining pairs of the batch by pixel and traversal position.
+    One compiled pass visits the voxels nearest first; ``nearest_birth`` holds, per pixel, the
+    earliest birth among the voxels visited so far on that pixel's ray.
 
     Parameters
     ----------
     view : ImageView
-    box_min : (n, 3) float64
-        The voxels, nearest first.
+    raster : RasterInput
+        The n voxels, nearest first.
     voxel_size : float
     birth : (n,) int64
     n_columns : int
@@ -411,31 +389,12 @@ def _columns_first_on_ray(view: ImageView, box_min: np.ndarray, voxel_size: floa
         For each voxel, the maximum over its pixels of the earliest birth among the nearer
         voxels on that pixel (``n_columns`` if none is nearer); 0 for voxels without pixels.
     """
-    n_voxels = len(birth)
-    birth = birth.astype(np.int32)
     nearest_birth = np.full(view.camera.width * view.camera.height, n_columns, dtype=np.int32)
     if covered_pixels is not None:
         # As if a voxel present from the first column stood nearest on these rays.
         nearest_birth[covered_pixels] = 0
-    until = np.zeros(n_voxels, dtype=np.int32)
-    stride = np.int64(n_columns + 1)
-    for pixel, voxel in view.footprints(box_min, voxel_size):
-        live = nearest_birth[pixel] > birth[voxel]
-        # Pixel in the high bits, traversal position in the low bits: one sort orders both.
-        key = np.sort((pixel[live] << 32) | voxel[live])
-        pixel, voxel = key >> 32, key & 0xFFFFFFFF
-        voxel_birth, earlier = birth[voxel], nearest_birth[pixel]
-        new_pixel = np.empty(len(key), dtype=bool)
-        new_pixel[:1] = True
-        np.not_equal(pixel[1:], pixel[:-1], out=new_pixel[1:])
-        segment = np.cumsum(new_pixel) - 1
-        # Running minimum restarted at each pixel: shift every later pixel's values below all earlier ones.
-        running = (np.minimum.accumulate(voxel_birth - segment * stride) + segment * stride).astype(np.int32)
-        nearer = earlier.copy()
-        np.minimum(earlier[1:], running[:-1], out=nearer[1:], where=~new_pixel[1:])
-        np.maximum.at(until, voxel, nearer)
-        last_of_pixel = np.empty(len(key), dtype=bool)
-        last_of_pixel[-1:] = True
-        last_of_pixel[:-1] = new_pixel[1:]
-        nearest_birth[pixel[last_of_pixel]] = np.minimum(earlier[last_of_pixel], running[last_of_pixel])
+    until = np.zeros(len(birth), dtype=np.int32)
+    no_pairs = np.zeros(0, dtype=np.int64)
+    raster_footprints(raster.corners, raster.low, raster.boxes, raster.inverse_rays, view.camera.width, view.stride,
+                      voxel_size, birth.astype(np.int32), nearest_birth, until, no_pairs, no_pairs)
     return until.astype(np.int64)

@@ -14,6 +14,7 @@ at a step <= k; a voxel with no such element is not part of ``V_k``. Steps are h
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 #: Cells are packed into one int64 as ``((a + OFFSET) * SPAN + (b + OFFSET)) * SPAN + (c + OFFSET)``.
 _SPAN = 1 << 21
@@ -111,18 +112,43 @@ def count_element_cells(points: np.ndarray, point_element: np.ndarray, origin: n
     keys, elements, counts : (q,) int64
         Packed cell, element row and number of points of each distinct pair.
     """
-    cells = cells_of(points, origin, voxel_size)
-    if len(cells) == 0:
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) == 0:
         return (np.zeros(0, dtype=np.int64),) * 3
+    point_element = np.ascontiguousarray(point_element, dtype=np.int64)
     # One sort of (cell, element) pairs packed in the batch's own cell block.
-    low = cells.min(axis=0)
-    shape = cells.max(axis=0) - low + 1
+    cells = np.empty((len(points), 3), dtype=np.int64)
+    low, high = _cells_and_bounds(points, np.asarray(origin, dtype=np.float64), float(voxel_size), cells)
+    shape = high - low + 1
     element_low = int(point_element.min())
     span = int(point_element.max()) - element_low + 1
-    flat = np.ravel_multi_index((cells - low).T, shape)
-    pairs, counts = np.unique(flat * span + (point_element - element_low), return_counts=True)
+    pairs, counts = np.unique(_pair_keys(cells, low, shape, point_element, element_low, span), return_counts=True)
     pair_cells = np.column_stack(np.unravel_index(pairs // span, shape)) + low
     return pack_cells(pair_cells), pairs % span + element_low, counts.astype(np.int64)
+
+
+@njit(cache=True, nogil=True)
+def _cells_and_bounds(points, origin, voxel_size, cells):
+    """Fill ``cells`` as :func:`cells_of` computes them; return their ``(3,)`` lowest and highest indices."""
+    low = np.full(3, np.iinfo(np.int64).max, dtype=np.int64)
+    high = np.full(3, np.iinfo(np.int64).min, dtype=np.int64)
+    for index in range(points.shape[0]):
+        for axis in range(3):
+            cell = np.int64(np.floor((points[index, axis] - origin[axis]) / voxel_size))
+            cells[index, axis] = cell
+            low[axis] = min(low[axis], cell)
+            high[axis] = max(high[axis], cell)
+    return low, high
+
+
+@njit(cache=True, nogil=True)
+def _pair_keys(cells, low, shape, point_element, element_low, span):
+    """``(n,) int64`` key of each point's (cell in the block ``low + [0, shape)``, element) pair."""
+    keys = np.empty(cells.shape[0], dtype=np.int64)
+    for index in range(cells.shape[0]):
+        flat = ((cells[index, 0] - low[0]) * shape[1] + cells[index, 1] - low[1]) * shape[2] + cells[index, 2] - low[2]
+        keys[index] = flat * span + point_element[index] - element_low
+    return keys
 
 
 def build_voxel_grid(keys: np.ndarray, elements: np.ndarray, counts: np.ndarray, origin: np.ndarray,

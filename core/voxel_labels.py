@@ -9,6 +9,7 @@ grows: a voxel is occupied exactly for the step columns ``j < occupied_until``.
 """
 
 import numpy as np
+from numba import njit
 
 from workface.core.voxel_grid import FACE_OFFSETS, VoxelGrid, cells_of, pack_cells
 
@@ -30,30 +31,61 @@ class CellSet:
         cells = grid.cells
         self.low = cells.min(axis=0) - 1 if len(cells) else np.zeros(3, dtype=np.int64)
         self.shape = (cells.max(axis=0) - self.low + 2) if len(cells) else np.ones(3, dtype=np.int64)
-        # Cells as the grid computes them (same rounding), then only those in the block.
-        local = cells_of(cloud, grid.origin, grid.voxel_size) - self.low
-        local = local[np.all((local >= 0) & (local < self.shape), axis=1)]
         if int(np.prod(self.shape)) <= _BITMAP_CELLS:
-            self.bitmap = np.zeros(int(np.prod(self.shape)), dtype=bool)
-            self.bitmap[np.ravel_multi_index(local.T, self.shape)] = True
+            self.bitmap = np.zeros(int(np.prod(self.shape)), dtype=np.bool_)
+            _mark_points(cloud, np.asarray(grid.origin, dtype=np.float64), float(grid.voxel_size), self.low,
+                         self.shape, self.bitmap)
             self.keys = None
         else:
+            # Cells as the grid computes them (same rounding), then only those in the block.
+            local = cells_of(cloud, grid.origin, grid.voxel_size) - self.low
+            local = local[np.all((local >= 0) & (local < self.shape), axis=1)]
             self.bitmap = None
             self.keys = np.unique(pack_cells(local + self.low))
 
     def contains(self, cells: np.ndarray) -> np.ndarray:
         """``(n,) bool``: which ``(n, 3) int64`` cells hold a point."""
-        local = np.asarray(cells, dtype=np.int64) - self.low
-        inside = np.all((local >= 0) & (local < self.shape), axis=1)
-        result = np.zeros(len(local), dtype=bool)
+        cells = np.ascontiguousarray(cells, dtype=np.int64).reshape(-1, 3)
+        result = np.zeros(len(cells), dtype=np.bool_)
         if self.bitmap is not None:
-            result[inside] = self.bitmap[np.ravel_multi_index(local[inside].T, self.shape)]
+            _test_cells(cells, self.low, self.shape, self.bitmap, result)
             return result
+        local = cells - self.low
+        inside = np.all((local >= 0) & (local < self.shape), axis=1)
         if len(self.keys):
-            keys = pack_cells(local[inside] + self.low)
+            keys = pack_cells(cells[inside])
             position = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
             result[inside] = self.keys[position] == keys
         return result
+
+
+@njit(cache=True, nogil=True)
+def _mark_points(points, origin, voxel_size, low, shape, bitmap):
+    """Set the bitmap bit of the cell of every point inside the block (cells as :func:`cells_of` rounds them)."""
+    for index in range(points.shape[0]):
+        flat = 0
+        for axis in range(3):
+            local = np.int64(np.floor((points[index, axis] - origin[axis]) / voxel_size)) - low[axis]
+            if local < 0 or local >= shape[axis]:
+                flat = -1
+                break
+            flat = flat * shape[axis] + local
+        if flat >= 0:
+            bitmap[flat] = True
+
+
+@njit(cache=True, nogil=True)
+def _test_cells(cells, low, shape, bitmap, result):
+    """``result[i]`` = whether cell i is inside the block and its bit is set."""
+    for index in range(cells.shape[0]):
+        flat = 0
+        for axis in range(3):
+            local = cells[index, axis] - low[axis]
+            if local < 0 or local >= shape[axis]:
+                flat = -1
+                break
+            flat = flat * shape[axis] + local
+        result[index] = flat >= 0 and bitmap[flat]
 
 
 def occupied_until(grid: VoxelGrid, birth: np.ndarray, occupied_cells: CellSet, n_columns: int) -> np.ndarray:

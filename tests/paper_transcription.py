@@ -116,8 +116,7 @@ def transcribe_board(elements, cameras, cloud, parameters, columns=None) -> Lite
             taken = np.zeros(view.camera.width * view.camera.height, dtype=bool)
             for index in sorted(owner, key=lambda index: (distance[index], index)):
                 if index not in cache:
-                    parts = [pixel for pixel, _ in view.footprints(box_min[index:index + 1], size)]
-                    cache[index] = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+                    cache[index] = view.footprints(box_min[index:index + 1], size)[0]
                 pixels = cache[index]
                 covered = len(pixels) == 0 or bool(taken[pixels].all())
                 too_far = distance[index] > parameters.max_distance

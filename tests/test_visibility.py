@@ -8,7 +8,7 @@ from scipy.spatial import ConvexHull
 
 import workface.core.visibility as visibility
 from workface.core.camera import Camera, cam_from_world_look_at
-from workface.core.visibility import ImageView, shielded_from, visible_until
+from workface.core.visibility import ImageView, NearbyVoxels, shielded_from, visible_until
 
 SIZE = 0.05
 
@@ -30,7 +30,7 @@ def footprint_sets(pixel, cube, count):
 def test_footprint_without_distortion_is_the_convex_hull_fill_of_the_projected_corners(seed):
     view = ImageView.of(camera())
     boxes = random_boxes(seed)
-    pixel, cube = (np.concatenate(part) for part in zip(*view.footprints(boxes, SIZE)))
+    pixel, cube = view.footprints(boxes, SIZE)
     centres = np.stack(np.meshgrid(np.arange(120) + 0.5, np.arange(90) + 0.5), axis=-1).reshape(-1, 2)
     for index, footprint in enumerate(footprint_sets(pixel, cube, len(boxes))):
         corners = boxes[index] + SIZE * np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
@@ -47,7 +47,7 @@ def test_footprint_without_distortion_is_the_convex_hull_fill_of_the_projected_c
 def test_footprint_is_the_set_of_pixels_whose_ray_meets_the_voxel(model, params):
     view = ImageView.of(camera(model, params))
     boxes = random_boxes(5, count=12)
-    pixel, cube = (np.concatenate(part) for part in zip(*view.footprints(boxes, SIZE)))
+    pixel, cube = view.footprints(boxes, SIZE)
     centres = np.stack(np.meshgrid(np.arange(120) + 0.5, np.arange(90) + 0.5), axis=-1).reshape(-1, 2)
     rays = view.camera.rays_world(centres)
     for index, footprint in enumerate(footprint_sets(pixel, cube, len(boxes))):
@@ -59,13 +59,13 @@ def test_footprint_is_the_set_of_pixels_whose_ray_meets_the_voxel(model, params)
 def test_a_voxel_behind_the_camera_has_no_footprint():
     view = ImageView.of(camera(eye=(0.0, -1.0, 0.0), target=(0.0, 0.0, 0.0)))
     behind = np.array([[0.0, -1.5, 0.0], [-0.025, -1.01, -0.025]])
-    assert all(len(pixel) == 0 for pixel, _ in view.footprints(behind, SIZE))
+    assert len(view.footprints(behind, SIZE)[0]) == 0
 
 
 def test_a_stride_samples_every_other_pixel_of_the_full_footprint():
     boxes = random_boxes(1)
-    full, _ = (np.concatenate(part) for part in zip(*ImageView.of(camera()).footprints(boxes, SIZE)))
-    strided, _ = (np.concatenate(part) for part in zip(*ImageView.of(camera(), stride=2).footprints(boxes, SIZE)))
+    full, _ = ImageView.of(camera()).footprints(boxes, SIZE)
+    strided, _ = ImageView.of(camera(), stride=2).footprints(boxes, SIZE)
     on_lattice = (full % 120 % 2 == 1) & (full // 120 % 2 == 1)
     assert np.array_equal(np.sort(strided), np.sort(full[on_lattice]))
 
@@ -112,3 +112,13 @@ def test_culling_voxels_shielded_from_birth_changes_no_label():
     finally:
         visibility.shielded_from = original
     assert np.array_equal(until, unculled)
+
+
+def test_nearby_voxels_hold_every_voxel_within_the_distance_and_leave_far_chunks_out():
+    centers = np.random.default_rng(4).uniform(-10.0, 10.0, (20_000, 3))
+    camera_center = np.array([1.0, -2.0, 0.5])
+    near = NearbyVoxels(centers, 0.5).within(camera_center, 4.0)
+    within = np.flatnonzero(np.linalg.norm(centers - camera_center, axis=1) <= 4.0)
+    assert np.all(np.diff(near) > 0)
+    assert np.isin(within, near).all()
+    assert len(near) < 0.05 * len(centers)
