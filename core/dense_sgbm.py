@@ -20,6 +20,10 @@ MIN_PAIR_ANGLE = 3.0
 MAX_PAIR_ANGLE = 45.0
 #: A pair must see at least this many points of interest in common.
 MIN_COMMON_POINTS = 20
+#: SGBM's uniqueness margin (percent). OpenCV's usual 10 leaves more of the surfaces seen at
+#: grazing angles (wall end faces, the back edge of a top) empty; the fusion's consistency check
+#: removes the extra mismatches that 5 lets through.
+UNIQUENESS_RATIO = 5
 
 
 @dataclass(frozen=True)
@@ -110,7 +114,7 @@ def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.nd
     matcher = cv2.StereoSGBM_create(
         minDisparity=pair.min_disparity, numDisparities=pair.num_disparities, blockSize=block_size,
         P1=8 * channels * block_size ** 2, P2=32 * channels * block_size ** 2,
-        disp12MaxDiff=1, preFilterCap=63, uniquenessRatio=10,
+        disp12MaxDiff=1, preFilterCap=63, uniquenessRatio=UNIQUENESS_RATIO,
         speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
     raw = matcher.compute(left_gray, right_gray)
     disparity = raw.astype(np.float32) / 16.0
@@ -136,7 +140,7 @@ def disparity_to_world(pair: RectifiedPair, disparity: np.ndarray) -> tuple[np.n
     points : (n, 3) float64
     normals : (n, 3) float64
         From the cross product of the neighbouring points along rows and columns, facing the
-        left camera; points whose neighbours are missing are dropped (they sit on depth edges).
+        left camera; points with no neighbour along a row or a column are dropped.
     pixel_indices : (n, 2) int64
         (row, column) of each point on the rectified canvas.
     """
@@ -144,11 +148,7 @@ def disparity_to_world(pair: RectifiedPair, disparity: np.ndarray) -> tuple[np.n
     rows, cols = np.mgrid[0:pair.height, 0:pair.width]
     points_rect = np.stack([(cols - pair.cx_left) * depth / pair.focal,
                             (rows - pair.cy) * depth / pair.focal, depth], axis=-1)
-    along_cols = np.full_like(points_rect, np.nan)
-    along_rows = np.full_like(points_rect, np.nan)
-    along_cols[:, 1:-1] = points_rect[:, 2:] - points_rect[:, :-2]
-    along_rows[1:-1] = points_rect[2:] - points_rect[:-2]
-    normals_rect = np.cross(along_cols, along_rows)
+    normals_rect = np.cross(_tangent(points_rect, axis=1), _tangent(points_rect, axis=0))
     length = np.linalg.norm(normals_rect, axis=-1)
     valid = np.isfinite(depth) & np.isfinite(length) & (length > 0)
     rows, cols = np.nonzero(valid)
@@ -158,6 +158,29 @@ def disparity_to_world(pair: RectifiedPair, disparity: np.ndarray) -> tuple[np.n
     normals_rect[flip] *= -1
     points_world = points_rect @ pair.rect_from_world + pair.left.center_world
     return points_world, normals_rect @ pair.rect_from_world, np.column_stack([rows, cols])
+
+
+def _tangent(points_rect: np.ndarray, axis: int) -> np.ndarray:
+    """``(height, width, 3)`` differences of neighbouring points along ``axis`` of the canvas.
+
+    Central where both neighbours exist, one-sided where only one does: the outermost pixels of
+    a surface (the back edge of a block's top, one pixel wide at 640 x 480) keep a normal.
+    """
+    def shifted(offset: int) -> np.ndarray:
+        result = np.full_like(points_rect, np.nan)
+        source = [slice(None)] * 2
+        target = [slice(None)] * 2
+        source[axis] = slice(max(offset, 0), points_rect.shape[axis] + min(offset, 0))
+        target[axis] = slice(max(-offset, 0), points_rect.shape[axis] + min(-offset, 0))
+        result[tuple(target)] = points_rect[tuple(source)]
+        return result
+
+    after, before = shifted(1), shifted(-1)
+    central = after - before
+    forward = after - points_rect
+    backward = points_rect - before
+    tangent = np.where(np.isfinite(central), central, forward)
+    return np.where(np.isfinite(tangent), tangent, backward)
 
 
 def match_pair(pair: RectifiedPair, left_rgb: np.ndarray, right_rgb: np.ndarray,
