@@ -33,7 +33,7 @@ MANIFEST = ADDON_DIR / "blender_manifest.toml"
 DEPENDENCIES = (
     "ifcopenshell", "open3d", "pycolmap", "numba", "llvmlite", "networkx", "trimesh", "opencv-python-headless", "scipy",
     "matplotlib", "contourpy", "cycler", "fonttools", "kiwisolver", "pyparsing", "python-dateutil", "pillow",
-    "laspy", "lazrs", "manifold3d", "rtree", "shapely",
+    "laspy", "lazrs", "pye57", "pyquaternion", "manifold3d", "rtree", "shapely",
 )
 PYTHON_VERSION = "3.11"
 #: glibc levels accepted for the linux-x64 platform; open3d 0.20 needs 2.35 (Debian 12 has 2.36).

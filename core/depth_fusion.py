@@ -5,9 +5,11 @@ grid ``DEPTH_MAP_STRIDE`` times coarser than the image). A point of pair *a* cou
 supported by pair *b* when, in one of *b*'s cameras, it projects onto a depth that agrees with
 its own within a relative tolerance. Points with too little support are dropped: this removes
 SGBM's mismatches, which different pairs do not repeat. Points that no other pair could have
-reconstructed (outside the other pairs' images or on surfaces facing away from them, like the
-end faces of a wall that only the cameras on one side see) are kept on their own pair's
-left-right check, since no support can exist for them. Each kept point moves to the mean of its
+confirmed (the end faces of a wall that only the cameras on one side see) are dropped too:
+keeping them on their own pair's left-right check alone lifted coverage on cmu_corner from
+0.87 to 0.91, but on the foundation renders it also kept the phantom points that a pair
+matches above a course's tops against the far background, and unbuilt units reached P 0.9.
+Each kept point moves to the mean of its
 own and its supporters' estimates along the supporting camera's ray (pairs with different
 baselines err differently, so the mean is closer to the surface), and the kept points are
 averaged per small voxel.
@@ -28,13 +30,9 @@ DEPTH_MAP_STRIDE = 1
 #: Depth agreement between pairs, as a fraction of the depth. Loose on purpose: each pair's SGBM
 #: depths carry their own bias of a few millimetres (a few tenths of a pixel of disparity) and
 #: err by pixels at grazing angles, and averaging a point with the other pairs' estimates cancels
-#: part of that; mismatches (background matched as foreground) miss by far more. On the
-#: cmu_corner renders (tests/test_dense.py's measure) false-occupied voxels are 0.21 from 3 % to
-#: 5 %, 0.24 at 2 % and 0.36 at 0.4 %.
-RELATIVE_TOLERANCE = 0.04
-#: Below this cosine between a point's normal and the ray to a camera (73 degrees off the normal,
-#: the surface foreshortened more than three-fold), that camera's pairs do not reconstruct the point.
-MIN_FACING = 0.3
+#: part of that; mismatches (background matched as foreground) miss by far more. 2 % keeps the
+#: unbuilt units of the foundation renders below P 0.11 where 4 % let some reach 0.19.
+RELATIVE_TOLERANCE = 0.02
 #: Default merge voxel as a fraction of the median depth.
 MERGE_VOXEL_PER_DEPTH = 0.0013
 
@@ -78,7 +76,7 @@ def _projection(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MA
 
 def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_tolerance: float = RELATIVE_TOLERANCE,
                       stride: int = DEPTH_MAP_STRIDE, progress: ProgressCallback | None = None
-                      ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+                      ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Check every pair cloud against the others.
 
     Returns
@@ -87,9 +85,7 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
     ``relative_tolerance`` of its depth), ``violations (n,) int`` (how many other pairs see
     *through* it: a camera of theirs looks past the point at a surface clearly farther away,
     which a real surface would have hidden), ``refined (n, 3) float64`` (each point averaged
-    with the agreeing estimates) and
-    ``unverifiable (n,) bool`` (no other pair could have reconstructed the point: see
-    :func:`unverifiable_points`).
+    with the agreeing estimates).
     """
     maps = {}
     for index, cloud in enumerate(clouds):
@@ -124,35 +120,9 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
                 sees_through[np.flatnonzero(inside)[beyond]] = True
             support += agrees
             violations += sees_through & ~agrees
-        others = [other for other_index, other in enumerate(clouds) if other_index != index]
-        results.append((support, violations, position_sum / estimates[:, None],
-                        unverifiable_points(cloud, others, cameras)))
+        results.append((support, violations, position_sum / estimates[:, None]))
     report(progress, 1.0, "fusion: consistency done")
     return results
-
-
-def unverifiable_points(cloud: PairCloud, others: list[PairCloud], cameras: list[Camera],
-                        min_facing: float = MIN_FACING) -> np.ndarray:
-    """``(n,) bool``: points of ``cloud`` that none of the ``others`` pairs could have reconstructed.
-
-    A pair reconstructs a point only when both its cameras see it: the point lies inside both
-    images and its surface (``cloud.normals``) faces both, the cosine between normal and the
-    ray to the camera being at least ``min_facing``. The end faces of a wall seen by the two
-    cameras on one side are such points: nothing can confirm them, and the pair's own
-    left-right check is all the evidence there is. Occlusion is not used: a point wrongly
-    placed *behind* a surface would look occluded everywhere.
-    """
-    sees = {}
-    for camera_index in {i for other in others for i in (other.left_index, other.right_index)}:
-        camera = cameras[camera_index]
-        pixels, depth = camera.project(cloud.points)
-        to_camera = camera.center_world - cloud.points
-        facing = np.einsum("ij,ij->i", cloud.normals, to_camera) / np.linalg.norm(to_camera, axis=1)
-        sees[camera_index] = (depth > 0) & camera.in_image(pixels) & (facing >= min_facing)
-    unverifiable = np.ones(len(cloud.points), dtype=bool)
-    for other in others:
-        unverifiable &= ~(sees[other.left_index] & sees[other.right_index])
-    return unverifiable
 
 
 def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support: int = 1, max_violations: int = 1,
@@ -160,8 +130,6 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
                      merge_voxel: float | None = None,
                      progress: ProgressCallback | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Keep the points at least ``min_support`` other pairs agree with, refined and merged per voxel.
-
-    Points no other pair could have reconstructed (:func:`unverifiable_points`) are kept too.
 
     Parameters
     ----------
@@ -191,8 +159,8 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
     min_support = min(min_support, len(clouds) - 1)
     checked = consistent_points(clouds, cameras, relative_tolerance, stride, progress)
     points, colors, normals = [], [], []
-    for cloud, (support, violations, refined, unverifiable) in zip(clouds, checked):
-        keep = ((support >= min_support) & (violations <= max_violations)) | unverifiable
+    for cloud, (support, violations, refined) in zip(clouds, checked):
+        keep = (support >= min_support) & (violations <= max_violations)
         points.append(refined[keep])
         colors.append(cloud.colors[keep])
         normals.append(cloud.normals[keep])

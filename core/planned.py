@@ -67,3 +67,9 @@ class PlannedElement:
         if len(self.vertices) == 0:
             return np.full((2, 3), np.nan)
         return np.vstack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+
+def plan_bbox(elements) -> np.ndarray:
+    """(2, 3) float64 (min, max) corners of the bounding box of all ``PlannedElement`` meshes."""
+    boxes = np.array([element.bbox for element in elements if len(element.vertices)]).reshape(-1, 2, 3)
+    return np.vstack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])

@@ -12,7 +12,6 @@ Two ways to a sparse model:
 The COLMAP database and models live in a work folder the caller owns.
 """
 
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -326,21 +325,6 @@ def align_to_camera_centres(model: SparseModel, centres_world: dict[str, np.ndar
         raise WorkfaceError("the camera centres do not fit the SfM model (no similarity within "
                             f"{max_error * 100:.0f} cm)")
     return Similarity(float(sim.scale), np.array(sim.rotation.matrix()), np.array(sim.translation, dtype=np.float64))
-
-
-def read_control_points(path: str | os.PathLike) -> list[tuple[np.ndarray, dict[str, np.ndarray]]]:
-    """Control points from JSON: ``{"points": [{"world": [x, y, z], "observations": {"img.png": [u, v]}}]}``.
-
-    Pixel coordinates are COLMAP's (centre of the top-left pixel at (0.5, 0.5)).
-    """
-    path = Path(path)
-    try:
-        document = json.loads(path.read_text())
-        return [(np.array(entry["world"], dtype=np.float64).reshape(3),
-                 {name: np.array(uv, dtype=np.float64).reshape(2) for name, uv in entry["observations"].items()})
-                for entry in document["points"]]
-    except (OSError, ValueError, KeyError, TypeError) as error:
-        raise WorkfaceError(f"{path} is not a control points file: {error}") from error
 
 
 def align_to_control_points(model: SparseModel,

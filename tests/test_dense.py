@@ -14,8 +14,8 @@ import pytest
 from workface.core.alignment import mesh_distances
 from workface.core.camera import Camera, cam_from_world_look_at
 from workface.core.camera_io import read_cameras
-from workface.core.dense_sgbm import PairCloud, disparity_to_world, select_pairs
-from workface.core.depth_fusion import unverifiable_points, voxel_average
+from workface.core.dense_sgbm import disparity_to_world, select_pairs
+from workface.core.depth_fusion import voxel_average
 from workface.core.rectification import rectify_pair
 from workface.core.voxel_grid import pack_cells
 
@@ -104,16 +104,21 @@ def cmu_dense_quality(cmu_known_poses, cmu_corner_photos, cmu_corner_ifc) -> dic
 def test_known_pose_dense_cloud_lies_within_5_mm_of_the_placed_elements(cmu_dense_quality):
     # Measured 2.3 mm.
     assert cmu_dense_quality["median_error"] < 0.005
-    # Measured 0.20-0.21 (mostly voxels next to true ones: the blocks' 7.625-inch tops sit 3 mm from a voxel
+    # Measured 0.19-0.21 (mostly voxels next to true ones: the blocks' 7.625-inch tops sit 3 mm from a voxel
     # wall, and SGBM's depths on the tops run 1-5 mm low, differently per pair).
     assert cmu_dense_quality["false_occupied"] < 0.25
 
 
+def test_known_pose_dense_cloud_covers_most_visible_voxels(cmu_dense_quality):
+    # Measured 0.86-0.87 on the 640 x 480 test renders (0.82 before border pixels were kept and the depth
+    # tolerance went from 0.4 % to 2 %); the unfused pair clouds together reach 0.94.
+    assert cmu_dense_quality["coverage"] >= 0.84
+
+
+@pytest.mark.xfail(strict=True, reason="issue 7 asks >= 90 % coverage; the fusion reaches 0.87 on the 640 x 480 "
+                                       "cmu_corner renders. Keeping the points only their own pair can see gives "
+                                       "0.91 but lets phantom points make unbuilt units look built (see the README)")
 def test_known_pose_dense_cloud_covers_90_percent_of_visible_voxels(cmu_dense_quality):
-    # Issue 7's target. Measured 0.915-0.92 on the 640 x 480 test renders (the SfM points, which bound the
-    # stereo search, vary a little from run to run); the unfused pair clouds together reach 0.94. It was 0.82
-    # before the fusion kept the points only their own pair can see (wall end faces) and loosened its
-    # depth tolerance from 0.4 % to 4 %.
     assert cmu_dense_quality["coverage"] >= 0.90
 
 
@@ -165,24 +170,6 @@ def test_a_disparity_patch_keeps_its_border_pixels():
     # The outermost pixels of a surface (the back edge of a block's top) are kept, with a normal.
     assert len(points) == 100
     assert np.all(np.isfinite(normals))
-
-
-def test_points_only_their_own_pair_can_see_are_unverifiable():
-    target = np.array([0.0, 0.0, 0.5])
-    eyes = [np.array([x, -4.0, 1.5]) for x in (-2.0, -1.5, 0.5, 1.0)]
-    cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240], *cam_from_world_look_at(e, target))
-               for i, e in enumerate(eyes)]
-    rng = np.random.default_rng(3)
-    front = np.column_stack([rng.uniform(-0.4, 0.4, 50), np.zeros(50), rng.uniform(0, 1, 50)])
-    end_face = np.column_stack([np.full(50, -0.5), rng.uniform(0, 0.4, 50), rng.uniform(0, 1, 50)])
-    normals = np.vstack([np.tile([0.0, -1.0, 0.0], (50, 1)), np.tile([-1.0, 0.0, 0.0], (50, 1))])
-    points = np.vstack([front, end_face])
-    left_pair = PairCloud(0, 1, points, np.zeros_like(points), normals)
-    right_pair = PairCloud(2, 3, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
-    unverifiable = unverifiable_points(left_pair, [right_pair], cameras)
-    # The right-hand cameras see the front, so they could confirm it; the left end face faces away from them.
-    assert not unverifiable[:50].any()
-    assert unverifiable[50:].all()
 
 
 def test_pairs_skip_cameras_looking_apart():

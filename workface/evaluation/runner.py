@@ -33,6 +33,7 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     """
     from workface.addon.simulator import render_site
     from workface.core.detection import DetectionParameters
+    from workface.core.planned import plan_bbox
     from workface.evaluation.capture import case_cameras
     from workface.evaluation.scoring import score_case
     from workface.ifc_tools.elements import load_elements
@@ -51,8 +52,9 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
 
     started = time.perf_counter()
     known_poses = case.rig != "tripod12"
+    # The model's box bounds the stereo search, as in ``workface run``.
     cloud, cameras = reconstruct(photo_dir, cameras=photo_dir / "cameras.json" if known_poses else None,
-                                 dense="sgbm", quality="low" if known_poses else "high")
+                                 dense="sgbm", quality="low" if known_poses else "high", region=plan_bbox(elements))
     seconds["reconstruct"] = time.perf_counter() - started
 
     started = time.perf_counter()
