@@ -5,8 +5,10 @@ Three ways, all ending in the same :class:`AlignmentResult` that states fitness 
 1. known poses: the identity, verified against the as-planned surface (:func:`verify_alignment`);
 2. a given 4 x 4 similarity: CloudCompare's ``transformation matrix:`` text or a JSON file
    (:func:`read_transform`);
-3. automatic (:func:`align_automatically`): FPFH features + RANSAC for the coarse pose, a scale
-   search for SfM models of unknown scale, then point-to-plane ICP with scale refinement.
+3. automatic (:func:`workface.core.auto_alignment.align_automatically`), for clouds in an unknown
+   frame and scale.
+
+Control points, the fourth way for SfM models, are read by :mod:`workface.core.control_points`.
 
 Fitness is the fraction of as-built points within ``max_distance`` of the as-planned surface, RMSE
 the root mean square of those points' distances. The quality gate (:func:`require_quality`)
@@ -25,7 +27,6 @@ from pathlib import Path
 import numpy as np
 
 from workface.core.camera import Camera
-from workface.core.progress import ProgressCallback, report
 from workface.core.surface_sampling import sample_surface
 from workface.errors import WorkfaceError
 
@@ -34,11 +35,6 @@ MIN_FITNESS = 0.5
 MAX_RMSE = 0.02
 #: Fewer as-built points than this inside the plan's box means the cloud is not on the plan at all.
 MIN_POINTS_NEAR_PLAN = 100
-#: A coarse registration fitting fewer points than this (at 1.5 feature voxels) is retried or rescaled.
-COARSE_MIN_FITNESS = 0.6
-RANSAC_ITERATIONS = 20_000
-
-
 @dataclass(frozen=True)
 class Similarity:
     """``x_target = scale * rotation @ x_source + translation``.
@@ -131,6 +127,8 @@ class AlignmentResult:
         ``"identity"``, ``"given"`` or ``"automatic"``.
     max_distance : float
         Inlier distance the fitness was measured with, metres.
+    warnings : tuple of str
+        Doubts about the result, e.g. another pose fitting almost as well.
     """
 
     transform: Similarity
@@ -138,11 +136,12 @@ class AlignmentResult:
     rmse: float
     method: str
     max_distance: float
+    warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         return {"method": self.method, "fitness": self.fitness, "rmse": self.rmse,
                 "max_distance": self.max_distance, "scale": self.transform.scale,
-                "matrix": self.transform.matrix.tolist()}
+                "matrix": self.transform.matrix.tolist(), "warnings": list(self.warnings)}
 
 
 def similarity_umeyama(source: np.ndarray, target: np.ndarray, with_scale: bool = True) -> Similarity:
@@ -287,132 +286,3 @@ def require_quality(result: AlignmentResult, min_fitness: float = MIN_FITNESS,
             f"(need >= {min_fitness:.2f}), RMSE {result.rmse * 1000:.1f} mm (need <= {max_rmse * 1000:.1f} mm) "
             f"within {result.max_distance * 100:.0f} cm of the plan; give --transform or check the inputs")
     return result
-
-
-def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
-                        estimate_scale: bool = True, voxel_size: float | None = None,
-                        max_distance: float = 0.05, seed: int = 0,
-                        progress: ProgressCallback | None = None) -> AlignmentResult:
-    """Register an as-built cloud to the as-planned surface: FPFH + RANSAC, scale search, scaled ICP.
-
-    Parameters
-    ----------
-    points : (n, 3) float64
-        As-built cloud in its own frame (metric if ``estimate_scale`` is False).
-    vertices : (v, 3) float64, faces : (m, 3) int64
-        As-planned surface in the BIM frame.
-    estimate_scale : bool
-        The source is an SfM model of unknown scale: the scale is found first from the clouds'
-        spreads, then refined by ICP.
-    voxel_size : float, optional
-        Feature scale in the BIM frame; default 1/40 of the plan's bounding-box diagonal.
-    max_distance : float
-        Inlier distance for the reported fitness and RMSE, metres.
-    """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if len(points) < 100:
-        raise WorkfaceError(f"the as-built cloud has only {len(points)} points; too few to align")
-    target = surface_samples(vertices, faces)
-    diagonal = float(np.linalg.norm(target.max(axis=0) - target.min(axis=0)))
-    voxel_size = voxel_size or diagonal / 40.0
-    report(progress, 0.05, "alignment: coarse scale")
-    initial_scale = _spread(target) / _spread(points) if estimate_scale else 1.0
-    # The spread ratio is only a guess when the photos saw part of the plan: try a few scales.
-    scales = initial_scale * np.array([1.0, 0.8, 1.25, 0.64, 1.5625]) if estimate_scale else np.array([1.0])
-    best = None
-    for index, scale in enumerate(scales):
-        report(progress, 0.1 + 0.6 * index / len(scales), f"alignment: FPFH registration at scale {scale:.3g}")
-        coarse = _coarse_registration(points * scale, target, voxel_size, seed)
-        coarse = Similarity(coarse.scale * scale, coarse.rotation, coarse.translation)
-        fitness, _ = _cloud_fit(coarse.apply(points), target, 1.5 * voxel_size)
-        if best is None or fitness > best[0]:
-            best = (fitness, coarse)
-        if fitness >= COARSE_MIN_FITNESS:
-            break
-    report(progress, 0.75, "alignment: point-to-plane ICP")
-    transform = _scaled_icp(points, target, best[1], voxel_size, estimate_scale)
-    report(progress, 0.95, "alignment: measuring fit")
-    result = verify_alignment(points, vertices, faces, transform, "automatic", max_distance)
-    report(progress, 1.0, "alignment: done")
-    return result
-
-
-def _spread(points: np.ndarray) -> float:
-    """RMS distance to the centroid: a scale measure robust enough for a first scale guess."""
-    return float(np.sqrt(((points - np.median(points, axis=0)) ** 2).sum(axis=1).mean()))
-
-
-def _point_cloud(points: np.ndarray, voxel_size: float):
-    import open3d as o3d
-
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    cloud = cloud.voxel_down_sample(voxel_size)
-    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel_size, max_nn=30))
-    return cloud
-
-
-def _coarse_registration(points: np.ndarray, target: np.ndarray, voxel_size: float, seed: int) -> Similarity:
-    """FPFH features + fast global registration, RANSAC if that fits poorly; rigid (``points`` are scaled already)."""
-    import open3d as o3d
-
-    registration = o3d.pipelines.registration
-    o3d.utility.random.seed(seed)
-    source_cloud, target_cloud = _point_cloud(points, voxel_size), _point_cloud(target, voxel_size)
-    feature_parameters = o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel_size, max_nn=100)
-    source_features = registration.compute_fpfh_feature(source_cloud, feature_parameters)
-    target_features = registration.compute_fpfh_feature(target_cloud, feature_parameters)
-    result = registration.registration_fgr_based_on_feature_matching(
-        source_cloud, target_cloud, source_features, target_features,
-        registration.FastGlobalRegistrationOption(maximum_correspondence_distance=1.5 * voxel_size))
-    if result.fitness < COARSE_MIN_FITNESS:
-        result = registration.registration_ransac_based_on_feature_matching(
-            source_cloud, target_cloud, source_features, target_features, True, 1.5 * voxel_size,
-            registration.TransformationEstimationPointToPoint(False), 3,
-            [registration.CorrespondenceCheckerBasedOnEdgeLength(0.9),
-             registration.CorrespondenceCheckerBasedOnDistance(1.5 * voxel_size)],
-            registration.RANSACConvergenceCriteria(RANSAC_ITERATIONS, 0.999))
-    return Similarity.from_matrix(result.transformation)
-
-
-def _cloud_fit(points: np.ndarray, target: np.ndarray, distance: float) -> tuple[float, float]:
-    from scipy.spatial import cKDTree
-
-    nearest, _ = cKDTree(target).query(points, distance_upper_bound=distance)
-    inliers = np.isfinite(nearest)
-    if not inliers.any():
-        return 0.0, float("nan")
-    return float(inliers.mean()), float(np.sqrt(np.mean(nearest[inliers] ** 2)))
-
-
-def _scaled_icp(points: np.ndarray, target: np.ndarray, initial: Similarity, voxel_size: float,
-                estimate_scale: bool) -> Similarity:
-    """Refine with ICP, shrinking the correspondence distance; the scale is refined point-to-point.
-
-    Open3D's point-to-plane estimation is rigid only, so each round first refines the scale (and
-    pose) point-to-point with scaling, then the pose point-to-plane.
-    """
-    import open3d as o3d
-
-    registration = o3d.pipelines.registration
-    transform = initial.matrix
-    target_full = _point_cloud(target, voxel_size / 4)
-    # Coarse to fine: (correspondence distance, sampling) in units of the feature voxel.
-    for distance, spacing in ((3.0, 1.0), (1.0, 0.5), (0.3, 0.25)):
-        source_cloud = _point_cloud(points, spacing * voxel_size / max(Similarity.from_matrix(transform).scale, 1e-12))
-        target_cloud = target_full if spacing == 0.25 else target_full.voxel_down_sample(spacing * voxel_size)
-        criteria = registration.ICPConvergenceCriteria(max_iteration=30)
-        if estimate_scale:
-            transform = registration.registration_icp(
-                source_cloud, target_cloud, distance * voxel_size, transform,
-                registration.TransformationEstimationPointToPoint(True), criteria).transformation
-        scale = Similarity.from_matrix(transform).scale
-        scaled = o3d.geometry.PointCloud(source_cloud)
-        scaled.scale(scale, center=np.zeros(3))
-        rigid_initial = transform.copy()
-        rigid_initial[:3, :3] /= scale
-        rigid = registration.registration_icp(
-            scaled, target_cloud, distance * voxel_size, rigid_initial,
-            registration.TransformationEstimationPointToPlane(), criteria).transformation
-        transform = rigid.copy()
-        transform[:3, :3] *= scale
-    return Similarity.from_matrix(transform)

@@ -1,9 +1,10 @@
-"""Reading and writing point clouds: PLY, PCD and XYZ through Open3D, LAS and LAZ through laspy.
+"""Reading and writing point clouds: PLY, PCD and XYZ through Open3D, LAS and LAZ through laspy, E57 through pye57.
 
 Open3D reports an unreadable file only as a console warning and an empty cloud, so an empty
 result is checked against the file's own header: a file that declares no points gives an
 empty :class:`PointCloud` (the caller decides whether that is acceptable), anything else that
-yields no points is an error. Colours are RGB in [0, 1] whatever the file stores.
+yields no points is an error. Colours are RGB in [0, 1] whatever the file stores. An E57 file's
+scans are each moved by their own pose into the file's frame and joined.
 """
 
 import os
@@ -19,6 +20,8 @@ from workface.errors import WorkfaceError
 OPEN3D_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts")
 #: Suffixes read through laspy.
 LAS_SUFFIXES = (".las", ".laz")
+#: Suffixes read through pye57 (libE57Format).
+E57_SUFFIXES = (".e57",)
 #: Lines of a PLY or PCD header read while looking for the point count.
 _HEADER_LINES = 200
 
@@ -70,7 +73,7 @@ class PointCloud:
 
 
 def read_cloud(path: str | os.PathLike, transform: np.ndarray | None = None) -> PointCloud:
-    """Read a point cloud file; PLY, PCD, XYZ (also .xyzn, .xyzrgb, .pts), LAS or LAZ.
+    """Read a point cloud file; PLY, PCD, XYZ (also .xyzn, .xyzrgb, .pts), LAS, LAZ or E57.
 
     Parameters
     ----------
@@ -89,11 +92,13 @@ def read_cloud(path: str | os.PathLike, transform: np.ndarray | None = None) -> 
     suffix = path.suffix.lower()
     if suffix in LAS_SUFFIXES:
         cloud = _read_las(path)
+    elif suffix in E57_SUFFIXES:
+        cloud = _read_e57(path)
     elif suffix in OPEN3D_SUFFIXES:
         cloud = _read_open3d(path)
     else:
         raise WorkfaceError(f"{path}: unsupported point cloud format {suffix or '(no suffix)'}; "
-                            f"use one of {', '.join(OPEN3D_SUFFIXES + LAS_SUFFIXES)}")
+                            f"use one of {', '.join(OPEN3D_SUFFIXES + LAS_SUFFIXES + E57_SUFFIXES)}")
     return cloud.transformed(transform) if transform is not None else cloud
 
 
@@ -200,3 +205,45 @@ def _read_las(path: Path) -> PointCloud:
         # LAS stores 16-bit colour, but many writers put 8-bit values in it.
         colors = rgb / (255.0 if rgb.max() <= 255 else 65535.0)
     return PointCloud(points, colors)
+
+
+def _read_e57(path: Path) -> PointCloud:
+    """All scans of an E57 file, each with its pose applied; colours only when every scan has them."""
+    try:
+        import pye57
+    except ImportError as error:
+        raise WorkfaceError(f"{path}: reading E57 needs the pye57 package, which is not installed") from error
+
+    try:
+        with pye57.E57(str(path)) as e57:
+            scans = [_read_e57_scan(e57, index) for index in range(e57.scan_count)]
+    except (pye57.libe57.E57Exception, ValueError) as error:
+        # libE57Format's messages run to many lines of debug context; the first says what failed.
+        first_line = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise WorkfaceError(f"{path}: cannot read the E57 file: {first_line}") from error
+    if not scans:
+        return PointCloud(np.empty((0, 3)))
+    points = np.concatenate([points for points, _ in scans])
+    with_colors = all(colors is not None for _, colors in scans)
+    return PointCloud(points, np.concatenate([colors for _, colors in scans]) if with_colors else None)
+
+
+def _read_e57_scan(e57, index: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(n, 3) float64`` points in the file's frame (pye57 applies the scan's pose) and ``(n, 3)`` colours or None."""
+    header = e57.get_header(index)
+    has_colors = {"colorRed", "colorGreen", "colorBlue"} <= set(header.point_fields)
+    data = e57.read_scan(index, colors=has_colors, ignore_missing_fields=True)
+    points = np.column_stack([data["cartesianX"], data["cartesianY"], data["cartesianZ"]]).astype(np.float64)
+    if not has_colors:
+        return points, None
+    rgb = np.column_stack([data["colorRed"], data["colorGreen"], data["colorBlue"]]).astype(np.float64)
+    return points, rgb / _e57_color_maximum(header, rgb)
+
+
+def _e57_color_maximum(header, rgb: np.ndarray) -> float:
+    """The scan's declared colour maximum (``colorLimits``), else 255 or 65535 from the values."""
+    if header.node.isDefined("colorLimits"):
+        maximum = float(header["colorLimits"]["colorRedMaximum"].value())
+        if maximum > 0:
+            return maximum
+    return 255.0 if rgb.size == 0 or rgb.max() <= 255 else 65535.0

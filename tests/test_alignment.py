@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from workface.core.alignment import (Similarity, align_automatically, read_transform, require_quality,
+from workface.core.alignment import (Similarity, read_transform, require_quality,
                                      similarity_umeyama, surface_samples, verify_alignment)
+from workface.core.auto_alignment import align_automatically
 from workface.core.camera import Camera, cam_from_world_look_at
 from workface.errors import WorkfaceError
 

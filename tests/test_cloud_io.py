@@ -1,4 +1,4 @@
-"""Point cloud files: PLY, PCD, XYZ, LAS and LAZ in; atomic PLY (and PCD, XYZ) out."""
+"""Point cloud files: PLY, PCD, XYZ, LAS, LAZ and E57 in; atomic PLY (and PCD, XYZ) out."""
 
 import laspy
 import numpy as np
@@ -74,7 +74,53 @@ def test_a_file_that_declares_no_points_reads_as_an_empty_cloud(tmp_path):
     assert back.points.shape == (0, 3)
 
 
-@pytest.mark.parametrize("suffix", [".ply", ".pcd", ".las"])
+def write_e57_scans(path, scans) -> None:
+    """Write E57 scans ``(local points, uint8 colours or None, rotation quaternion wxyz, translation)`` with pye57."""
+    import pye57
+
+    with pye57.E57(str(path), mode="w") as e57:
+        for points, colors, rotation, translation in scans:
+            data = dict(zip(("cartesianX", "cartesianY", "cartesianZ"), points.T))
+            if colors is not None:
+                data.update(zip(("colorRed", "colorGreen", "colorBlue"), colors.T))
+            e57.write_scan_raw(data, rotation=rotation, translation=translation)
+
+
+def test_e57_scans_are_read_in_the_file_frame_with_their_poses_and_colours(tmp_path):
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(4)
+    # pye57 writes single-precision coordinates, so the points are scanner-local and the pose carries the site offset.
+    local = rng.uniform(-10, 10, (300, 3))
+    colors = rng.integers(0, 256, (300, 3)).astype(np.uint8)
+    poses = [Rotation.from_euler("zyx", [30, 5, -3], degrees=True), Rotation.from_euler("z", -70, degrees=True)]
+    offsets = [np.array([512_000.0, 4_300_000.0, 120.0]), np.array([512_004.5, 4_300_001.0, 120.2])]
+    write_e57_scans(tmp_path / "scans.e57", [(local[:200], colors[:200], _wxyz(poses[0]), offsets[0]),
+                                             (local[200:], colors[200:], _wxyz(poses[1]), offsets[1])])
+    back = read_cloud(tmp_path / "scans.e57")
+    expected = np.vstack([poses[0].apply(local[:200]) + offsets[0], poses[1].apply(local[200:]) + offsets[1]])
+    np.testing.assert_allclose(back.points, expected, atol=1e-5)
+    np.testing.assert_allclose(back.colors, colors / 255.0, atol=1e-12)
+
+
+def test_e57_colours_are_dropped_when_a_scan_has_none(tmp_path):
+    rng = np.random.default_rng(5)
+    local = rng.uniform(-2, 2, (50, 3))
+    identity = np.array([1.0, 0.0, 0.0, 0.0])
+    write_e57_scans(tmp_path / "mixed.e57", [(local, rng.integers(0, 256, (50, 3)).astype(np.uint8), identity, np.zeros(3)),
+                                             (local, None, identity, np.array([0.0, 0.0, 1.0]))])
+    back = read_cloud(tmp_path / "mixed.e57")
+    assert back.colors is None
+    np.testing.assert_allclose(back.points, np.vstack([local, local + [0, 0, 1]]), atol=1e-6)
+
+
+def _wxyz(rotation) -> np.ndarray:
+    """E57 stores a pose's rotation as a (w, x, y, z) quaternion; scipy's is (x, y, z, w)."""
+    x, y, z, w = rotation.as_quat()
+    return np.array([w, x, y, z])
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".pcd", ".las", ".e57"])
 def test_a_corrupt_file_is_a_clear_error(tmp_path, suffix):
     path = tmp_path / f"broken{suffix}"
     path.write_text("this is not a point cloud\n")

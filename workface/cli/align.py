@@ -8,9 +8,10 @@ def add_parser(subparsers) -> None:
         "align", help="align an as-built cloud to the IFC model",
         description="Without options the cloud is taken to be in the model's frame and the identity is verified. "
                     "--transform applies a 4 x 4 similarity (CloudCompare 'transformation matrix:' text or JSON "
-                    "{\"matrix\": [[...]]}); --auto registers automatically (FPFH + RANSAC, scaled point-to-plane "
-                    "ICP). Fitness and RMSE are always reported; a poor fit is refused.")
-    parser.add_argument("cloud", type=Path, metavar="ASBUILT", help="as-built cloud: PLY, PCD, XYZ, LAS or LAZ")
+                    "{\"matrix\": [[...]]}); --auto registers automatically (a levelled search that puts the cloud's "
+                    "ground on the plan's bottom and finds scale, yaw and position, and FPFH features; then ICP on the "
+                    "plan's neighbourhood). Fitness and RMSE are always reported; a poor fit is refused.")
+    parser.add_argument("cloud", type=Path, metavar="ASBUILT", help="as-built cloud: PLY, PCD, XYZ, LAS, LAZ or E57")
     parser.add_argument("model", type=Path, metavar="MODEL.ifc", help="the plan")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--transform", type=Path, metavar="FILE", help="4 x 4 similarity, CloudCompare text or JSON")
@@ -27,6 +28,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     import json
+    import sys
 
     from workface.cli._progress import ProgressBar
     from workface.core.atomic_files import staged_path
@@ -40,6 +42,8 @@ def run(args) -> int:
     write_cloud(args.output, aligned)
     with staged_path(args.output.with_suffix(".alignment.json")) as temporary:
         temporary.write_text(json.dumps(result.to_dict(), indent=1))
+    for warning in result.warnings:
+        print(f"workface: warning: {warning}", file=sys.stderr)
     print(f"alignment ({result.method}): fitness {result.fitness:.3f}, RMSE {result.rmse * 1000:.1f} mm, "
           f"scale {result.transform.scale:.4f} -> {args.output}")
     return 0

@@ -18,7 +18,7 @@ def add_parser(subparsers) -> None:
                     "Defaults are the paper's parameters.")
     parser.add_argument("model", type=Path, metavar="MODEL.ifc", help="the plan: elements tagged with plan steps")
     parser.add_argument("--cloud", type=Path, required=True, metavar="ASBUILT",
-                        help="as-built point cloud: PLY, PCD, XYZ, LAS or LAZ, aligned to the model")
+                        help="as-built point cloud: PLY, PCD, XYZ, LAS, LAZ or E57, aligned to the model")
     parser.add_argument("--cameras", type=Path, required=True, metavar="CAMERAS", help=CAMERAS_HELP)
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
     parser.add_argument("--voxel", type=float, metavar="METRES", help="voxel width δ (default 0.0254)")

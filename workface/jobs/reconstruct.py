@@ -106,7 +106,8 @@ def run_reconstruction(photo_dir: str | os.PathLike,
     camera_centres : mapping of image name to (3,) float64, optional
         Unknown poses only: BIM-frame camera centres to bring the model into the BIM frame.
     control_points : path-like, optional
-        Unknown poses only: control points JSON (see :func:`workface.core.sfm.read_control_points`).
+        Unknown poses only: control points JSON (see :func:`workface.core.control_points.read_control_points`);
+        the file is checked before any work.
     work_dir : path-like, optional
         Folder for COLMAP's database and models; a temporary folder by default.
     """
@@ -145,6 +146,7 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
         image_names = [c.image_name for c in known]
     if len(image_names) < 2:
         raise WorkfaceError(f"need at least 2 images to reconstruct, {photo_dir} has {len(image_names)}")
+    control_points = _check_frame_options(known, camera_centres, control_points, image_names)
     report(progress, 0.0, f"checking {len(image_names)} images")
     sfm.check_images(photo_dir, image_names, known)
     timings["check_images"] = time.perf_counter() - started
@@ -191,13 +193,31 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
     return ReconstructionResult(PointCloud(points, colors, normals), model.cameras, model, frame, pairs, timings)
 
 
+def _check_frame_options(known, camera_centres, control_points, image_names: list[str]):
+    """Read the control points (if any) before the long work, so a bad file fails at once; returns them."""
+    from workface.core.control_points import read_control_points
+
+    if known is not None and (camera_centres is not None or control_points is not None):
+        raise WorkfaceError("camera centres and control points are for unknown poses; the cameras given have poses")
+    if camera_centres is not None and control_points is not None:
+        raise WorkfaceError("give camera centres or control points to set the BIM frame, not both")
+    if control_points is None:
+        return None
+    points = read_control_points(control_points)
+    absent = sorted({name for _, observations in points for name in observations} - set(image_names))
+    if absent:
+        raise WorkfaceError(f"{control_points}: control points observed in images not in the photo folder: "
+                            f"{', '.join(absent)}")
+    return points
+
+
 def _to_bim_frame(model, camera_centres, control_points):
     from workface.core import sfm
 
     if camera_centres is not None:
         return model.transformed(sfm.align_to_camera_centres(model, dict(camera_centres))), "bim"
     if control_points is not None:
-        return model.transformed(sfm.align_to_control_points(model, sfm.read_control_points(control_points))), "bim"
+        return model.transformed(sfm.align_to_control_points(model, control_points)), "bim"
     return model, "sfm"
 
 

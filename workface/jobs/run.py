@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from workface.core.alignment import AlignmentResult, Similarity, align_automatically, require_quality, verify_alignment
+from workface.core.alignment import AlignmentResult, Similarity, require_quality, verify_alignment
+from workface.core.auto_alignment import align_automatically
 from workface.core.cloud_io import PointCloud
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.errors import WorkfaceError

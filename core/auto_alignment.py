@@ -1,0 +1,529 @@
+"""Automatic alignment of an as-built cloud to the plan, for clouds in an unknown frame and scale.
+
+Coarse hypotheses come from a levelled search (the cloud's dominant plane taken for the ground and
+put on the plan's bottom or a slab, the scale from the heights of horizontal surfaces against the
+plan's upward faces, yaw and position by correlating occupancy grids) and from FPFH features with
+RANSAC. Each is refined by ICP on the plan's neighbourhood (rigid, then scaled point-to-plane) and
+ranked by the plan area it covers times its precision squared, so shrinking a cloud into the plan
+gains nothing. A warning is raised when a very different pose fits almost as well (a symmetric
+built part).
+"""
+
+import numpy as np
+
+from workface.core.alignment import (MIN_POINTS_NEAR_PLAN, AlignmentResult, Similarity, surface_samples,
+                                     verify_alignment)
+from workface.core.progress import ProgressCallback, report, subrange
+from workface.errors import WorkfaceError
+
+#: A coarse registration fitting fewer points than this (at 1.5 feature voxels) is retried or rescaled.
+COARSE_MIN_FITNESS = 0.6
+RANSAC_ITERATIONS = 20_000
+#: Levelled search: the dominant plane must hold this fraction of the cloud to be taken for the ground.
+MIN_GROUND_FRACTION = 0.2
+#: Levelled search: plane and height tolerance as a fraction of the cloud's spread (its own units).
+LEVEL_TOLERANCE = 0.005
+#: Levelled search: scales further than this factor from the clouds' spread ratio are not tried.
+SCALE_RANGE = 8.0
+#: Levelled search: yaw step (degrees), the most grid cells along a side, hypotheses kept for ICP.
+YAW_STEP_DEG = 3.0
+MAX_SEARCH_CELLS = 400
+LEVELLED_HYPOTHESES = 6
+#: ICP may change a hypothesis's scale by at most this factor.
+MAX_ICP_RESCALE = 1.1
+
+
+def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                        estimate_scale: bool = True, voxel_size: float | None = None,
+                        max_distance: float = 0.05, seed: int = 0,
+                        progress: ProgressCallback | None = None) -> AlignmentResult:
+    """Register an as-built cloud to the as-planned surface: coarse hypotheses, then scaled ICP on the plan's neighbourhood.
+
+    Two sources of coarse hypotheses, all refined and the best kept:
+
+    * a levelled search (:func:`_levelled_hypotheses`): the cloud's dominant plane is taken for the
+      ground or a slab, which puts "up" and one height; the scale comes from the heights of the
+      cloud's horizontal surfaces matched to the plan's upward faces; yaw and plan position are then
+      searched exhaustively by correlating voxel grids. This handles an SfM cloud of unknown scale
+      that holds far more ground and site than plan;
+    * FPFH features + fast global registration (RANSAC as fallback) at a few scales around the
+      ratio of the clouds' spreads, for clouds without a ground plane.
+
+    Each hypothesis is refined by ICP on the points it puts within a few voxels of the plan's box,
+    so the ground and the site around do not drag the scale, and scored by the plan area it
+    covers times its precision squared (:func:`_hypothesis_score`; a cloud shrunk into the plan
+    gains nothing).
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        As-built cloud in its own frame (metric if ``estimate_scale`` is False).
+    vertices : (v, 3) float64, faces : (m, 3) int64
+        As-planned surface in the BIM frame (z up).
+    estimate_scale : bool
+        The source is an SfM model of unknown scale.
+    voxel_size : float, optional
+        Feature scale in the BIM frame; default 1/40 of the plan's bounding-box diagonal.
+    max_distance : float
+        Inlier distance for the reported fitness and RMSE, metres.
+
+    Notes
+    -----
+    When only a symmetric part of the plan is built (a straight row of equal blocks), the geometry
+    fixes the pose only up to that symmetry; the result then carries a warning.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
+    if len(points) < 100:
+        raise WorkfaceError(f"the as-built cloud has only {len(points)} points; too few to align")
+    target = surface_samples(vertices, faces)
+    diagonal = float(np.linalg.norm(target.max(axis=0) - target.min(axis=0)))
+    voxel_size = voxel_size or diagonal / 40.0
+    report(progress, 0.02, "alignment: levelled search")
+    hypotheses = _levelled_hypotheses(points, vertices, faces, target, voxel_size, estimate_scale, seed,
+                                      subrange(progress, 0.02, 0.5))
+    report(progress, 0.5, "alignment: FPFH registration")
+    hypotheses.append((_fpfh_hypothesis(points, target, voxel_size, estimate_scale, seed), None))
+    seen_from_above = surface_samples(vertices, _faces_not_facing_down(vertices, faces))
+    ground_targets = {ground: _ground_target(seen_from_above, target, ground, voxel_size)
+                      for ground in {ground for _, ground in hypotheses if ground is not None}}
+    refined = []
+    for number, (initial, ground) in enumerate(hypotheses):
+        report(progress, 0.6 + 0.35 * number / len(hypotheses),
+               f"alignment: ICP on hypothesis {number + 1} of {len(hypotheses)}")
+        refined.append(_refine(points, target, initial, voxel_size, estimate_scale, ground_targets.get(ground)))
+    scores = [_hypothesis_score(t.apply(points), target, voxel_size) for t in refined]
+    order = np.argsort(scores)[::-1]
+    transform = refined[order[0]]
+    warnings = _ambiguity_warnings(refined, scores, order)
+    report(progress, 0.97, "alignment: measuring fit")
+    result = verify_alignment(points, vertices, faces, transform, "automatic", max_distance)
+    report(progress, 1.0, "alignment: done")
+    return AlignmentResult(result.transform, result.fitness, result.rmse, result.method, result.max_distance,
+                           warnings)
+
+
+def _fpfh_hypothesis(points: np.ndarray, target: np.ndarray, voxel_size: float, estimate_scale: bool,
+                     seed: int) -> Similarity:
+    """FPFH registration at a few scales around the spread ratio (the ratio alone is a guess when the photos saw part of the plan)."""
+    initial_scale = _spread(target) / _spread(points) if estimate_scale else 1.0
+    scales = initial_scale * np.array([1.0, 0.8, 1.25, 0.64, 1.5625]) if estimate_scale else np.array([1.0])
+    best = None
+    for scale in scales:
+        coarse = _coarse_registration(points * scale, target, voxel_size, seed)
+        coarse = Similarity(coarse.scale * scale, coarse.rotation, coarse.translation)
+        fitness, _ = _cloud_fit(coarse.apply(points), target, 1.5 * voxel_size)
+        if best is None or fitness > best[0]:
+            best = (fitness, coarse)
+        if fitness >= COARSE_MIN_FITNESS:
+            break
+    return best[1]
+
+
+def _near_plan(moved: np.ndarray, target: np.ndarray, margin: float) -> np.ndarray:
+    """``(n,) bool``: moved points inside the plan's box grown by ``margin``."""
+    return np.all((moved >= target.min(axis=0) - margin) & (moved <= target.max(axis=0) + margin), axis=1)
+
+
+def _refine(points: np.ndarray, target: np.ndarray, initial: Similarity, voxel_size: float,
+            estimate_scale: bool, ground_target: tuple[np.ndarray, np.ndarray] | None = None) -> Similarity:
+    """ICP on the points ``initial`` puts near the plan.
+
+    With a ``ground_target`` (:func:`_ground_target`: the levelled search put the cloud's dominant
+    plane on a plan level) rigid ICP comes first, then the scale from close point-to-plane pairs:
+    scaled point-to-point ICP drifts here, pulled by the plan's unbuilt parts. ``initial`` comes
+    back unchanged when too few points are near the plan, or when ICP changed the scale by more
+    than :data:`MAX_ICP_RESCALE`.
+    """
+    near = _near_plan(initial.apply(points), target, 3.0 * voxel_size)
+    if near.sum() < MIN_POINTS_NEAR_PLAN:
+        return initial
+    if ground_target is None:
+        refined = _scaled_icp(points[near], target, initial, voxel_size, estimate_scale)
+    else:
+        refined = _scaled_icp(points[near], ground_target[0], initial, voxel_size, False)
+        if estimate_scale:
+            refined = _scaled_point_to_plane(points[near], *ground_target, refined, 0.25 * voxel_size)
+    return refined if abs(np.log(refined.scale / initial.scale)) <= np.log(MAX_ICP_RESCALE) else initial
+
+
+def _ground_target(seen_from_above: np.ndarray, target: np.ndarray, ground: float,
+                   voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
+    """ICP target for a cloud whose ground is at ``ground``: points ``(k, 3)`` and unit normals ``(k, 3)``.
+
+    The samples of the plan's faces that do not face down (photos taken from the ground never see
+    those, and the bottoms of an unbuilt upper course would pull on the tops of the course below),
+    plus the ground plane around the plan, so that the ground points next to the plan pull towards
+    their true place instead of shrinking the cloud; thinned to a quarter voxel.
+    """
+    import open3d as o3d
+
+    samples = np.vstack([seen_from_above, _ground_samples(target, ground, 3.0 * voxel_size)])
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(samples)).voxel_down_sample(voxel_size / 4)
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(12))
+    return np.asarray(cloud.points), np.asarray(cloud.normals)
+
+
+def _scaled_point_to_plane(points: np.ndarray, target: np.ndarray, normals: np.ndarray, initial: Similarity,
+                           distance: float, iterations: int = 15) -> Similarity:
+    """Similarity ICP minimising point-to-plane distances (Open3D's point-to-plane is rigid only).
+
+    Each step linearises ``x' = s R (x - c) + c + t`` about the current pose (small rotation
+    vector, translation, log-scale) for the pairs closer than ``distance`` and solves the
+    least-squares system. ``target`` and ``normals`` are ``(k, 3)``.
+    """
+    from scipy.spatial import cKDTree
+    from scipy.spatial.transform import Rotation
+
+    tree = cKDTree(target)
+    transform = initial
+    for _ in range(iterations):
+        moved = transform.apply(points)
+        gaps, nearest = tree.query(moved, distance_upper_bound=distance)
+        paired = np.isfinite(gaps)
+        if paired.sum() < MIN_POINTS_NEAR_PLAN:
+            break
+        x, y, n = moved[paired], target[nearest[paired]], normals[nearest[paired]]
+        centre = x.mean(axis=0)
+        offsets = x - centre
+        system = np.column_stack([np.cross(offsets, n), n, (offsets * n).sum(axis=1)])
+        solution = np.linalg.lstsq(system, -((x - y) * n).sum(axis=1), rcond=None)[0]
+        rotation = Rotation.from_rotvec(solution[:3]).as_matrix()
+        scale = float(np.exp(solution[6]))
+        step = Similarity(scale, rotation, centre + solution[3:6] - scale * rotation @ centre)
+        transform = step.compose(transform)
+        if np.linalg.norm(solution) < 1e-7:
+            break
+    return transform
+
+
+def _faces_not_facing_down(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``(k, 3) int64``: the faces whose outward normal is not within 60 degrees of straight down."""
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    normals = np.cross(b - a, c - a)
+    return faces[normals[:, 2] >= -0.5 * np.linalg.norm(normals, axis=1)]
+
+
+def _ground_samples(target: np.ndarray, ground: float, margin: float, spacing: float = 0.01) -> np.ndarray:
+    """``(k, 3) float64`` grid at height ``ground`` over the plan's footprint grown by ``margin``."""
+    low, high = target.min(axis=0)[:2] - margin, target.max(axis=0)[:2] + margin
+    xs, ys = np.arange(low[0], high[0], spacing), np.arange(low[1], high[1], spacing)
+    grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    return np.column_stack([grid, np.full(len(grid), ground)])
+
+
+def _hypothesis_score(moved: np.ndarray, target: np.ndarray, voxel_size: float) -> float:
+    """Plan area covered times precision squared, in BIM units so that no scale is favoured.
+
+    ``coverage`` is the share of the plan's surface samples with a moved point within a quarter
+    voxel, ``precision`` the share of the moved points near the plan's box that lie that close
+    to the plan. A cloud shrunk into the plan covers little; one blown up lies beside it.
+    """
+    from scipy.spatial import cKDTree
+
+    near = _near_plan(moved, target, voxel_size)
+    if near.sum() < MIN_POINTS_NEAR_PLAN:
+        return 0.0
+    distance = 0.25 * voxel_size
+    precision, _ = _cloud_fit(moved[near], target, distance)
+    covered, _ = cKDTree(moved[near]).query(target, distance_upper_bound=distance)
+    return float(np.isfinite(covered).mean()) * precision ** 2
+
+
+def _ambiguity_warnings(refined: list[Similarity], scores: list[float], order: np.ndarray) -> tuple[str, ...]:
+    """A warning when a clearly different pose scores nearly as well as the chosen one."""
+    best = refined[order[0]]
+    for index in order[1:]:
+        if scores[index] < 0.9 * scores[order[0]]:
+            break
+        angle = refined[index].compose(best.inverse()).rotation_angle_deg()
+        if angle > 10.0:
+            return (f"the plan's built part looks symmetric: a pose {angle:.0f} degrees away fits almost as well "
+                    f"(score {scores[index] / scores[order[0]]:.2f} of the best); check the cameras or give --transform",)
+    return ()
+
+
+def _levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, target: np.ndarray,
+                         voxel_size: float, estimate_scale: bool, seed: int,
+                         progress: ProgressCallback | None) -> list[tuple[Similarity, float]]:
+    """Coarse poses that put the cloud's dominant plane on a horizontal level of the plan.
+
+    For each pairing of a plan level with that plane, and (with ``estimate_scale``) of a plan face
+    height with a height of the cloud's horizontal surfaces above the plane, the yaw and the plan
+    position are searched on voxel grids (:func:`_yaw_translation_search`). Returns the best
+    :data:`LEVELLED_HYPOTHESES` poses, none when the cloud has no dominant plane.
+    """
+    tolerance = LEVEL_TOLERANCE * _spread(points)
+    normal, offset, fraction = _dominant_plane(points, tolerance, seed)
+    if fraction < MIN_GROUND_FRACTION:
+        return []
+    level = _levelling(normal, offset)
+    levelled = level.apply(points)
+    ground_levels, face_levels = _plan_levels(vertices, faces)
+    candidates = [(ground, 1.0) for ground in ground_levels]
+    if estimate_scale:
+        guess = _spread(target) / _spread(points)
+        peaks = _height_peaks(_horizontal_heights(levelled, tolerance), tolerance)
+        candidates = _scale_candidates(ground_levels, face_levels, peaks, guess)
+    top = float(vertices[:, 2].max())
+    found = []
+    for number, (ground, scale) in enumerate(candidates):
+        report(progress, number / max(len(candidates), 1),
+               f"alignment: levelled search {number + 1} of {len(candidates)} (scale {scale:.3g})")
+        placed = levelled * scale + [0.0, 0.0, ground]
+        objects = placed[(placed[:, 2] > ground + 3 * tolerance * scale) & (placed[:, 2] < top + voxel_size)]
+        objects = _thinned(objects, voxel_size / 2)
+        if len(objects) < MIN_POINTS_NEAR_PLAN:
+            continue
+        pre = Similarity(scale, np.eye(3), np.array([0.0, 0.0, ground])).compose(level)
+        for score, horizontal in _yaw_translation_search(objects, target, ground, voxel_size):
+            found.append((score, horizontal.compose(pre), ground))
+    found.sort(key=lambda item: -item[0])
+    return [(transform, ground) for _, transform, ground in found[:LEVELLED_HYPOTHESES]]
+
+
+def _dominant_plane(points: np.ndarray, tolerance: float, seed: int) -> tuple[np.ndarray, float, float]:
+    """RANSAC plane ``normal @ x + offset = 0``, the normal towards the side most points lie on.
+
+    Returns
+    -------
+    normal : (3,) float64, unit
+    offset : float
+    fraction : float
+        Share of the points within ``tolerance`` of the plane.
+    """
+    import open3d as o3d
+
+    rng = np.random.default_rng(seed)
+    sample = points if len(points) <= 100_000 else points[rng.choice(len(points), 100_000, replace=False)]
+    o3d.utility.random.seed(seed)
+    plane, inliers = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sample)).segment_plane(tolerance, 3, 2000)
+    # RANSAC keeps the first plane inside the band; a least-squares fit to its inliers levels better.
+    on_plane = sample[np.asarray(inliers)]
+    centroid = on_plane.mean(axis=0)
+    normal = np.linalg.svd(on_plane - centroid, full_matrices=False)[2][2]
+    offset = -float(normal @ centroid)
+    heights = sample @ normal + offset
+    # Objects stand on the ground: most points off the plane are above it.
+    if (heights > 3 * tolerance).sum() < (heights < -3 * tolerance).sum():
+        normal, offset = -normal, -offset
+    return normal, offset, len(inliers) / len(sample)
+
+
+def _levelling(normal: np.ndarray, offset: float) -> Similarity:
+    """The rigid motion taking the plane ``normal @ x + offset = 0`` to ``z = 0``, ``normal`` to +z."""
+    z = np.array([0.0, 0.0, 1.0])
+    axis, cosine = np.cross(normal, z), float(normal @ z)
+    if np.linalg.norm(axis) < 1e-12:
+        rotation = np.eye(3) if cosine > 0 else np.diag([1.0, -1.0, -1.0])
+    else:
+        skew = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        rotation = np.eye(3) + skew + skew @ skew / (1.0 + cosine)
+    return Similarity(1.0, rotation, np.array([0.0, 0.0, offset]))
+
+
+def _plan_levels(vertices: np.ndarray, faces: np.ndarray) -> tuple[list[float], list[float]]:
+    """Where the cloud's ground can be, and the heights of the plan's upward faces, metres.
+
+    The ground is the plan's bottom, or a slab: a level whose upward faces cover at least half of
+    the plan's footprint box. The tops of separate blocks are no ground: taking them for one
+    would let a row of blocks match an upper course of the plan as well as the first.
+    """
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    normals = np.cross(b - a, c - a)
+    areas = 0.5 * np.linalg.norm(normals, axis=1)
+    upward = normals[:, 2] > 0.99 * np.maximum(2 * areas, 1e-300)
+    levels = np.round(a[upward, 2], 3)
+    face_levels = sorted(set(levels.tolist()))
+    extent = vertices.max(axis=0) - vertices.min(axis=0)
+    slabs = [z for z in face_levels if areas[upward][levels == z].sum() >= 0.5 * extent[0] * extent[1]]
+    return sorted({round(float(vertices[:, 2].min()), 3), *slabs}), face_levels
+
+
+def _horizontal_heights(levelled: np.ndarray, tolerance: float) -> np.ndarray:
+    """``(k,) float64`` heights above the ground of the points on horizontal surfaces (levelled cloud)."""
+    import open3d as o3d
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(levelled)).voxel_down_sample(tolerance)
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(20))
+    normals, sampled = np.asarray(cloud.normals), np.asarray(cloud.points)
+    return sampled[(np.abs(normals[:, 2]) > 0.95) & (sampled[:, 2] > 3 * tolerance), 2]
+
+
+def _height_peaks(heights: np.ndarray, bin_width: float, count: int = 4) -> list[float]:
+    """The ``count`` most populated heights (tops of things standing on the ground), cloud units."""
+    if len(heights) == 0:
+        return []
+    histogram, edges = np.histogram(heights, np.arange(0.0, heights.max() + 2 * bin_width, bin_width))
+    smooth = np.convolve(histogram, [0.25, 0.5, 0.25], mode="same")
+    padded = np.concatenate([[-1.0], smooth, [-1.0]])
+    maxima = [i for i in range(len(smooth)) if smooth[i] > 0 and padded[i + 1] >= padded[i] and padded[i + 1] >= padded[i + 2]]
+    peaks = []
+    for i in sorted(maxima, key=lambda i: -smooth[i])[:count]:
+        around = heights[(heights >= edges[max(i - 1, 0)]) & (heights < edges[min(i + 2, len(edges) - 1)])]
+        peaks.append(float(np.median(around)))
+    return peaks
+
+
+def _scale_candidates(ground_levels: list[float], face_levels: list[float], peaks: list[float],
+                      guess: float) -> list[tuple[float, float]]:
+    """``(ground level, scale)`` pairs: a plan face ``h`` metres above the ground seen ``p`` units above the plane."""
+    candidates = []
+    for ground in ground_levels:
+        for face in face_levels:
+            for peak in peaks:
+                scale = (face - ground) / peak
+                if face > ground + 1e-3 and guess / SCALE_RANGE <= scale <= guess * SCALE_RANGE and not any(
+                        g == ground and abs(np.log(scale / s)) < 0.02 for g, s in candidates):
+                    candidates.append((ground, scale))
+    return candidates
+
+
+def _yaw_translation_search(objects: np.ndarray, target: np.ndarray, ground: float,
+                            cell: float) -> list[tuple[float, Similarity]]:
+    """Yaw and horizontal shift best laying ``objects`` onto ``target``, by correlating occupancy grids.
+
+    Both clouds are levelled and at one scale, with z in the BIM frame, so only a rotation about z
+    and a shift in x, y remain. For each yaw the grids' correlation (FFT) counts, for every shift,
+    the occupied object cells landing on plan cells (``matched``) and in the plan's box (``inside``).
+
+    Parameters
+    ----------
+    objects : (n, 3) float64
+        Cloud points above the ground, BIM scale and heights.
+    target : (m, 3) float64
+        Samples of the plan's surface.
+
+    Returns
+    -------
+    list of (score, Similarity)
+        The best shift of the best yaw, and of the best yaw more than 30 degrees from it
+        (symmetric parts fit twice); score ``matched ** 2 / inside``.
+    """
+    from scipy import fft
+
+    low = target.min(axis=0) - 2 * cell
+    low[2] = ground
+    target_shape = np.ceil((target.max(axis=0) + 2 * cell - low) / cell).astype(int)
+    target_grid = _occupancy(target, low, cell, target_shape)
+    centre = np.array([*np.median(objects[:, :2], axis=0), 0.0])
+    reach = float(np.max(np.linalg.norm(objects[:, :2] - centre[:2], axis=1))) + cell
+    side = int(np.ceil(2 * reach / cell)) + 1
+    if side > MAX_SEARCH_CELLS:
+        return []
+    shape = (side + target_shape[0], side + target_shape[1])
+    target_spectrum = fft.rfft2(target_grid, s=shape, axes=(0, 1))
+    box_spectrum = fft.rfft2(np.ones_like(target_grid), s=shape, axes=(0, 1))
+    source_low = np.array([-reach, -reach, ground])
+    by_yaw = []
+    for yaw in np.radians(np.arange(0.0, 360.0, YAW_STEP_DEG)):
+        rotation = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+        source_grid = _occupancy((objects - centre) @ rotation.T, source_low, cell, (side, side, target_shape[2]))
+        source_spectrum = fft.rfft2(source_grid[::-1, ::-1], s=shape, axes=(0, 1))
+        matched = fft.irfft2((target_spectrum * source_spectrum).sum(axis=2), s=shape)
+        inside = fft.irfft2((box_spectrum * source_spectrum).sum(axis=2), s=shape)
+        score = matched ** 2 / np.maximum(inside, 1.0)
+        best = np.unravel_index(np.argmax(score), score.shape)
+        # Source cell v lands on target cell v + best - (side - 1).
+        shift = (np.array(best) - (side - 1)) * cell + low[:2] - source_low[:2]
+        translation = np.array([shift[0], shift[1], 0.0]) - rotation @ centre
+        by_yaw.append((float(score[best]), yaw, Similarity(1.0, rotation, translation)))
+    by_yaw.sort(key=lambda item: -item[0])
+    first = by_yaw[0]
+    second = next((item for item in by_yaw if abs(np.angle(np.exp(1j * (item[1] - first[1])))) > np.radians(30)), None)
+    return [(score, transform) for score, _, transform in ([first] + ([second] if second else []))]
+
+
+def _thinned(points: np.ndarray, spacing: float) -> np.ndarray:
+    """One point per ``spacing`` voxel: the grids only need occupancy, and the yaw loop gets faster."""
+    return np.unique(np.floor(points / spacing), axis=0) * spacing + spacing / 2
+
+
+def _occupancy(points: np.ndarray, low: np.ndarray, cell: float, shape) -> np.ndarray:
+    """``shape`` float32 grid, 1 where a point falls, origin ``low``, cubic cells of side ``cell``."""
+    index = np.floor((points - low) / cell).astype(np.int64)
+    keep = np.all((index >= 0) & (index < np.asarray(shape)), axis=1)
+    grid = np.zeros(shape, dtype=np.float32)
+    grid[tuple(index[keep].T)] = 1.0
+    return grid
+
+
+def _spread(points: np.ndarray) -> float:
+    """RMS distance to the centroid: a scale measure robust enough for a first scale guess."""
+    return float(np.sqrt(((points - np.median(points, axis=0)) ** 2).sum(axis=1).mean()))
+
+
+def _point_cloud(points: np.ndarray, voxel_size: float):
+    import open3d as o3d
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    cloud = cloud.voxel_down_sample(voxel_size)
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel_size, max_nn=30))
+    return cloud
+
+
+def _coarse_registration(points: np.ndarray, target: np.ndarray, voxel_size: float, seed: int) -> Similarity:
+    """FPFH features + fast global registration, RANSAC if that fits poorly; rigid (``points`` are scaled already)."""
+    import open3d as o3d
+
+    registration = o3d.pipelines.registration
+    o3d.utility.random.seed(seed)
+    source_cloud, target_cloud = _point_cloud(points, voxel_size), _point_cloud(target, voxel_size)
+    feature_parameters = o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel_size, max_nn=100)
+    source_features = registration.compute_fpfh_feature(source_cloud, feature_parameters)
+    target_features = registration.compute_fpfh_feature(target_cloud, feature_parameters)
+    result = registration.registration_fgr_based_on_feature_matching(
+        source_cloud, target_cloud, source_features, target_features,
+        registration.FastGlobalRegistrationOption(maximum_correspondence_distance=1.5 * voxel_size))
+    if result.fitness < COARSE_MIN_FITNESS:
+        result = registration.registration_ransac_based_on_feature_matching(
+            source_cloud, target_cloud, source_features, target_features, True, 1.5 * voxel_size,
+            registration.TransformationEstimationPointToPoint(False), 3,
+            [registration.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+             registration.CorrespondenceCheckerBasedOnDistance(1.5 * voxel_size)],
+            registration.RANSACConvergenceCriteria(RANSAC_ITERATIONS, 0.999))
+    return Similarity.from_matrix(result.transformation)
+
+
+def _cloud_fit(points: np.ndarray, target: np.ndarray, distance: float) -> tuple[float, float]:
+    from scipy.spatial import cKDTree
+
+    nearest, _ = cKDTree(target).query(points, distance_upper_bound=distance)
+    inliers = np.isfinite(nearest)
+    if not inliers.any():
+        return 0.0, float("nan")
+    return float(inliers.mean()), float(np.sqrt(np.mean(nearest[inliers] ** 2)))
+
+
+def _scaled_icp(points: np.ndarray, target: np.ndarray, initial: Similarity, voxel_size: float,
+                estimate_scale: bool) -> Similarity:
+    """Refine with ICP, shrinking the correspondence distance; the scale is refined point-to-point.
+
+    Open3D's point-to-plane estimation is rigid only, so each round first refines the scale (and
+    pose) point-to-point with scaling, then the pose point-to-plane.
+    """
+    import open3d as o3d
+
+    registration = o3d.pipelines.registration
+    transform = initial.matrix
+    target_full = _point_cloud(target, voxel_size / 4)
+    # Coarse to fine: (correspondence distance, sampling) in units of the feature voxel.
+    for distance, spacing in ((3.0, 1.0), (1.0, 0.5), (0.3, 0.25)):
+        source_cloud = _point_cloud(points, spacing * voxel_size / max(Similarity.from_matrix(transform).scale, 1e-12))
+        target_cloud = target_full if spacing == 0.25 else target_full.voxel_down_sample(spacing * voxel_size)
+        criteria = registration.ICPConvergenceCriteria(max_iteration=30)
+        if estimate_scale:
+            transform = registration.registration_icp(
+                source_cloud, target_cloud, distance * voxel_size, transform,
+                registration.TransformationEstimationPointToPoint(True), criteria).transformation
+        scale = Similarity.from_matrix(transform).scale
+        scaled = o3d.geometry.PointCloud(source_cloud)
+        scaled.scale(scale, center=np.zeros(3))
+        rigid_initial = transform.copy()
+        rigid_initial[:3, :3] /= scale
+        rigid = registration.registration_icp(
+            scaled, target_cloud, distance * voxel_size, rigid_initial,
+            registration.TransformationEstimationPointToPlane(), criteria).transformation
+        transform = rigid.copy()
+        transform[:3, :3] *= scale
+    return Similarity.from_matrix(transform)

@@ -1,0 +1,72 @@
+"""Automatic alignment of a real SfM model (arbitrary frame and scale, ground and props around) to the plan."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from workface.cli import main
+from workface.core.alignment import Similarity, mesh_distances
+from workface.core.camera_io import read_cameras
+from workface.core.cloud_io import read_cloud
+
+
+@pytest.fixture(scope="module")
+def sfm_then_auto_aligned(cmu_corner_photos, cmu_corner_ifc, tmp_path_factory):
+    """`workface reconstruct` without poses or centres, then `workface align --auto`, each run once."""
+    truth = read_cameras(cmu_corner_photos / "cameras.json")
+    photos = tmp_path_factory.mktemp("cmu_photos_sfm_frame")
+    for camera in truth:
+        shutil.copy(cmu_corner_photos / camera.image_name, photos / camera.image_name)
+    out = tmp_path_factory.mktemp("sfm_auto_align")
+    reconstruct_code = main(["reconstruct", str(photos), "-o", str(out / "asbuilt.ply")])
+    align_code = main(["align", str(out / "asbuilt.ply"), str(cmu_corner_ifc), "--auto", "-o", str(out / "aligned.ply")])
+    return reconstruct_code, align_code, out, truth
+
+
+def _world_from_sfm(out) -> Similarity:
+    return Similarity.from_matrix(np.array(json.loads((out / "aligned.alignment.json").read_text())["matrix"]))
+
+
+def test_the_reconstruction_is_in_its_own_frame_and_scale(sfm_then_auto_aligned):
+    reconstruct_code, _, out, truth = sfm_then_auto_aligned
+    assert reconstruct_code == 0
+    assert json.loads((out / "asbuilt_reconstruction.json").read_text())["frame"] == "sfm"
+    by_name = {c.image_name: c for c in truth}
+    sfm_cameras = read_cameras(out / "asbuilt_cameras.json")
+    assert len(sfm_cameras) == 4
+    # Without alignment the cameras are nowhere near their true places: the test below can fail.
+    assert max(np.linalg.norm(c.center_world - by_name[c.image_name].center_world) for c in sfm_cameras) > 0.1
+
+
+def test_automatic_alignment_puts_the_sfm_cameras_within_two_centimetres_of_the_true_centres(sfm_then_auto_aligned):
+    _, align_code, out, truth = sfm_then_auto_aligned
+    assert align_code == 0
+    world_from_sfm = _world_from_sfm(out)
+    by_name = {c.image_name: c for c in truth}
+    errors = {camera.image_name: np.linalg.norm(world_from_sfm.apply_to_camera(camera).center_world
+                                                - by_name[camera.image_name].center_world)
+              for camera in read_cameras(out / "asbuilt_cameras.json")}
+    # The cameras stand 2-3 m from the plan, so a few tenths of a degree of rotation error (measured 0.33-0.34)
+    # moves them 5-7 mm; 2 cm leaves room for COLMAP's run-to-run differences. The cloud itself is held to 1 cm below.
+    assert max(errors.values()) < 0.02, f"camera centre errors (m): {errors}"
+
+
+def test_automatically_aligned_sfm_cloud_lies_within_a_centimetre_of_the_true_elements(
+        sfm_then_auto_aligned, cmu_corner_photos, cmu_corner_ifc):
+    from test_dense import placed_meshes
+
+    _, _, out, _ = sfm_then_auto_aligned
+    vertices, faces = placed_meshes(cmu_corner_photos, cmu_corner_ifc)
+    points = read_cloud(out / "aligned.ply").points
+    near = np.all((points >= vertices.min(axis=0) - 0.02) & (points <= vertices.max(axis=0) + 0.02), axis=1)
+    assert near.sum() > 1000
+    assert np.median(mesh_distances(points[near], vertices, faces)) < 0.01
+
+
+def test_the_alignment_report_states_fitness_and_rmse_that_pass_the_quality_gate(sfm_then_auto_aligned):
+    _, _, out, _ = sfm_then_auto_aligned
+    report = json.loads((out / "aligned.alignment.json").read_text())
+    assert report["method"] == "automatic" and report["warnings"] == []
+    assert report["fitness"] >= 0.5 and report["rmse"] <= 0.02
