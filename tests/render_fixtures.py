@@ -18,6 +18,18 @@ SAMPLE_MODELS = Path(__file__).resolve().parents[1] / "sample_models"
 CMU_CORNER_BUILT_THROUGH = 3
 
 
+def photos_without_cameras(photos: Path, folder: Path) -> list:
+    """Copy the rendered images of ``photos`` into ``folder`` without their cameras file; return the true cameras."""
+    import shutil
+
+    from workface.core.camera_io import read_cameras
+
+    truth = read_cameras(photos / "cameras.json")
+    for camera in truth:
+        shutil.copy(photos / camera.image_name, folder / camera.image_name)
+    return truth
+
+
 def render_rig_photos(model: Path, built_through: int, out_dir: Path, cache_dir: Path, rig_name: str = "group4",
                       **options) -> Path:
     """Render ``model`` built through ``built_through`` with a rig preset facing the workface."""

@@ -1,11 +1,11 @@
 """Control points bring an SfM model of unknown poses into the BIM frame; bad control-point files are refused."""
 
 import json
-import shutil
 
 import numpy as np
 import pytest
 
+from render_fixtures import photos_without_cameras
 from workface.cli import main
 from workface.core import sfm
 from workface.core.alignment import mesh_distances
@@ -39,11 +39,8 @@ def control_points_document(points_world: np.ndarray, cameras) -> dict:
 @pytest.fixture(scope="module")
 def photos_only(cmu_corner_photos, tmp_path_factory):
     """The cmu_corner renders without their cameras file, and the true cameras."""
-    truth = read_cameras(cmu_corner_photos / "cameras.json")
     photos = tmp_path_factory.mktemp("cmu_control_photos")
-    for camera in truth:
-        shutil.copy(cmu_corner_photos / camera.image_name, photos / camera.image_name)
-    return photos, truth
+    return photos, photos_without_cameras(cmu_corner_photos, photos)
 
 
 @pytest.fixture(scope="module")

@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
+from render_fixtures import photos_without_cameras
 from workface.core import sfm
 from workface.core.camera_io import read_cameras, write_cameras_json
 from workface.errors import WorkfaceError
@@ -16,10 +17,8 @@ from workface.jobs.reconstruct import run_reconstruction
 @pytest.fixture(scope="module")
 def cmu_unknown_poses(cmu_corner_photos, tmp_path_factory):
     """cmu_corner reconstructed without poses, brought into the BIM frame by the true camera centres."""
-    truth = read_cameras(cmu_corner_photos / "cameras.json")
     photos = tmp_path_factory.mktemp("cmu_photos_only")
-    for camera in truth:
-        shutil.copy(cmu_corner_photos / camera.image_name, photos / camera.image_name)
+    truth = photos_without_cameras(cmu_corner_photos, photos)
     result = run_reconstruction(photos, None, camera_centres={c.image_name: c.center_world for c in truth},
                                 work_dir=tmp_path_factory.mktemp("cmu_unknown_sfm"))
     return result, truth

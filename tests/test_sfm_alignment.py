@@ -1,11 +1,11 @@
 """Automatic alignment of a real SfM model (arbitrary frame and scale, ground and props around) to the plan."""
 
 import json
-import shutil
 
 import numpy as np
 import pytest
 
+from render_fixtures import photos_without_cameras
 from workface.cli import main
 from workface.core.alignment import Similarity, mesh_distances
 from workface.core.camera_io import read_cameras
@@ -15,10 +15,8 @@ from workface.core.cloud_io import read_cloud
 @pytest.fixture(scope="module")
 def sfm_then_auto_aligned(cmu_corner_photos, cmu_corner_ifc, tmp_path_factory):
     """`workface reconstruct` without poses or centres, then `workface align --auto`, each run once."""
-    truth = read_cameras(cmu_corner_photos / "cameras.json")
     photos = tmp_path_factory.mktemp("cmu_photos_sfm_frame")
-    for camera in truth:
-        shutil.copy(cmu_corner_photos / camera.image_name, photos / camera.image_name)
+    truth = photos_without_cameras(cmu_corner_photos, photos)
     out = tmp_path_factory.mktemp("sfm_auto_align")
     reconstruct_code = main(["reconstruct", str(photos), "-o", str(out / "asbuilt.ply")])
     align_code = main(["align", str(out / "asbuilt.ply"), str(cmu_corner_ifc), "--auto", "-o", str(out / "aligned.ply")])
