@@ -142,6 +142,7 @@ class ImageView:
         box_min = np.asarray(box_min, dtype=np.float64).reshape(-1, 3)
         front = np.flatnonzero(self.in_front(box_min, voxel_size))
         raster = self.raster_input(box_min[front], voxel_size)
+        # At least 1: empty pair outputs would select the kernel's traversal pass instead.
         capacity = max(int(_samples(raster.boxes, self.stride).sum()), 1)
         pixel, cube = np.empty(capacity, dtype=np.int64), np.empty(capacity, dtype=np.int64)
         none = np.zeros(len(front), dtype=np.int32)
