@@ -349,7 +349,8 @@ def blocked_columns(grid: VoxelGrid, birth: np.ndarray, cameras: Sequence[Camera
     image, the ids of pixels hidden by unplanned occluders), not blocked in ``MIN_VIEWS`` images.
     """
     box_min = grid.origin + grid.cells * grid.voxel_size
-    nearby = NearbyVoxels(grid.centers, _CHUNK_SIZE)
+    # Centres from box_min: grid.centers would unpack the keys a second time.
+    nearby = NearbyVoxels(box_min + 0.5 * grid.voxel_size, _CHUNK_SIZE)
 
     def image_until(index: int) -> tuple[np.ndarray, np.ndarray]:
         camera = cameras[index]

@@ -60,16 +60,21 @@ class CellSet:
 
 
 @njit(cache=True, nogil=True)
+def _block_index(a, b, c, low, shape):
+    """Flat index of cell ``(a, b, c)`` in the block ``low + [0, shape)``, or -1 outside it."""
+    a, b, c = a - low[0], b - low[1], c - low[2]
+    if a < 0 or a >= shape[0] or b < 0 or b >= shape[1] or c < 0 or c >= shape[2]:
+        return -1
+    return (a * shape[1] + b) * shape[2] + c
+
+
+@njit(cache=True, nogil=True)
 def _mark_points(points, origin, voxel_size, low, shape, bitmap):
     """Set the bitmap bit of the cell of every point inside the block (cells as :func:`cells_of` rounds them)."""
     for index in range(points.shape[0]):
-        flat = 0
-        for axis in range(3):
-            local = np.int64(np.floor((points[index, axis] - origin[axis]) / voxel_size)) - low[axis]
-            if local < 0 or local >= shape[axis]:
-                flat = -1
-                break
-            flat = flat * shape[axis] + local
+        flat = _block_index(np.int64(np.floor((points[index, 0] - origin[0]) / voxel_size)),
+                            np.int64(np.floor((points[index, 1] - origin[1]) / voxel_size)),
+                            np.int64(np.floor((points[index, 2] - origin[2]) / voxel_size)), low, shape)
         if flat >= 0:
             bitmap[flat] = True
 
@@ -78,13 +83,7 @@ def _mark_points(points, origin, voxel_size, low, shape, bitmap):
 def _test_cells(cells, low, shape, bitmap, result):
     """``result[i]`` = whether cell i is inside the block and its bit is set."""
     for index in range(cells.shape[0]):
-        flat = 0
-        for axis in range(3):
-            local = cells[index, axis] - low[axis]
-            if local < 0 or local >= shape[axis]:
-                flat = -1
-                break
-            flat = flat * shape[axis] + local
+        flat = _block_index(cells[index, 0], cells[index, 1], cells[index, 2], low, shape)
         result[index] = flat >= 0 and bitmap[flat]
 
 
