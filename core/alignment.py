@@ -119,8 +119,8 @@ class AlignmentResult:
     ----------
     transform : Similarity
     fitness : float
-        Fraction of the as-built points inside the plan's box that lie within ``max_distance``
-        of the as-planned surface.
+        Fraction of the as-built points over the plan's footprint (inside its box) that lie
+        within ``max_distance`` of the as-planned surface.
     rmse : float
         RMS distance of those points to the surface, metres.
     method : str
@@ -263,18 +263,39 @@ def verify_alignment(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
                      max_distance: float = 0.05) -> AlignmentResult:
     """Measure how well ``transform`` (identity if None) puts the as-built points on the plan.
 
-    Only points inside the plan's bounding box (grown by ``max_distance``) are judged: a site
-    cloud reaches beyond the model (ground, neighbours), and those points say nothing about the fit.
+    Only points over the plan's footprint (:func:`over_footprint`) are judged: a site cloud
+    reaches beyond the model (ground, neighbours, the open ground inside an L-shaped plan's box),
+    and those points say nothing about the fit.
     """
     transform = transform or Similarity.identity()
     moved = transform.apply(points)
-    vertices = np.asarray(vertices, dtype=np.float64)
-    low, high = vertices.min(axis=0) - max_distance, vertices.max(axis=0) + max_distance
-    inside = np.all((moved >= low) & (moved <= high), axis=1)
+    inside = over_footprint(moved, vertices, faces, max_distance)
     if inside.sum() < MIN_POINTS_NEAR_PLAN:
         return AlignmentResult(transform, 0.0, float("nan"), method, max_distance)
     fitness, rmse = measure_fit(moved[inside], vertices, faces, max_distance)
     return AlignmentResult(transform, fitness, rmse, method, max_distance)
+
+
+def over_footprint(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, margin: float) -> np.ndarray:
+    """``(n,) bool``: points inside the plan's box grown by ``margin`` and over its footprint.
+
+    The footprint is the plan's surface seen from above on a raster of ``margin`` cells, grown
+    by one cell, so a point within about ``margin`` of an element (sideways) is over it.
+    """
+    from scipy import ndimage
+
+    vertices = np.asarray(vertices, dtype=np.float64)
+    low, high = vertices.min(axis=0) - margin, vertices.max(axis=0) + margin
+    inside = np.all((points >= low) & (points <= high), axis=1)
+    shape = tuple(np.floor((high[:2] - low[:2]) / margin).astype(int) + 1)
+    plan_cells = np.floor((surface_samples(vertices, faces, spacing=min(0.01, margin / 2))[:, :2] - low[:2])
+                          / margin).astype(np.int64)
+    footprint = np.zeros(shape, dtype=bool)
+    footprint[tuple(plan_cells.T)] = True
+    footprint = ndimage.binary_dilation(footprint, np.ones((3, 3), dtype=bool))
+    cells = np.floor((points[inside, :2] - low[:2]) / margin).astype(np.int64)
+    inside[inside] = footprint[tuple(np.minimum(cells, np.array(shape) - 1).T)]
+    return inside
 
 
 def require_quality(result: AlignmentResult, min_fitness: float = MIN_FITNESS,

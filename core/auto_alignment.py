@@ -3,9 +3,10 @@
 Coarse hypotheses come from a levelled search (the cloud's dominant plane taken for the ground and
 put on the plan's bottom or a slab, the scale from the heights of horizontal surfaces against the
 plan's upward faces, yaw and position by correlating occupancy grids) and from FPFH features with
-RANSAC. Each is refined by ICP on the plan's neighbourhood (rigid, then scaled point-to-plane) and
-ranked by the plan area it covers times its precision squared, so shrinking a cloud into the plan
-gains nothing. A warning is raised when a very different pose fits almost as well (a symmetric
+RANSAC. Each is refined by ICP on the plan's neighbourhood (rigid, then scaled point-to-plane), the
+best levelled ones also by a direct search of the shift that most raises the score, and all are
+ranked by the plan area they cover times their precision squared, so shrinking a cloud into the
+plan gains nothing. A warning is raised when a very different pose fits almost as well (a symmetric
 built part).
 """
 
@@ -31,6 +32,13 @@ MAX_SEARCH_CELLS = 400
 LEVELLED_HYPOTHESES = 6
 #: ICP may change a hypothesis's scale by at most this factor.
 MAX_ICP_RESCALE = 1.1
+#: The best this many levelled hypotheses after ICP are also slid, by up to SHIFT_REACH feature voxels.
+SLID_HYPOTHESES = 3
+SHIFT_REACH = 3.0
+#: The shift search scores this many occupied cells of each grid (a random sample) per shift.
+SHIFT_SAMPLES = 20_000
+#: Point-to-plane fits use at most this many points.
+FIT_SAMPLES = 50_000
 
 
 def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
@@ -52,7 +60,8 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     Each hypothesis is refined by ICP on the points it puts within a few voxels of the plan's box,
     so the ground and the site around do not drag the scale, and scored by the plan area it
     covers times its precision squared (:func:`_hypothesis_score`; a cloud shrunk into the plan
-    gains nothing).
+    gains nothing). The :data:`SLID_HYPOTHESES` best levelled ones get two more chances
+    (:func:`_slid_refinement`), which catch ICP settling a few centimetres off.
 
     Parameters
     ----------
@@ -89,10 +98,18 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
                       for ground in {ground for _, ground in hypotheses if ground is not None}}
     refined = []
     for number, (initial, ground) in enumerate(hypotheses):
-        report(progress, 0.6 + 0.35 * number / len(hypotheses),
+        report(progress, 0.6 + 0.25 * number / len(hypotheses),
                f"alignment: ICP on hypothesis {number + 1} of {len(hypotheses)}")
         refined.append(_refine(points, target, initial, voxel_size, estimate_scale, ground_targets.get(ground)))
     scores = [_hypothesis_score(t.apply(points), target, voxel_size) for t in refined]
+    levelled = [index for index in np.argsort(scores)[::-1] if hypotheses[index][1] is not None]
+    for number, index in enumerate(levelled[:SLID_HYPOTHESES]):
+        report(progress, 0.85 + 0.04 * number, f"alignment: sliding hypothesis {number + 1} of "
+                                               f"{min(len(levelled), SLID_HYPOTHESES)}")
+        initial, ground = hypotheses[index]
+        refined[index] = _slid_refinement(points, target, initial, refined[index], voxel_size, estimate_scale,
+                                          ground_targets[ground])
+        scores[index] = _hypothesis_score(refined[index].apply(points), target, voxel_size)
     order = np.argsort(scores)[::-1]
     transform = refined[order[0]]
     warnings = _ambiguity_warnings(refined, scores, order)
@@ -147,6 +164,75 @@ def _refine(points: np.ndarray, target: np.ndarray, initial: Similarity, voxel_s
     return refined if abs(np.log(refined.scale / initial.scale)) <= np.log(MAX_ICP_RESCALE) else initial
 
 
+def _slid_refinement(points: np.ndarray, target: np.ndarray, initial: Similarity, refined: Similarity,
+                     voxel_size: float, estimate_scale: bool,
+                     ground_target: tuple[np.ndarray, np.ndarray]) -> Similarity:
+    """The best-scoring of ``refined`` (ICP from the levelled hypothesis ``initial``) and two slid restarts.
+
+    On a levelled site cloud ICP can settle a few centimetres off, or turn a degree or two: the
+    ground and the tops of the units hold most pairs, and a slide along them costs nothing. So
+    ``refined`` and ``initial`` are each slid by the shift that most raises the score
+    (:func:`_best_shift`) and refitted point-to-plane on close pairs; the candidate with the
+    highest :func:`_hypothesis_score` wins (one that changed the scale by more than
+    :data:`MAX_ICP_RESCALE` does not take part).
+    """
+    near = _near_plan(initial.apply(points), target, 3.0 * voxel_size)
+    if near.sum() < MIN_POINTS_NEAR_PLAN:
+        return refined
+    points = points[near]
+    candidates = [refined]
+    for start in (refined, initial):
+        slid = Similarity(1.0, np.eye(3), _best_shift(points, target, start, voxel_size)).compose(start)
+        fitted = _scaled_point_to_plane(points, *ground_target, slid, 0.25 * voxel_size, with_scale=estimate_scale)
+        if abs(np.log(fitted.scale / initial.scale)) <= np.log(MAX_ICP_RESCALE):
+            candidates.append(fitted)
+    return max(candidates, key=lambda candidate: _hypothesis_score(candidate.apply(points), target, voxel_size))
+
+
+def _best_shift(points: np.ndarray, target: np.ndarray, transform: Similarity, voxel_size: float) -> np.ndarray:
+    """``(3,) float64`` translation of the levelled, moved ``points`` that most raises the score, or zeros.
+
+    ICP loses the points of a wall face that is a few centimetres off: paired only within a
+    quarter voxel, they drop out instead of pulling back. The score counts them, so the shift is
+    searched directly, on grids of eighth-voxel cells: the plan's and the cloud's occupancy grown
+    by two cells (about the score's pairing distance), sideways shifts up to :data:`SHIFT_REACH`
+    voxels in steps of two cells, then one cell around the best. The cloud stands on its ground,
+    so its height moves two cells at most.
+    """
+    from scipy import ndimage
+
+    cell = 0.125 * voxel_size
+    moved = transform.apply(points)
+    moved = moved[_near_plan(moved, target, voxel_size)]
+    if len(moved) < MIN_POINTS_NEAR_PLAN:
+        return np.zeros(3)
+    reach = int(np.ceil(SHIFT_REACH * voxel_size / cell))
+    reach = np.array([reach, reach, 2])
+    low = np.minimum(moved.min(axis=0), target.min(axis=0)) - (reach + 3) * cell
+    shape = np.ceil((np.maximum(moved.max(axis=0), target.max(axis=0)) + (reach + 3) * cell - low) / cell).astype(int)
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
+    plan_near = ndimage.maximum_filter(_occupancy(target, low, cell, tuple(shape)), size=5).ravel() > 0
+    cloud_near = ndimage.maximum_filter(_occupancy(moved, low, cell, tuple(shape)), size=5).ravel() > 0
+    rng = np.random.default_rng(0)
+    cloud_cells, counts = np.unique(np.floor((moved - low) / cell).astype(np.int64) @ strides, return_counts=True)
+    kept = rng.permutation(len(cloud_cells))[:SHIFT_SAMPLES]
+    cloud_cells, counts = cloud_cells[kept], counts[kept]
+    plan_cells = np.unique(np.floor((target - low) / cell).astype(np.int64) @ strides)
+    plan_cells = plan_cells[rng.permutation(len(plan_cells))[:SHIFT_SAMPLES]]
+
+    def scores(steps: np.ndarray) -> np.ndarray:
+        values = np.empty(len(steps))
+        for number, offset in enumerate(steps @ strides):
+            precision = counts[plan_near[cloud_cells + offset]].sum() / counts.sum()
+            values[number] = cloud_near[plan_cells - offset].mean() * precision ** 2
+        return values
+
+    coarse = np.stack(np.meshgrid(*[np.arange(-r, r + 1, 2) for r in reach], indexing="ij"), axis=-1).reshape(-1, 3)
+    around = coarse[np.argmax(scores(coarse))] + np.indices((3, 3, 3)).reshape(3, -1).T - 1
+    steps = np.vstack([np.zeros((1, 3), dtype=np.int64), around])
+    values = scores(steps)
+    return steps[np.argmax(values)] * cell
+
 def _ground_target(seen_from_above: np.ndarray, target: np.ndarray, ground: float,
                    voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
     """ICP target for a cloud whose ground is at ``ground``: points ``(k, 3)`` and unit normals ``(k, 3)``.
@@ -156,25 +242,32 @@ def _ground_target(seen_from_above: np.ndarray, target: np.ndarray, ground: floa
     plus the ground plane around the plan, so that the ground points next to the plan pull towards
     their true place instead of shrinking the cloud; thinned to a quarter voxel.
     """
+    return _with_normals(np.vstack([seen_from_above, _ground_samples(target, ground, 3.0 * voxel_size)]), voxel_size)
+
+
+def _with_normals(samples: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
+    """A point-to-plane ICP target: ``samples`` thinned to a quarter voxel ``(k, 3)``, and unit normals ``(k, 3)``."""
     import open3d as o3d
 
-    samples = np.vstack([seen_from_above, _ground_samples(target, ground, 3.0 * voxel_size)])
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(samples)).voxel_down_sample(voxel_size / 4)
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(12))
     return np.asarray(cloud.points), np.asarray(cloud.normals)
 
 
 def _scaled_point_to_plane(points: np.ndarray, target: np.ndarray, normals: np.ndarray, initial: Similarity,
-                           distance: float, iterations: int = 15) -> Similarity:
+                           distance: float, iterations: int = 15, with_scale: bool = True) -> Similarity:
     """Similarity ICP minimising point-to-plane distances (Open3D's point-to-plane is rigid only).
 
     Each step linearises ``x' = s R (x - c) + c + t`` about the current pose (small rotation
-    vector, translation, log-scale) for the pairs closer than ``distance`` and solves the
-    least-squares system. ``target`` and ``normals`` are ``(k, 3)``.
+    vector, translation, log-scale unless ``with_scale`` is False) for the pairs closer than
+    ``distance`` and solves the least-squares system. ``target`` and ``normals`` are ``(k, 3)``.
+    At most :data:`FIT_SAMPLES` points take part (a fixed random sample): seven unknowns need no more.
     """
     from scipy.spatial import cKDTree
     from scipy.spatial.transform import Rotation
 
+    if len(points) > FIT_SAMPLES:
+        points = points[np.random.default_rng(0).choice(len(points), FIT_SAMPLES, replace=False)]
     tree = cKDTree(target)
     transform = initial
     for _ in range(iterations):
@@ -186,10 +279,10 @@ def _scaled_point_to_plane(points: np.ndarray, target: np.ndarray, normals: np.n
         x, y, n = moved[paired], target[nearest[paired]], normals[nearest[paired]]
         centre = x.mean(axis=0)
         offsets = x - centre
-        system = np.column_stack([np.cross(offsets, n), n, (offsets * n).sum(axis=1)])
+        system = np.column_stack([np.cross(offsets, n), n] + ([(offsets * n).sum(axis=1)] if with_scale else []))
         solution = np.linalg.lstsq(system, -((x - y) * n).sum(axis=1), rcond=None)[0]
         rotation = Rotation.from_rotvec(solution[:3]).as_matrix()
-        scale = float(np.exp(solution[6]))
+        scale = float(np.exp(solution[6])) if with_scale else 1.0
         step = Similarity(scale, rotation, centre + solution[3:6] - scale * rotation @ centre)
         transform = step.compose(transform)
         if np.linalg.norm(solution) < 1e-7:

@@ -66,6 +66,23 @@ def test_identity_is_verified_with_fitness_and_rmse(site):
     require_quality(result)
 
 
+def test_open_ground_inside_an_l_shaped_plans_box_is_not_judged():
+    """Photos of a corner see mostly the ground around it: inside the L's box but over no element."""
+    parts = [box_mesh((0, 0, 0), (3, 0.2, 1.0)), box_mesh((0, 0.2, 0), (0.2, 3, 1.0))]
+    vertices = np.concatenate([parts[0][0], parts[1][0]])
+    faces = np.concatenate([parts[0][1], parts[1][1] + len(parts[0][0])])
+    walls = surface_samples(vertices, faces, spacing=0.02)
+    walls = walls[walls[:, 2] > 0.01]
+    grid = np.stack(np.meshgrid(np.arange(0.3, 3.0, 0.01), np.arange(0.3, 3.0, 0.01)), axis=-1).reshape(-1, 2)
+    ground = np.column_stack([grid, np.zeros(len(grid))])
+    assert len(ground) > len(walls)
+    result = verify_alignment(np.vstack([walls, ground]), vertices, faces)
+    assert result.fitness > 0.95
+    require_quality(result)
+    shifted = verify_alignment(np.vstack([walls + [0.3, 0.3, 0.0], ground]), vertices, faces)
+    assert shifted.fitness < 0.5
+
+
 def test_a_shifted_cloud_fails_the_quality_gate(site):
     vertices, faces, cloud = site
     result = verify_alignment(cloud + [0.3, 0.2, 0.1], vertices, faces)
