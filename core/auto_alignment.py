@@ -233,6 +233,7 @@ def _best_shift(points: np.ndarray, target: np.ndarray, transform: Similarity, v
     values = scores(steps)
     return steps[np.argmax(values)] * cell
 
+
 def _ground_target(seen_from_above: np.ndarray, target: np.ndarray, ground: float,
                    voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
     """ICP target for a cloud whose ground is at ``ground``: points ``(k, 3)`` and unit normals ``(k, 3)``.
@@ -242,13 +243,9 @@ def _ground_target(seen_from_above: np.ndarray, target: np.ndarray, ground: floa
     plus the ground plane around the plan, so that the ground points next to the plan pull towards
     their true place instead of shrinking the cloud; thinned to a quarter voxel.
     """
-    return _with_normals(np.vstack([seen_from_above, _ground_samples(target, ground, 3.0 * voxel_size)]), voxel_size)
-
-
-def _with_normals(samples: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
-    """A point-to-plane ICP target: ``samples`` thinned to a quarter voxel ``(k, 3)``, and unit normals ``(k, 3)``."""
     import open3d as o3d
 
+    samples = np.vstack([seen_from_above, _ground_samples(target, ground, 3.0 * voxel_size)])
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(samples)).voxel_down_sample(voxel_size / 4)
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(12))
     return np.asarray(cloud.points), np.asarray(cloud.normals)
