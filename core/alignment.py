@@ -10,8 +10,8 @@ Three ways, all ending in the same :class:`AlignmentResult` that states fitness 
 
 Control points, the fourth way for SfM models, are read by :mod:`workface.core.control_points`.
 
-Fitness is the fraction of as-built points within ``max_distance`` of the as-planned surface, RMSE
-the root mean square of those points' distances. The quality gate (:func:`require_quality`)
+Fitness is the fraction of as-built points over the plan's footprint within ``max_distance`` of the
+as-planned surface, RMSE the root mean square of those points' distances. The quality gate (:func:`require_quality`)
 refuses to go on when either is worse than its threshold.
 
 A similarity maps ``x_target = scale * rotation @ x_source + translation``; its 4 x 4 matrix is
@@ -35,6 +35,8 @@ MIN_FITNESS = 0.5
 MAX_RMSE = 0.02
 #: Fewer as-built points than this inside the plan's box means the cloud is not on the plan at all.
 MIN_POINTS_NEAR_PLAN = 100
+
+
 @dataclass(frozen=True)
 class Similarity:
     """``x_target = scale * rotation @ x_source + translation``.

@@ -142,6 +142,16 @@ def _near_plan(moved: np.ndarray, target: np.ndarray, margin: float) -> np.ndarr
     return np.all((moved >= target.min(axis=0) - margin) & (moved <= target.max(axis=0) + margin), axis=1)
 
 
+def _fitted_points(points: np.ndarray, target: np.ndarray, initial: Similarity,
+                   voxel_size: float) -> np.ndarray | None:
+    """``(k, 3)``: the points a refinement of ``initial`` fits, those it puts within 3 voxels of the plan's box.
+
+    None when fewer than :data:`MIN_POINTS_NEAR_PLAN`.
+    """
+    near = _near_plan(initial.apply(points), target, 3.0 * voxel_size)
+    return points[near] if near.sum() >= MIN_POINTS_NEAR_PLAN else None
+
+
 def _refine(points: np.ndarray, target: np.ndarray, initial: Similarity, voxel_size: float,
             estimate_scale: bool, ground_target: tuple[np.ndarray, np.ndarray] | None = None) -> Similarity:
     """ICP on the points ``initial`` puts near the plan.
@@ -152,15 +162,15 @@ def _refine(points: np.ndarray, target: np.ndarray, initial: Similarity, voxel_s
     back unchanged when too few points are near the plan, or when ICP changed the scale by more
     than :data:`MAX_ICP_RESCALE`.
     """
-    near = _near_plan(initial.apply(points), target, 3.0 * voxel_size)
-    if near.sum() < MIN_POINTS_NEAR_PLAN:
+    points = _fitted_points(points, target, initial, voxel_size)
+    if points is None:
         return initial
     if ground_target is None:
-        refined = _scaled_icp(points[near], target, initial, voxel_size, estimate_scale)
+        refined = _scaled_icp(points, target, initial, voxel_size, estimate_scale)
     else:
-        refined = _scaled_icp(points[near], ground_target[0], initial, voxel_size, False)
+        refined = _scaled_icp(points, ground_target[0], initial, voxel_size, False)
         if estimate_scale:
-            refined = _scaled_point_to_plane(points[near], *ground_target, refined, 0.25 * voxel_size)
+            refined = _scaled_point_to_plane(points, *ground_target, refined, 0.25 * voxel_size)
     return refined if abs(np.log(refined.scale / initial.scale)) <= np.log(MAX_ICP_RESCALE) else initial
 
 
@@ -176,10 +186,9 @@ def _slid_refinement(points: np.ndarray, target: np.ndarray, initial: Similarity
     highest :func:`_hypothesis_score` wins (one that changed the scale by more than
     :data:`MAX_ICP_RESCALE` does not take part).
     """
-    near = _near_plan(initial.apply(points), target, 3.0 * voxel_size)
-    if near.sum() < MIN_POINTS_NEAR_PLAN:
+    points = _fitted_points(points, target, initial, voxel_size)
+    if points is None:
         return refined
-    points = points[near]
     candidates = [refined]
     for start in (refined, initial):
         slid = Similarity(1.0, np.eye(3), _best_shift(points, target, start, voxel_size)).compose(start)
