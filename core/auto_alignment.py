@@ -206,7 +206,8 @@ def _best_shift(points: np.ndarray, target: np.ndarray, transform: Similarity, v
     searched directly, on grids of eighth-voxel cells: the plan's and the cloud's occupancy grown
     by two cells (about the score's pairing distance), sideways shifts up to :data:`SHIFT_REACH`
     voxels in steps of two cells, then one cell around the best. The cloud stands on its ground,
-    so its height moves two cells at most.
+    so its height moves one cell at most: searched wider, a spurious peak a centimetre up beat the
+    true sideways shift on one SfM cloud.
     """
     from scipy import ndimage
 
@@ -216,7 +217,7 @@ def _best_shift(points: np.ndarray, target: np.ndarray, transform: Similarity, v
     if len(moved) < MIN_POINTS_NEAR_PLAN:
         return np.zeros(3)
     reach = int(np.ceil(SHIFT_REACH * voxel_size / cell))
-    reach = np.array([reach, reach, 2])
+    reach = np.array([reach, reach, 0])
     low = np.minimum(moved.min(axis=0), target.min(axis=0)) - (reach + 3) * cell
     shape = np.ceil((np.maximum(moved.max(axis=0), target.max(axis=0)) + (reach + 3) * cell - low) / cell).astype(int)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
