@@ -71,7 +71,11 @@ def voxel_keys(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
 
 def dense_quality(points: np.ndarray, photos: Path, cameras: list[Camera], vertices: np.ndarray,
                   faces: np.ndarray) -> dict:
-    """Coverage of the placed elements' visible voxels, median error (m) and false occupied share."""
+    """Coverage of the placed elements' visible voxels, median error (m) and false occupied share.
+
+    ``coverage_seen_by_3`` is the coverage of the voxels that at least three cameras see: there
+    a pair's points can be confirmed by another pair; where only two cameras see, they cannot.
+    """
     box = np.stack([vertices.min(axis=0) - VOXEL, vertices.max(axis=0) + VOXEL])
     # Half a voxel off the element corners: block faces sit on whole inches, not on voxel walls.
     origin = vertices.min(axis=0) - 0.5 * VOXEL
@@ -81,11 +85,13 @@ def dense_quality(points: np.ndarray, photos: Path, cameras: list[Camera], verti
         seen_by.append(keys[pixels >= MIN_PIXELS_PER_VOXEL])
     keys, cameras_seeing = np.unique(np.concatenate(seen_by), return_counts=True)
     visible = keys[cameras_seeing >= 2]
+    seen_by_3 = keys[cameras_seeing >= 3]
     inside = np.all((points >= box[0]) & (points <= box[1]), axis=1)
     occupied = np.unique(voxel_keys(points[inside], origin))
     surface = np.unique(np.concatenate([voxel_keys(true_surface_points(photos, c, False), origin) for c in cameras]))
     return {
         "coverage": len(np.intersect1d(visible, occupied)) / len(visible),
+        "coverage_seen_by_3": len(np.intersect1d(seen_by_3, occupied)) / len(seen_by_3),
         "median_error": float(np.median(mesh_distances(points[inside], vertices, faces))),
         "false_occupied": len(np.setdiff1d(occupied, surface)) / len(occupied),
         "n_visible": len(visible),
@@ -113,6 +119,13 @@ def test_known_pose_dense_cloud_covers_most_visible_voxels(cmu_dense_quality):
     # Measured 0.86-0.87 on the 640 x 480 test renders (0.82 before border pixels were kept and the depth
     # tolerance went from 0.4 % to 2 %); the unfused pair clouds together reach 0.94.
     assert cmu_dense_quality["coverage"] >= 0.84
+
+
+def test_known_pose_dense_cloud_covers_the_voxels_three_cameras_see(cmu_dense_quality):
+    # Measured 0.94. Most of the misses are voxels only two cameras see (0.38 of them are covered):
+    # a wall's end face, 17 pixels per voxel in one view and 5 in the other, which SGBM's
+    # fronto-parallel blocks do not match, and which no second pair can confirm.
+    assert cmu_dense_quality["coverage_seen_by_3"] >= 0.92
 
 
 @pytest.mark.xfail(strict=True, reason="issue 7 asks >= 90 % coverage; the fusion reaches 0.87 on the 640 x 480 "

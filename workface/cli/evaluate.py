@@ -84,7 +84,7 @@ def run(args) -> int:
     (output / "evaluation.md").write_text(markdown)
     print(markdown)
     mistaken = sum(row["mistaken_steps"] for row in rows if not row["setting"].startswith("sim. occluded"))
-    print(f"{len(results)} reconstructions, {mistaken} mistaken steps without occlusion, "
+    print(f"{len(results)} reconstructions, {mistaken} mistaken step{'' if mistaken == 1 else 's'} without occlusion, "
           f"{wall_seconds:.0f} s wall time", file=sys.stderr)
     return 1 if mistaken else 0
 
