@@ -6,7 +6,7 @@ many bricks and CMUs were not selected for delivery as a result.
 """
 
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,8 +32,11 @@ class CaseScore:
 
     Attributes
     ----------
-    expected_step, detected_step : int
-        The true and the detected ``current_step`` (last completed step + 1).
+    expected_step : int
+        The true ``current_step`` (last completed step + 1).
+    detected_step : int or None
+        The detected one; None when the quality gate refused the case's alignment, so that
+        nothing was reported.
     current_p : list of float
         ``P_k`` of each element of the true last completed step ``k``, at step ``k``;
         an element that no camera sees counts as 0, as the paper's occluded row does.
@@ -45,7 +48,7 @@ class CaseScore:
     """
 
     expected_step: int
-    detected_step: int
+    detected_step: int | None
     current_p: list[float] = field(default_factory=list)
     present_p: list[float] = field(default_factory=list)
     absent_p: list[float] = field(default_factory=list)
@@ -72,11 +75,11 @@ def own_step_probability(board: ProgressBoard) -> np.ndarray:
     return board.probability[np.arange(len(board.element_ids)), column]
 
 
-def delivery_counts(board: ProgressBoard, materials: Mapping[str, str], step: int) -> Counter:
+def delivery_counts(element_ids: Sequence[str], element_steps: Sequence[int], materials: Mapping[str, str],
+                    step: int) -> Counter:
     """Units per material class that a delivery for ``step`` lists."""
     return Counter(material_class(materials[element_id])
-                   for element_id, element_step in zip(board.element_ids, board.element_steps)
-                   if element_step == step)
+                   for element_id, element_step in zip(element_ids, element_steps) if element_step == step)
 
 
 def score_case(board: ProgressBoard, materials: Mapping[str, str], built_through: int) -> CaseScore:
@@ -94,8 +97,8 @@ def score_case(board: ProgressBoard, materials: Mapping[str, str], built_through
     visible = ~np.isnan(diagonal)
     current = board.element_steps == built_through
     expected = built_through + 1
-    truth = delivery_counts(board, materials, expected)
-    detected = delivery_counts(board, materials, board.current_step)
+    truth = delivery_counts(board.element_ids, board.element_steps, materials, expected)
+    detected = delivery_counts(board.element_ids, board.element_steps, materials, board.current_step)
     classes = sorted(set(truth) | set(detected) | {"brick", "cmu"})
     return CaseScore(
         expected_step=expected,
@@ -105,3 +108,11 @@ def score_case(board: ProgressBoard, materials: Mapping[str, str], built_through
         absent_p=diagonal[~built & visible].tolist(),
         not_selected={name: abs(truth[name] - detected[name]) for name in classes},
     )
+
+
+def score_refused(element_ids: Sequence[str], element_steps: Sequence[int], materials: Mapping[str, str],
+                  built_through: int) -> CaseScore:
+    """The score of a case whose alignment was refused: a mistaken step, and nothing delivered."""
+    truth = delivery_counts(element_ids, element_steps, materials, built_through + 1)
+    return CaseScore(expected_step=built_through + 1, detected_step=None,
+                     not_selected={name: truth[name] for name in sorted(set(truth) | {"brick", "cmu"})})
