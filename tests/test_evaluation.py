@@ -10,7 +10,7 @@ from workface.core.detection import detect_progress
 from workface.core.synthetic_cloud import synthesize_cloud
 from workface.evaluation import grid
 from workface.evaluation.capture import case_cameras, work_face
-from workface.evaluation.scoring import material_class, score_case, score_refused
+from workface.evaluation.scoring import material_class, score_case, score_failed
 from workface.evaluation.table import ROW_KEYS, aggregate, margins
 from workface.ifc_tools.elements import load_elements
 from workface.jobs.detect import planned_elements
@@ -68,9 +68,9 @@ def test_a_step_found_too_early_is_mistaken_and_counts_the_brick_difference(foun
     assert wrong.not_selected["brick"] == 1
 
 
-def test_a_refused_registration_is_a_mistake_that_delivers_nothing(foundation):
+def test_a_failed_reconstruction_is_a_mistake_that_delivers_nothing(foundation):
     materials = {element.id: element.material for element in foundation}
-    score = score_refused([e.id for e in foundation], [e.step for e in foundation], materials, built_through=23)
+    score = score_failed([e.id for e in foundation], [e.step for e in foundation], materials, built_through=23)
     bricks_of_step_24 = sum(e.step == 24 and material_class(e.material) == "brick" for e in foundation)
     assert score.mistaken and score.detected_step is None
     assert bricks_of_step_24 > 0

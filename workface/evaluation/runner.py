@@ -7,8 +7,8 @@ simulator's render cache makes re-runs of the same photos free.
 Only the simulator sees ``built_through``: the reconstruction and the detection get the photos
 and their cameras, and the case's truth is used afterwards, to score. The tripod sets of the
 physical analogue come without poses, as a ZED's photos would: their SfM model is registered to
-the plan automatically, as ``workface run`` does, and a case whose registration the quality gate
-refuses counts as mistaken, with nothing delivered.
+the plan automatically, as ``workface run`` does. A case whose reconstruction fails, or whose
+registration the quality gate refuses, counts as mistaken, with nothing delivered.
 """
 
 import json
@@ -34,13 +34,13 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     -------
     dict with ``case``, ``key``, ``score`` (see :class:`scoring.CaseScore`), ``seconds`` per
     stage (the registration of a set without poses counts in ``reconstruct``), ``report_dir``,
-    and ``refused`` (the quality gate's message) where the registration was refused.
+    and ``failed`` (the error message) where the reconstruction or its registration failed.
     """
     from workface.addon.simulator import render_site
     from workface.core.detection import DetectionParameters
     from workface.core.planned import plan_bbox
     from workface.evaluation.capture import case_cameras
-    from workface.evaluation.scoring import score_case, score_refused
+    from workface.evaluation.scoring import score_case, score_failed
     from workface.ifc_tools.elements import load_elements
     from workface.jobs.detect import planned_elements, run_detection
     from workface.jobs.reconstruct import quiet_colmap_logging, run_reconstruction
@@ -61,40 +61,43 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
 
     started = time.perf_counter()
     known_poses = case.rig != "tripod12"
-    # The model's box bounds the stereo search, as in ``workface run``.
-    reconstruction = run_reconstruction(photo_dir, cameras=photo_dir / "cameras.json" if known_poses else None,
-                                        dense="sgbm", quality="low" if known_poses else "high",
-                                        region=plan_bbox(elements))
-    reconstruction, refusal = _in_plan_frame(reconstruction, model_path)
+    try:
+        # The model's box bounds the stereo search, as in ``workface run``.
+        reconstruction = run_reconstruction(photo_dir, cameras=photo_dir / "cameras.json" if known_poses else None,
+                                            dense="sgbm", quality="low" if known_poses else "high",
+                                            region=plan_bbox(elements))
+        reconstruction = _in_plan_frame(reconstruction, model_path)
+        failure = None
+    except WorkfaceError as error:
+        failure = str(error)
     seconds["reconstruct"] = time.perf_counter() - started
 
-    if refusal is None:
+    if failure is None:
         started = time.perf_counter()
         result = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, case_dir / "report",
                                DetectionParameters(occlusion_aware=case.occlusion_aware))
         seconds["detect"] = time.perf_counter() - started
         record["score"] = score_case(result.board, materials, case.built_through).to_dict()
     else:
-        record["refused"] = refusal
-        record["score"] = score_refused([e.id for e in elements], [e.step for e in elements], materials,
-                                        case.built_through).to_dict()
+        record["failed"] = failure
+        record["score"] = score_failed([e.id for e in elements], [e.step for e in elements], materials,
+                                       case.built_through).to_dict()
     write_json(result_path(work_dir, case), record)
     return record
 
 
 def _in_plan_frame(reconstruction, model_path: Path):
-    """The reconstruction registered to the plan if it is not in the plan's frame yet, and the quality gate's
-    refusal message (None when accepted)."""
+    """The reconstruction, registered to the plan automatically if it is not in the plan's frame yet.
+
+    Raises WorkfaceError when the quality gate refuses the registration.
+    """
     from workface.jobs.reconstruct import apply_similarity
     from workface.jobs.run import align_to_model
 
     if reconstruction.frame == "bim":
-        return reconstruction, None
-    try:
-        _, alignment = align_to_model(reconstruction.cloud, model_path, automatic=True)
-    except WorkfaceError as refusal:
-        return reconstruction, str(refusal)
-    return apply_similarity(reconstruction, alignment.transform), None
+        return reconstruction
+    _, alignment = align_to_model(reconstruction.cloud, model_path, automatic=True)
+    return apply_similarity(reconstruction, alignment.transform)
 
 
 def run_grid(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,

@@ -35,8 +35,8 @@ class CaseScore:
     expected_step : int
         The true ``current_step`` (last completed step + 1).
     detected_step : int or None
-        The detected one; None when the quality gate refused the case's alignment, so that
-        nothing was reported.
+        The detected one; None when the case's reconstruction failed or the quality gate
+        refused its registration, so that nothing was reported.
     current_p : list of float
         ``P_k`` of each element of the true last completed step ``k``, at step ``k``;
         an element that no camera sees counts as 0, as the paper's occluded row does.
@@ -110,9 +110,9 @@ def score_case(board: ProgressBoard, materials: Mapping[str, str], built_through
     )
 
 
-def score_refused(element_ids: Sequence[str], element_steps: Sequence[int], materials: Mapping[str, str],
-                  built_through: int) -> CaseScore:
-    """The score of a case whose alignment was refused: a mistaken step, and nothing delivered."""
+def score_failed(element_ids: Sequence[str], element_steps: Sequence[int], materials: Mapping[str, str],
+                 built_through: int) -> CaseScore:
+    """The score of a case whose reconstruction or registration failed: a mistaken step, nothing delivered."""
     truth = delivery_counts(element_ids, element_steps, materials, built_through + 1)
     return CaseScore(expected_step=built_through + 1, detected_step=None,
                      not_selected={name: truth[name] for name in sorted(set(truth) | {"brick", "cmu"})})

@@ -166,7 +166,8 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
         model, frame = _to_bim_frame(model, camera_centres, control_points)
     timings["sparse"] = time.perf_counter() - started
     if model.stats.num_points == 0:
-        raise WorkfaceError("no 3D points could be triangulated: the photos do not overlap enough")
+        raise WorkfaceError("no 3D points could be triangulated: the photos do not overlap enough, or they were "
+                            "taken from too close together (a few degrees apart) to give depth")
 
     started = time.perf_counter()
     dense_progress = subrange(progress, 0.4, 1.0)
