@@ -44,6 +44,7 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     from workface.ifc_tools.elements import load_elements
     from workface.jobs.detect import planned_elements, run_detection
     from workface.jobs.reconstruct import quiet_colmap_logging, run_reconstruction
+    from workface.jobs.run import register_to_plan
 
     quiet_colmap_logging()
     case_dir = Path(work_dir) / "cases" / case.key
@@ -66,7 +67,8 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
         reconstruction = run_reconstruction(photo_dir, cameras=photo_dir / "cameras.json" if known_poses else None,
                                             dense="sgbm", quality="low" if known_poses else "high",
                                             region=plan_bbox(elements))
-        reconstruction = _in_plan_frame(reconstruction, model_path)
+        if reconstruction.frame != "bim":
+            reconstruction, _ = register_to_plan(reconstruction, model_path)
         failure = None
     except WorkfaceError as error:
         failure = str(error)
@@ -84,20 +86,6 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
                                        case.built_through).to_dict()
     write_json(result_path(work_dir, case), record)
     return record
-
-
-def _in_plan_frame(reconstruction, model_path: Path):
-    """The reconstruction, registered to the plan automatically if it is not in the plan's frame yet.
-
-    Raises WorkfaceError when the quality gate refuses the registration.
-    """
-    from workface.jobs.reconstruct import apply_similarity
-    from workface.jobs.run import align_to_model
-
-    if reconstruction.frame == "bim":
-        return reconstruction
-    _, alignment = align_to_model(reconstruction.cloud, model_path, automatic=True)
-    return apply_similarity(reconstruction, alignment.transform)
 
 
 def run_grid(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,

@@ -73,6 +73,19 @@ def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Simi
     return cloud.transformed(result.transform.matrix), result
 
 
+def register_to_plan(reconstruction, model, progress: ProgressCallback | None = None):
+    """A ``ReconstructionResult`` moved into the plan's frame, and the ``AlignmentResult`` that moved it.
+
+    In the plan's frame already (known cameras), the alignment is the verified identity; otherwise it
+    is automatic, and the cameras follow the cloud. The quality gate raises WorkfaceError.
+    """
+    from workface.jobs.reconstruct import apply_similarity
+
+    _, alignment = align_to_model(reconstruction.cloud, model, automatic=reconstruction.frame != "bim",
+                                  progress=progress)
+    return apply_similarity(reconstruction, alignment.transform), alignment
+
+
 def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, out_dir: str | os.PathLike,
                  cameras: str | os.PathLike | None = None, dense: str = "sgbm", quality: str = "low",
                  parameters=None, progress: ProgressCallback | None = None) -> RunResult:
@@ -87,16 +100,14 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     from workface.core.atomic_files import staged_path
     from workface.core.detection import DetectionParameters
     from workface.jobs.detect import run_detection
-    from workface.jobs.reconstruct import apply_similarity, run_reconstruction, write_reconstruction
+    from workface.jobs.reconstruct import run_reconstruction, write_reconstruction
     from workface.ifc_tools.model_io import open_ifc
 
     out_dir = Path(out_dir)
     model = open_ifc(model_path)
     reconstruction = run_reconstruction(photo_dir, cameras, dense, quality, subrange(progress, 0.0, 0.6),
                                         region=_model_box(model))
-    _, alignment = align_to_model(reconstruction.cloud, model, automatic=reconstruction.frame != "bim",
-                                  progress=subrange(progress, 0.6, 0.7))
-    reconstruction = apply_similarity(reconstruction, alignment.transform)
+    reconstruction, alignment = register_to_plan(reconstruction, model, subrange(progress, 0.6, 0.7))
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = write_reconstruction(reconstruction, out_dir / "asbuilt.ply")
     with staged_path(out_dir / "alignment.json") as temporary:
