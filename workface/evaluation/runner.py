@@ -38,13 +38,11 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     """
     from workface.addon.simulator import render_site
     from workface.core.detection import DetectionParameters
-    from workface.core.planned import plan_bbox
     from workface.evaluation.capture import case_cameras
     from workface.evaluation.scoring import score_case, score_failed
     from workface.ifc_tools.elements import load_elements
     from workface.jobs.detect import planned_elements, run_detection
-    from workface.jobs.reconstruct import quiet_colmap_logging, run_reconstruction
-    from workface.jobs.run import register_to_plan
+    from workface.jobs.reconstruct import quiet_colmap_logging
 
     quiet_colmap_logging()
     case_dir = Path(work_dir) / "cases" / case.key
@@ -61,31 +59,43 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
               "report_dir": str((case_dir / "report").relative_to(work_dir))}
 
     started = time.perf_counter()
-    known_poses = case.rig != "tripod12"
     try:
-        # The model's box bounds the stereo search, as in ``workface run``.
-        reconstruction = run_reconstruction(photo_dir, cameras=photo_dir / "cameras.json" if known_poses else None,
-                                            dense="sgbm", quality="low" if known_poses else "high",
-                                            region=plan_bbox(elements))
-        if reconstruction.frame != "bim":
-            reconstruction, _ = register_to_plan(reconstruction, model_path)
-        failure = None
+        reconstruction = _reconstruct_in_plan_frame(case, photo_dir, elements, model_path)
     except WorkfaceError as error:
-        failure = str(error)
+        reconstruction, record["failed"] = None, str(error)
     seconds["reconstruct"] = time.perf_counter() - started
 
-    if failure is None:
+    if reconstruction is None:
+        record["score"] = score_failed([e.id for e in elements], [e.step for e in elements], materials,
+                                       case.built_through).to_dict()
+    else:
         started = time.perf_counter()
         result = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, case_dir / "report",
                                DetectionParameters(occlusion_aware=case.occlusion_aware))
         seconds["detect"] = time.perf_counter() - started
         record["score"] = score_case(result.board, materials, case.built_through).to_dict()
-    else:
-        record["failed"] = failure
-        record["score"] = score_failed([e.id for e in elements], [e.step for e in elements], materials,
-                                       case.built_through).to_dict()
     write_json(result_path(work_dir, case), record)
     return record
+
+
+def _reconstruct_in_plan_frame(case: EvaluationCase, photo_dir: Path, elements, model_path: Path):
+    """The case's ``ReconstructionResult`` in the plan's frame; raises WorkfaceError when that fails.
+
+    A set with known poses is in the plan's frame by construction and is not put through the
+    quality gate, as the paper's detection was not: the row then measures detection alone.
+    """
+    from workface.core.planned import plan_bbox
+    from workface.jobs.reconstruct import run_reconstruction
+    from workface.jobs.run import register_to_plan
+
+    known_poses = case.rig != "tripod12"
+    # The model's box bounds the stereo search, as in ``workface run``.
+    reconstruction = run_reconstruction(photo_dir, cameras=photo_dir / "cameras.json" if known_poses else None,
+                                        dense="sgbm", quality="low" if known_poses else "high",
+                                        region=plan_bbox(elements))
+    if reconstruction.frame == "bim":
+        return reconstruction
+    return register_to_plan(reconstruction, model_path)[0]
 
 
 def run_grid(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,
