@@ -226,9 +226,15 @@ def surface_samples(vertices: np.ndarray, faces: np.ndarray, spacing: float = 0.
     faces = np.asarray(faces, dtype=np.int64)
     if len(faces) == 0:
         raise WorkfaceError("the as-planned surface has no triangles")
+    return sample_surface(vertices, faces, density=surface_sample_density(vertices, faces, spacing, max_points))
+
+
+def surface_sample_density(vertices: np.ndarray, faces: np.ndarray, spacing: float = 0.01,
+                           max_points: int = 400_000) -> float:
+    """Points per square metre :func:`surface_samples` uses for this mesh."""
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
     area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
-    return sample_surface(vertices, faces, density=min(1.0 / spacing ** 2, max_points / max(area, 1e-12)))
+    return min(1.0 / spacing ** 2, max_points / max(area, 1e-12))
 
 
 def measure_fit(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,

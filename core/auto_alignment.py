@@ -12,9 +12,11 @@ built part).
 
 import numpy as np
 
-from workface.core.alignment import (MIN_POINTS_NEAR_PLAN, AlignmentResult, Similarity, surface_samples,
-                                     verify_alignment)
+from workface.core.alignment import (MIN_POINTS_NEAR_PLAN, AlignmentResult, Similarity, surface_sample_density,
+                                     surface_samples, verify_alignment)
 from workface.core.progress import ProgressCallback, report, subrange
+from workface.core.rigs import VISIBILITY_DISTANCE
+from workface.core.surface_sampling import sample_surface
 from workface.errors import WorkfaceError
 
 #: A coarse registration fitting fewer points than this (at 1.5 feature voxels) is retried or rescaled.
@@ -43,7 +45,7 @@ FIT_SAMPLES = 50_000
 
 def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
                         estimate_scale: bool = True, voxel_size: float | None = None,
-                        max_distance: float = 0.05, seed: int = 0,
+                        max_distance: float = 0.05, seed: int = 0, camera_centres: np.ndarray | None = None,
                         progress: ProgressCallback | None = None) -> AlignmentResult:
     """Register an as-built cloud to the as-planned surface: coarse hypotheses, then scaled ICP on the plan's neighbourhood.
 
@@ -75,6 +77,11 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         Feature scale in the BIM frame; default 1/40 of the plan's bounding-box diagonal.
     max_distance : float
         Inlier distance for the reported fitness and RMSE, metres.
+    camera_centres : (k, 3) float64, optional
+        For a metric cloud: the centres of the cameras that took it, in the cloud's frame. Points
+        farther than :data:`~workface.core.rigs.VISIBILITY_DISTANCE` from every camera are then left
+        out of the registration: detection sees nothing there, and a photographed site reaches to
+        the horizon, whose ground and clutter outweigh the plan in every search.
 
     Notes
     -----
@@ -83,8 +90,39 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
-    if len(points) < 100:
-        raise WorkfaceError(f"the as-built cloud has only {len(points)} points; too few to align")
+    registered, where = points, ""
+    if camera_centres is not None:
+        if estimate_scale:
+            raise WorkfaceError("camera centres bound the registration of a metric cloud only")
+        registered, where = points[within_reach(points, camera_centres, VISIBILITY_DISTANCE)], " near the cameras"
+    if len(registered) < 100:
+        raise WorkfaceError(f"the as-built cloud has only {len(registered)} points{where}; too few to align")
+    transform, warnings = _register(registered, vertices, faces, estimate_scale, voxel_size, seed, camera_centres,
+                                    progress)
+    report(progress, 0.97, "alignment: measuring fit")
+    result = verify_alignment(points, vertices, faces, transform, "automatic", max_distance)
+    report(progress, 1.0, "alignment: done")
+    return AlignmentResult(result.transform, result.fitness, result.rmse, result.method, result.max_distance,
+                           warnings)
+
+
+def within_reach(points: np.ndarray, camera_centres: np.ndarray, reach: float) -> np.ndarray:
+    """``(n,) bool``: which of the ``(n, 3)`` points lie within ``reach`` of one of the ``(k, 3)`` centres."""
+    near = np.zeros(len(points), dtype=bool)
+    for centre in np.asarray(camera_centres, dtype=np.float64).reshape(-1, 3):
+        near |= np.einsum("ij,ij->i", points - centre, points - centre) < reach * reach
+    return near
+
+
+def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estimate_scale: bool,
+              voxel_size: float | None, seed: int, camera_centres: np.ndarray | None,
+              progress: ProgressCallback | None) -> tuple[Similarity, tuple[str, ...]]:
+    """The best refined hypothesis for ``points`` and the ambiguity warnings (see :func:`align_automatically`).
+
+    With ``camera_centres``, a hypothesis is scored against the plan faces whose front one of its
+    moved cameras sees: a pose that lays the cloud onto faces turned away from the cameras (a
+    partly built corner turned 180°, seen through the wall) scores only what it puts on the others.
+    """
     target = surface_samples(vertices, faces)
     diagonal = float(np.linalg.norm(target.max(axis=0) - target.min(axis=0)))
     voxel_size = voxel_size or diagonal / 40.0
@@ -101,7 +139,16 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         report(progress, 0.6 + 0.25 * number / len(hypotheses),
                f"alignment: ICP on hypothesis {number + 1} of {len(hypotheses)}")
         refined.append(_refine(points, target, initial, voxel_size, estimate_scale, ground_targets.get(ground)))
-    scores = [_hypothesis_score(t.apply(points), target, voxel_size) for t in refined]
+
+    # The facing faces are sampled as densely as the whole plan, so coverages compare.
+    density = surface_sample_density(vertices, faces)
+
+    def score(transform: Similarity) -> float:
+        seen = (None if camera_centres is None
+                else _facing_samples(vertices, faces, transform.apply(camera_centres), density))
+        return _hypothesis_score(transform.apply(points), target, voxel_size, seen)
+
+    scores = [score(t) for t in refined]
     levelled = [index for index in np.argsort(scores)[::-1] if hypotheses[index][1] is not None]
     for number, index in enumerate(levelled[:SLID_HYPOTHESES]):
         report(progress, 0.85 + 0.04 * number, f"alignment: sliding hypothesis {number + 1} of "
@@ -109,15 +156,9 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         initial, ground = hypotheses[index]
         refined[index] = _slid_refinement(points, target, initial, refined[index], voxel_size, estimate_scale,
                                           ground_targets[ground])
-        scores[index] = _hypothesis_score(refined[index].apply(points), target, voxel_size)
+        scores[index] = score(refined[index])
     order = np.argsort(scores)[::-1]
-    transform = refined[order[0]]
-    warnings = _ambiguity_warnings(refined, scores, order)
-    report(progress, 0.97, "alignment: measuring fit")
-    result = verify_alignment(points, vertices, faces, transform, "automatic", max_distance)
-    report(progress, 1.0, "alignment: done")
-    return AlignmentResult(result.transform, result.fitness, result.rmse, result.method, result.max_distance,
-                           warnings)
+    return refined[order[0]], _ambiguity_warnings(refined, scores, order)
 
 
 def _fpfh_hypothesis(points: np.ndarray, target: np.ndarray, voxel_size: float, estimate_scale: bool,
@@ -297,6 +338,18 @@ def _scaled_point_to_plane(points: np.ndarray, target: np.ndarray, normals: np.n
     return transform
 
 
+def _facing_samples(vertices: np.ndarray, faces: np.ndarray, camera_centres: np.ndarray,
+                    density: float) -> np.ndarray:
+    """Surface samples ``(p, 3)``, ``density`` per m², of the faces whose outward side faces one of the ``(k, 3)`` cameras."""
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    normals = np.cross(b - a, c - a)
+    towards = camera_centres[None, :, :] - ((a + b + c) / 3.0)[:, None, :]
+    facing = np.any(np.einsum("mj,mkj->mk", normals, towards) > 0, axis=1)
+    if not np.any(facing):
+        return np.empty((0, 3))
+    return sample_surface(vertices, faces[facing], density)
+
+
 def _faces_not_facing_down(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """``(k, 3) int64``: the faces whose outward normal is not within 60 degrees of straight down."""
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
@@ -312,22 +365,26 @@ def _ground_samples(target: np.ndarray, ground: float, margin: float, spacing: f
     return np.column_stack([grid, np.full(len(grid), ground)])
 
 
-def _hypothesis_score(moved: np.ndarray, target: np.ndarray, voxel_size: float) -> float:
+def _hypothesis_score(moved: np.ndarray, target: np.ndarray, voxel_size: float,
+                      seen: np.ndarray | None = None) -> float:
     """Plan area covered times precision squared, in BIM units so that no scale is favoured.
 
     ``coverage`` is the share of the plan's surface samples with a moved point within a quarter
     voxel, ``precision`` the share of the moved points near the plan's box that lie that close
     to the plan. A cloud shrunk into the plan covers little; one blown up lies beside it.
+    ``seen`` (a subset of ``target``, the samples the cameras could see) is then what counts
+    as the plan, still as a share of all of ``target``.
     """
     from scipy.spatial import cKDTree
 
+    seen = target if seen is None else seen
     near = _near_plan(moved, target, voxel_size)
-    if near.sum() < MIN_POINTS_NEAR_PLAN:
+    if near.sum() < MIN_POINTS_NEAR_PLAN or len(seen) == 0:
         return 0.0
     distance = 0.25 * voxel_size
-    precision, _ = _cloud_fit(moved[near], target, distance)
-    covered, _ = cKDTree(moved[near]).query(target, distance_upper_bound=distance)
-    return float(np.isfinite(covered).mean()) * precision ** 2
+    precision, _ = _cloud_fit(moved[near], seen, distance)
+    covered, _ = cKDTree(moved[near]).query(seen, distance_upper_bound=distance)
+    return float(np.isfinite(covered).sum() / len(target)) * precision ** 2
 
 
 def _ambiguity_warnings(refined: list[Similarity], scores: list[float], order: np.ndarray) -> tuple[str, ...]:
@@ -572,16 +629,19 @@ def _coarse_registration(points: np.ndarray, target: np.ndarray, voxel_size: flo
     feature_parameters = o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel_size, max_nn=100)
     source_features = registration.compute_fpfh_feature(source_cloud, feature_parameters)
     target_features = registration.compute_fpfh_feature(target_cloud, feature_parameters)
-    result = registration.registration_fgr_based_on_feature_matching(
-        source_cloud, target_cloud, source_features, target_features,
-        registration.FastGlobalRegistrationOption(maximum_correspondence_distance=1.5 * voxel_size))
-    if result.fitness < COARSE_MIN_FITNESS:
-        result = registration.registration_ransac_based_on_feature_matching(
-            source_cloud, target_cloud, source_features, target_features, True, 1.5 * voxel_size,
-            registration.TransformationEstimationPointToPoint(False), 3,
-            [registration.CorrespondenceCheckerBasedOnEdgeLength(0.9),
-             registration.CorrespondenceCheckerBasedOnDistance(1.5 * voxel_size)],
-            registration.RANSACConvergenceCriteria(RANSAC_ITERATIONS, 0.999))
+    # Open3D warns on the terminal whenever few features survive its mutual filter, which is
+    # routine for a cloud mostly of ground; the hypothesis is scored like any other.
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        result = registration.registration_fgr_based_on_feature_matching(
+            source_cloud, target_cloud, source_features, target_features,
+            registration.FastGlobalRegistrationOption(maximum_correspondence_distance=1.5 * voxel_size))
+        if result.fitness < COARSE_MIN_FITNESS:
+            result = registration.registration_ransac_based_on_feature_matching(
+                source_cloud, target_cloud, source_features, target_features, True, 1.5 * voxel_size,
+                registration.TransformationEstimationPointToPoint(False), 3,
+                [registration.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+                 registration.CorrespondenceCheckerBasedOnDistance(1.5 * voxel_size)],
+                registration.RANSACConvergenceCriteria(RANSAC_ITERATIONS, 0.999))
     return Similarity.from_matrix(result.transformation)
 
 

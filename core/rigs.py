@@ -8,6 +8,7 @@ camera preset. Rig JSON::
       "format": "workface-rig",
       "version": 1,
       "name": "group4",
+      "stereo_baseline": 0.12,
       "cameras": [
         {"name": "cam_00", "eye": [x, y, z], "target": [x, y, z], "up": [0, 0, 1]}
       ]
@@ -17,7 +18,9 @@ Generators follow the paper's captures: :func:`group` (its simulation's groups o
 :func:`around` (cameras on a circle) and :func:`tripod` (its physical sets of 12 images: a
 stereo pair on a tripod whose column is raised 5 times by 0.06 m). :func:`rig_preset` computes
 the named presets ``group4``, ``around8`` and ``tripod12`` from the model's bounds.
-All coordinates are world (BIM) metres, Z up.
+All coordinates are world (BIM) metres, Z up. ``stereo_baseline`` (optional) marks a rig of
+stereo shots: viewpoints ``left_*`` and ``right_*`` that baseline apart, whose COLMAP rig config
+:meth:`Rig.sensor_rig_config` gives.
 """
 
 import os
@@ -29,6 +32,7 @@ import numpy as np
 from workface.core.atomic_files import write_json_atomic
 from workface.core.json_documents import read_document
 from workface.core.camera import Camera, cam_from_world_look_at, camera_preset
+from workface.core.sensor_rig import LEFT_PREFIX, RIGHT_PREFIX, stereo_rig_config
 from workface.errors import WorkfaceError
 
 RIG_FORMAT = "workface-rig"
@@ -62,10 +66,11 @@ class Viewpoint:
 
 @dataclass(frozen=True)
 class Rig:
-    """A named list of :class:`Viewpoint`."""
+    """A named list of :class:`Viewpoint`; ``stereo_baseline`` (m) when they are a stereo camera's shots."""
 
     name: str
     viewpoints: tuple[Viewpoint, ...]
+    stereo_baseline: float | None = None
 
     def cameras(self, preset: str = "test", extension: str = ".png") -> list[Camera]:
         """PINHOLE cameras of a :data:`~workface.core.camera.CAMERA_PRESETS` preset, one per viewpoint.
@@ -78,15 +83,20 @@ class Rig:
             cameras.append(camera_preset(preset, viewpoint.name + extension, rotation, translation))
         return cameras
 
+    def sensor_rig_config(self, preset: str = "test") -> list[dict] | None:
+        """COLMAP rig config of the stereo camera (with ``preset``'s intrinsics), None for other rigs."""
+        if self.stereo_baseline is None:
+            return None
+        return stereo_rig_config(self.stereo_baseline, self.cameras(preset)[0])
+
     def to_json(self) -> dict:
         """The rig JSON document."""
-        return {
-            "format": RIG_FORMAT,
-            "version": RIG_VERSION,
-            "name": self.name,
-            "cameras": [{"name": v.name, "eye": v.eye.tolist(), "target": v.target.tolist(), "up": v.up.tolist()}
-                        for v in self.viewpoints],
-        }
+        document = {"format": RIG_FORMAT, "version": RIG_VERSION, "name": self.name}
+        if self.stereo_baseline is not None:
+            document["stereo_baseline"] = self.stereo_baseline
+        document["cameras"] = [{"name": v.name, "eye": v.eye.tolist(), "target": v.target.tolist(),
+                                "up": v.up.tolist()} for v in self.viewpoints]
+        return document
 
 
 def read_rig(path: str | os.PathLike) -> Rig:
@@ -105,7 +115,11 @@ def read_rig(path: str | os.PathLike) -> Rig:
     names = [v.name for v in viewpoints]
     if len(set(names)) != len(names):
         raise WorkfaceError(f"{path}: rig camera names must be unique")
-    return Rig(name=str(document.get("name", path.stem)), viewpoints=tuple(viewpoints))
+    baseline = document.get("stereo_baseline")
+    if baseline is not None and not (isinstance(baseline, (int, float)) and baseline > 0):
+        raise WorkfaceError(f"{path}: stereo_baseline must be a positive number of metres")
+    return Rig(name=str(document.get("name", path.stem)), viewpoints=tuple(viewpoints),
+               stereo_baseline=None if baseline is None else float(baseline))
 
 
 def write_rig(rig: Rig, path: str | os.PathLike) -> Path:
@@ -174,7 +188,8 @@ def tripod(target: np.ndarray, direction: np.ndarray, distance: float = 2.0, bas
     """The paper's physical image set: a stereo pair on a tripod, its column raised ``raises`` times.
 
     With the defaults: heights ``base_height + 0, 0.06, ..., 0.30`` m, a left and a right image at
-    each (``baseline`` apart, both looking parallel at ``target``'s direction), 12 images.
+    each (``baseline`` apart, both looking parallel at ``target``'s direction), 12 images, named
+    ``left_00`` ... ``right_05`` as the rig config of :mod:`workface.core.sensor_rig` expects.
     """
     target = np.asarray(target, dtype=np.float64)
     direction = _horizontal_unit(direction)
@@ -186,10 +201,10 @@ def tripod(target: np.ndarray, direction: np.ndarray, distance: float = 2.0, bas
         middle = np.array([stand[0], stand[1], z])
         # Raising the column translates the camera without turning it.
         aim = target + np.array([0.0, 0.0, z - base_height])
-        for side, sign in (("l", -0.5), ("r", 0.5)):
+        for prefix, sign in ((LEFT_PREFIX, -0.5), (RIGHT_PREFIX, 0.5)):
             offset = sign * baseline * right
-            viewpoints.append(Viewpoint(f"cam_{level:02d}{side}", middle + offset, aim + offset))
-    return Rig(name, tuple(viewpoints))
+            viewpoints.append(Viewpoint(f"{prefix}{level:02d}", middle + offset, aim + offset))
+    return Rig(name, tuple(viewpoints), stereo_baseline=baseline)
 
 
 def rig_preset(name: str, model_bbox: np.ndarray, focus_bbox: np.ndarray | None = None) -> Rig:

@@ -6,8 +6,9 @@ Two ways to a sparse model:
   holding the given cameras is triangulated with ``pycolmap.triangulate_points``. Two-view
   tracks are kept, because with four images COLMAP's default throws most tracks away;
 * unknown poses: ``pycolmap.incremental_mapping``, after which the model is in an arbitrary
-  frame and scale. :func:`align_to_camera_centres` and :func:`align_to_control_points` bring it
-  into the BIM frame; automatic registration of the dense cloud is in :mod:`workface.core.alignment`.
+  frame and scale (metric when the photos come from a calibrated rig, :mod:`workface.core.sensor_rig`).
+  :func:`align_to_camera_centres` and :func:`align_to_control_points` bring it into the BIM
+  frame; automatic registration of the dense cloud is in :mod:`workface.core.alignment`.
 
 The COLMAP database and models live in a work folder the caller owns.
 """
@@ -156,11 +157,15 @@ def match_cameras_to_images(cameras: list[Camera], image_names: list[str]) -> li
 
 def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Path,
                       cameras: list[Camera] | None = None, quality: str = "low",
-                      progress: ProgressCallback | None = None) -> None:
+                      progress: ProgressCallback | None = None,
+                      rig_configs: list[pycolmap.RigConfig] | None = None) -> None:
     """SIFT features and verified matches for ``image_names`` into a new COLMAP database.
 
     With known ``cameras`` their intrinsics are given to COLMAP (one COLMAP camera per distinct intrinsics);
-    without, all images share one SIMPLE_RADIAL camera whose focal length is estimated.
+    without, all images share one SIMPLE_RADIAL camera whose focal length is estimated. With
+    ``rig_configs`` (:func:`workface.core.sensor_rig.read_rig_config`) each sensor is its own
+    camera, with the config's intrinsics where it gives them, and the images are grouped into the
+    rig's shots.
     """
     if quality not in MAX_IMAGE_SIZE:
         raise WorkfaceError(f"unknown quality {quality!r}; choose low or high")
@@ -169,21 +174,12 @@ def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Pa
     extraction.max_image_size = MAX_IMAGE_SIZE[quality]
     extraction.sift.max_num_features = MAX_FEATURES[quality]
     extraction.num_threads = 2
-    report(progress, 0.0, "features: SIFT")
-    if cameras is None:
-        pycolmap.extract_features(database_path, photo_dir, image_names=image_names,
-                                  camera_mode=pycolmap.CameraMode.SINGLE, extraction_options=extraction,
-                                  device=pycolmap.Device.cpu)
-    else:
-        groups = _images_by_intrinsics(cameras, image_names)
-        for index, (camera, names) in enumerate(groups):
-            report(progress, 0.5 * index / len(groups), f"features: SIFT, camera {index + 1} of {len(groups)}")
-            reader = pycolmap.ImageReaderOptions()
-            reader.camera_model = camera.model
-            reader.camera_params = ",".join(f"{p!r}" for p in camera.params)
-            pycolmap.extract_features(database_path, photo_dir, image_names=names,
-                                      camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
-                                      extraction_options=extraction, device=pycolmap.Device.cpu)
+    groups = _extraction_groups(cameras, image_names, rig_configs)
+    for index, (reader, names) in enumerate(groups):
+        report(progress, 0.5 * index / len(groups), f"features: SIFT, camera {index + 1} of {len(groups)}")
+        pycolmap.extract_features(database_path, photo_dir, image_names=names,
+                                  camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
+                                  extraction_options=extraction, device=pycolmap.Device.cpu)
     report(progress, 0.5, "features: matching")
     matching = pycolmap.FeatureMatchingOptions()
     matching.num_threads = 2
@@ -196,7 +192,50 @@ def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Pa
             raise WorkfaceError("no features found in the images (blank or textureless photos?)")
         if database.num_verified_image_pairs() == 0:
             raise WorkfaceError("no two images overlap: feature matching found no verified image pair")
+        if rig_configs:
+            pycolmap.apply_rig_config(_without_intrinsics(rig_configs), database)
     report(progress, 1.0, "features: done")
+
+
+def _extraction_groups(cameras: list[Camera] | None, image_names: list[str],
+                       rig_configs: list[pycolmap.RigConfig] | None) -> list[tuple[pycolmap.ImageReaderOptions, list[str]]]:
+    """The image groups that each become one COLMAP camera, with the reader options that set it up."""
+    if cameras is not None:
+        return [(_reader(camera.model, camera.params), names)
+                for camera, names in _images_by_intrinsics(cameras, image_names)]
+    if not rig_configs:
+        return [(pycolmap.ImageReaderOptions(), list(image_names))]
+    from workface.core.sensor_rig import images_by_sensor
+
+    sensors = [camera for config in rig_configs for camera in config.cameras]
+    groups = []
+    for index, names in enumerate(images_by_sensor(rig_configs, image_names)):
+        intrinsics = sensors[index].camera if index < len(sensors) else None
+        reader = (pycolmap.ImageReaderOptions() if intrinsics is None
+                  else _reader(intrinsics.model.name, intrinsics.params))
+        groups.append((reader, names))
+    return groups
+
+
+def _reader(model: str, params) -> pycolmap.ImageReaderOptions:
+    reader = pycolmap.ImageReaderOptions()
+    reader.camera_model = model
+    reader.camera_params = ",".join(f"{float(p)!r}" for p in params)
+    return reader
+
+
+def _without_intrinsics(rig_configs: list[pycolmap.RigConfig]) -> list[pycolmap.RigConfig]:
+    """The configs with their intrinsics dropped: those already set up the cameras, with the image sizes
+    the config lacks, and COLMAP would replace the cameras by the config's size-less ones."""
+    stripped = []
+    for config in rig_configs:
+        cameras = []
+        for camera in config.cameras:
+            copy = pycolmap.RigConfigCamera(ref_sensor=camera.ref_sensor, image_prefix=camera.image_prefix)
+            copy.cam_from_rig = camera.cam_from_rig
+            cameras.append(copy)
+        stripped.append(pycolmap.RigConfig(cameras=cameras))
+    return stripped
 
 
 def _images_by_intrinsics(cameras: list[Camera], image_names: list[str]) -> list[tuple[Camera, list[str]]]:
@@ -257,8 +296,19 @@ def _posed_reconstruction(database: pycolmap.Database, cameras: list[Camera]) ->
 
 
 def map_unknown_poses(num_images: int, photo_dir: Path, database_path: Path, model_dir: Path,
-                      progress: ProgressCallback | None = None) -> SparseModel:
-    """Incremental SfM; keeps the largest model and fails clearly when fewer than 2 images register."""
+                      progress: ProgressCallback | None = None,
+                      rig_configs: list[pycolmap.RigConfig] | None = None) -> SparseModel:
+    """Incremental SfM; keeps the largest model and fails clearly when fewer than 2 images register.
+
+    With the ``rig_configs`` the database was set up with, the rig's calibration is held fixed
+    (and the intrinsics, where the config gives them for every sensor), so the model is metric.
+    """
+    options = mapping_options(num_images)
+    if rig_configs:
+        options.ba_refine_sensor_from_rig = False
+        if all(camera.camera is not None for config in rig_configs for camera in config.cameras):
+            options.ba_refine_focal_length = False
+            options.ba_refine_extra_params = False
     report(progress, 0.0, "sparse: incremental mapping")
     model_dir.mkdir(parents=True, exist_ok=True)
     registered = [0]
@@ -267,7 +317,7 @@ def map_unknown_poses(num_images: int, photo_dir: Path, database_path: Path, mod
         registered[0] += 1
         report(progress, min(registered[0] / max(num_images, 1), 0.95), f"sparse: registered {registered[0] + 1} images")
 
-    models = pycolmap.incremental_mapping(database_path, photo_dir, model_dir, options=mapping_options(num_images),
+    models = pycolmap.incremental_mapping(database_path, photo_dir, model_dir, options=options,
                                           next_image_callback=next_image)
     if not models:
         raise WorkfaceError("structure from motion failed: fewer than 2 images could be registered "

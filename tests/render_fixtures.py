@@ -4,6 +4,9 @@
 rig (4 cameras, 17.5 degrees apart, facing the workface: step 4's unit) with the ``test``
 preset (640 x 480, 8 samples), noon light, with the depth pass. The folder holds the PNGs,
 ``cameras.json`` and the ground truth (``truth.json``, ``truth/``) that only evaluation may read.
+``cmu_corner_stereo_photos`` is the same scene taken as the paper's physical sets were: the
+``tripod12`` rig (a stereo camera, 6 column heights), with the stereo camera's
+``rig_config.json``.
 
 Renders are cached in pytest's cache folder (``.pytest_cache``), so re-runs take seconds;
 ``pytest --cache-clear`` renders afresh.
@@ -32,9 +35,13 @@ def photos_without_cameras(photos: Path, folder: Path) -> list:
 
 def render_rig_photos(model: Path, built_through: int, out_dir: Path, cache_dir: Path, rig_name: str = "group4",
                       **options) -> Path:
-    """Render ``model`` built through ``built_through`` with a rig preset facing the workface."""
+    """Render ``model`` built through ``built_through`` with a rig preset facing the workface.
+
+    A stereo rig's photos get its ``rig_config.json``.
+    """
     from workface.addon.simulator import render_site
     from workface.core.rigs import rig_preset, workface_bbox
+    from workface.core.sensor_rig import RIG_CONFIG_NAME, write_rig_config
     from workface.ifc_tools.elements import load_elements
 
     elements = load_elements(model)
@@ -42,8 +49,12 @@ def render_rig_photos(model: Path, built_through: int, out_dir: Path, cache_dir:
     boxes = np.array([e.bbox for e in shaped]).reshape(-1, 2, 3)
     steps = np.array([-1 if e.step is None else e.step for e in shaped])
     rig = rig_preset(rig_name, elements.bbox, workface_bbox(boxes, steps, built_through))
-    cameras = rig.cameras(options.pop("preset", "test"))
-    return render_site(model, built_through, cameras, out_dir, cache_dir=cache_dir, elements=elements, **options)
+    preset = options.pop("preset", "test")
+    photos = render_site(model, built_through, rig.cameras(preset), out_dir, cache_dir=cache_dir, elements=elements,
+                         **options)
+    if rig.stereo_baseline is not None:
+        write_rig_config(rig.sensor_rig_config(preset), photos / RIG_CONFIG_NAME)
+    return photos
 
 
 @pytest.fixture(scope="session")
@@ -65,3 +76,10 @@ def cmu_corner_photos(cmu_corner_ifc, render_cache_dir, tmp_path_factory) -> Pat
     """Folder of 4 PNG photos + cameras.json of cmu_corner built through step 3 (see the module docstring)."""
     return render_rig_photos(cmu_corner_ifc, CMU_CORNER_BUILT_THROUGH, tmp_path_factory.mktemp("cmu_corner_photos"),
                              render_cache_dir, depth=True)
+
+
+@pytest.fixture(scope="session")
+def cmu_corner_stereo_photos(cmu_corner_ifc, render_cache_dir, tmp_path_factory) -> Path:
+    """Folder of 12 stereo photos + rig_config.json (+ cameras.json) of cmu_corner built through step 3."""
+    return render_rig_photos(cmu_corner_ifc, CMU_CORNER_BUILT_THROUGH,
+                             tmp_path_factory.mktemp("cmu_corner_stereo_photos"), render_cache_dir, rig_name="tripod12")

@@ -129,3 +129,33 @@ def test_similarity_moves_cameras_with_the_scene():
     moved = transform.apply_to_camera(camera)
     np.testing.assert_allclose(moved.project(transform.apply(points))[0], camera.project(points)[0], atol=1e-8)
     np.testing.assert_allclose(moved.center_world, transform.apply(camera.center_world[None])[0], atol=1e-9)
+
+
+def test_a_metric_cloud_reaching_the_horizon_is_registered_on_what_its_cameras_saw():
+    vertices, faces = corner_site()
+    rng = np.random.default_rng(3)
+    site_points = surface_samples(vertices, faces, spacing=0.02)
+    site_points = site_points[site_points[:, 2] > -0.01]
+    # A photographed site: ground out to 30 m and buildings 15-25 m away, far more of them than of the plan.
+    ground = np.column_stack([rng.uniform(-30, 30, size=(200_000, 2)), np.zeros(200_000)])
+    ground = ground[(np.abs(ground[:, 0] - 2.0) > 2.5) | (np.abs(ground[:, 1] - 1.5) > 2.0)]
+    buildings = [surface_samples(*box_mesh((x, y, 0), (x + 4, y + 6, 5)), spacing=0.05)
+                 for x, y in ((12, 8), (-10, 15), (20, -12))]
+    cloud = np.vstack([site_points, ground, *buildings])
+    cloud += rng.normal(0, 0.002, size=cloud.shape)
+    camera_centres = np.array([[2.0, -2.5, 1.6], [2.5, -2.5, 1.6], [3.0, -2.4, 1.7]])
+    seed_rng = np.random.default_rng(2)
+    perturbation = Similarity(1.0, Rotation.from_rotvec(seed_rng.normal(size=3) * 0.3).as_matrix(),
+                              seed_rng.normal(size=3) * 0.5)
+    result = align_automatically(perturbation.apply(cloud), vertices, faces, estimate_scale=False, seed=2,
+                                 camera_centres=perturbation.apply(camera_centres))
+    recovered = result.transform.compose(perturbation)
+    assert recovered.scale == 1.0
+    assert np.linalg.norm(recovered.apply(site_points) - site_points, axis=1).max() < 0.01
+    assert recovered.rotation_angle_deg() < 0.5
+
+
+def test_camera_centres_are_refused_for_a_cloud_of_unknown_scale(site):
+    vertices, faces, cloud = site
+    with pytest.raises(WorkfaceError, match="metric cloud only"):
+        align_automatically(cloud, vertices, faces, estimate_scale=True, camera_centres=np.zeros((1, 3)))

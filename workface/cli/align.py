@@ -18,6 +18,10 @@ def add_parser(subparsers) -> None:
     group.add_argument("--auto", action="store_true", help="register automatically")
     parser.add_argument("--metric", action="store_true",
                         help="with --auto: the cloud is metric (e.g. a laser scan), estimate no scale")
+    parser.add_argument("--cameras", type=Path, metavar="CAMERAS",
+                        help="with --auto --metric: the cameras that took the cloud, in its frame (e.g. the "
+                             "ASBUILT_cameras.json of `workface reconstruct --rig-config`); points beyond the 4 m "
+                             "visibility distance from every camera are left out of the registration")
     parser.add_argument("--max-distance", type=float, default=0.05, metavar="METRES",
                         help="inlier distance for fitness and RMSE (default 0.05)")
     parser.add_argument("--min-fitness", type=float, metavar="F", help="quality gate: least fitness (default 0.5)")
@@ -30,15 +34,25 @@ def run(args) -> int:
     import json
     import sys
 
+    import numpy as np
+
     from workface.cli._progress import ProgressBar
     from workface.core.atomic_files import staged_path
+    from workface.core.camera_io import read_cameras
     from workface.core.cloud_io import read_cloud, write_cloud
+    from workface.errors import WorkfaceError
     from workface.jobs.run import align_to_model
 
+    centres = None
+    if args.cameras is not None:
+        if not (args.auto and args.metric):
+            raise WorkfaceError("--cameras bounds an automatic registration of a metric cloud: add --auto --metric")
+        centres = np.array([camera.center_world for camera in read_cameras(args.cameras)])
     cloud = read_cloud(args.cloud)
     with ProgressBar("align") as progress:
         aligned, result = align_to_model(cloud, args.model, args.transform, args.auto, not args.metric,
-                                         args.max_distance, args.min_fitness, args.max_rmse, progress)
+                                         args.max_distance, args.min_fitness, args.max_rmse,
+                                         camera_centres=centres, progress=progress)
     write_cloud(args.output, aligned)
     with staged_path(args.output.with_suffix(".alignment.json")) as temporary:
         temporary.write_text(json.dumps(result.to_dict(), indent=1))

@@ -3,6 +3,7 @@
 import shutil
 from pathlib import Path
 
+from workface.cli.simulate import RENDER_PRESETS
 from workface.errors import WorkfaceError
 
 GRIDS = ("full", "simulation", "lighting", "physical", "occluded")
@@ -17,7 +18,9 @@ def add_parser(subparsers) -> None:
                         help="the CI grid: cmu_corner at 3 steps with the test preset; exits 1 on a mistaken step")
     parser.add_argument("--grid", choices=GRIDS, action="append",
                         help="rows to run; repeat for several (default: full)")
-    parser.add_argument("--preset", default="sim-2048", help="camera preset of the foundation rows (default: sim-2048)")
+    parser.add_argument("--preset", choices=RENDER_PRESETS, default="sim-2048", help="camera preset of the foundation rows (default: sim-2048)")
+    parser.add_argument("--physical-preset", choices=RENDER_PRESETS, default="zed2i",
+                        help="camera preset of the physical analogue's tripod sets (default: zed2i)")
     parser.add_argument("--subset", type=int, metavar="N",
                         help="run at most N cases of each setting, spread over its steps (the full grid takes hours)")
     parser.add_argument("--work", type=Path, default=Path("evaluation-work"),
@@ -33,9 +36,12 @@ def _cases(args):
 
     if args.quick:
         return grid.quick_grid()
-    choose = {"full": grid.full_grid, "simulation": grid.simulation_cases, "lighting": grid.lighting_cases,
-              "occluded": grid.occluded_cases, "physical": lambda preset: grid.physical_cases()}
-    cases = [case for name in args.grid or ["full"] for case in choose[name](args.preset)]
+    choose = {"full": lambda: grid.full_grid(args.preset, args.physical_preset),
+              "simulation": lambda: grid.simulation_cases(args.preset),
+              "lighting": lambda: grid.lighting_cases(args.preset),
+              "occluded": lambda: grid.occluded_cases(args.preset),
+              "physical": lambda: grid.physical_cases(args.physical_preset)}
+    cases = [case for name in args.grid or ["full"] for case in choose[name]()]
     if args.subset is not None:
         if args.subset < 1:
             raise WorkfaceError("--subset must be at least 1")

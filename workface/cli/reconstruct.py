@@ -24,6 +24,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--control-points", type=Path, metavar="JSON",
                         help='unknown poses: control points {"points": [{"world": [x, y, z], '
                              '"observations": {"img.png": [u, v]}}]} for the BIM frame')
+    parser.add_argument("--rig-config", type=Path, metavar="RIG_CONFIG.json",
+                        help="unknown poses from a calibrated camera rig (a stereo camera's baseline): COLMAP's rig "
+                             "config JSON, sensors by image name prefix; the model comes out in metres")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="ASBUILT.ply", help="output cloud (PLY)")
     parser.set_defaults(func=run)
 
@@ -46,13 +49,17 @@ def run(args) -> int:
         centres = {c.image_name: c.center_world for c in read_cameras(args.camera_centres)}
     with ProgressBar("reconstruct") as progress:
         result = run_reconstruction(args.photos, args.cameras, args.dense, args.quality, progress,
-                                    camera_centres=centres, control_points=args.control_points)
+                                    camera_centres=centres, control_points=args.control_points,
+                                    rig_config=args.rig_config)
         paths = write_reconstruction(result, args.output)
     stats = result.sparse.stats
     print(f"registered {len(stats.registered_images)} of {stats.num_images} images, {stats.num_points} sparse points, "
           f"mean reprojection error {stats.mean_reprojection_error:.2f} px, mean track length {stats.mean_track_length:.2f}")
     print(f"{len(result.cloud)} points ({args.dense}, {len(result.pairs)} pairs) -> {paths['cloud']}")
     print(f"sparse model -> {paths['sparse']}, cameras -> {paths['cameras']}")
-    if result.frame != "bim":
+    if result.frame != "bim" and result.metric:
+        print(f"note: the cloud is metric, in the SfM frame; run `workface align ASBUILT.ply MODEL.ifc --auto --metric "
+              f"--cameras {paths['cameras']}`", file=sys.stderr)
+    elif result.frame != "bim":
         print("note: the cloud is in the SfM frame; run `workface align ASBUILT.ply MODEL.ifc --auto`", file=sys.stderr)
     return 0

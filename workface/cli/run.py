@@ -12,6 +12,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument("model", type=Path, metavar="MODEL.ifc", help="the plan: elements tagged with plan steps")
     parser.add_argument("--photos", type=Path, required=True, metavar="PHOTO_DIR", help="folder of site photos")
     parser.add_argument("--cameras", type=Path, metavar="CAMERAS", help="known cameras with poses in the BIM frame")
+    parser.add_argument("--rig-config", type=Path, metavar="RIG_CONFIG.json",
+                        help="photos without poses from a calibrated camera rig (a stereo camera): COLMAP rig config")
     parser.add_argument("--dense", choices=("sgbm", "patchmatch", "none"), default="sgbm", help="dense method")
     parser.add_argument("--quality", choices=("low", "high"), default="low", help="reconstruction quality")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
@@ -26,7 +28,7 @@ def run(args) -> int:
     quiet_colmap_logging()
     with ProgressBar("run") as progress:
         result = run_pipeline(args.model, args.photos, args.output, args.cameras, args.dense, args.quality,
-                              progress=progress)
+                              progress=progress, rig_config=args.rig_config)
     alignment = result.alignment
     board = result.detection.board
     print(f"alignment ({alignment.method}): fitness {alignment.fitness:.3f}, RMSE {alignment.rmse * 1000:.1f} mm")

@@ -48,6 +48,7 @@ def run(args) -> int:
     from workface.addon.simulator import render_site
     from workface.cli._progress import ProgressBar
     from workface.core.rigs import read_rig, rig_preset, workface_bbox, write_rig
+    from workface.core.sensor_rig import RIG_CONFIG_NAME, write_rig_config
     from workface.errors import WorkfaceError
     from workface.ifc_tools.elements import load_elements
 
@@ -72,5 +73,8 @@ def run(args) -> int:
                               cache_dir=args.cache_dir, use_cache=not args.no_cache,
                               runtime="blender" if args.blender else None, elements=elements, progress=progress)
     write_rig(rig, out_dir / "rig.json")
+    sensor_config = rig.sensor_rig_config(args.preset)
+    if sensor_config is not None:
+        write_rig_config(sensor_config, out_dir / RIG_CONFIG_NAME)
     print(f"{len(cameras)} photos of {args.model.name} built through step {args.built_through} in {out_dir}")
     return 0

@@ -40,20 +40,23 @@ def work_face(elements: Sequence[PlannedElement], built_through: int) -> list[Pl
 
 def case_cameras(case: EvaluationCase, elements: Sequence[PlannedElement]) -> list[Camera]:
     """The cameras (intrinsics of ``case.preset``) that photograph ``case``."""
+    return case_rig(case, elements).cameras(case.preset)
+
+
+def case_rig(case: EvaluationCase, elements: Sequence[PlannedElement]) -> rigs.Rig:
+    """The rig that photographs ``case``: a tripod station of the stereo camera, or a group at the work face."""
     model_bbox = elements_bbox(elements)
     center = model_bbox.mean(axis=0)
     if case.rig == "tripod12":
         azimuth = np.radians(TRIPOD_AZIMUTHS[case.position % len(TRIPOD_AZIMUTHS)])
         direction = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
-        rig = rigs.tripod(center, direction, distance=TRIPOD_DISTANCE,
-                          base_height=model_bbox[1, 2] + 0.3, name=f"tripod12-{case.position}")
-        return rig.cameras(case.preset)
+        return rigs.tripod(center, direction, distance=TRIPOD_DISTANCE,
+                           base_height=model_bbox[1, 2] + 0.3, name=f"tripod12-{case.position}")
     focus = elements_bbox(work_face(elements, case.built_through))
     target = focus.mean(axis=0)
     direction = target - center
     direction[2] = 0.0
     if np.linalg.norm(direction) < 1e-6:
         direction = rigs.rig_preset("group4", model_bbox).viewpoints[0].eye - center
-    rig = rigs.group(target, direction, distance=GROUP_DISTANCE, height=focus[1, 2] + GROUP_RISE,
-                     name="workface-group4")
-    return rig.cameras(case.preset)
+    return rigs.group(target, direction, distance=GROUP_DISTANCE, height=focus[1, 2] + GROUP_RISE,
+                      name="workface-group4")

@@ -86,21 +86,23 @@ def lighting_cases(preset: str = "sim-2048") -> list[EvaluationCase]:
             for k in spread_steps(count, FOUNDATION_STEPS)]
 
 
-def physical_cases() -> list[EvaluationCase]:
+def physical_cases(preset: str = "zed2i") -> list[EvaluationCase]:
     """The physical experiment's analogue on ``cmu_corner`` with the ZED 2i and tripod sets.
+
+    ``preset`` is the ZED 2i's by default; ``test`` takes the same sets at 640 × 480.
 
     Steps 6 and 10 under each lighting at 4 positions about 90° apart, plus every step at one
     position in the afternoon (noon preset): the paper's 34 variations.
     """
     cases = [EvaluationCase(f"physical {lighting}", "cmu_corner", k, rig="tripod12", position=position,
-                            lighting=lighting, preset="zed2i")
+                            lighting=lighting, preset=preset)
              for lighting in ("morning", "noon", "evening")
              for k in (6, 10)
              for position in range(4)]
     # The every-step series is a capture session of its own (seed 1), so its steps 6 and 10
     # count apart from the station sets: 8 + 10 = the paper's 18 afternoon reconstructions.
     cases += [EvaluationCase("physical noon", "cmu_corner", k, rig="tripod12", position=0,
-                             lighting="noon", preset="zed2i", seed=1)
+                             lighting="noon", preset=preset, seed=1)
               for k in range(1, CMU_CORNER_STEPS + 1)]
     return cases
 
@@ -115,9 +117,10 @@ def occluded_cases(preset: str = "sim-2048") -> list[EvaluationCase]:
             for k in OCCLUDED_STEPS]
 
 
-def full_grid(preset: str = "sim-2048") -> list[EvaluationCase]:
+def full_grid(preset: str = "sim-2048", physical_preset: str = "zed2i") -> list[EvaluationCase]:
     """Every row of Table 2."""
-    return simulation_cases(preset) + lighting_cases(preset) + physical_cases() + occluded_cases(preset)
+    return (simulation_cases(preset) + lighting_cases(preset) + physical_cases(physical_preset)
+            + occluded_cases(preset))
 
 
 def quick_grid() -> list[EvaluationCase]:

@@ -38,7 +38,8 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     """
     from workface.addon.simulator import render_site
     from workface.core.detection import DetectionParameters
-    from workface.evaluation.capture import case_cameras
+    from workface.core.sensor_rig import RIG_CONFIG_NAME, write_rig_config
+    from workface.evaluation.capture import case_rig
     from workface.evaluation.scoring import score_case, score_failed
     from workface.ifc_tools.elements import load_elements
     from workface.jobs.detect import planned_elements, run_detection
@@ -50,8 +51,13 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     seconds = {}
 
     started = time.perf_counter()
-    photo_dir = render_site(model_path, case.built_through, case_cameras(case, elements), case_dir / "photos",
+    rig = case_rig(case, elements)
+    photo_dir = render_site(model_path, case.built_through, rig.cameras(case.preset), case_dir / "photos",
                             lighting=case.lighting, occluders=case.occluders, seed=case.seed, preset=case.preset)
+    # The stereo camera's factory calibration comes with its photos, as a ZED's does.
+    sensor_config = rig.sensor_rig_config(case.preset)
+    if sensor_config is not None:
+        write_rig_config(sensor_config, photo_dir / RIG_CONFIG_NAME)
     seconds["render"] = time.perf_counter() - started
 
     materials = {element.id: element.material for element in elements}
@@ -82,17 +88,21 @@ def _reconstruct_in_plan_frame(case: EvaluationCase, photo_dir: Path, elements, 
     """The case's ``ReconstructionResult`` in the plan's frame; raises WorkfaceError when that fails.
 
     A set with known poses is in the plan's frame by construction and is not put through the
-    quality gate, as the paper's detection was not: the row then measures detection alone.
+    quality gate, as the paper's detection was not: the row then measures detection alone. A
+    tripod set has no poses; its stereo camera's rig config makes it metric before registration.
     """
     from workface.core.planned import plan_bbox
+    from workface.core.sensor_rig import RIG_CONFIG_NAME
     from workface.jobs.reconstruct import run_reconstruction
     from workface.jobs.run import register_to_plan
 
     known_poses = case.rig != "tripod12"
     # The model's box bounds the stereo search, as in ``workface run``.
+    rig_config = photo_dir / RIG_CONFIG_NAME
     reconstruction = run_reconstruction(photo_dir, cameras=photo_dir / "cameras.json" if known_poses else None,
                                         dense="sgbm", quality="low" if known_poses else "high",
-                                        region=plan_bbox(elements))
+                                        region=plan_bbox(elements),
+                                        rig_config=rig_config if not known_poses and rig_config.is_file() else None)
     if reconstruction.frame == "bim":
         return reconstruction
     return register_to_plan(reconstruction, model_path)[0]

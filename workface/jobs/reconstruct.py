@@ -47,6 +47,9 @@ class ReconstructionResult:
         The sparse model, in the cloud's frame.
     frame : str
         ``"bim"`` when the cloud is in the BIM frame, ``"sfm"`` when it still needs aligning.
+    metric : bool
+        Whether the cloud is in metres: in the BIM frame, or from a calibrated rig (only a rigid
+        motion then separates it from the plan).
     pairs : list[tuple[str, str]]
         Image pairs matched densely.
     timings : dict[str, float]
@@ -57,11 +60,12 @@ class ReconstructionResult:
     cameras: list[Camera]
     sparse: object
     frame: str
+    metric: bool = True
     pairs: list[tuple[str, str]] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
 
     def summary(self) -> dict:
-        return {"frame": self.frame, "n_points": len(self.cloud), "sfm": self.sparse.stats.to_dict(),
+        return {"frame": self.frame, "metric": self.metric, "n_points": len(self.cloud), "sfm": self.sparse.stats.to_dict(),
                 "dense_pairs": [list(p) for p in self.pairs], "timings": self.timings}
 
 
@@ -86,6 +90,7 @@ def run_reconstruction(photo_dir: str | os.PathLike,
                        *, region: np.ndarray | None = None,
                        camera_centres: Mapping[str, np.ndarray] | None = None,
                        control_points: str | os.PathLike | None = None,
+                       rig_config: str | os.PathLike | None = None,
                        work_dir: str | os.PathLike | None = None) -> ReconstructionResult:
     """Reconstruct the photos in ``photo_dir``.
 
@@ -108,6 +113,9 @@ def run_reconstruction(photo_dir: str | os.PathLike,
     control_points : path-like, optional
         Unknown poses only: control points JSON (see :func:`workface.core.control_points.read_control_points`);
         the file is checked before any work.
+    rig_config : path-like, optional
+        Unknown poses only: COLMAP rig config of the camera rig that took the photos (a stereo
+        camera's baseline, :mod:`workface.core.sensor_rig`); the model then comes out in metres.
     work_dir : path-like, optional
         Folder for COLMAP's database and models; a temporary folder by default.
     """
@@ -124,15 +132,15 @@ def run_reconstruction(photo_dir: str | os.PathLike,
     if work_dir is None:
         with tempfile.TemporaryDirectory(prefix="workface-sfm-") as temporary:
             return _reconstruct(Path(photo_dir), cameras, dense, quality, progress, region, camera_centres,
-                                control_points, Path(temporary))
+                                control_points, rig_config, Path(temporary))
     work = Path(work_dir)
     work.mkdir(parents=True, exist_ok=True)
     return _reconstruct(Path(photo_dir), cameras, dense, quality, progress, region, camera_centres,
-                        control_points, work)
+                        control_points, rig_config, work)
 
 
 def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_centres, control_points,
-                 work: Path) -> ReconstructionResult:
+                 rig_config, work: Path) -> ReconstructionResult:
     from workface.core import sfm
     from workface.core.camera_io import read_cameras
 
@@ -147,13 +155,15 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
     if len(image_names) < 2:
         raise WorkfaceError(f"need at least 2 images to reconstruct, {photo_dir} has {len(image_names)}")
     control_points = _check_frame_options(known, camera_centres, control_points, image_names)
+    rig_configs = _read_rig_config(known, rig_config, image_names)
     report(progress, 0.0, f"checking {len(image_names)} images")
     sfm.check_images(photo_dir, image_names, known)
     timings["check_images"] = time.perf_counter() - started
 
     started = time.perf_counter()
     database = work / "database.db"
-    sfm.extract_and_match(photo_dir, image_names, database, known, quality, subrange(progress, 0.02, 0.3))
+    sfm.extract_and_match(photo_dir, image_names, database, known, quality, subrange(progress, 0.02, 0.3),
+                          rig_configs)
     timings["features_and_matching"] = time.perf_counter() - started
 
     started = time.perf_counter()
@@ -162,7 +172,8 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
         model = sfm.triangulate_known_poses(known, photo_dir, database, work / "sparse", sparse_progress)
         frame = "bim"
     else:
-        model = sfm.map_unknown_poses(len(image_names), photo_dir, database, work / "sparse", sparse_progress)
+        model = sfm.map_unknown_poses(len(image_names), photo_dir, database, work / "sparse", sparse_progress,
+                                      rig_configs)
         model, frame = _to_bim_frame(model, camera_centres, control_points)
     timings["sparse"] = time.perf_counter() - started
     if model.stats.num_points == 0:
@@ -191,7 +202,9 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
     if len(points) == 0:
         raise WorkfaceError("dense stereo produced no points (no image pair matched)")
     report(progress, 1.0, f"{len(points)} points")
-    return ReconstructionResult(PointCloud(points, colors, normals), model.cameras, model, frame, pairs, timings)
+    metric = frame == "bim" or rig_configs is not None
+    return ReconstructionResult(PointCloud(points, colors, normals), model.cameras, model, frame, metric, pairs,
+                                timings)
 
 
 def _check_frame_options(known, camera_centres, control_points, image_names: list[str]):
@@ -210,6 +223,19 @@ def _check_frame_options(known, camera_centres, control_points, image_names: lis
         raise WorkfaceError(f"{control_points}: control points observed in images not in the photo folder: "
                             f"{', '.join(absent)}")
     return points
+
+
+def _read_rig_config(known, rig_config, image_names: list[str]):
+    """The rig configs, read and matched to the images before the long work; None without a rig."""
+    from workface.core.sensor_rig import images_by_sensor, read_rig_config
+
+    if rig_config is None:
+        return None
+    if known is not None:
+        raise WorkfaceError("a rig config is for photos without poses; the cameras given have poses")
+    configs = read_rig_config(rig_config)
+    images_by_sensor(configs, image_names)
+    return configs
 
 
 def _to_bim_frame(model, camera_centres, control_points):
@@ -296,4 +322,4 @@ def apply_similarity(result: ReconstructionResult, transform: Similarity) -> Rec
     """The reconstruction moved into the BIM frame by ``transform``."""
     cloud = result.cloud.transformed(transform.matrix)
     return ReconstructionResult(cloud, [transform.apply_to_camera(c) for c in result.cameras],
-                                result.sparse.transformed(transform), "bim", result.pairs, result.timings)
+                                result.sparse.transformed(transform), "bim", True, result.pairs, result.timings)

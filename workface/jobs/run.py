@@ -40,6 +40,7 @@ def plan_surface(model) -> tuple[np.ndarray, np.ndarray]:
 def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Similarity | None = None,
                    automatic: bool = False, estimate_scale: bool = True, max_distance: float = 0.05,
                    min_fitness: float | None = None, max_rmse: float | None = None,
+                   camera_centres: np.ndarray | None = None,
                    progress: ProgressCallback | None = None) -> tuple[PointCloud, AlignmentResult]:
     """Bring ``cloud`` into the plan's frame and check the fit (the quality gate raises WorkfaceError).
 
@@ -54,6 +55,9 @@ def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Simi
         Register automatically (FPFH + RANSAC, then scaled point-to-plane ICP).
     estimate_scale : bool
         With ``automatic``: the cloud's scale is unknown (an SfM model without metric poses).
+    camera_centres : (k, 3) float64, optional
+        With ``automatic`` and a metric cloud: where its cameras stood, which bounds the
+        registration to what they could see (:func:`~workface.core.auto_alignment.align_automatically`).
     """
     from workface.core.alignment import MAX_RMSE, MIN_FITNESS, read_transform
 
@@ -63,7 +67,7 @@ def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Simi
     vertices, faces = plan_surface(model)
     if automatic:
         result = align_automatically(cloud.points, vertices, faces, estimate_scale=estimate_scale,
-                                     max_distance=max_distance, progress=progress)
+                                     max_distance=max_distance, camera_centres=camera_centres, progress=progress)
     else:
         given = transform if isinstance(transform, Similarity) or transform is None else read_transform(transform)
         result = verify_alignment(cloud.points, vertices, faces, given, "given" if given else "identity", max_distance)
@@ -77,23 +81,29 @@ def register_to_plan(reconstruction, model, progress: ProgressCallback | None = 
     """A ``ReconstructionResult`` moved into the plan's frame, and the ``AlignmentResult`` that moved it.
 
     In the plan's frame already (known cameras), the alignment is the verified identity; otherwise it
-    is automatic, and the cameras follow the cloud. The quality gate raises WorkfaceError.
+    is automatic (rigid when the cloud is metric), and the cameras follow the cloud. The quality gate
+    raises WorkfaceError.
     """
     from workface.jobs.reconstruct import apply_similarity
 
-    _, alignment = align_to_model(reconstruction.cloud, model, automatic=reconstruction.frame != "bim",
-                                  progress=progress)
+    automatic = reconstruction.frame != "bim"
+    centres = (np.array([camera.center_world for camera in reconstruction.cameras])
+               if automatic and reconstruction.metric else None)
+    _, alignment = align_to_model(reconstruction.cloud, model, automatic=automatic,
+                                  estimate_scale=not reconstruction.metric, camera_centres=centres, progress=progress)
     return apply_similarity(reconstruction, alignment.transform), alignment
 
 
 def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, out_dir: str | os.PathLike,
                  cameras: str | os.PathLike | None = None, dense: str = "sgbm", quality: str = "low",
-                 parameters=None, progress: ProgressCallback | None = None) -> RunResult:
+                 parameters=None, progress: ProgressCallback | None = None,
+                 rig_config: str | os.PathLike | None = None) -> RunResult:
     """Reconstruct the photos, align the cloud to the model, detect progress, write everything to ``out_dir``.
 
     ``out_dir`` receives ``asbuilt.ply`` (+ sparse model and cameras next to it), ``alignment.json``
     and the detection report. With known cameras the alignment is the verified identity; without,
-    it is automatic, and the cameras follow the cloud into the BIM frame.
+    it is automatic, and the cameras follow the cloud into the BIM frame. ``rig_config``: see
+    :func:`workface.jobs.reconstruct.run_reconstruction`.
     """
     import json
 
@@ -106,7 +116,7 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     out_dir = Path(out_dir)
     model = open_ifc(model_path)
     reconstruction = run_reconstruction(photo_dir, cameras, dense, quality, subrange(progress, 0.0, 0.6),
-                                        region=_model_box(model))
+                                        region=_model_box(model), rig_config=rig_config)
     reconstruction, alignment = register_to_plan(reconstruction, model, subrange(progress, 0.6, 0.7))
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = write_reconstruction(reconstruction, out_dir / "asbuilt.ply")

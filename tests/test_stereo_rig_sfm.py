@@ -1,0 +1,102 @@
+"""Photos from a stereo camera, without poses: SfM held to the rig's calibration comes out in metres,
+and is registered to the plan rigidly, as the paper's ZED 2i tripod sets needed."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from render_fixtures import CMU_CORNER_BUILT_THROUGH, photos_without_cameras
+from workface.cli import main
+from workface.core.alignment import Similarity, similarity_umeyama
+from workface.core.camera_io import read_cameras
+from workface.core.cloud_io import read_cloud
+from workface.ifc_tools.elements import load_elements
+from workface.core.sensor_rig import RIG_CONFIG_NAME
+
+
+@pytest.fixture(scope="module")
+def stereo_run(cmu_corner_stereo_photos, cmu_corner_ifc, tmp_path_factory):
+    """`workface run --rig-config` on the 12 stereo photos, their true cameras withheld; run once."""
+    photos = tmp_path_factory.mktemp("stereo_photos_only")
+    truth = photos_without_cameras(cmu_corner_stereo_photos, photos)
+    shutil.copy(cmu_corner_stereo_photos / RIG_CONFIG_NAME, photos / RIG_CONFIG_NAME)
+    out = tmp_path_factory.mktemp("stereo_run")
+    code = main(["run", str(cmu_corner_ifc), "--photos", str(photos), "--rig-config", str(photos / RIG_CONFIG_NAME),
+                 "-o", str(out)])
+    return code, out, truth
+
+
+def test_every_stereo_shot_registers(stereo_run):
+    code, out, _ = stereo_run
+    assert code == 0
+    summary = json.loads((out / "asbuilt_reconstruction.json").read_text())
+    assert summary["sfm"]["num_registered"] == 12
+
+
+def test_the_registration_lands_within_a_voxel_of_the_truth_or_of_its_turn_by_the_built_rows_symmetry(
+        stereo_run, cmu_corner_ifc):
+    # Built through step 3, cmu_corner is a straight row of three blocks: turned 180 degrees about
+    # its middle it is the same row, so the geometry fixes the pose only up to that turn, and
+    # either pose gives the same progress.
+    _, out, truth = stereo_run
+    true_centres = {c.image_name: c.center_world for c in truth}
+    cameras = read_cameras(out / "asbuilt_cameras.json")
+    registered = np.array([c.center_world for c in cameras])
+    true_from_registered = similarity_umeyama(registered, np.array([true_centres[c.image_name] for c in cameras]),
+                                              with_scale=False)
+    # The SfM cameras keep the rig's shape: one rigid motion takes them onto the true ones.
+    assert np.abs(true_from_registered.apply(registered) - [true_centres[c.image_name] for c in cameras]).max() < 0.002
+    built = [e for e in load_elements(cmu_corner_ifc) if e.has_geometry and e.step <= CMU_CORNER_BUILT_THROUGH]
+    low, high = np.min([e.bbox[0] for e in built], axis=0), np.max([e.bbox[1] for e in built], axis=0)
+    middle = np.array([(low[0] + high[0]) / 2, (low[1] + high[1]) / 2, 0.0])
+    turn = Similarity(1.0, np.diag([-1.0, -1.0, 1.0]), 2.0 * middle)
+    points = read_cloud(out / "asbuilt.ply").points
+    at_row = points[np.all((points > low - 0.05) & (points < high + 0.05), axis=1)]
+    truly_at = true_from_registered.apply(at_row)
+    straight = np.median(np.linalg.norm(truly_at - at_row, axis=1))
+    turned = np.median(np.linalg.norm(turn.apply(truly_at) - at_row, axis=1))
+    assert min(straight, turned) < 0.0254
+
+
+def test_the_stereo_set_gives_the_step_after_the_last_one_built(stereo_run):
+    _, out, _ = stereo_run
+    report = json.loads((out / "report.json").read_text())
+    assert report["current_step"] == CMU_CORNER_BUILT_THROUGH + 1
+
+
+def test_the_rig_fixes_the_scale_so_the_registration_is_rigid(stereo_run):
+    _, out, _ = stereo_run
+    alignment = json.loads((out / "alignment.json").read_text())
+    assert alignment["method"] == "automatic"
+    assert alignment["scale"] == pytest.approx(1.0, abs=1e-9)
+    assert alignment["fitness"] >= 0.5 and alignment["rmse"] <= 0.02
+
+
+def test_a_rig_config_is_refused_beside_known_poses(cmu_corner_stereo_photos, tmp_path, capsys):
+    out = tmp_path / "asbuilt.ply"
+    assert main(["reconstruct", str(cmu_corner_stereo_photos), "--cameras",
+                 str(cmu_corner_stereo_photos / "cameras.json"), "--rig-config",
+                 str(cmu_corner_stereo_photos / RIG_CONFIG_NAME), "-o", str(out)]) == 2
+    assert "rig config is for photos without poses" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_rig_config_whose_sensors_match_no_photo_is_refused_before_the_features(cmu_corner_photos, tmp_path, capsys):
+    (tmp_path / "rig_config.json").write_text(json.dumps([{"cameras": [
+        {"image_prefix": "left_", "ref_sensor": True},
+        {"image_prefix": "right_", "cam_from_rig_rotation": [1, 0, 0, 0], "cam_from_rig_translation": [-0.12, 0, 0]}]}]))
+    photos = tmp_path / "photos"
+    photos_without_cameras(cmu_corner_photos, photos.mkdir() or photos)
+    out = tmp_path / "asbuilt.ply"
+    assert main(["reconstruct", str(photos), "--rig-config", str(tmp_path / "rig_config.json"), "-o", str(out)]) == 2
+    assert "rig sensor prefix 'left_'" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_align_takes_cameras_only_for_a_metric_automatic_registration(cmu_corner_ifc, cmu_corner_photos, tmp_path,
+                                                                     capsys):
+    assert main(["align", str(tmp_path / "absent.ply"), str(cmu_corner_ifc), "--auto",
+                 "--cameras", str(cmu_corner_photos / "cameras.json"), "-o", str(tmp_path / "aligned.ply")]) == 2
+    assert "add --auto --metric" in capsys.readouterr().err
