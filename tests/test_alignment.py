@@ -150,7 +150,7 @@ def test_a_metric_cloud_reaching_the_horizon_is_registered_on_what_its_cameras_s
     result = align_automatically(perturbation.apply(cloud), vertices, faces, estimate_scale=False, seed=2,
                                  camera_centres=perturbation.apply(camera_centres))
     recovered = result.transform.compose(perturbation)
-    assert recovered.scale == 1.0
+    assert recovered.scale == pytest.approx(1.0, abs=1e-9)
     assert np.linalg.norm(recovered.apply(site_points) - site_points, axis=1).max() < 0.01
     assert recovered.rotation_angle_deg() < 0.5
 

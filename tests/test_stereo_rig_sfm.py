@@ -13,7 +13,7 @@ from workface.core.alignment import Similarity, similarity_umeyama
 from workface.core.camera_io import read_cameras
 from workface.core.cloud_io import read_cloud
 from workface.ifc_tools.elements import load_elements
-from workface.core.sensor_rig import RIG_CONFIG_NAME
+from workface.core.sensor_rig import RIG_CONFIG_NAME, read_rig_config
 
 
 @pytest.fixture(scope="module")
@@ -100,3 +100,14 @@ def test_align_takes_cameras_only_for_a_metric_automatic_registration(cmu_corner
     assert main(["align", str(tmp_path / "absent.ply"), str(cmu_corner_ifc), "--auto",
                  "--cameras", str(cmu_corner_photos / "cameras.json"), "-o", str(tmp_path / "aligned.ply")]) == 2
     assert "add --auto --metric" in capsys.readouterr().err
+
+
+def test_simulating_the_tripod_set_writes_the_stereo_cameras_rig_config(cmu_corner_ifc, cmu_corner_stereo_photos,
+                                                                       render_cache_dir, tmp_path):
+    out = tmp_path / "photos"
+    assert main(["simulate", str(cmu_corner_ifc), "--built-through", str(CMU_CORNER_BUILT_THROUGH),
+                 "--rig-preset", "tripod12", "--cache-dir", str(render_cache_dir), "-o", str(out)]) == 0
+    assert sorted(p.name for p in out.glob("*.png"))[:2] == ["left_00.png", "left_01.png"]
+    right = read_rig_config(out / RIG_CONFIG_NAME)[0].cameras[1]
+    assert right.image_prefix == "right_"
+    np.testing.assert_allclose(right.cam_from_rig.translation, [-0.12, 0.0, 0.0])
