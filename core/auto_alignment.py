@@ -120,8 +120,8 @@ def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estim
     """The best refined hypothesis for ``points`` and the ambiguity warnings (see :func:`align_automatically`).
 
     With ``camera_centres``, a hypothesis is scored against the plan faces whose front one of its
-    moved cameras sees: a pose that lays the cloud onto faces turned away from the cameras (a
-    partly built corner turned 180°, seen through the wall) scores only what it puts on the others.
+    moved cameras faces: a photographed point cannot lie on a face turned away from every camera,
+    so what a pose puts on such faces does not count for it.
     """
     target = surface_samples(vertices, faces)
     diagonal = float(np.linalg.norm(target.max(axis=0) - target.min(axis=0)))
@@ -340,7 +340,8 @@ def _scaled_point_to_plane(points: np.ndarray, target: np.ndarray, normals: np.n
 
 def _facing_samples(vertices: np.ndarray, faces: np.ndarray, camera_centres: np.ndarray,
                     density: float) -> np.ndarray:
-    """Surface samples ``(p, 3)``, ``density`` per m², of the faces whose outward side faces one of the ``(k, 3)`` cameras."""
+    """Surface samples ``(p, 3)``, ``density`` per m², of the faces whose outward side faces one of
+    the ``(k, 3)`` cameras."""
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
     normals = np.cross(b - a, c - a)
     towards = camera_centres[None, :, :] - ((a + b + c) / 3.0)[:, None, :]

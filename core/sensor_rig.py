@@ -13,10 +13,10 @@ COLMAP's 16° for a first pair), and comes out in metres. The file is COLMAP's
     ]}]
 
 Images belong to a sensor by name prefix, and images whose names agree after the prefix
-(``left_03.png``, ``right_03.png``) are one shot. Rotations are quaternions ``[w, x, y, z]``. pycolmap is imported only to read a config, so the
-simulator (in Blender) can write one without it.
+(``left_03.png``, ``right_03.png``) are one shot. Rotations are quaternions ``[w, x, y, z]``.
 A sensor may also give its intrinsics (``"camera_model_name": "PINHOLE", "camera_params": [fx, fy,
-cx, cy]``); they are then held fixed.
+cx, cy]``); they are then held fixed. pycolmap is imported only to read a config, so the simulator
+(in Blender) can write one without it.
 """
 
 import os

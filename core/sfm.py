@@ -198,7 +198,8 @@ def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Pa
 
 
 def _extraction_groups(cameras: list[Camera] | None, image_names: list[str],
-                       rig_configs: list[pycolmap.RigConfig] | None) -> list[tuple[pycolmap.ImageReaderOptions, list[str]]]:
+                       rig_configs: list[pycolmap.RigConfig] | None
+                       ) -> list[tuple[pycolmap.ImageReaderOptions, list[str]]]:
     """The image groups that each become one COLMAP camera, with the reader options that set it up."""
     if cameras is not None:
         return [(_reader(camera.model, camera.params), names)

@@ -18,7 +18,8 @@ def add_parser(subparsers) -> None:
                         help="the CI grid: cmu_corner at 3 steps with the test preset; exits 1 on a mistaken step")
     parser.add_argument("--grid", choices=GRIDS, action="append",
                         help="rows to run; repeat for several (default: full)")
-    parser.add_argument("--preset", choices=RENDER_PRESETS, default="sim-2048", help="camera preset of the foundation rows (default: sim-2048)")
+    parser.add_argument("--preset", choices=RENDER_PRESETS, default="sim-2048",
+                        help="camera preset of the foundation rows (default: sim-2048)")
     parser.add_argument("--physical-preset", choices=RENDER_PRESETS, default="zed2i",
                         help="camera preset of the physical analogue's tripod sets (default: zed2i)")
     parser.add_argument("--subset", type=int, metavar="N",

@@ -65,8 +65,9 @@ class ReconstructionResult:
     timings: dict[str, float] = field(default_factory=dict)
 
     def summary(self) -> dict:
-        return {"frame": self.frame, "metric": self.metric, "n_points": len(self.cloud), "sfm": self.sparse.stats.to_dict(),
-                "dense_pairs": [list(p) for p in self.pairs], "timings": self.timings}
+        return {"frame": self.frame, "metric": self.metric, "n_points": len(self.cloud),
+                "sfm": self.sparse.stats.to_dict(), "dense_pairs": [list(p) for p in self.pairs],
+                "timings": self.timings}
 
 
 def quiet_colmap_logging() -> None:
