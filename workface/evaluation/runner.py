@@ -56,8 +56,7 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
                             lighting=case.lighting, occluders=case.occluders, seed=case.seed, preset=case.preset)
     # The stereo camera's factory calibration comes with its photos, as a ZED's does.
     sensor_config = rig.sensor_rig_config(case.preset)
-    if sensor_config is not None:
-        write_rig_config(sensor_config, photo_dir / RIG_CONFIG_NAME)
+    rig_config = None if sensor_config is None else write_rig_config(sensor_config, photo_dir / RIG_CONFIG_NAME)
     seconds["render"] = time.perf_counter() - started
 
     materials = {element.id: element.material for element in elements}
@@ -66,7 +65,7 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
 
     started = time.perf_counter()
     try:
-        reconstruction = _reconstruct_in_plan_frame(case, photo_dir, elements, model_path)
+        reconstruction = _reconstruct_in_plan_frame(photo_dir, rig_config, elements, model_path)
     except WorkfaceError as error:
         reconstruction, record["failed"] = None, str(error)
     seconds["reconstruct"] = time.perf_counter() - started
@@ -84,25 +83,23 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     return record
 
 
-def _reconstruct_in_plan_frame(case: EvaluationCase, photo_dir: Path, elements, model_path: Path):
+def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, elements, model_path: Path):
     """The case's ``ReconstructionResult`` in the plan's frame; raises WorkfaceError when that fails.
 
     A set with known poses is in the plan's frame by construction and is not put through the
     quality gate, as the paper's detection was not: the row then measures detection alone. A
-    tripod set has no poses; its stereo camera's rig config makes it metric before registration.
+    stereo camera's set (the tripod sets, with their ``rig_config``) is reconstructed without
+    poses, as the ZED's photos would be; the rig makes it metric before registration.
     """
     from workface.core.planned import plan_bbox
-    from workface.core.sensor_rig import RIG_CONFIG_NAME
     from workface.jobs.reconstruct import run_reconstruction
     from workface.jobs.run import register_to_plan
 
-    known_poses = case.rig != "tripod12"
+    known_poses = rig_config is None
     # The model's box bounds the stereo search, as in ``workface run``.
-    rig_config = photo_dir / RIG_CONFIG_NAME
     reconstruction = run_reconstruction(photo_dir, cameras=photo_dir / "cameras.json" if known_poses else None,
                                         dense="sgbm", quality="low" if known_poses else "high",
-                                        region=plan_bbox(elements),
-                                        rig_config=rig_config if not known_poses and rig_config.is_file() else None)
+                                        region=plan_bbox(elements), rig_config=rig_config)
     if reconstruction.frame == "bim":
         return reconstruction
     return register_to_plan(reconstruction, model_path)[0]
