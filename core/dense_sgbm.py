@@ -2,8 +2,9 @@
 
 Each pair is rectified from its poses (:mod:`workface.core.rectification`), matched with
 ``cv2.StereoSGBM`` (block size 3: the small block keeps brick edges and joints sharp), and every
-valid disparity becomes a world point. :mod:`workface.core.depth_fusion` then keeps the points
-other pairs agree with.
+valid disparity becomes a world point, with a measure of how well-posed its match was (the
+texture along the epipolar line). :mod:`workface.core.depth_fusion` then keeps the points other
+pairs agree with, and the well-posed ones no other pair can check.
 """
 
 from dataclasses import dataclass
@@ -24,6 +25,8 @@ MIN_COMMON_POINTS = 20
 #: grazing angles (wall end faces, the back edge of a top) empty; the fusion's consistency check
 #: removes the extra mismatches that 5 lets through.
 UNIQUENESS_RATIO = 5
+#: Side (pixels) of the window over which :func:`epipolar_texture` averages.
+TEXTURE_WINDOW = 5
 
 
 @dataclass(frozen=True)
@@ -40,6 +43,8 @@ class PairCloud:
         RGB in [0, 1], from the left image.
     normals : (n, 3) float64
         Unit surface normals from the disparity map's neighbours, facing the left camera.
+    epipolar_texture : (n,) float64
+        :func:`epipolar_texture` at each point's pixel of the rectified left image.
     """
 
     left_index: int
@@ -47,6 +52,7 @@ class PairCloud:
     points: np.ndarray
     colors: np.ndarray
     normals: np.ndarray
+    epipolar_texture: np.ndarray
 
 
 def select_pairs(cameras: list[Camera], points_of_interest: np.ndarray, max_pairs_per_image: int = 3) -> list[tuple[int, int]]:
@@ -122,6 +128,27 @@ def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.nd
     return disparity
 
 
+def epipolar_texture(gray_rect: np.ndarray, window: int = TEXTURE_WINDOW) -> np.ndarray:
+    """Mean squared intensity gradient along the rows of a rectified image, per pixel.
+
+    Rows of a rectified image are epipolar lines, and a match is only well-posed where the
+    image changes along them. On an edge parallel to the baseline (the horizon, the top edge of
+    a course seen from the cameras' height) it is near zero and any disparity fits the costs.
+
+    Parameters
+    ----------
+    gray_rect : (height, width) uint8
+    window : int
+        Side of the square window the squared gradients are averaged over.
+
+    Returns
+    -------
+    (height, width) float32, in (grey levels per pixel)^2.
+    """
+    gradient = cv2.Sobel(gray_rect.astype(np.float32), cv2.CV_32F, 1, 0, ksize=3) / 8.0
+    return cv2.blur(gradient * gradient, (window, window))
+
+
 def _valid_mask(pair: RectifiedPair, side: str, erode: int) -> np.ndarray:
     """(height, width) bool: rectified pixels that come from inside the original image."""
     camera = pair.left if side == "left" else pair.right
@@ -194,8 +221,8 @@ def match_pair(pair: RectifiedPair, left_rgb: np.ndarray, right_rgb: np.ndarray,
     """
     left_rect = pair.rectify(left_rgb, "left")
     right_rect = pair.rectify(right_rgb, "right")
-    disparity = sgbm_disparity(pair, cv2.cvtColor(left_rect, cv2.COLOR_RGB2GRAY),
-                               cv2.cvtColor(right_rect, cv2.COLOR_RGB2GRAY), block_size)
+    left_gray = cv2.cvtColor(left_rect, cv2.COLOR_RGB2GRAY)
+    disparity = sgbm_disparity(pair, left_gray, cv2.cvtColor(right_rect, cv2.COLOR_RGB2GRAY), block_size)
     # Matches next to either canvas' empty border compare image content with black.
     disparity[~_valid_mask(pair, "left", block_size)] = np.nan
     right_valid = _valid_mask(pair, "right", block_size)
@@ -206,4 +233,5 @@ def match_pair(pair: RectifiedPair, left_rgb: np.ndarray, right_rgb: np.ndarray,
     disparity[rows[~inside_right], cols[~inside_right]] = np.nan
     points, normals, pixels = disparity_to_world(pair, disparity)
     colors = left_rect[pixels[:, 0], pixels[:, 1]].astype(np.float64) / 255.0
-    return PairCloud(left_index, right_index, points, colors, normals)
+    texture = epipolar_texture(left_gray)[pixels[:, 0], pixels[:, 1]].astype(np.float64)
+    return PairCloud(left_index, right_index, points, colors, normals, texture)

@@ -3,16 +3,24 @@
 Every pair's points are rendered into depth maps of the pair's two cameras (a z-buffer on a
 grid ``DEPTH_MAP_STRIDE`` times coarser than the image). A point of pair *a* counts as
 supported by pair *b* when, in one of *b*'s cameras, it projects onto a depth that agrees with
-its own within a relative tolerance. Points with too little support are dropped: this removes
-SGBM's mismatches, which different pairs do not repeat. Points that no other pair could have
-confirmed (the end faces of a wall that only the cameras on one side see) are dropped too:
-keeping them on their own pair's left-right check alone lifted coverage on cmu_corner from
-0.87 to 0.91, but on the foundation renders it also kept the phantom points that a pair
-matches above a course's tops against the far background, and unbuilt units reached P 0.9.
-Each kept point moves to the mean of its
-own and its supporters' estimates along the supporting camera's ray (pairs with different
-baselines err differently, so the mean is closer to the surface), and the kept points are
-averaged per small voxel.
+its own within a relative tolerance, and as seen through by *b* when a camera of *b* that faces
+the point's surface looks past it at a surface clearly farther away. Points seen through by
+more than one other pair are dropped: SGBM's mismatches in front of the surface, and its
+foreground fattening at silhouettes. Cameras that see the surface edge-on or from behind are
+not asked, since they put the point on the surface's silhouette, where a pixel of rounding
+lands on the background.
+
+Of the rest, a point is kept when another pair agrees with it, or when its own match was
+well-posed: the image changes along the epipolar line there
+(:func:`workface.core.dense_sgbm.epipolar_texture`). The second rule keeps the faces only two
+cameras see (a wall's end face, which no other pair can confirm) and still drops the phantoms
+that made a rule without it unusable: on the foundation renders a pair matches the horizon, at
+the cameras' height and so parallel to the baseline, at any depth within the search range, and
+those points lifted unbuilt units of the upper courses to P 0.9.
+
+Each kept point moves to the mean of its own and its supporters' estimates along the supporting
+camera's ray (pairs with different baselines err differently, so the mean is closer to the
+surface), and the kept points are averaged per small voxel.
 
 ``pycolmap.stereo_fusion`` would need COLMAP's dense workspace (undistorted images, depth *and*
 normal maps per image, patch-match configuration) and does not average across pairs; it is used
@@ -33,6 +41,13 @@ DEPTH_MAP_STRIDE = 1
 #: part of that; mismatches (background matched as foreground) miss by far more. 2 % keeps the
 #: unbuilt units of the foundation renders below P 0.11 where 4 % let some reach 0.19.
 RELATIVE_TOLERANCE = 0.02
+#: Below this cosine between a point's normal and the ray to a camera (73 degrees off the normal)
+#: the camera sees the point's surface edge-on or from behind and cannot see through it.
+MIN_FACING = 0.3
+#: Epipolar texture, (grey levels per pixel)^2, above which a point no other pair agrees with is
+#: kept on its own pair's match. The horizon of the foundation renders lies below it, and so does
+#: sensor noise of sigma = 4 grey levels (0.19 sigma^2 = 3 after the Sobel filter).
+MIN_EPIPOLAR_TEXTURE = 4.0
 #: Default merge voxel as a fraction of the median depth.
 MERGE_VOXEL_PER_DEPTH = 0.0013
 
@@ -83,9 +98,9 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
     -------
     For each cloud: ``support (n,) int`` (how many *other* pairs agree with each point within
     ``relative_tolerance`` of its depth), ``violations (n,) int`` (how many other pairs see
-    *through* it: a camera of theirs looks past the point at a surface clearly farther away,
-    which a real surface would have hidden), ``refined (n, 3) float64`` (each point averaged
-    with the agreeing estimates).
+    *through* it: a camera of theirs that faces the point's surface looks past the point at a
+    surface clearly farther away, which a real surface would have hidden), ``refined (n, 3)
+    float64`` (each point averaged with the agreeing estimates).
     """
     maps = {}
     for index, cloud in enumerate(clouds):
@@ -98,7 +113,7 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
         violations = np.zeros(len(cloud.points), dtype=np.int64)
         position_sum = cloud.points.copy()
         estimates = np.ones(len(cloud.points))
-        projections = {}
+        projections, facing = {}, {}
         for other_index, other in enumerate(clouds):
             if other_index == index:
                 continue
@@ -107,6 +122,7 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
             for camera_index in (other.left_index, other.right_index):
                 if camera_index not in projections:
                     projections[camera_index] = _projection(cameras[camera_index], cloud.points, stride)
+                    facing[camera_index] = faces_camera(cloud.points, cloud.normals, cameras[camera_index])
                 inside, rows, cols, depth = projections[camera_index]
                 reference = maps[other_index, camera_index][rows, cols]
                 close = np.abs(reference - depth) <= relative_tolerance * depth
@@ -116,8 +132,8 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
                 position_sum[where] += centre + (cloud.points[where] - centre) * (reference[close] / depth[close])[:, None]
                 estimates[where] += 1
                 agrees[where] = True
-                beyond = np.isfinite(reference) & (reference > (1.0 + relative_tolerance) * depth)
-                sees_through[np.flatnonzero(inside)[beyond]] = True
+                beyond = np.flatnonzero(inside)[np.isfinite(reference) & (reference > (1.0 + relative_tolerance) * depth)]
+                sees_through[beyond[facing[camera_index][beyond]]] = True
             support += agrees
             violations += sees_through & ~agrees
         results.append((support, violations, position_sum / estimates[:, None]))
@@ -125,11 +141,19 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
     return results
 
 
+def faces_camera(points: np.ndarray, normals: np.ndarray, camera: Camera, min_facing: float = MIN_FACING) -> np.ndarray:
+    """``(n,) bool``: the surface at ``(n, 3)`` points with ``(n, 3)`` unit normals faces ``camera``."""
+    to_camera = camera.center_world - points
+    cosine = np.einsum("ij,ij->i", normals, to_camera) / np.maximum(np.linalg.norm(to_camera, axis=1), 1e-12)
+    return cosine >= min_facing
+
+
 def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support: int = 1, max_violations: int = 1,
+                     min_texture: float = MIN_EPIPOLAR_TEXTURE,
                      relative_tolerance: float = RELATIVE_TOLERANCE, stride: int = DEPTH_MAP_STRIDE,
                      merge_voxel: float | None = None,
                      progress: ProgressCallback | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Keep the points at least ``min_support`` other pairs agree with, refined and merged per voxel.
+    """Keep the points other pairs agree with or whose match was well-posed; refine and merge them per voxel.
 
     Parameters
     ----------
@@ -141,6 +165,9 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
     max_violations : int
         Other pairs that may see through a point (SGBM's foreground fattening at silhouettes
         puts points where other views see the background).
+    min_texture : float
+        Epipolar texture (:attr:`PairCloud.epipolar_texture`) above which a point is kept
+        without support.
     relative_tolerance : float
         Depth agreement, as a fraction of the depth.
     stride : int
@@ -160,7 +187,8 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
     checked = consistent_points(clouds, cameras, relative_tolerance, stride, progress)
     points, colors, normals = [], [], []
     for cloud, (support, violations, refined) in zip(clouds, checked):
-        keep = (support >= min_support) & (violations <= max_violations)
+        well_posed = cloud.epipolar_texture >= min_texture
+        keep = (violations <= max_violations) & ((support >= min_support) | well_posed)
         points.append(refined[keep])
         colors.append(cloud.colors[keep])
         normals.append(cloud.normals[keep])

@@ -3,7 +3,7 @@
 Measured the way the issue's probe measured it: 1-inch voxels of the placed elements that two
 cameras see (from the renders' depth and object-index passes), the fraction of them the dense
 cloud occupies, the cloud's median distance to the true element meshes, and the share of
-occupied voxels that hold no true surface.
+occupied voxels that hold no true surface (or none within a voxel).
 """
 
 from pathlib import Path
@@ -14,14 +14,16 @@ import pytest
 from workface.core.alignment import mesh_distances
 from workface.core.camera import Camera, cam_from_world_look_at
 from workface.core.camera_io import read_cameras
-from workface.core.dense_sgbm import disparity_to_world, select_pairs
-from workface.core.depth_fusion import voxel_average
+from workface.core.dense_sgbm import PairCloud, disparity_to_world, select_pairs
+from workface.core.depth_fusion import MIN_EPIPOLAR_TEXTURE, fuse_pair_clouds, voxel_average
 from workface.core.rectification import rectify_pair
-from workface.core.voxel_grid import pack_cells
+from workface.core.voxel_grid import pack_cells, unpack_keys
 
 VOXEL = 0.0254
 #: A voxel counts as seen by a camera when at least this many of its pixels land in it.
 MIN_PIXELS_PER_VOXEL = 3
+#: A voxel and its 26 neighbours, as cell offsets.
+NEIGHBOURHOOD = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
 
 
 @pytest.fixture(scope="session")
@@ -71,7 +73,9 @@ def voxel_keys(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
 
 def dense_quality(points: np.ndarray, photos: Path, cameras: list[Camera], vertices: np.ndarray,
                   faces: np.ndarray) -> dict:
-    """Coverage of the placed elements' visible voxels, median error (m) and false occupied share.
+    """Coverage of the placed elements' visible voxels, median error (m), false and stray occupied shares.
+
+    A false occupied voxel holds no true surface; a stray one has none within one voxel either.
 
     ``coverage_seen_by_3`` is the coverage of the voxels that at least three cameras see: there
     a pair's points can be confirmed by another pair; where only two cameras see, they cannot.
@@ -89,11 +93,13 @@ def dense_quality(points: np.ndarray, photos: Path, cameras: list[Camera], verti
     inside = np.all((points >= box[0]) & (points <= box[1]), axis=1)
     occupied = np.unique(voxel_keys(points[inside], origin))
     surface = np.unique(np.concatenate([voxel_keys(true_surface_points(photos, c, False), origin) for c in cameras]))
+    near_surface = np.unique(np.concatenate([pack_cells(unpack_keys(surface) + offset) for offset in NEIGHBOURHOOD]))
     return {
         "coverage": len(np.intersect1d(visible, occupied)) / len(visible),
         "coverage_seen_by_3": len(np.intersect1d(seen_by_3, occupied)) / len(seen_by_3),
         "median_error": float(np.median(mesh_distances(points[inside], vertices, faces))),
         "false_occupied": len(np.setdiff1d(occupied, surface)) / len(occupied),
+        "stray_occupied": len(np.setdiff1d(occupied, near_surface)) / len(occupied),
         "n_visible": len(visible),
     }
 
@@ -110,29 +116,24 @@ def cmu_dense_quality(cmu_known_poses, cmu_corner_photos, cmu_corner_ifc) -> dic
 def test_known_pose_dense_cloud_lies_within_5_mm_of_the_placed_elements(cmu_dense_quality):
     # Measured 2.3 mm.
     assert cmu_dense_quality["median_error"] < 0.005
-    # Measured 0.19-0.21 (mostly voxels next to true ones: the blocks' 7.625-inch tops sit 3 mm from a voxel
-    # wall, and SGBM's depths on the tops run 1-5 mm low, differently per pair).
-    assert cmu_dense_quality["false_occupied"] < 0.25
+    # Measured 0.23-0.24 (0.19-0.21 before the well-posed points without support were kept): mostly voxels next to
+    # true ones, since the blocks' 7.625-inch tops sit 3 mm from a voxel wall and SGBM's depths on the tops run
+    # 1-5 mm low, differently per pair.
+    assert cmu_dense_quality["false_occupied"] < 0.27
+    # Measured 0.011 (0 before): occupied voxels with no true surface in them or in any of their 26 neighbours.
+    assert cmu_dense_quality["stray_occupied"] < 0.02
 
 
-def test_known_pose_dense_cloud_covers_most_visible_voxels(cmu_dense_quality):
-    # Measured 0.86-0.87 on the 640 x 480 test renders (0.82 before border pixels were kept and the depth
-    # tolerance went from 0.4 % to 2 %); the unfused pair clouds together reach 0.94.
-    assert cmu_dense_quality["coverage"] >= 0.84
+def test_known_pose_dense_cloud_covers_90_percent_of_visible_voxels(cmu_dense_quality):
+    # Measured 0.908-0.914 on the 640 x 480 test renders (0.86-0.87 while points no other pair agreed with were
+    # dropped; 0.82 before border pixels were kept and the depth tolerance went from 0.4 % to 2 %).
+    assert cmu_dense_quality["coverage"] >= 0.90
 
 
 def test_known_pose_dense_cloud_covers_the_voxels_three_cameras_see(cmu_dense_quality):
-    # Measured 0.94. Most of the misses are voxels only two cameras see (0.38 of them are covered):
-    # a wall's end face, 17 pixels per voxel in one view and 5 in the other, which SGBM's
-    # fronto-parallel blocks do not match, and which no second pair can confirm.
-    assert cmu_dense_quality["coverage_seen_by_3"] >= 0.92
-
-
-@pytest.mark.xfail(strict=True, reason="issue 7 asks >= 90 % coverage; the fusion reaches 0.87 on the 640 x 480 "
-                                       "cmu_corner renders. Keeping the points only their own pair can see gives "
-                                       "0.91 but lets phantom points make unbuilt units look built (see the README)")
-def test_known_pose_dense_cloud_covers_90_percent_of_visible_voxels(cmu_dense_quality):
-    assert cmu_dense_quality["coverage"] >= 0.90
+    # Measured 0.955. Most of the misses are voxels only two cameras see: a wall's end face, 17 pixels per voxel
+    # in one view and 5 in the other, which SGBM's fronto-parallel blocks match only in part.
+    assert cmu_dense_quality["coverage_seen_by_3"] >= 0.94
 
 
 def test_dense_cloud_beats_the_sparse_points_on_coverage(cmu_dense_quality, cmu_known_poses, cmu_corner_photos,
@@ -194,6 +195,49 @@ def test_pairs_skip_cameras_looking_apart():
     pairs = select_pairs(cameras, scene)
     assert (0, 1) in pairs
     assert (0, 2) not in pairs and (1, 2) not in pairs
+
+
+def wall_camera(name: str, eye_x: float, eye_y: float) -> Camera:
+    """A 640 x 480 camera at (eye_x, eye_y, 1) looking at the wall's centre (0, 0, 1)."""
+    return Camera(name, "PINHOLE", 640, 480, [500, 500, 320, 240],
+                  *cam_from_world_look_at(np.array([eye_x, eye_y, 1.0]), np.array([0.0, 0.0, 1.0])))
+
+
+def plane_pair_cloud(left_index: int, right_index: int, y: float, x_range: tuple[float, float], normal_y: float,
+                     z_range: tuple[float, float] = (0.8, 1.2), spacing: float = 0.01,
+                     texture: float = 10.0) -> PairCloud:
+    """A pair's points on a grid of the plane at ``y`` (x in ``x_range``, z in ``z_range``)."""
+    xs, zs = np.meshgrid(np.arange(*x_range, spacing), np.arange(*z_range, spacing))
+    points = np.column_stack([xs.ravel(), np.full(xs.size, y), zs.ravel()])
+    normals = np.tile([0.0, normal_y, 0.0], (len(points), 1))
+    return PairCloud(left_index, right_index, points, np.full_like(points, 0.5), normals, np.full(len(points), texture))
+
+
+def test_a_point_no_other_pair_confirms_is_kept_only_where_its_match_was_well_posed():
+    cameras = [wall_camera(f"{i}.png", x, -3.0) for i, x in enumerate((-0.3, 0.3, -0.9, 0.9))]
+    alone = plane_pair_cloud(0, 1, 0.0, (-0.5, 0.5), -1.0)
+    alone = PairCloud(alone.left_index, alone.right_index, alone.points, alone.colors, alone.normals,
+                      np.where(alone.points[:, 0] < 0, MIN_EPIPOLAR_TEXTURE + 1.0, MIN_EPIPOLAR_TEXTURE - 1.0))
+    # The other pair reconstructed a patch 10 m to the side: it neither confirms nor contradicts.
+    elsewhere = plane_pair_cloud(2, 3, 0.0, (10.0, 10.5), -1.0)
+    points, _, _ = fuse_pair_clouds([alone, elsewhere], cameras, merge_voxel=1e-4)
+    kept = points[points[:, 0] < 5.0]
+    assert len(kept) == np.count_nonzero(alone.points[:, 0] < 0)
+    assert np.all(kept[:, 0] < 0)
+
+
+def test_only_cameras_facing_a_surface_can_see_through_it():
+    front = [wall_camera(f"{i}.png", x, -3.0) for i, x in enumerate((-0.3, 0.3, -0.9, 0.9))]
+    behind = [wall_camera(f"{i}.png", x, 3.0) for i, x in enumerate((-0.9, 0.9), start=2)]
+    wall = plane_pair_cloud(0, 1, 0.0, (-0.5, 0.5), -1.0)
+    # From behind the wall, its cameras see a surface 1 m in front of it: they look at the wall's back.
+    seen_from_behind = plane_pair_cloud(2, 3, -1.0, (-1.5, 1.5), 1.0, (0.5, 1.5), 0.004)
+    points, _, _ = fuse_pair_clouds([wall, seen_from_behind], front[:2] + behind, max_violations=0, merge_voxel=1e-4)
+    assert np.count_nonzero(np.abs(points[:, 1]) < 1e-9) == len(wall.points)
+    # Cameras in front of the wall that look past it at a surface 1 m behind it: the wall was not there.
+    seen_past = plane_pair_cloud(2, 3, 1.0, (-1.5, 1.5), -1.0, (0.5, 1.5), 0.004)
+    points, _, _ = fuse_pair_clouds([wall, seen_past], front, max_violations=0, merge_voxel=1e-4)
+    assert np.count_nonzero(np.abs(points[:, 1]) < 1e-9) == 0
 
 
 def test_voxel_average_merges_points_of_one_cell():
