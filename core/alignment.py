@@ -131,6 +131,10 @@ class AlignmentResult:
         Inlier distance the fitness was measured with, metres.
     warnings : tuple of str
         Doubts about the result, e.g. another pose fitting almost as well.
+    alternatives : tuple of Similarity
+        Automatic alignment only: clearly different poses that fit the plan's surface nearly as
+        well, best first, for a choice on other grounds (the plan order, see
+        :func:`workface.jobs.run.register_to_plan`).
     """
 
     transform: Similarity
@@ -139,11 +143,13 @@ class AlignmentResult:
     method: str
     max_distance: float
     warnings: tuple[str, ...] = ()
+    alternatives: tuple[Similarity, ...] = ()
 
     def to_dict(self) -> dict:
         return {"method": self.method, "fitness": self.fitness, "rmse": self.rmse,
                 "max_distance": self.max_distance, "scale": self.transform.scale,
-                "matrix": self.transform.matrix.tolist(), "warnings": list(self.warnings)}
+                "matrix": self.transform.matrix.tolist(), "warnings": list(self.warnings),
+                "alternatives": [alternative.matrix.tolist() for alternative in self.alternatives]}
 
 
 def similarity_umeyama(source: np.ndarray, target: np.ndarray, with_scale: bool = True) -> Similarity:

@@ -41,6 +41,12 @@ SHIFT_REACH = 3.0
 SHIFT_SAMPLES = 20_000
 #: Point-to-plane fits use at most this many points.
 FIT_SAMPLES = 50_000
+#: Hypotheses scoring at least this fraction of the best are offered as alternatives. Low on
+#: purpose: on a tripod set of cmu_corner built through step 6, the pose within 4 cm of the truth
+#: scored 0.31 of a pose 3.9 m away that laid the built L onto the plan's other arm.
+ALTERNATIVE_SCORE_RATIO = 0.2
+#: Poses this many degrees apart (or a voxel apart) are distinct alternatives.
+DISTINCT_ANGLE_DEG = 10.0
 
 
 def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
@@ -97,13 +103,13 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         registered, where = points[within_reach(points, camera_centres, VISIBILITY_DISTANCE)], " near the cameras"
     if len(registered) < 100:
         raise WorkfaceError(f"the as-built cloud has only {len(registered)} points{where}; too few to align")
-    transform, warnings = _register(registered, vertices, faces, estimate_scale, voxel_size, seed, camera_centres,
-                                    progress)
+    voxel_size = voxel_size or float(np.linalg.norm(np.ptp(vertices[np.unique(faces)], axis=0))) / 40.0
+    ranked = _register(registered, vertices, faces, estimate_scale, voxel_size, seed, camera_centres, progress)
     report(progress, 0.97, "alignment: measuring fit")
-    result = verify_alignment(points, vertices, faces, transform, "automatic", max_distance)
+    result = verify_alignment(points, vertices, faces, ranked[0][0], "automatic", max_distance)
     report(progress, 1.0, "alignment: done")
     return AlignmentResult(result.transform, result.fitness, result.rmse, result.method, result.max_distance,
-                           warnings)
+                           _ambiguity_warnings(ranked), _alternatives(ranked, registered, voxel_size))
 
 
 def within_reach(points: np.ndarray, camera_centres: np.ndarray, reach: float) -> np.ndarray:
@@ -115,17 +121,15 @@ def within_reach(points: np.ndarray, camera_centres: np.ndarray, reach: float) -
 
 
 def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estimate_scale: bool,
-              voxel_size: float | None, seed: int, camera_centres: np.ndarray | None,
-              progress: ProgressCallback | None) -> tuple[Similarity, tuple[str, ...]]:
-    """The best refined hypothesis for ``points`` and the ambiguity warnings (see :func:`align_automatically`).
+              voxel_size: float, seed: int, camera_centres: np.ndarray | None,
+              progress: ProgressCallback | None) -> list[tuple[Similarity, float]]:
+    """The refined hypotheses for ``points`` with their scores, best first (see :func:`align_automatically`).
 
     With ``camera_centres``, a hypothesis is scored against the plan faces whose front one of its
     moved cameras faces: a photographed point cannot lie on a face turned away from every camera,
     so what a pose puts on such faces does not count for it.
     """
     target = surface_samples(vertices, faces)
-    diagonal = float(np.linalg.norm(target.max(axis=0) - target.min(axis=0)))
-    voxel_size = voxel_size or diagonal / 40.0
     report(progress, 0.02, "alignment: levelled search")
     hypotheses = _levelled_hypotheses(points, vertices, faces, target, voxel_size, estimate_scale, seed,
                                       subrange(progress, 0.02, 0.5))
@@ -157,8 +161,7 @@ def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estim
         refined[index] = _slid_refinement(points, target, initial, refined[index], voxel_size, estimate_scale,
                                           ground_targets[ground])
         scores[index] = score(refined[index])
-    order = np.argsort(scores)[::-1]
-    return refined[order[0]], _ambiguity_warnings(refined, scores, order)
+    return [(refined[index], scores[index]) for index in np.argsort(scores)[::-1]]
 
 
 def _fpfh_hypothesis(points: np.ndarray, target: np.ndarray, voxel_size: float, estimate_scale: bool,
@@ -388,17 +391,36 @@ def _hypothesis_score(moved: np.ndarray, target: np.ndarray, voxel_size: float,
     return float(np.isfinite(covered).sum() / len(target)) * precision ** 2
 
 
-def _ambiguity_warnings(refined: list[Similarity], scores: list[float], order: np.ndarray) -> tuple[str, ...]:
+def _ambiguity_warnings(ranked: list[tuple[Similarity, float]]) -> tuple[str, ...]:
     """A warning when a clearly different pose scores nearly as well as the chosen one."""
-    best = refined[order[0]]
-    for index in order[1:]:
-        if scores[index] < 0.9 * scores[order[0]]:
+    best, best_score = ranked[0]
+    for transform, score in ranked[1:]:
+        if score < 0.9 * best_score:
             break
-        angle = refined[index].compose(best.inverse()).rotation_angle_deg()
-        if angle > 10.0:
+        angle = transform.compose(best.inverse()).rotation_angle_deg()
+        if angle > DISTINCT_ANGLE_DEG:
             return (f"the plan's built part looks symmetric: a pose {angle:.0f} degrees away fits almost as well "
-                    f"(score {scores[index] / scores[order[0]]:.2f} of the best); check the cameras or give --transform",)
+                    f"(score {score / best_score:.2f} of the best); check the cameras or give --transform",)
     return ()
+
+
+def _alternatives(ranked: list[tuple[Similarity, float]], points: np.ndarray, voxel_size: float) -> tuple[Similarity, ...]:
+    """The poses after the best that score at least :data:`ALTERNATIVE_SCORE_RATIO` of it and differ from the ones before.
+
+    Two poses differ when one turns the cloud more than :data:`DISTINCT_ANGLE_DEG` from the
+    other or moves its centroid more than ``voxel_size``.
+    """
+    best_score = ranked[0][1]
+    centroid = np.mean(points, axis=0)
+    kept = [ranked[0][0]]
+    for transform, score in ranked[1:]:
+        if best_score <= 0 or score < ALTERNATIVE_SCORE_RATIO * best_score:
+            break
+        if all(transform.compose(other.inverse()).rotation_angle_deg() > DISTINCT_ANGLE_DEG
+               or np.linalg.norm(transform.apply(centroid[None])[0] - other.apply(centroid[None])[0]) > voxel_size
+               for other in kept):
+            kept.append(transform)
+    return tuple(kept[1:])
 
 
 def _levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, target: np.ndarray,

@@ -12,7 +12,10 @@ lands on the background.
 
 Of the rest, a point is kept when another pair agrees with it, or when its own match was
 well-posed: the image changes along the epipolar line there
-(:func:`workface.core.dense_sgbm.epipolar_texture`). The second rule keeps the faces only two
+(:func:`workface.core.dense_sgbm.epipolar_texture`), and the pair's rays meet at the point at
+an angle wide enough for a depth to need no averaging (a stereo camera's 12 cm baseline at 3 m
+meets at 2.3 degrees, where a quarter pixel of disparity is centimetres of depth; left alone,
+such points put the registration of tripod sets over the 2 cm RMSE gate). The second rule keeps the faces only two
 cameras see (a wall's end face, which no other pair can confirm) and still drops the phantoms
 that made a rule without it unusable: on the foundation renders a pair matches the horizon, at
 the cameras' height and so parallel to the baseline, at any depth within the search range, and
@@ -48,6 +51,8 @@ MIN_FACING = 0.3
 #: kept on its own pair's match. The horizon of the foundation renders lies below it, and so does
 #: sensor noise of sigma = 4 grey levels (0.19 sigma^2 = 3 after the Sobel filter).
 MIN_EPIPOLAR_TEXTURE = 4.0
+#: Narrowest angle (degrees) between a pair's two rays at a point that is kept without support.
+MIN_UNSUPPORTED_ANGLE = 6.0
 #: Default merge voxel as a fraction of the median depth.
 MERGE_VOXEL_PER_DEPTH = 0.0013
 
@@ -148,6 +153,15 @@ def faces_camera(points: np.ndarray, normals: np.ndarray, camera: Camera, min_fa
     return cosine >= min_facing
 
 
+def triangulation_angle(cloud: PairCloud, cameras: list[Camera]) -> np.ndarray:
+    """``(n,) float64`` angle (radians) between the rays of the pair's two cameras at each point."""
+    to_left = cameras[cloud.left_index].center_world - cloud.points
+    to_right = cameras[cloud.right_index].center_world - cloud.points
+    cosine = np.einsum("ij,ij->i", to_left, to_right) / np.maximum(
+        np.linalg.norm(to_left, axis=1) * np.linalg.norm(to_right, axis=1), 1e-12)
+    return np.arccos(np.clip(cosine, -1.0, 1.0))
+
+
 def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support: int = 1, max_violations: int = 1,
                      min_texture: float = MIN_EPIPOLAR_TEXTURE,
                      relative_tolerance: float = RELATIVE_TOLERANCE, stride: int = DEPTH_MAP_STRIDE,
@@ -167,7 +181,7 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
         puts points where other views see the background).
     min_texture : float
         Epipolar texture (:attr:`PairCloud.epipolar_texture`) above which a point is kept
-        without support.
+        without support (where its pair's rays meet at :data:`MIN_UNSUPPORTED_ANGLE` or more).
     relative_tolerance : float
         Depth agreement, as a fraction of the depth.
     stride : int
@@ -187,7 +201,8 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
     checked = consistent_points(clouds, cameras, relative_tolerance, stride, progress)
     points, colors, normals = [], [], []
     for cloud, (support, violations, refined) in zip(clouds, checked):
-        well_posed = cloud.epipolar_texture >= min_texture
+        well_posed = ((cloud.epipolar_texture >= min_texture)
+                      & (triangulation_angle(cloud, cameras) >= np.radians(MIN_UNSUPPORTED_ANGLE)))
         keep = (violations <= max_violations) & ((support >= min_support) | well_posed)
         points.append(refined[keep])
         colors.append(cloud.colors[keep])

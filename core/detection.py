@@ -29,7 +29,8 @@ import numpy as np
 
 from workface.core.camera import Camera
 from workface.core.occlusion import MIN_VIEWS, covered_pixel_ids, unplanned_occlusion_masks
-from workface.core.plan_traversal import complete_columns, detected, element_probability, traverse_plan
+from workface.core.plan_traversal import (complete_columns, detected, element_probability, own_step_probability,
+                                          prefix_agreement, traverse_plan)
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report
 from workface.core.surface_sampling import sample_meshes
@@ -184,6 +185,19 @@ class ProgressBoard:
     parameters: DetectionParameters
     excluded_ids: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def element_columns(self) -> np.ndarray:
+        """``(E,) int64`` step column of each element."""
+        return np.searchsorted(self.steps, self.element_steps)
+
+    def own_step_probability(self) -> np.ndarray:
+        """``(E,) float64``: each element's P at its own step, NaN where it was not visible then."""
+        return own_step_probability(self.element_columns, self.probability)
+
+    def prefix_agreement(self) -> int:
+        """:func:`~workface.core.plan_traversal.prefix_agreement` of this board."""
+        return prefix_agreement(self.element_columns, self.probability, self.parameters.threshold)
 
     def column_of_step(self, k: int) -> int:
         """Column of the board evaluating plan step ``k``: the last plan step ``<= k``, -1 if none."""

@@ -44,6 +44,38 @@ def detected(probability: np.ndarray, threshold: float) -> np.ndarray:
         return np.nan_to_num(probability, nan=-np.inf) > threshold
 
 
+def own_step_probability(element_column: np.ndarray, probability: np.ndarray) -> np.ndarray:
+    """``(E,) float64``: each element's P evaluated at its own step column (the board's diagonal)."""
+    return probability[np.arange(len(element_column)), element_column]
+
+
+def prefix_agreement(element_column: np.ndarray, probability: np.ndarray, threshold: float) -> int:
+    """How many visible elements the best-fitting built prefix of the plan explains, net of those it contradicts.
+
+    A linear plan is built in order: for the true state, the detected elements are those of the
+    steps up to some column and no others. For each candidate last column j this counts the
+    detected elements of columns <= j, minus the visible but undetected ones there (holes), minus
+    the detected ones after j (built out of order); the best j's count is returned. A cloud
+    registered onto the wrong part of a symmetric plan leaves holes and out-of-order detections,
+    so the count tells such poses apart where the geometry cannot.
+
+    Parameters
+    ----------
+    element_column : (E,) int64
+    probability : (E, K) float64
+    threshold : float
+    """
+    diagonal = own_step_probability(element_column, probability)
+    visible = ~np.isnan(diagonal)
+    found = detected(diagonal, threshold)
+    n_columns = probability.shape[1]
+    found_by_column = np.bincount(element_column[found], minlength=n_columns)
+    missed_by_column = np.bincount(element_column[visible & ~found], minlength=n_columns)
+    explained = np.concatenate([[0], np.cumsum(found_by_column - missed_by_column)])
+    out_of_order = found.sum() - np.concatenate([[0], np.cumsum(found_by_column)])
+    return int(np.max(explained - out_of_order))
+
+
 def complete_columns(element_column: np.ndarray, probability: np.ndarray, threshold: float) -> np.ndarray:
     """``(K,) bool``: for each step column j, whether the step's own elements, evaluated at j, make it complete.
 
@@ -55,7 +87,7 @@ def complete_columns(element_column: np.ndarray, probability: np.ndarray, thresh
     threshold : float
     """
     n_columns = probability.shape[1]
-    diagonal = probability[np.arange(len(element_column)), element_column]
+    diagonal = own_step_probability(element_column, probability)
     visible = ~np.isnan(diagonal)
     missed = visible & ~detected(diagonal, threshold)
     any_visible = np.bincount(element_column[visible], minlength=n_columns) > 0

@@ -64,17 +64,6 @@ class CaseScore:
                 "absent_p": self.absent_p, "not_selected": self.not_selected}
 
 
-def own_step_probability(board: ProgressBoard) -> np.ndarray:
-    """The board's diagonal: each element's ``P`` evaluated at its own step.
-
-    Returns
-    -------
-    (E,) float64, NaN where the element was not visible at its step.
-    """
-    column = np.searchsorted(board.steps, board.element_steps)
-    return board.probability[np.arange(len(board.element_ids)), column]
-
-
 def delivery_counts(element_ids: Sequence[str], element_steps: Sequence[int], materials: Mapping[str, str],
                     step: int) -> Counter:
     """Units per material class that a delivery for ``step`` lists."""
@@ -92,7 +81,7 @@ def score_case(board: ProgressBoard, materials: Mapping[str, str], built_through
     built_through : int
         The last step whose elements were placed in the rendered scene (0 for none).
     """
-    diagonal = own_step_probability(board)
+    diagonal = board.own_step_probability()
     built = board.element_steps <= built_through
     visible = ~np.isnan(diagonal)
     current = board.element_steps == built_through

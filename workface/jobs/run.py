@@ -4,7 +4,7 @@
 """
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -77,12 +77,18 @@ def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Simi
     return cloud.transformed(result.transform.matrix), result
 
 
-def register_to_plan(reconstruction, model, progress: ProgressCallback | None = None):
+def register_to_plan(reconstruction, model, parameters=None, progress: ProgressCallback | None = None):
     """A ``ReconstructionResult`` moved into the plan's frame, and the ``AlignmentResult`` that moved it.
 
     In the plan's frame already (known cameras), the alignment is the verified identity; otherwise it
-    is automatic (rigid when the cloud is metric), and the cameras follow the cloud. The quality gate
-    raises WorkfaceError.
+    is automatic (rigid when the cloud is metric), and the cameras follow the cloud. When the
+    automatic alignment offers alternative poses and the model carries plan steps, the pose is
+    chosen by :func:`choose_by_plan_order`. The quality gate raises WorkfaceError.
+
+    Parameters
+    ----------
+    parameters : DetectionParameters, optional
+        For the detections that compare alternative poses.
     """
     from workface.jobs.reconstruct import apply_similarity
 
@@ -90,8 +96,59 @@ def register_to_plan(reconstruction, model, progress: ProgressCallback | None = 
     centres = (np.array([camera.center_world for camera in reconstruction.cameras])
                if automatic and reconstruction.metric else None)
     _, alignment = align_to_model(reconstruction.cloud, model, automatic=automatic,
-                                  estimate_scale=not reconstruction.metric, camera_centres=centres, progress=progress)
+                                  estimate_scale=not reconstruction.metric, camera_centres=centres,
+                                  progress=subrange(progress, 0.0, 0.7))
+    if alignment.alternatives:
+        alignment = choose_by_plan_order(reconstruction, model, alignment, parameters, subrange(progress, 0.7, 1.0))
     return apply_similarity(reconstruction, alignment.transform), alignment
+
+
+def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, parameters=None,
+                         progress: ProgressCallback | None = None) -> AlignmentResult:
+    """Of the automatic alignment's pose and its alternatives, the one whose detections best follow the plan.
+
+    Each alternative that passes the quality gate moves the cloud and the cameras onto the plan,
+    the progress board is computed, and the pose whose detected elements a built prefix of the
+    plan explains best (:meth:`~workface.core.detection.ProgressBoard.prefix_agreement`) wins;
+    ties go to the better geometric fit. A partly built plan often fits turned or shifted as well
+    as in place (a row of equal blocks, an L seen from inside), but only in place are its
+    detections the first steps of the plan without holes. A model without plan steps keeps the
+    geometric choice.
+    """
+    import warnings
+
+    from workface.core.alignment import MAX_RMSE, MIN_FITNESS
+    from workface.core.detection import DetectionParameters, detect_progress
+    from workface.ifc_tools.elements import load_elements
+    from workface.jobs.detect import planned_elements
+
+    with warnings.catch_warnings():
+        # Untagged elements are reported once, by the detection that follows.
+        warnings.simplefilter("ignore")
+        elements = planned_elements(load_elements(model))
+    if not elements:
+        return replace(alignment, alternatives=())
+    vertices, faces = plan_surface(model)
+    candidates = [alignment]
+    for transform in alignment.alternatives:
+        checked = verify_alignment(reconstruction.cloud.points, vertices, faces, transform, "automatic",
+                                   alignment.max_distance)
+        if checked.fitness >= MIN_FITNESS and checked.rmse <= MAX_RMSE:
+            candidates.append(checked)
+    agreements = []
+    for number, candidate in enumerate(candidates):
+        report(progress, number / len(candidates), f"alignment: plan order of pose {number + 1} of {len(candidates)}")
+        transform = candidate.transform
+        board = detect_progress(elements, [transform.apply_to_camera(c) for c in reconstruction.cameras],
+                                transform.apply(reconstruction.cloud.points), parameters or DetectionParameters())
+        agreements.append(board.prefix_agreement())
+    report(progress, 1.0, "alignment: plan order compared")
+    best = int(np.argmax(agreements))
+    if best == 0:
+        return replace(alignment, alternatives=())
+    note = (f"chose an alternative pose: its detections follow the plan order ({agreements[best]} elements "
+            f"explained, against {agreements[0]} for the best geometric fit)")
+    return replace(candidates[best], warnings=(*alignment.warnings, note), alternatives=())
 
 
 def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, out_dir: str | os.PathLike,
@@ -117,7 +174,7 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     model = open_ifc(model_path)
     reconstruction = run_reconstruction(photo_dir, cameras, dense, quality, subrange(progress, 0.0, 0.6),
                                         region=_model_box(model), rig_config=rig_config)
-    reconstruction, alignment = register_to_plan(reconstruction, model, subrange(progress, 0.6, 0.7))
+    reconstruction, alignment = register_to_plan(reconstruction, model, parameters, subrange(progress, 0.6, 0.7))
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = write_reconstruction(reconstruction, out_dir / "asbuilt.ply")
     with staged_path(out_dir / "alignment.json") as temporary:

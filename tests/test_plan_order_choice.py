@@ -1,0 +1,68 @@
+"""Choosing between registrations that fit the plan's surface alike: the detections must follow the plan order."""
+
+from dataclasses import replace
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from workface.core.alignment import Similarity, verify_alignment
+from workface.core.cloud_io import PointCloud
+from workface.core.detection import DetectionParameters, detect_progress
+from workface.core.rigs import rig_preset, workface_bbox
+from workface.core.synthetic_cloud import synthesize_cloud
+from workface.jobs.detect import load_planned_elements
+from workface.jobs.run import choose_by_plan_order, plan_surface
+
+BUILT_THROUGH = 6
+
+
+@pytest.fixture(scope="module")
+def corner_scene(cmu_corner_ifc):
+    """cmu_corner built through step 6, its cloud and cameras moved into an arbitrary SfM-like frame."""
+    elements = load_planned_elements(cmu_corner_ifc)
+    boxes = np.array([[e.vertices.min(axis=0), e.vertices.max(axis=0)] for e in elements])
+    steps = np.array([e.step for e in elements])
+    model_box = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
+    cameras = rig_preset("group4", model_box, workface_bbox(boxes, steps, BUILT_THROUGH)).cameras("test")
+    cloud = synthesize_cloud(elements, cameras, BUILT_THROUGH).points
+    sfm_from_bim = Similarity(1.0, Rotation.from_rotvec([0.1, -0.2, 0.7]).as_matrix(), np.array([3.0, -1.0, 0.5]))
+    reconstruction = SimpleNamespace(cloud=PointCloud(sfm_from_bim.apply(cloud)),
+                                     cameras=[sfm_from_bim.apply_to_camera(c) for c in cameras])
+    centre = model_box.mean(axis=0)
+    turn = Rotation.from_euler("z", 180, degrees=True).as_matrix()
+    turned_about_centre = Similarity(1.0, turn, centre - turn @ centre)
+    return SimpleNamespace(elements=elements, reconstruction=reconstruction, true=sfm_from_bim.inverse(),
+                           turned=turned_about_centre.compose(sfm_from_bim.inverse()))
+
+
+def alignment_offering(scene, model, first: Similarity, alternative: Similarity):
+    vertices, faces = plan_surface(model)
+    result = verify_alignment(scene.reconstruction.cloud.points, vertices, faces, first, "automatic", 0.05)
+    return replace(result, alternatives=(alternative,))
+
+
+def test_the_pose_whose_detections_follow_the_plan_wins_over_a_turned_one(corner_scene, cmu_corner_ifc):
+    offered = alignment_offering(corner_scene, cmu_corner_ifc, corner_scene.turned, corner_scene.true)
+    chosen = choose_by_plan_order(corner_scene.reconstruction, cmu_corner_ifc, offered)
+    np.testing.assert_allclose(chosen.transform.matrix, corner_scene.true.matrix, atol=1e-9)
+    assert any("plan order" in warning for warning in chosen.warnings)
+    assert chosen.alternatives == ()
+
+
+def test_the_geometric_choice_stays_when_it_follows_the_plan(corner_scene, cmu_corner_ifc):
+    offered = alignment_offering(corner_scene, cmu_corner_ifc, corner_scene.true, corner_scene.turned)
+    chosen = choose_by_plan_order(corner_scene.reconstruction, cmu_corner_ifc, offered)
+    np.testing.assert_allclose(chosen.transform.matrix, corner_scene.true.matrix, atol=1e-9)
+    assert chosen.warnings == ()
+
+
+def test_the_turned_pose_leaves_holes_in_the_plan_order(corner_scene):
+    def agreement(transform: Similarity) -> int:
+        reconstruction = corner_scene.reconstruction
+        board = detect_progress(corner_scene.elements, [transform.apply_to_camera(c) for c in reconstruction.cameras],
+                                transform.apply(reconstruction.cloud.points), DetectionParameters())
+        return board.prefix_agreement()
+
+    assert agreement(corner_scene.true) > agreement(corner_scene.turned)
