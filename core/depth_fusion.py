@@ -3,23 +3,23 @@
 Every pair's points are rendered into depth maps of the pair's two cameras (a z-buffer on a
 grid ``DEPTH_MAP_STRIDE`` times coarser than the image). A point of pair *a* counts as
 supported by pair *b* when, in one of *b*'s cameras, it projects onto a depth that agrees with
-its own within a relative tolerance, and as seen through by *b* when a camera of *b* that faces
-the point's surface looks past it at a surface clearly farther away. Points seen through by
-more than one other pair are dropped: SGBM's mismatches in front of the surface, and its
-foreground fattening at silhouettes. Cameras that see the surface edge-on or from behind are
-not asked, since they put the point on the surface's silhouette, where a pixel of rounding
-lands on the background.
+its own within a relative tolerance, and as seen through by *b* when a camera of *b* looks past
+it at a surface clearly farther away. A point is kept when another pair supports it and at most
+one other pair sees through it: this removes SGBM's mismatches, which different pairs do not
+repeat, and its foreground fattening at silhouettes.
 
-Of the rest, a point is kept when another pair agrees with it, or when its own match was
-well-posed: the image changes along the epipolar line there
-(:func:`workface.core.dense_sgbm.epipolar_texture`), and the pair's rays meet at the point at
-an angle wide enough for a depth to need no averaging (a stereo camera's 12 cm baseline at 3 m
-meets at 2.3 degrees, where a quarter pixel of disparity is centimetres of depth; left alone,
-such points put the registration of tripod sets over the 2 cm RMSE gate). The second rule keeps the faces only two
-cameras see (a wall's end face, which no other pair can confirm) and still drops the phantoms
-that made a rule without it unusable: on the foundation renders a pair matches the horizon, at
-the cameras' height and so parallel to the baseline, at any depth within the search range, and
-those points lifted unbuilt units of the upper courses to P 0.9.
+A point no other pair supports is kept when its own match was well-posed: the image changes
+along the epipolar line there (:func:`workface.core.dense_sgbm.epipolar_texture`), and the
+pair's rays meet at the point at an angle wide enough for a depth to need no averaging. For
+such a point only cameras that face its surface are asked whether they see through it: one that
+sees the surface edge-on or from behind puts the point on the surface's silhouette, where a
+pixel of rounding lands on the background. This keeps the faces only two cameras see (a wall's
+end face, which no other pair can confirm) and still drops the phantoms that made a rule
+without the texture test unusable: on the foundation renders a pair matches the horizon, at the
+cameras' height and so parallel to the baseline, at any depth within the search range, and
+those points lifted unbuilt units of the upper courses to P 0.9. Exempting supported points
+from the see-through test of cameras behind them too kept half as many points again on a
+stereo tripod set, and its registration missed the 2 cm RMSE gate.
 
 Each kept point moves to the mean of its own and its supporters' estimates along the supporting
 camera's ray (pairs with different baselines err differently, so the mean is closer to the
@@ -49,8 +49,9 @@ RELATIVE_TOLERANCE = 0.02
 MIN_FACING = 0.3
 #: Epipolar texture, (grey levels per pixel)^2, above which a point no other pair agrees with is
 #: kept on its own pair's match. The horizon of the foundation renders lies below it, and so does
-#: sensor noise of sigma = 4 grey levels (0.19 sigma^2 = 3 after the Sobel filter).
-MIN_EPIPOLAR_TEXTURE = 4.0
+#: sensor noise of sigma = 3 grey levels (0.19 sigma^2 = 1.7 after the Sobel filter). At 4, the
+#: dense coverage of tests/test_dense.py fell to 0.894-0.905.
+MIN_EPIPOLAR_TEXTURE = 2.0
 #: Narrowest angle (degrees) between a pair's two rays at a point that is kept without support.
 MIN_UNSUPPORTED_ANGLE = 6.0
 #: Default merge voxel as a fraction of the median depth.
@@ -96,16 +97,17 @@ def _projection(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MA
 
 def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_tolerance: float = RELATIVE_TOLERANCE,
                       stride: int = DEPTH_MAP_STRIDE, progress: ProgressCallback | None = None
-                      ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+                      ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """Check every pair cloud against the others.
 
     Returns
     -------
     For each cloud: ``support (n,) int`` (how many *other* pairs agree with each point within
     ``relative_tolerance`` of its depth), ``violations (n,) int`` (how many other pairs see
-    *through* it: a camera of theirs that faces the point's surface looks past the point at a
-    surface clearly farther away, which a real surface would have hidden), ``refined (n, 3)
-    float64`` (each point averaged with the agreeing estimates).
+    *through* it: a camera of theirs looks past the point at a surface clearly farther away,
+    which a real surface would have hidden), ``facing_violations (n,) int`` (the same, counting
+    only cameras that face the point's surface), ``refined (n, 3) float64`` (each point averaged
+    with the agreeing estimates).
     """
     maps = {}
     for index, cloud in enumerate(clouds):
@@ -116,6 +118,7 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
         report(progress, index / len(clouds), f"fusion: consistency of pair {index + 1} of {len(clouds)}")
         support = np.zeros(len(cloud.points), dtype=np.int64)
         violations = np.zeros(len(cloud.points), dtype=np.int64)
+        facing_violations = np.zeros(len(cloud.points), dtype=np.int64)
         position_sum = cloud.points.copy()
         estimates = np.ones(len(cloud.points))
         projections, facing = {}, {}
@@ -124,6 +127,7 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
                 continue
             agrees = np.zeros(len(cloud.points), dtype=bool)
             sees_through = np.zeros(len(cloud.points), dtype=bool)
+            faced_through = np.zeros(len(cloud.points), dtype=bool)
             for camera_index in (other.left_index, other.right_index):
                 if camera_index not in projections:
                     projections[camera_index] = _projection(cameras[camera_index], cloud.points, stride)
@@ -138,10 +142,12 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
                 estimates[where] += 1
                 agrees[where] = True
                 beyond = np.flatnonzero(inside)[np.isfinite(reference) & (reference > (1.0 + relative_tolerance) * depth)]
-                sees_through[beyond[facing[camera_index][beyond]]] = True
+                sees_through[beyond] = True
+                faced_through[beyond[facing[camera_index][beyond]]] = True
             support += agrees
             violations += sees_through & ~agrees
-        results.append((support, violations, position_sum / estimates[:, None]))
+            facing_violations += faced_through & ~agrees
+        results.append((support, violations, facing_violations, position_sum / estimates[:, None]))
     report(progress, 1.0, "fusion: consistency done")
     return results
 
@@ -178,7 +184,8 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
         Other pairs that must agree; lowered to what is possible when there are few pairs.
     max_violations : int
         Other pairs that may see through a point (SGBM's foreground fattening at silhouettes
-        puts points where other views see the background).
+        puts points where other views see the background); for a point kept without support,
+        through a camera facing its surface.
     min_texture : float
         Epipolar texture (:attr:`PairCloud.epipolar_texture`) above which a point is kept
         without support (where its pair's rays meet at :data:`MIN_UNSUPPORTED_ANGLE` or more).
@@ -200,10 +207,12 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
     min_support = min(min_support, len(clouds) - 1)
     checked = consistent_points(clouds, cameras, relative_tolerance, stride, progress)
     points, colors, normals = [], [], []
-    for cloud, (support, violations, refined) in zip(clouds, checked):
+    for cloud, (support, violations, facing_violations, refined) in zip(clouds, checked):
         well_posed = ((cloud.epipolar_texture >= min_texture)
                       & (triangulation_angle(cloud, cameras) >= np.radians(MIN_UNSUPPORTED_ANGLE)))
-        keep = (violations <= max_violations) & ((support >= min_support) | well_posed)
+        supported = support >= min_support
+        keep = ((supported & (violations <= max_violations))
+                | (~supported & well_posed & (facing_violations <= max_violations)))
         points.append(refined[keep])
         colors.append(cloud.colors[keep])
         normals.append(cloud.normals[keep])

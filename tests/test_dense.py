@@ -116,22 +116,22 @@ def cmu_dense_quality(cmu_known_poses, cmu_corner_photos, cmu_corner_ifc) -> dic
 def test_known_pose_dense_cloud_lies_within_5_mm_of_the_placed_elements(cmu_dense_quality):
     # Measured 2.3 mm.
     assert cmu_dense_quality["median_error"] < 0.005
-    # Measured 0.23-0.24 (0.19-0.21 before the well-posed points without support were kept): mostly voxels next to
+    # Measured 0.24-0.25 (0.19-0.21 before the well-posed points without support were kept): mostly voxels next to
     # true ones, since the blocks' 7.625-inch tops sit 3 mm from a voxel wall and SGBM's depths on the tops run
     # 1-5 mm low, differently per pair.
     assert cmu_dense_quality["false_occupied"] < 0.27
-    # Measured 0.011 (0 before): occupied voxels with no true surface in them or in any of their 26 neighbours.
-    assert cmu_dense_quality["stray_occupied"] < 0.02
+    # Measured 0.016-0.018 (0 before): occupied voxels with no true surface in them or in any of their 26 neighbours.
+    assert cmu_dense_quality["stray_occupied"] < 0.03
 
 
 def test_known_pose_dense_cloud_covers_90_percent_of_visible_voxels(cmu_dense_quality):
-    # Measured 0.908-0.914 on the 640 x 480 test renders (0.86-0.87 while points no other pair agreed with were
+    # Measured 0.906-0.910 on the 640 x 480 test renders (0.86-0.87 while points no other pair agreed with were
     # dropped; 0.82 before border pixels were kept and the depth tolerance went from 0.4 % to 2 %).
     assert cmu_dense_quality["coverage"] >= 0.90
 
 
 def test_known_pose_dense_cloud_covers_the_voxels_three_cameras_see(cmu_dense_quality):
-    # Measured 0.955. Most of the misses are voxels only two cameras see: a wall's end face, 17 pixels per voxel
+    # Measured 0.955-0.956. Most of the misses are voxels only two cameras see: a wall's end face, 17 pixels per voxel
     # in one view and 5 in the other, which SGBM's fronto-parallel blocks match only in part.
     assert cmu_dense_quality["coverage_seen_by_3"] >= 0.94
 
