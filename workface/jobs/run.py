@@ -25,11 +25,14 @@ class RunResult:
     detection: object
 
 
-def plan_surface(model) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices ``(v, 3)`` and faces ``(m, 3)`` of every element with geometry, in the BIM frame."""
+def plan_surface(model, element_set=None) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices ``(v, 3)`` and faces ``(m, 3)`` of every element with geometry, in the BIM frame.
+
+    ``element_set``: the model's ``ifc_tools.elements.ElementSet`` when it has been read already.
+    """
     from workface.ifc_tools.elements import load_elements
 
-    elements = [e for e in load_elements(model) if e.has_geometry]
+    elements = [e for e in (element_set if element_set is not None else load_elements(model)) if e.has_geometry]
     if not elements:
         raise WorkfaceError(f"{model} has no element with geometry to align to")
     offsets = np.cumsum([0] + [len(e.vertices) for e in elements])[:-1]
@@ -122,13 +125,14 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     from workface.ifc_tools.elements import load_elements
     from workface.jobs.detect import planned_elements
 
+    element_set = load_elements(model)
     with warnings.catch_warnings():
         # Untagged elements are reported once, by the detection that follows.
         warnings.simplefilter("ignore")
-        elements = planned_elements(load_elements(model))
+        elements = planned_elements(element_set)
     if not elements:
         return replace(alignment, alternatives=())
-    vertices, faces = plan_surface(model)
+    vertices, faces = plan_surface(model, element_set)
     candidates = [alignment]
     for transform in alignment.alternatives:
         checked = verify_alignment(reconstruction.cloud.points, vertices, faces, transform, "automatic",
