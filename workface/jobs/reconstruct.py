@@ -186,7 +186,8 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
     pairs: list[tuple[str, str]] = []
     if dense == "sgbm":
         points_of_interest = _points_of_interest(model, region if frame == "bim" else None)
-        points, colors, normals, pairs = _sgbm(photo_dir, model.cameras, points_of_interest, quality, dense_progress)
+        points, colors, normals, pairs = _sgbm(photo_dir, model.cameras, points_of_interest, quality, known is not None,
+                                               dense_progress)
     elif dense == "patchmatch":
         from workface.core.patchmatch import patchmatch_dense
 
@@ -260,8 +261,15 @@ def _points_of_interest(model, region: np.ndarray | None) -> np.ndarray:
     return np.vstack([points[inside], corners])
 
 
-def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray, quality: str,
+def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray, quality: str, known_poses: bool,
           progress: ProgressCallback | None):
+    """Pose-rectified SGBM on the selected pairs, fused.
+
+    Points no other pair confirms are kept on their own match only with known poses: SfM's poses
+    err per image, and a second pair is what catches a pair's pose error. With estimated poses the
+    extra points moved the unknown-scale registration of tests/test_sfm_alignment.py by 4 cm in
+    two of four runs.
+    """
     from workface.core import dense_sgbm, depth_fusion
     from workface.core.sfm import read_image
 
@@ -278,7 +286,9 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
                 images[index] = read_image(photo_dir / cameras[index].image_name)
         rectified = dense_sgbm.rectify_for_stereo(cameras[i], cameras[j], points_of_interest, SGBM_MAX_SIDE[quality])
         clouds.append(dense_sgbm.match_pair(rectified, images[i], images[j], i, j))
-    points, colors, normals = depth_fusion.fuse_pair_clouds(clouds, cameras, progress=subrange(progress, 0.75, 1.0))
+    min_texture = depth_fusion.MIN_EPIPOLAR_TEXTURE if known_poses else np.inf
+    points, colors, normals = depth_fusion.fuse_pair_clouds(clouds, cameras, min_texture=min_texture,
+                                                            progress=subrange(progress, 0.75, 1.0))
     return points, colors, normals, [(cameras[i].image_name, cameras[j].image_name) for i, j in pairs]
 
 
