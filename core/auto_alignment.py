@@ -80,7 +80,7 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     estimate_scale : bool
         The source is an SfM model of unknown scale.
     voxel_size : float, optional
-        Feature scale in the BIM frame; default 1/40 of the plan's bounding-box diagonal.
+        Feature scale in the BIM frame; default :func:`feature_voxel_size`.
     max_distance : float
         Inlier distance for the reported fitness and RMSE, metres.
     camera_centres : (k, 3) float64, optional
@@ -103,13 +103,18 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         registered, where = points[within_reach(points, camera_centres, VISIBILITY_DISTANCE)], " near the cameras"
     if len(registered) < 100:
         raise WorkfaceError(f"the as-built cloud has only {len(registered)} points{where}; too few to align")
-    voxel_size = voxel_size or float(np.linalg.norm(np.ptp(vertices[np.unique(faces)], axis=0))) / 40.0
+    voxel_size = voxel_size or feature_voxel_size(vertices, faces)
     ranked = _register(registered, vertices, faces, estimate_scale, voxel_size, seed, camera_centres, progress)
     report(progress, 0.97, "alignment: measuring fit")
     result = verify_alignment(points, vertices, faces, ranked[0][0], "automatic", max_distance)
     report(progress, 1.0, "alignment: done")
     return AlignmentResult(result.transform, result.fitness, result.rmse, result.method, result.max_distance,
                            _ambiguity_warnings(ranked), _alternatives(ranked, registered, voxel_size))
+
+
+def feature_voxel_size(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """The default feature scale of a registration to this surface: 1/40 of its bounding-box diagonal."""
+    return float(np.linalg.norm(np.ptp(vertices[np.unique(faces)], axis=0))) / 40.0
 
 
 def within_reach(points: np.ndarray, camera_centres: np.ndarray, reach: float) -> np.ndarray:

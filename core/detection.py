@@ -30,7 +30,7 @@ import numpy as np
 from workface.core.camera import Camera
 from workface.core.occlusion import MIN_VIEWS, covered_pixel_ids, unplanned_occlusion_masks
 from workface.core.plan_traversal import (complete_columns, detected, element_probability, own_step_probability,
-                                          prefix_agreement, traverse_plan)
+                                          plan_order_fit, traverse_plan)
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report
 from workface.core.surface_sampling import sample_meshes
@@ -195,9 +195,9 @@ class ProgressBoard:
         """``(E,) float64``: each element's P at its own step, NaN where it was not visible then."""
         return own_step_probability(self.element_columns, self.probability)
 
-    def prefix_agreement(self) -> int:
-        """:func:`~workface.core.plan_traversal.prefix_agreement` of this board."""
-        return prefix_agreement(self.element_columns, self.probability, self.parameters.threshold)
+    def plan_order_fit(self) -> float:
+        """:func:`~workface.core.plan_traversal.plan_order_fit` of this board."""
+        return plan_order_fit(self.element_columns, self.probability, self.parameters.threshold)
 
     def column_of_step(self, k: int) -> int:
         """Column of the board evaluating plan step ``k``: the last plan step ``<= k``, -1 if none."""

@@ -29,7 +29,7 @@ import open3d as o3d
 from scipy.spatial import cKDTree
 
 from workface.core.camera import Camera
-from workface.core.planned import PlannedElement
+from workface.core.planned import PlannedElement, merged_surface
 from workface.core.progress import ProgressCallback, report
 from workface.errors import WorkfaceError
 
@@ -50,13 +50,11 @@ class PlannedSurface:
     """Every element of the plan (all steps) in one ray-casting scene."""
 
     def __init__(self, elements: Sequence[PlannedElement]):
-        meshes = [(element.vertices, element.faces) for element in elements if len(element.faces)]
-        if not meshes:
+        with_faces = [element for element in elements if len(element.faces)]
+        if not with_faces:
             raise WorkfaceError("the plan has no element geometry to test occlusions against")
-        vertices = np.concatenate([mesh_vertices for mesh_vertices, _ in meshes])
+        vertices, faces = merged_surface(with_faces)
         self.origin = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
-        offsets = np.cumsum([0] + [len(mesh_vertices) for mesh_vertices, _ in meshes[:-1]])
-        faces = np.concatenate([mesh_faces + offset for (_, mesh_faces), offset in zip(meshes, offsets)])
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(o3d.core.Tensor((vertices - self.origin).astype(np.float32)),
                                  o3d.core.Tensor(faces.astype(np.uint32)))

@@ -49,15 +49,16 @@ def own_step_probability(element_column: np.ndarray, probability: np.ndarray) ->
     return probability[np.arange(len(element_column)), element_column]
 
 
-def prefix_agreement(element_column: np.ndarray, probability: np.ndarray, threshold: float) -> int:
-    """How many visible elements the best-fitting built prefix of the plan explains, net of those it contradicts.
+def plan_order_fit(element_column: np.ndarray, probability: np.ndarray, threshold: float) -> float:
+    """How well the best built prefix of the plan explains the visible elements' P, margins summed.
 
-    A linear plan is built in order: for the true state, the detected elements are those of the
-    steps up to some column and no others. For each candidate last column j this counts the
-    detected elements of columns <= j, minus the visible but undetected ones there (holes), minus
-    the detected ones after j (built out of order); the best j's count is returned. A cloud
-    registered onto the wrong part of a symmetric plan leaves holes and out-of-order detections,
-    so the count tells such poses apart where the geometry cannot.
+    A linear plan is built in order: for the true state, the elements of the steps up to some
+    column are present and the others absent. For each candidate last column j this sums, over the
+    visible elements (each at its own step), ``P - threshold`` for those of columns <= j and
+    ``threshold - P`` for those after j; the best j's sum is returned. Holes, detections out of
+    order and P near the threshold all lower it; so do elements the cameras do not see, which add
+    nothing. A cloud registered onto the wrong part of a plan, or site clutter laid onto it, leaves
+    such a board, so the fit tells poses apart where the geometry cannot.
 
     Parameters
     ----------
@@ -67,13 +68,11 @@ def prefix_agreement(element_column: np.ndarray, probability: np.ndarray, thresh
     """
     diagonal = own_step_probability(element_column, probability)
     visible = ~np.isnan(diagonal)
-    found = detected(diagonal, threshold)
     n_columns = probability.shape[1]
-    found_by_column = np.bincount(element_column[found], minlength=n_columns)
-    missed_by_column = np.bincount(element_column[visible & ~found], minlength=n_columns)
-    explained = np.concatenate([[0], np.cumsum(found_by_column - missed_by_column)])
-    out_of_order = found.sum() - np.concatenate([[0], np.cumsum(found_by_column)])
-    return int(np.max(explained - out_of_order))
+    margin = np.bincount(element_column[visible], weights=diagonal[visible] - threshold, minlength=n_columns)
+    # Built through j: the margins of columns <= j count for the prefix, those after against it.
+    built = np.concatenate([[0.0], np.cumsum(margin)])
+    return float(np.max(2.0 * built - margin.sum()))
 
 
 def complete_columns(element_column: np.ndarray, probability: np.ndarray, threshold: float) -> np.ndarray:

@@ -73,3 +73,11 @@ def plan_bbox(elements) -> np.ndarray:
     """(2, 3) float64 (min, max) corners of the bounding box of all ``PlannedElement`` meshes."""
     boxes = np.array([element.bbox for element in elements if len(element.vertices)]).reshape(-1, 2, 3)
     return np.vstack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
+
+
+def merged_surface(elements) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices ``(v, 3) float64`` and faces ``(m, 3) int64`` of the elements' meshes as one surface."""
+    meshes = [(element.vertices, element.faces) for element in elements]
+    offsets = np.cumsum([0] + [len(vertices) for vertices, _ in meshes])[:-1]
+    return (np.concatenate([vertices for vertices, _ in meshes]).reshape(-1, 3),
+            np.concatenate([faces + offset for (_, faces), offset in zip(meshes, offsets)]).reshape(-1, 3))

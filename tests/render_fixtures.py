@@ -6,7 +6,7 @@ preset (640 x 480, 8 samples), noon light, with the depth pass. The folder holds
 ``cameras.json`` and the ground truth (``truth.json``, ``truth/``) that only evaluation may read.
 ``cmu_corner_stereo_photos`` is the same scene taken as the paper's physical sets were: the
 ``tripod12`` rig (a stereo camera, 6 column heights), with the stereo camera's
-``rig_config.json``.
+``rig_config.json``; ``cmu_corner_lone_block_stereo_photos`` takes it built through step 1 only.
 
 Renders are cached in pytest's cache folder (``.pytest_cache``), so re-runs take seconds;
 ``pytest --cache-clear`` renders afresh.
@@ -83,3 +83,10 @@ def cmu_corner_stereo_photos(cmu_corner_ifc, render_cache_dir, tmp_path_factory)
     """Folder of 12 stereo photos + rig_config.json (+ cameras.json) of cmu_corner built through step 3."""
     return render_rig_photos(cmu_corner_ifc, CMU_CORNER_BUILT_THROUGH,
                              tmp_path_factory.mktemp("cmu_corner_stereo_photos"), render_cache_dir, rig_name="tripod12")
+
+
+@pytest.fixture(scope="session")
+def cmu_corner_lone_block_stereo_photos(cmu_corner_ifc, render_cache_dir, tmp_path_factory) -> Path:
+    """The tripod set of cmu_corner built through step 1: one block on the site, beside the site's pallets."""
+    return render_rig_photos(cmu_corner_ifc, 1, tmp_path_factory.mktemp("cmu_corner_lone_block_stereo_photos"),
+                             render_cache_dir, rig_name="tripod12")

@@ -6,7 +6,7 @@ import pytest
 from paper_transcription import transcribe_board
 from workface.core.camera import Camera, cam_from_world_look_at
 from workface.core.detection import BLOCKED, EMPTY, NOT_IN_GRID, OCCUPIED, DetectionParameters, detect_progress
-from workface.core.plan_traversal import complete_columns, prefix_agreement, traverse_plan
+from workface.core.plan_traversal import complete_columns, plan_order_fit, traverse_plan
 from workface.core.planned import PlannedElement
 from workface.core.surface_sampling import sample_meshes
 from workface.errors import WorkfaceError
@@ -226,22 +226,22 @@ def test_the_traversal_goes_back_from_the_last_step_and_skips_not_visible_elemen
     assert not complete_columns(np.array([0]), np.array([[nan]]), 0.25)[0]
 
 
-def test_prefix_agreement_counts_the_elements_a_built_prefix_explains():
+def test_plan_order_fit_sums_the_margins_a_built_prefix_explains():
     element_column = np.array([0, 1, 2, 3, 3])
 
-    def agreement(own_step_p):
+    def fit(own_step_p):
         # Only the diagonal matters: each element's P at its own step column.
         probability = np.full((5, 4), np.nan)
         probability[np.arange(5), element_column] = own_step_p
-        return prefix_agreement(element_column, probability, 0.25)
+        return plan_order_fit(element_column, probability, 0.25)
 
     nan = np.nan
-    # Built through column 1 in order, the rest seen empty: both detections explained, nothing against.
-    assert agreement([0.9, 0.8, 0.1, 0.0, 0.0]) == 2
-    # A hole at column 0 under column 1's detection: the best prefix either misses it or leaves column 1 out of order.
-    assert agreement([0.1, 0.8, 0.1, 0.0, 0.0]) == 0
-    # Detected out of order far up the plan: worse than nothing built.
-    assert agreement([0.0, 0.0, 0.0, 0.9, 0.0]) == -1
+    # Built through column 1 in order, the rest seen empty: every margin counts for it.
+    assert fit([0.9, 0.8, 0.1, 0.0, 0.0]) == pytest.approx(0.65 + 0.55 + 0.15 + 0.25 + 0.25)
+    # A hole under a detection costs whichever prefix is taken.
+    assert fit([0.1, 0.8, 0.1, 0.0, 0.0]) < fit([0.9, 0.8, 0.1, 0.0, 0.0])
+    # Detections near the threshold explain less than clear ones, even when there are more of them.
+    assert fit([0.3, 0.35, 0.3, 0.3, 0.3]) < fit([0.95, 0.0, 0.0, 0.0, 0.0])
     # Hidden elements are no evidence either way.
-    assert agreement([0.9, nan, 0.9, nan, nan]) == 2
-    assert agreement([nan] * 5) == 0
+    assert fit([0.9, nan, 0.9, nan, nan]) == pytest.approx(0.65 + 0.65)
+    assert fit([nan] * 5) == 0.0

@@ -59,10 +59,10 @@ def test_the_geometric_choice_stays_when_it_follows_the_plan(corner_scene, cmu_c
 
 
 def test_the_turned_pose_leaves_holes_in_the_plan_order(corner_scene):
-    def agreement(transform: Similarity) -> int:
+    def fit(transform: Similarity) -> float:
         reconstruction = corner_scene.reconstruction
         board = detect_progress(corner_scene.elements, [transform.apply_to_camera(c) for c in reconstruction.cameras],
                                 transform.apply(reconstruction.cloud.points), DetectionParameters())
-        return board.prefix_agreement()
+        return board.plan_order_fit()
 
-    assert agreement(corner_scene.true) > agreement(corner_scene.turned)
+    assert fit(corner_scene.true) > fit(corner_scene.turned)

@@ -16,16 +16,21 @@ from workface.ifc_tools.elements import load_elements
 from workface.core.sensor_rig import RIG_CONFIG_NAME, read_rig_config
 
 
-@pytest.fixture(scope="module")
-def stereo_run(cmu_corner_stereo_photos, cmu_corner_ifc, tmp_path_factory):
-    """`workface run --rig-config` on the 12 stereo photos, their true cameras withheld; run once."""
+def run_without_poses(stereo_photos, model, tmp_path_factory):
+    """`workface run --rig-config` on a stereo set, its true cameras withheld: (exit code, output folder, true cameras)."""
     photos = tmp_path_factory.mktemp("stereo_photos_only")
-    truth = photos_without_cameras(cmu_corner_stereo_photos, photos)
-    shutil.copy(cmu_corner_stereo_photos / RIG_CONFIG_NAME, photos / RIG_CONFIG_NAME)
+    truth = photos_without_cameras(stereo_photos, photos)
+    shutil.copy(stereo_photos / RIG_CONFIG_NAME, photos / RIG_CONFIG_NAME)
     out = tmp_path_factory.mktemp("stereo_run")
-    code = main(["run", str(cmu_corner_ifc), "--photos", str(photos), "--rig-config", str(photos / RIG_CONFIG_NAME),
+    code = main(["run", str(model), "--photos", str(photos), "--rig-config", str(photos / RIG_CONFIG_NAME),
                  "-o", str(out)])
     return code, out, truth
+
+
+@pytest.fixture(scope="module")
+def stereo_run(cmu_corner_stereo_photos, cmu_corner_ifc, tmp_path_factory):
+    """The 12 stereo photos of cmu_corner built through step 3, run once."""
+    return run_without_poses(cmu_corner_stereo_photos, cmu_corner_ifc, tmp_path_factory)
 
 
 def test_every_stereo_shot_registers(stereo_run):
@@ -64,6 +69,16 @@ def test_the_stereo_set_gives_the_step_after_the_last_one_built(stereo_run):
     _, out, _ = stereo_run
     report = json.loads((out / "report.json").read_text())
     assert report["current_step"] == CMU_CORNER_BUILT_THROUGH + 1
+
+
+def test_a_lone_block_on_the_site_is_found_at_its_own_step(cmu_corner_lone_block_stereo_photos, cmu_corner_ifc,
+                                                         tmp_path_factory):
+    # Registered to the whole plan, one block has ten places to go, and the loaded pallet beside it
+    # fits the plan's unbuilt courses better than the block fits its own place; registered to the
+    # plan built through step 1, the block has only its own place (or its turn, with the same progress).
+    code, out, _ = run_without_poses(cmu_corner_lone_block_stereo_photos, cmu_corner_ifc, tmp_path_factory)
+    assert code == 0
+    assert json.loads((out / "report.json").read_text())["current_step"] == 2
 
 
 def test_the_rig_fixes_the_scale_so_the_registration_is_rigid(stereo_run):

@@ -12,6 +12,7 @@ import numpy as np
 from workface.core.alignment import AlignmentResult, Similarity, require_quality, verify_alignment
 from workface.core.auto_alignment import align_automatically
 from workface.core.cloud_io import PointCloud
+from workface.core.planned import merged_surface
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.errors import WorkfaceError
 
@@ -35,9 +36,7 @@ def plan_surface(model, element_set=None) -> tuple[np.ndarray, np.ndarray]:
     elements = [e for e in (element_set if element_set is not None else load_elements(model)) if e.has_geometry]
     if not elements:
         raise WorkfaceError(f"{model} has no element with geometry to align to")
-    offsets = np.cumsum([0] + [len(e.vertices) for e in elements])[:-1]
-    return (np.concatenate([e.vertices for e in elements]),
-            np.concatenate([e.faces + offset for e, offset in zip(elements, offsets)]))
+    return merged_surface(elements)
 
 
 def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Similarity | None = None,
@@ -84,15 +83,19 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
     """A ``ReconstructionResult`` moved into the plan's frame, and the ``AlignmentResult`` that moved it.
 
     In the plan's frame already (known cameras), the alignment is the verified identity; otherwise it
-    is automatic (rigid when the cloud is metric), and the cameras follow the cloud. When the
-    automatic alignment offers alternative poses and the model carries plan steps, the pose is
-    chosen by :func:`choose_by_plan_order`. The quality gate raises WorkfaceError.
+    is automatic (rigid when the cloud is metric), and the cameras follow the cloud. When the model
+    carries plan steps, the cloud is also registered to the plan as built through each step
+    (:func:`~workface.core.prefix_registration.register_to_prefixes`), and of all the poses found the
+    one :func:`choose_by_plan_order` picks is taken. The quality gate raises WorkfaceError.
 
     Parameters
     ----------
     parameters : DetectionParameters, optional
         For the detections that compare alternative poses.
     """
+    from workface.core.auto_alignment import feature_voxel_size
+    from workface.core.prefix_registration import register_to_prefixes
+    from workface.ifc_tools.elements import load_elements
     from workface.jobs.reconstruct import apply_similarity
 
     automatic = reconstruction.frame != "bim"
@@ -100,9 +103,18 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
                if automatic and reconstruction.metric else None)
     _, alignment = align_to_model(reconstruction.cloud, model, automatic=automatic,
                                   estimate_scale=not reconstruction.metric, camera_centres=centres,
-                                  progress=subrange(progress, 0.0, 0.7))
+                                  progress=subrange(progress, 0.0, 0.2))
+    if automatic:
+        element_set = load_elements(model)
+        elements = _planned_elements_quietly(element_set)
+        if elements:
+            prefix_poses = register_to_prefixes(
+                reconstruction.cloud.points, elements, feature_voxel_size(*plan_surface(model, element_set)),
+                estimate_scale=not reconstruction.metric, camera_centres=centres,
+                max_distance=alignment.max_distance, progress=subrange(progress, 0.2, 0.8))
+            alignment = replace(alignment, alternatives=alignment.alternatives + prefix_poses)
     if alignment.alternatives:
-        alignment = choose_by_plan_order(reconstruction, model, alignment, parameters, subrange(progress, 0.7, 1.0))
+        alignment = choose_by_plan_order(reconstruction, model, alignment, parameters, subrange(progress, 0.8, 1.0))
     return apply_similarity(reconstruction, alignment.transform), alignment
 
 
@@ -111,25 +123,19 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     """Of the automatic alignment's pose and its alternatives, the one whose detections best follow the plan.
 
     Each alternative that passes the quality gate moves the cloud and the cameras onto the plan,
-    the progress board is computed, and the pose whose detected elements a built prefix of the
-    plan explains best (:meth:`~workface.core.detection.ProgressBoard.prefix_agreement`) wins;
-    ties go to the better geometric fit. A partly built plan often fits turned or shifted as well
-    as in place (a row of equal blocks, an L seen from inside), but only in place are its
-    detections the first steps of the plan without holes. A model without plan steps keeps the
-    geometric choice.
+    the progress board is computed, and the pose whose board a built prefix of the plan explains
+    best (:meth:`~workface.core.detection.ProgressBoard.plan_order_fit`) wins; ties go to the
+    better geometric fit. A partly built plan often fits turned or shifted as well as in place (a
+    row of equal blocks, an L seen from inside, a pallet of blocks laid onto unbuilt courses), but
+    only in place are its detections the first steps of the plan, clearly present, and the rest
+    clearly absent. A model without plan steps keeps the geometric choice.
     """
-    import warnings
-
     from workface.core.alignment import MAX_RMSE, MIN_FITNESS
     from workface.core.detection import DetectionParameters, detect_progress
     from workface.ifc_tools.elements import load_elements
-    from workface.jobs.detect import planned_elements
 
     element_set = load_elements(model)
-    with warnings.catch_warnings():
-        # Untagged elements are reported once, by the detection that follows.
-        warnings.simplefilter("ignore")
-        elements = planned_elements(element_set)
+    elements = _planned_elements_quietly(element_set)
     if not elements:
         return replace(alignment, alternatives=())
     vertices, faces = plan_surface(model, element_set)
@@ -139,20 +145,31 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
                                    alignment.max_distance)
         if checked.fitness >= MIN_FITNESS and checked.rmse <= MAX_RMSE:
             candidates.append(checked)
-    agreements = []
+    fits = []
     for number, candidate in enumerate(candidates):
         report(progress, number / len(candidates), f"alignment: plan order of pose {number + 1} of {len(candidates)}")
         transform = candidate.transform
         board = detect_progress(elements, [transform.apply_to_camera(c) for c in reconstruction.cameras],
                                 transform.apply(reconstruction.cloud.points), parameters or DetectionParameters())
-        agreements.append(board.prefix_agreement())
+        fits.append(board.plan_order_fit())
     report(progress, 1.0, "alignment: plan order compared")
-    best = int(np.argmax(agreements))
+    best = int(np.argmax(fits))
     if best == 0:
         return replace(alignment, alternatives=())
-    note = (f"chose an alternative pose: its detections follow the plan order ({agreements[best]} elements "
-            f"explained, against {agreements[0]} for the best geometric fit)")
+    note = (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
+            f"{fits[0]:.2f} for the best geometric fit)")
     return replace(candidates[best], warnings=(*alignment.warnings, note), alternatives=())
+
+
+def _planned_elements_quietly(element_set):
+    """The model's planned elements; untagged ones are reported once, by the detection that follows."""
+    import warnings
+
+    from workface.jobs.detect import planned_elements
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return planned_elements(element_set)
 
 
 def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, out_dir: str | os.PathLike,
