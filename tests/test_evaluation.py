@@ -11,7 +11,7 @@ from workface.core.synthetic_cloud import synthesize_cloud
 from workface.evaluation import grid
 from workface.evaluation.capture import case_cameras, work_face
 from workface.evaluation.scoring import material_class, score_case, score_failed
-from workface.evaluation.table import ROW_KEYS, aggregate, margins
+from workface.evaluation.table import ROW_KEYS, aggregate, margins, markdown
 from workface.ifc_tools.elements import load_elements
 from workface.jobs.detect import planned_elements
 
@@ -97,6 +97,22 @@ def test_rows_aggregate_cases_in_the_documented_schema_beside_the_paper():
     assert simulation["seconds"] == 7.0
     assert simulation["paper"]["reconstructions"] == 57
     assert quick["paper"] is None
+
+
+def test_sets_without_poses_report_how_far_their_registered_cameras_are_from_the_rendered_ones():
+    def registered(camera_error, warnings=()):
+        return _record("physical noon", "cmu_corner", [0.9], False) | {
+            "registration": {"fitness": 0.9, "rmse": 0.01, "warnings": list(warnings), "camera_error_m": camera_error}}
+
+    rows = aggregate([registered(0.01), registered(3.0, ["chose an alternative pose: its detections follow the "
+                                                         "plan order (fit 2.82, against 1.06 ...)"]),
+                      registered(0.02), _record("simulation", "foundation", [0.5], False)])
+    physical, simulation = rows
+    assert physical["registration"] == {"sets": 3, "in_place": 2, "median_camera_error_m": 0.02,
+                                        "chosen_by_plan_order": 1}
+    assert "registration" not in simulation
+    text = markdown(rows, margins([], 0.25), 1.0, [], "workface evaluate")
+    assert "| physical noon | 3 | 2 | 0.02 | 1 |" in text
 
 
 def test_margins_report_both_distributions_against_the_threshold():

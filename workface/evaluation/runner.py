@@ -34,13 +34,16 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     -------
     dict with ``case``, ``key``, ``score`` (see :class:`scoring.CaseScore`), ``seconds`` per
     stage (the registration of a set without poses counts in ``reconstruct``), ``report_dir``,
-    and ``failed`` (the error message) where the reconstruction or its registration failed.
+    ``failed`` (the error message) where the reconstruction or its registration failed, and for a
+    set registered automatically ``registration``: fitness, RMSE, warnings, and ``camera_error_m``,
+    the median distance of the registered cameras from the rendered ones.
     """
     from workface.addon.simulator import render_site
     from workface.core.detection import DetectionParameters
     from workface.core.sensor_rig import RIG_CONFIG_NAME, write_rig_config
     from workface.evaluation.capture import case_rig
-    from workface.evaluation.scoring import score_case, score_failed
+    from workface.core.camera_io import read_cameras
+    from workface.evaluation.scoring import camera_error, score_case, score_failed
     from workface.ifc_tools.elements import load_elements
     from workface.jobs.detect import planned_elements, run_detection
     from workface.jobs.reconstruct import quiet_colmap_logging
@@ -65,10 +68,16 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
 
     started = time.perf_counter()
     try:
-        reconstruction = _reconstruct_in_plan_frame(photo_dir, rig_config, elements, model_path)
+        reconstruction, alignment = _reconstruct_in_plan_frame(photo_dir, rig_config, elements, model_path)
     except WorkfaceError as error:
-        reconstruction, record["failed"] = None, str(error)
+        reconstruction, alignment, record["failed"] = None, None, str(error)
     seconds["reconstruct"] = time.perf_counter() - started
+    if alignment is not None:
+        # The rendered cameras are read only now, to score the registration.
+        record["registration"] = {"fitness": alignment.fitness, "rmse": alignment.rmse,
+                                  "warnings": list(alignment.warnings),
+                                  "camera_error_m": camera_error(reconstruction.cameras,
+                                                                 read_cameras(photo_dir / "cameras.json"))}
 
     if reconstruction is None:
         record["score"] = score_failed([e.id for e in elements], [e.step for e in elements], materials,
@@ -84,7 +93,8 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
 
 
 def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, elements, model_path: Path):
-    """The case's ``ReconstructionResult`` in the plan's frame; raises WorkfaceError when that fails.
+    """The case's ``ReconstructionResult`` in the plan's frame, and the ``AlignmentResult`` that put it
+    there (None for known poses); raises WorkfaceError when that fails.
 
     A set with known poses is in the plan's frame by construction and is not put through the
     quality gate, as the paper's detection was not: the row then measures detection alone. A
@@ -101,8 +111,8 @@ def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, element
                                         dense="sgbm", quality="low" if known_poses else "high",
                                         region=plan_bbox(elements), rig_config=rig_config)
     if reconstruction.frame == "bim":
-        return reconstruction
-    return register_to_plan(reconstruction, model_path)[0]
+        return reconstruction, None
+    return register_to_plan(reconstruction, model_path)
 
 
 def run_grid(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,

@@ -99,6 +99,13 @@ def score_case(board: ProgressBoard, materials: Mapping[str, str], built_through
     )
 
 
+def camera_error(registered: Sequence, true: Sequence) -> float:
+    """Median distance (m) between the registered cameras' centres and the true ones, matched by image name."""
+    true_centres = {camera.image_name: camera.center_world for camera in true}
+    return float(np.median([np.linalg.norm(camera.center_world - true_centres[camera.image_name])
+                            for camera in registered if camera.image_name in true_centres]))
+
+
 def score_failed(element_ids: Sequence[str], element_steps: Sequence[int], materials: Mapping[str, str],
                  built_through: int) -> CaseScore:
     """The score of a case whose reconstruction or registration failed: a mistaken step, nothing delivered."""

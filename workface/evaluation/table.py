@@ -31,6 +31,8 @@ PAPER_ROW_OF_SETTING = {
 }
 
 STAGES = ("render", "reconstruct", "detect")
+#: A set's registered cameras this close (m) to the rendered ones count as registered in place.
+IN_PLACE_CAMERA_ERROR = 0.05
 ROW_KEYS = ("setting", "model", "reconstructions", "min_p", "avg_p", "max_p", "mistaken_steps",
             "bricks_not_selected", "cmus_not_selected", "seconds")
 
@@ -75,7 +77,19 @@ def _row(setting: str, model: str, group: list[dict]) -> dict:
         "seconds_by_stage": {stage: round(value, 1) for stage, value in seconds.items()},
         "paper": paper_row(setting),
     }
+    registered = [r["registration"] for r in group if "registration" in r]
+    if registered:
+        row["registration"] = registration_summary(registered)
     return row
+
+
+def registration_summary(registrations: Sequence[dict]) -> dict:
+    """How a setting's sets without poses were registered (``registration`` records of ``runner.run_case``)."""
+    errors = np.array([r["camera_error_m"] for r in registrations], dtype=np.float64)
+    return {"sets": len(registrations),
+            "in_place": int((errors <= IN_PLACE_CAMERA_ERROR).sum()),
+            "median_camera_error_m": _rounded(np.median(errors)),
+            "chosen_by_plan_order": sum(any("plan order" in w for w in r["warnings"]) for r in registrations)}
 
 
 def _rounded(value: float) -> float:
@@ -151,6 +165,18 @@ def markdown(rows: Sequence[dict], margin: dict, total_seconds: float, figures: 
               f"- built elements below the threshold: {margin['present_below_threshold']} "
               f"of {margin['present_count']}; not-built elements at or above it: "
               f"{margin['absent_above_threshold']} of {margin['absent_count']}", ""]
+    registered = [row for row in rows if "registration" in row]
+    if registered:
+        lines += ["## Registration of the sets without poses", "",
+                  f"Cameras within {IN_PLACE_CAMERA_ERROR * 100:g} cm of the rendered ones count as in place; a set "
+                  "registered elsewhere with its step right is a symmetric built part's turn (a lone block, a "
+                  "straight row). The plan order chose against the geometric ranking where counted.", "",
+                  "| setting | sets | in place | median camera error (m) | chosen by plan order |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| {row['setting']} | {row['registration']['sets']} | {row['registration']['in_place']} "
+                  f"| {row['registration']['median_camera_error_m']:g} "
+                  f"| {row['registration']['chosen_by_plan_order']} |" for row in registered]
+        lines.append("")
     lines += [f"![{Path(figure).stem}]({figure})" for figure in figures]
     return "\n".join(lines) + "\n"
 
