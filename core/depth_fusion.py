@@ -5,8 +5,10 @@ grid ``DEPTH_MAP_STRIDE`` times coarser than the image). A point of pair *a* cou
 supported by pair *b* when, in one of *b*'s cameras, it projects onto a depth that agrees with
 its own within a relative tolerance, and as seen through by *b* when a camera of *b* looks past
 it at a surface clearly farther away. A point is kept when another pair supports it and at most
-one other pair sees through it: this removes SGBM's mismatches, which different pairs do not
-repeat, and its foreground fattening at silhouettes.
+one other pair sees through it, or with known poses no more pairs than support it: this removes
+SGBM's mismatches, which different pairs do not repeat, and its foreground fattening at
+silhouettes. (With exact poses a pair that sees through a point many pairs confirm has most
+likely mismatched there itself; with SfM's poses it may be the confirming pairs' pose error.)
 
 A point no other pair supports is kept when its own match was well-posed: the image changes
 along the epipolar line there (:func:`workface.core.dense_sgbm.epipolar_texture`), and the
@@ -169,7 +171,7 @@ def triangulation_angle(cloud: PairCloud, cameras: list[Camera]) -> np.ndarray:
 
 
 def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support: int = 1, max_violations: int = 1,
-                     min_texture: float = MIN_EPIPOLAR_TEXTURE,
+                     min_texture: float = MIN_EPIPOLAR_TEXTURE, outvoting: bool = True,
                      relative_tolerance: float = RELATIVE_TOLERANCE, stride: int = DEPTH_MAP_STRIDE,
                      merge_voxel: float | None = None,
                      progress: ProgressCallback | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -189,6 +191,9 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
     min_texture : float
         Epipolar texture (:attr:`PairCloud.epipolar_texture`) above which a point is kept
         without support (where its pair's rays meet at :data:`MIN_UNSUPPORTED_ANGLE` or more).
+    outvoting : bool
+        A supported point may be seen through by as many other pairs as support it, when that is
+        more than ``max_violations`` (for known poses).
     relative_tolerance : float
         Depth agreement, as a fraction of the depth.
     stride : int
@@ -211,7 +216,8 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
         well_posed = ((cloud.epipolar_texture >= min_texture)
                       & (triangulation_angle(cloud, cameras) >= np.radians(MIN_UNSUPPORTED_ANGLE)))
         supported = support >= min_support
-        keep = ((supported & (violations <= max_violations))
+        allowed = np.maximum(support, max_violations) if outvoting else max_violations
+        keep = ((supported & (violations <= allowed))
                 | (~supported & well_posed & (facing_violations <= max_violations)))
         points.append(refined[keep])
         colors.append(cloud.colors[keep])

@@ -17,7 +17,7 @@ from workface.jobs.reconstruct import run_reconstruction
 
 def block_top_corners(photos, model) -> np.ndarray:
     """(n, 3) float64: the top corners of the placed blocks (what a surveyor would pick), BIM frame."""
-    from test_dense import placed_meshes
+    from workface.evaluation.dense_quality import placed_meshes
 
     vertices, _ = placed_meshes(photos, model)
     return np.unique(np.round(vertices[vertices[:, 2] > vertices[:, 2].max() - 1e-6], 6), axis=0)
@@ -74,7 +74,7 @@ def test_control_points_bring_the_sfm_cameras_onto_the_true_centres(reconstructe
 
 def test_control_points_bring_the_sfm_cloud_onto_the_true_elements(reconstructed_by_control_points,
                                                                   cmu_corner_photos, cmu_corner_ifc):
-    from test_dense import placed_meshes
+    from workface.evaluation.dense_quality import placed_meshes
 
     from workface.core.cloud_io import read_cloud
 

@@ -1,29 +1,20 @@
 """Dense CPU stereo (pose-rectified SGBM + consistency fusion) on simulator renders of cmu_corner.
 
-Measured the way the issue's probe measured it: 1-inch voxels of the placed elements that two
-cameras see (from the renders' depth and object-index passes), the fraction of them the dense
-cloud occupies, the cloud's median distance to the true element meshes, and the share of
-occupied voxels that hold no true surface (or none within a voxel).
+Measured the way the issue's probe measured it (``workface.evaluation.dense_quality``): 1-inch
+voxels of the placed elements that two cameras see, the fraction of them the dense cloud
+occupies, the cloud's median distance to the true element meshes, and the share of occupied
+voxels that hold no true surface (or none within a voxel).
 """
-
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from workface.core.alignment import mesh_distances
 from workface.core.camera import Camera, cam_from_world_look_at
 from workface.core.camera_io import read_cameras
 from workface.core.dense_sgbm import PairCloud, disparity_to_world, select_pairs
 from workface.core.depth_fusion import MIN_EPIPOLAR_TEXTURE, fuse_pair_clouds, voxel_average
 from workface.core.rectification import rectify_pair
-from workface.core.voxel_grid import pack_cells, unpack_keys
-
-VOXEL = 0.0254
-#: A voxel counts as seen by a camera when at least this many of its pixels land in it.
-MIN_PIXELS_PER_VOXEL = 3
-#: A voxel and its 26 neighbours, as cell offsets.
-NEIGHBOURHOOD = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
+from workface.evaluation.dense_quality import VOXEL, dense_quality, placed_meshes
 
 
 @pytest.fixture(scope="session")
@@ -33,75 +24,6 @@ def cmu_known_poses(cmu_corner_photos, tmp_path_factory):
 
     return run_reconstruction(cmu_corner_photos, cmu_corner_photos / "cameras.json",
                               work_dir=tmp_path_factory.mktemp("cmu_known_sfm"))
-
-
-def placed_meshes(photos: Path, model_path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices and faces of the elements the renders show, in the BIM frame."""
-    from workface.ifc_tools.elements import load_elements
-
-    from workface.addon.simulator.truth import read_truth
-
-    truth = read_truth(photos)
-    shown = {o["global_id"] for o in truth["objects"].values() if o["kind"] == "element"}
-    elements = [e for e in load_elements(model_path) if e.global_id in shown and e.has_geometry]
-    offsets = np.cumsum([0] + [len(e.vertices) for e in elements])[:-1]
-    return (np.concatenate([e.vertices for e in elements]),
-            np.concatenate([e.faces + o for e, o in zip(elements, offsets)]))
-
-
-def true_surface_points(photos: Path, camera: Camera, elements_only: bool) -> np.ndarray:
-    """World points of the render's depth pass: all pixels, or only the placed elements' pixels."""
-    from workface.addon.simulator.truth import read_depth, read_mask, read_truth
-
-    truth = read_truth(photos)
-    depth = read_depth(photos, camera.image_name)
-    index = read_mask(photos, camera.image_name)
-    keep = np.isfinite(depth) & (depth > 0) & (depth < 1e4)
-    if elements_only:
-        elements = [int(k) for k, o in truth["objects"].items() if o["kind"] == "element"]
-        keep &= np.isin(index, elements)
-    rows, cols = np.nonzero(keep)
-    rays = camera.rays_world(np.column_stack([cols + 0.5, rows + 0.5]))
-    along_axis = rays @ camera.viewing_direction_world
-    return camera.center_world + rays * (depth[rows, cols] / along_axis)[:, None]
-
-
-def voxel_keys(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """``(n,) int64`` keys of the 1-inch voxels holding ``(n, 3)`` points."""
-    return pack_cells(np.floor((points - origin) / VOXEL).astype(np.int64))
-
-
-def dense_quality(points: np.ndarray, photos: Path, cameras: list[Camera], vertices: np.ndarray,
-                  faces: np.ndarray) -> dict:
-    """Coverage of the placed elements' visible voxels, median error (m), false and stray occupied shares.
-
-    A false occupied voxel holds no true surface; a stray one has none within one voxel either.
-
-    ``coverage_seen_by_3`` is the coverage of the voxels that at least three cameras see: there
-    a pair's points can be confirmed by another pair; where only two cameras see, they cannot.
-    """
-    box = np.stack([vertices.min(axis=0) - VOXEL, vertices.max(axis=0) + VOXEL])
-    # Half a voxel off the element corners: block faces sit on whole inches, not on voxel walls.
-    origin = vertices.min(axis=0) - 0.5 * VOXEL
-    seen_by = []
-    for camera in cameras:
-        keys, pixels = np.unique(voxel_keys(true_surface_points(photos, camera, True), origin), return_counts=True)
-        seen_by.append(keys[pixels >= MIN_PIXELS_PER_VOXEL])
-    keys, cameras_seeing = np.unique(np.concatenate(seen_by), return_counts=True)
-    visible = keys[cameras_seeing >= 2]
-    seen_by_3 = keys[cameras_seeing >= 3]
-    inside = np.all((points >= box[0]) & (points <= box[1]), axis=1)
-    occupied = np.unique(voxel_keys(points[inside], origin))
-    surface = np.unique(np.concatenate([voxel_keys(true_surface_points(photos, c, False), origin) for c in cameras]))
-    near_surface = np.unique(np.concatenate([pack_cells(unpack_keys(surface) + offset) for offset in NEIGHBOURHOOD]))
-    return {
-        "coverage": len(np.intersect1d(visible, occupied)) / len(visible),
-        "coverage_seen_by_3": len(np.intersect1d(seen_by_3, occupied)) / len(seen_by_3),
-        "median_error": float(np.median(mesh_distances(points[inside], vertices, faces))),
-        "false_occupied": len(np.setdiff1d(occupied, surface)) / len(occupied),
-        "stray_occupied": len(np.setdiff1d(occupied, near_surface)) / len(occupied),
-        "n_visible": len(visible),
-    }
 
 
 @pytest.fixture(scope="session")
@@ -240,6 +162,21 @@ def test_only_cameras_facing_a_surface_can_see_through_it():
     seen_past = plane_pair_cloud(2, 3, 1.0, (-1.5, 1.5), -1.0, (0.5, 1.5), 0.004)
     points, _, _ = fuse_pair_clouds([wall, seen_past], front, max_violations=0, merge_voxel=1e-4)
     assert np.count_nonzero(np.abs(points[:, 1]) < 1e-9) == 0
+
+
+def test_a_point_more_pairs_confirm_than_see_through_it_is_kept_with_known_poses():
+    cameras = [wall_camera(f"{i}.png", x, -3.0) for i, x in enumerate((-0.3, 0.3, -0.6, 0.6, -0.9, 0.9,
+                                                                         -0.15, 0.15, -0.45, 0.45))]
+    walls = [plane_pair_cloud(left, left + 1, 0.0, (-0.2, 0.2), -1.0) for left in (0, 2, 4)]
+    # Two pairs look past the wall at a surface 1 m behind it; two others confirm each wall point.
+    past = [plane_pair_cloud(left, left + 1, 1.0, (-1.0, 1.0), -1.0, (0.5, 1.5), 0.004) for left in (6, 8)]
+
+    def wall_points(outvoting: bool) -> int:
+        points, _, _ = fuse_pair_clouds(walls + past, cameras, outvoting=outvoting, merge_voxel=1e-4)
+        return np.count_nonzero(np.abs(points[:, 1]) < 1e-9)
+
+    assert wall_points(outvoting=True) == len(walls[0].points)
+    assert wall_points(outvoting=False) == 0
 
 
 def test_voxel_average_merges_points_of_one_cell():

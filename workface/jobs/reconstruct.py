@@ -265,10 +265,10 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
           progress: ProgressCallback | None):
     """Pose-rectified SGBM on the selected pairs, fused.
 
-    Points no other pair confirms are kept on their own match only with known poses: SfM's poses
-    err per image, and a second pair is what catches a pair's pose error. With estimated poses the
-    extra points moved the unknown-scale registration of tests/test_sfm_alignment.py by 4 cm in
-    two of four runs.
+    Points no other pair confirms are kept on their own match, and confirmed points may be seen
+    through by as many pairs as confirm them, only with known poses: SfM's poses err per image,
+    and a second pair is what catches a pair's pose error. With estimated poses the extra points
+    moved the unknown-scale registration of tests/test_sfm_alignment.py by 4 cm in two of four runs.
     """
     from workface.core import dense_sgbm, depth_fusion
     from workface.core.sfm import read_image
@@ -288,6 +288,7 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
         clouds.append(dense_sgbm.match_pair(rectified, images[i], images[j], i, j))
     min_texture = depth_fusion.MIN_EPIPOLAR_TEXTURE if known_poses else np.inf
     points, colors, normals = depth_fusion.fuse_pair_clouds(clouds, cameras, min_texture=min_texture,
+                                                            outvoting=known_poses,
                                                             progress=subrange(progress, 0.75, 1.0))
     return points, colors, normals, [(cameras[i].image_name, cameras[j].image_name) for i, j in pairs]
 

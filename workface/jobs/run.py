@@ -113,28 +113,30 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
                 estimate_scale=not reconstruction.metric, camera_centres=centres,
                 max_distance=alignment.max_distance, progress=subrange(progress, 0.2, 0.8))
             alignment = replace(alignment, alternatives=alignment.alternatives + prefix_poses)
-    if alignment.alternatives:
-        alignment = choose_by_plan_order(reconstruction, model, alignment, parameters, subrange(progress, 0.8, 1.0))
+        if alignment.alternatives:
+            alignment = choose_by_plan_order(reconstruction, model, alignment, parameters,
+                                             subrange(progress, 0.8, 1.0), element_set=element_set)
     return apply_similarity(reconstruction, alignment.transform), alignment
 
 
 def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, parameters=None,
-                         progress: ProgressCallback | None = None) -> AlignmentResult:
+                         progress: ProgressCallback | None = None, element_set=None) -> AlignmentResult:
     """Of the automatic alignment's pose and its alternatives, the one whose detections best follow the plan.
 
     Each alternative that passes the quality gate moves the cloud and the cameras onto the plan,
     the progress board is computed, and the pose whose board a built prefix of the plan explains
     best (:meth:`~workface.core.detection.ProgressBoard.plan_order_fit`) wins; ties go to the
-    better geometric fit. A partly built plan often fits turned or shifted as well as in place (a
+    earlier pose (the geometric ranking first, then the prefixes' poses). A partly built plan often fits turned or shifted as well as in place (a
     row of equal blocks, an L seen from inside, a pallet of blocks laid onto unbuilt courses), but
     only in place are its detections the first steps of the plan, clearly present, and the rest
-    clearly absent. A model without plan steps keeps the geometric choice.
+    clearly absent. A model without plan steps keeps the geometric choice. ``element_set``: the
+    model's ``ifc_tools.elements.ElementSet`` when it has been read already.
     """
     from workface.core.alignment import MAX_RMSE, MIN_FITNESS
     from workface.core.detection import DetectionParameters, detect_progress
     from workface.ifc_tools.elements import load_elements
 
-    element_set = load_elements(model)
+    element_set = element_set if element_set is not None else load_elements(model)
     elements = _planned_elements_quietly(element_set)
     if not elements:
         return replace(alignment, alternatives=())

@@ -1,0 +1,96 @@
+"""Benchmark of dense quality on the issue's probe scene: a rendered 42-brick wall, 4 cameras at 1024 x 768, known poses.
+
+The wall is a running-bond brick wall of 8 modules and 5 courses (42 units with the half bricks
+at its ends), written to IFC by the sample-model writer and rendered by the simulator with the
+``group4`` rig facing it, at the paper camera's field of view halved to 1024 x 768, with the
+depth and object-index passes. It is reconstructed with its known poses ``--repeats`` times
+(pose-rectified SGBM + fusion, ``quality low``) and measured as the issue's probe was
+(``workface.evaluation.dense_quality``: 1-inch voxels of the bricks that two cameras see). The
+table gives the medians beside the sparse points of the same runs (the baseline) and the
+probe's published figures.
+
+Run ``python bench/bench_dense_wall.py [--repeats 3] [--samples 16]``. Other processes on the
+machine inflate the seconds.
+"""
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+MODULES, COURSES = 8, 5
+#: The issue's probe: coverage of the voxels two cameras see, median error (m), false occupied, seconds.
+PROBE = {"coverage": 0.99, "median_error": 0.0009, "false_occupied": 0.008, "seconds": 10.0}
+MEASURES = ("coverage", "coverage_seen_by_3", "median_error", "false_occupied", "stray_occupied")
+
+
+def write_wall(path: Path) -> Path:
+    """The 42-brick wall as an IFC file, one plan step per course."""
+    from workface.sample_models.bond import straight_wall
+    from workface.sample_models.ifc_writer import build_model
+    from workface.sample_models.units import BRICK, HALF_BRICK
+
+    units = [unit for course in straight_wall(BRICK, HALF_BRICK, (0.0, 0.0), "x", MODULES, COURSES) for unit in course]
+    build_model(units, project_name="Workface bench: 42-brick wall", seed=0).write(str(path))
+    return path
+
+
+def render_wall(model: Path, out_dir: Path, samples: int) -> Path:
+    """The wall seen by the ``group4`` rig at 1024 x 768 (cached with the test renders)."""
+    from workface.addon.simulator import render_site
+    from workface.core.camera import Camera
+    from workface.core.rigs import rig_preset
+    from workface.ifc_tools.elements import load_elements
+
+    elements = load_elements(model)
+    cameras = [Camera(c.image_name, "PINHOLE", c.width // 2, c.height // 2, np.asarray(c.params) / 2, c.rotation,
+                      c.translation) for c in rig_preset("group4", elements.bbox).cameras("sim-2048")]
+    cache = REPO / ".pytest_cache" / "d" / "workface-renders"
+    cache.mkdir(parents=True, exist_ok=True)
+    return render_site(model, COURSES, cameras, out_dir, preset="sim-2048", samples=samples, depth=True,
+                       cache_dir=cache, elements=elements)
+
+
+def measure(photos: Path, model: Path, repeats: int) -> tuple[dict, dict]:
+    """Median dense and sparse quality (and seconds, units) over ``repeats`` reconstructions."""
+    from workface.evaluation.dense_quality import dense_quality, placed_meshes
+    from workface.jobs.reconstruct import run_reconstruction
+
+    vertices, faces = placed_meshes(photos, model)
+    dense, sparse = [], []
+    for _ in range(repeats):
+        result = run_reconstruction(photos, photos / "cameras.json", "sgbm", "low")
+        seconds = sum(result.timings.values())
+        dense.append(dense_quality(result.cloud.points, photos, result.cameras, vertices, faces)
+                     | {"seconds": seconds, "points": len(result.cloud)})
+        sparse.append(dense_quality(result.sparse.points, photos, result.cameras, vertices, faces)
+                      | {"seconds": seconds - result.timings["dense"], "points": len(result.sparse.points)})
+    return ({key: float(np.median([run[key] for run in dense])) for key in dense[0]},
+            {key: float(np.median([run[key] for run in sparse])) for key in sparse[0]})
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3, help="reconstructions (medians reported)")
+    parser.add_argument("--samples", type=int, default=16, help="Cycles samples for the renders")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="bench-dense-wall-") as temporary:
+        model = write_wall(Path(temporary) / "brick_wall.ifc")
+        photos = render_wall(model, Path(temporary) / "photos", args.samples)
+        dense, sparse = measure(photos, model, args.repeats)
+    print(f"42-brick wall, 4 images at 1024x768, known poses, median of {args.repeats} runs; "
+          f"{int(dense['n_visible'])} voxels seen by two cameras")
+    print(f"{'cloud':>14} {'coverage':>9} {'seen by 3':>9} {'median mm':>9} {'false occ.':>10} {'stray':>7} "
+          f"{'points':>9} {'seconds':>8}")
+    for name, row in (("dense (SGBM)", dense), ("sparse (SfM)", sparse)):
+        print(f"{name:>14} {row['coverage']:>9.3f} {row['coverage_seen_by_3']:>9.3f} {row['median_error'] * 1000:>9.2f} "
+              f"{row['false_occupied']:>10.3f} {row['stray_occupied']:>7.3f} {int(row['points']):>9d} "
+              f"{row['seconds']:>8.1f}")
+    print(f"{'issue probe':>14} {PROBE['coverage']:>9.3f} {'':>9} {PROBE['median_error'] * 1000:>9.2f} "
+          f"{PROBE['false_occupied']:>10.3f} {'':>7} {'':>9} {PROBE['seconds']:>8.1f}")
+
+
+if __name__ == "__main__":
+    main()
