@@ -15,6 +15,7 @@ machine inflate the seconds.
 
 import argparse
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +33,8 @@ def write_wall(path: Path) -> Path:
     from workface.sample_models.ifc_writer import build_model
     from workface.sample_models.units import BRICK, HALF_BRICK
 
-    units = [unit for course in straight_wall(BRICK, HALF_BRICK, (0.0, 0.0), "x", MODULES, COURSES) for unit in course]
+    courses = straight_wall(BRICK, HALF_BRICK, (0.0, 0.0), "x", MODULES, COURSES)
+    units = [replace(unit, step=number + 1) for number, course in enumerate(courses) for unit in course]
     build_model(units, project_name="Workface bench: 42-brick wall", seed=0).write(str(path))
     return path
 
