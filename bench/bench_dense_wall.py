@@ -5,8 +5,10 @@ at its ends), written to IFC by the sample-model writer and rendered by the simu
 ``group4`` rig facing it, at the paper camera's field of view halved to 1024 x 768, with the
 depth and object-index passes. It is reconstructed with its known poses ``--repeats`` times
 (pose-rectified SGBM + fusion, ``quality low``) and measured as the issue's probe was
-(``workface.evaluation.dense_quality``: 1-inch voxels of the bricks that two cameras see). The
-table gives the medians beside the sparse points of the same runs (the baseline) and the
+(``workface.evaluation.dense_quality``: 1-inch voxels of the bricks that two cameras see), over
+all of them and over the front face's layer alone. The sample bricks are laid with open 10 mm
+joints (no mortar), so the cameras see into the joints: those voxels count in the first figure.
+The table gives the medians beside the sparse points of the same runs (the baseline) and the
 probe's published figures.
 
 Run ``python bench/bench_dense_wall.py [--repeats 3] [--samples 16]``. Other processes on the
@@ -57,17 +59,25 @@ def render_wall(model: Path, out_dir: Path, samples: int) -> Path:
 
 def measure(photos: Path, model: Path, repeats: int) -> tuple[dict, dict]:
     """Median dense and sparse quality (and seconds, units) over ``repeats`` reconstructions."""
-    from workface.evaluation.dense_quality import dense_quality, placed_meshes
-    from workface.jobs.reconstruct import run_reconstruction
+    from workface.evaluation.dense_quality import VOXEL, dense_quality, placed_meshes
+    from workface.jobs.reconstruct import quiet_colmap_logging, run_reconstruction
 
+    quiet_colmap_logging()
     vertices, faces = placed_meshes(photos, model)
+    # The layer of voxels the front face (y = its minimum) runs through.
+    front = np.stack([vertices.min(axis=0) - VOXEL / 2, vertices.max(axis=0) + VOXEL / 2])
+    front[1, 1] = vertices[:, 1].min() + VOXEL / 2
+
+    def quality(points: np.ndarray, cameras) -> dict:
+        whole = dense_quality(points, photos, cameras, vertices, faces)
+        return whole | {"front_coverage": dense_quality(points, photos, cameras, vertices, faces, front)["coverage"]}
+
     dense, sparse = [], []
     for _ in range(repeats):
         result = run_reconstruction(photos, photos / "cameras.json", "sgbm", "low")
         seconds = sum(result.timings.values())
-        dense.append(dense_quality(result.cloud.points, photos, result.cameras, vertices, faces)
-                     | {"seconds": seconds, "points": len(result.cloud)})
-        sparse.append(dense_quality(result.sparse.points, photos, result.cameras, vertices, faces)
+        dense.append(quality(result.cloud.points, result.cameras) | {"seconds": seconds, "points": len(result.cloud)})
+        sparse.append(quality(result.sparse.points, result.cameras)
                       | {"seconds": seconds - result.timings["dense"], "points": len(result.sparse.points)})
     return ({key: float(np.median([run[key] for run in dense])) for key in dense[0]},
             {key: float(np.median([run[key] for run in sparse])) for key in sparse[0]})
@@ -84,13 +94,13 @@ def main() -> None:
         dense, sparse = measure(photos, model, args.repeats)
     print(f"42-brick wall, 4 images at 1024x768, known poses, median of {args.repeats} runs; "
           f"{int(dense['n_visible'])} voxels seen by two cameras")
-    print(f"{'cloud':>14} {'coverage':>9} {'seen by 3':>9} {'median mm':>9} {'false occ.':>10} {'stray':>7} "
-          f"{'points':>9} {'seconds':>8}")
+    print(f"{'cloud':>14} {'coverage':>9} {'front':>6} {'seen by 3':>9} {'median mm':>9} {'false occ.':>10} "
+          f"{'stray':>7} {'points':>9} {'seconds':>8}")
     for name, row in (("dense (SGBM)", dense), ("sparse (SfM)", sparse)):
-        print(f"{name:>14} {row['coverage']:>9.3f} {row['coverage_seen_by_3']:>9.3f} {row['median_error'] * 1000:>9.2f} "
-              f"{row['false_occupied']:>10.3f} {row['stray_occupied']:>7.3f} {int(row['points']):>9d} "
-              f"{row['seconds']:>8.1f}")
-    print(f"{'issue probe':>14} {PROBE['coverage']:>9.3f} {'':>9} {PROBE['median_error'] * 1000:>9.2f} "
+        print(f"{name:>14} {row['coverage']:>9.3f} {row['front_coverage']:>6.3f} {row['coverage_seen_by_3']:>9.3f} "
+              f"{row['median_error'] * 1000:>9.2f} {row['false_occupied']:>10.3f} {row['stray_occupied']:>7.3f} "
+              f"{int(row['points']):>9d} {row['seconds']:>8.1f}")
+    print(f"{'issue probe':>14} {PROBE['coverage']:>9.3f} {'':>6} {'':>9} {PROBE['median_error'] * 1000:>9.2f} "
           f"{PROBE['false_occupied']:>10.3f} {'':>7} {'':>9} {PROBE['seconds']:>8.1f}")
 
 

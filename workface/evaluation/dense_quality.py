@@ -55,7 +55,7 @@ def voxel_keys(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
 
 
 def dense_quality(points: np.ndarray, photos: Path, cameras: list[Camera], vertices: np.ndarray,
-                  faces: np.ndarray) -> dict:
+                  faces: np.ndarray, within: np.ndarray | None = None) -> dict:
     """Coverage of the placed elements' visible voxels, median error (m), false and stray occupied shares.
 
     ``coverage_seen_by_3`` is the coverage of the voxels that at least three cameras see: there
@@ -70,6 +70,9 @@ def dense_quality(points: np.ndarray, photos: Path, cameras: list[Camera], verti
     cameras : list of Camera
     vertices : (v, 3) float64, faces : (m, 3) int64
         The placed elements' meshes (:func:`placed_meshes`).
+    within : (2, 3) float64, optional
+        (min, max) corners of a box: only the visible voxels whose centres lie in it count for the
+        coverages (a wall's front face, say, without the joints behind it).
     """
     from workface.core.alignment import mesh_distances
 
@@ -81,6 +84,10 @@ def dense_quality(points: np.ndarray, photos: Path, cameras: list[Camera], verti
         keys, pixels = np.unique(voxel_keys(true_surface_points(photos, camera, True), origin), return_counts=True)
         seen_by.append(keys[pixels >= MIN_PIXELS_PER_VOXEL])
     keys, cameras_seeing = np.unique(np.concatenate(seen_by), return_counts=True)
+    if within is not None:
+        centres = origin + (unpack_keys(keys) + 0.5) * VOXEL
+        counted = np.all((centres >= within[0]) & (centres <= within[1]), axis=1)
+        keys, cameras_seeing = keys[counted], cameras_seeing[counted]
     visible = keys[cameras_seeing >= 2]
     seen_by_3 = keys[cameras_seeing >= 3]
     inside = np.all((points >= box[0]) & (points <= box[1]), axis=1)
