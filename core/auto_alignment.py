@@ -410,22 +410,26 @@ def _ambiguity_warnings(ranked: list[tuple[Similarity, float]]) -> tuple[str, ..
 
 
 def _alternatives(ranked: list[tuple[Similarity, float]], points: np.ndarray, voxel_size: float) -> tuple[Similarity, ...]:
-    """The poses after the best that score at least :data:`ALTERNATIVE_SCORE_RATIO` of it and differ from the ones before.
-
-    Two poses differ when one turns the cloud more than :data:`DISTINCT_ANGLE_DEG` from the
-    other or moves its centroid more than ``voxel_size``.
-    """
+    """The poses after the best that score at least :data:`ALTERNATIVE_SCORE_RATIO` of it and differ from the ones before."""
     best_score = ranked[0][1]
-    centroid = np.mean(points, axis=0)
-    kept = [ranked[0][0]]
-    for transform, score in ranked[1:]:
-        if best_score <= 0 or score < ALTERNATIVE_SCORE_RATIO * best_score:
-            break
+    scored = [transform for transform, score in ranked if best_score > 0 and score >= ALTERNATIVE_SCORE_RATIO * best_score]
+    return tuple(distinct_poses([ranked[0][0], *scored[1:]], points, voxel_size)[1:])
+
+
+def distinct_poses(poses: list[Similarity], points: np.ndarray, voxel_size: float) -> list[Similarity]:
+    """``poses`` without those that repeat an earlier one (the first of each group is kept, in order).
+
+    Two poses differ when one turns ``points`` (``(n, 3)``, the cloud they move) more than
+    :data:`DISTINCT_ANGLE_DEG` from the other or moves their centroid more than ``voxel_size``.
+    """
+    centroid = np.mean(points, axis=0)[None]
+    kept = []
+    for transform in poses:
         if all(transform.compose(other.inverse()).rotation_angle_deg() > DISTINCT_ANGLE_DEG
-               or np.linalg.norm(transform.apply(centroid[None])[0] - other.apply(centroid[None])[0]) > voxel_size
+               or np.linalg.norm(transform.apply(centroid)[0] - other.apply(centroid)[0]) > voxel_size
                for other in kept):
             kept.append(transform)
-    return tuple(kept[1:])
+    return kept
 
 
 def _levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, target: np.ndarray,

@@ -133,6 +133,7 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     model's ``ifc_tools.elements.ElementSet`` when it has been read already.
     """
     from workface.core.alignment import MAX_RMSE, MIN_FITNESS
+    from workface.core.auto_alignment import distinct_poses, feature_voxel_size
     from workface.core.detection import DetectionParameters, detect_progress
     from workface.ifc_tools.elements import load_elements
 
@@ -142,7 +143,10 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
         return replace(alignment, alternatives=())
     vertices, faces = plan_surface(model, element_set)
     candidates = [alignment]
-    for transform in alignment.alternatives:
+    # A prefix's registration often lands where the whole plan's did: such repeats are not choices.
+    poses = distinct_poses([alignment.transform, *alignment.alternatives], reconstruction.cloud.points,
+                           feature_voxel_size(vertices, faces))
+    for transform in poses[1:]:
         checked = verify_alignment(reconstruction.cloud.points, vertices, faces, transform, "automatic",
                                    alignment.max_distance)
         if checked.fitness >= MIN_FITNESS and checked.rmse <= MAX_RMSE:
