@@ -42,8 +42,8 @@ def plan_surface(model, element_set=None) -> tuple[np.ndarray, np.ndarray]:
 def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Similarity | None = None,
                    automatic: bool = False, estimate_scale: bool = True, max_distance: float = 0.05,
                    min_fitness: float | None = None, max_rmse: float | None = None,
-                   camera_centres: np.ndarray | None = None,
-                   progress: ProgressCallback | None = None) -> tuple[PointCloud, AlignmentResult]:
+                   camera_centres: np.ndarray | None = None, progress: ProgressCallback | None = None,
+                   element_set=None) -> tuple[PointCloud, AlignmentResult]:
     """Bring ``cloud`` into the plan's frame and check the fit (the quality gate raises WorkfaceError).
 
     Parameters
@@ -60,13 +60,15 @@ def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Simi
     camera_centres : (k, 3) float64, optional
         With ``automatic`` and a metric cloud: where its cameras stood, which bounds the
         registration to what they could see (:func:`~workface.core.auto_alignment.align_automatically`).
+    element_set : ifc_tools.elements.ElementSet, optional
+        The model's elements when they have been read already.
     """
     from workface.core.alignment import MAX_RMSE, MIN_FITNESS, read_transform
 
     if transform is not None and automatic:
         raise WorkfaceError("give either a transform or automatic alignment, not both")
     report(progress, 0.0, "alignment: reading the plan")
-    vertices, faces = plan_surface(model)
+    vertices, faces = plan_surface(model, element_set)
     if automatic:
         result = align_automatically(cloud.points, vertices, faces, estimate_scale=estimate_scale,
                                      max_distance=max_distance, camera_centres=camera_centres, progress=progress)
@@ -101,11 +103,11 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
     automatic = reconstruction.frame != "bim"
     centres = (np.array([camera.center_world for camera in reconstruction.cameras])
                if automatic and reconstruction.metric else None)
+    element_set = load_elements(model)
     _, alignment = align_to_model(reconstruction.cloud, model, automatic=automatic,
                                   estimate_scale=not reconstruction.metric, camera_centres=centres,
-                                  progress=subrange(progress, 0.0, 0.2))
+                                  progress=subrange(progress, 0.0, 0.2), element_set=element_set)
     if automatic:
-        element_set = load_elements(model)
         elements = _planned_elements_quietly(element_set)
         if elements:
             prefix_poses = register_to_prefixes(
