@@ -409,11 +409,14 @@ def _ambiguity_warnings(ranked: list[tuple[Similarity, float]]) -> tuple[str, ..
     return ()
 
 
-def _alternatives(ranked: list[tuple[Similarity, float]], points: np.ndarray, voxel_size: float) -> tuple[Similarity, ...]:
-    """The poses after the best that score at least :data:`ALTERNATIVE_SCORE_RATIO` of it and differ from the ones before."""
+def _alternatives(ranked: list[tuple[Similarity, float]], points: np.ndarray,
+                  voxel_size: float) -> tuple[Similarity, ...]:
+    """The poses after the best that score at least :data:`ALTERNATIVE_SCORE_RATIO` of it and
+    differ from the ones before (:func:`distinct_poses`)."""
     best_score = ranked[0][1]
-    scored = [transform for transform, score in ranked if best_score > 0 and score >= ALTERNATIVE_SCORE_RATIO * best_score]
-    return tuple(distinct_poses([ranked[0][0], *scored[1:]], points, voxel_size)[1:])
+    scored = [transform for transform, score in ranked
+              if best_score > 0 and score >= ALTERNATIVE_SCORE_RATIO * best_score]
+    return tuple(distinct_poses(scored, points, voxel_size)[1:])
 
 
 def distinct_poses(poses: list[Similarity], points: np.ndarray, voxel_size: float) -> list[Similarity]:

@@ -125,14 +125,16 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
                          progress: ProgressCallback | None = None, element_set=None) -> AlignmentResult:
     """Of the automatic alignment's pose and its alternatives, the one whose detections best follow the plan.
 
-    Each alternative that passes the quality gate moves the cloud and the cameras onto the plan,
-    the progress board is computed, and the pose whose board a built prefix of the plan explains
-    best (:meth:`~workface.core.detection.ProgressBoard.plan_order_fit`) wins; ties go to the
-    earlier pose (the geometric ranking first, then the prefixes' poses). A partly built plan often fits turned or shifted as well as in place (a
-    row of equal blocks, an L seen from inside, a pallet of blocks laid onto unbuilt courses), but
-    only in place are its detections the first steps of the plan, clearly present, and the rest
-    clearly absent. A model without plan steps keeps the geometric choice. ``element_set``: the
-    model's ``ifc_tools.elements.ElementSet`` when it has been read already.
+    Poses that repeat an earlier one are dropped; each other one that passes the quality gate
+    moves the cloud and the cameras onto the plan, the progress board is computed, and the pose
+    whose board a built prefix of the plan explains best
+    (:meth:`~workface.core.detection.ProgressBoard.plan_order_fit`) wins; ties go to the earlier
+    pose (the geometric ranking first, then the prefixes' poses). A partly built plan often fits
+    turned or shifted as well as in place (a row of equal blocks, an L seen from inside, a pallet
+    of blocks laid onto unbuilt courses), but only in place are its detections the first steps of
+    the plan, clearly present, and the rest clearly absent. A model without plan steps keeps the
+    geometric choice. ``element_set``: the model's ``ifc_tools.elements.ElementSet`` when it has
+    been read already.
     """
     from workface.core.alignment import MAX_RMSE, MIN_FITNESS
     from workface.core.auto_alignment import distinct_poses, feature_voxel_size
