@@ -6,13 +6,17 @@ at its ends), written to IFC by the sample-model writer and rendered by the simu
 depth and object-index passes. It is reconstructed with its known poses ``--repeats`` times
 (pose-rectified SGBM + fusion, ``quality low``) and measured as the issue's probe was
 (``workface.evaluation.dense_quality``: 1-inch voxels of the bricks that two cameras see), over
-all of them and over the front face's layer alone. The sample bricks are laid with open 10 mm
-joints (no mortar), so the cameras see into the joints: those voxels count in the first figure.
+all of them and over the front face's layer alone.
+
+The wall is built twice. With ``open`` joints it is laid as the sample models are, bricks 3/8 in
+apart and no mortar, so the cameras see into the joints and those voxels count in the first
+figure. With ``flush`` joints each unit is a brick and its share of mortar struck flush with the
+face (the unit grown by one joint, laid with none), the continuous face a mortared wall shows.
 The table gives the medians beside the sparse points of the same runs (the baseline) and the
 probe's published figures.
 
-Run ``python bench/bench_dense_wall.py [--repeats 3] [--samples 16]``. Other processes on the
-machine inflate the seconds.
+Run ``python bench/bench_dense_wall.py [--repeats 3] [--samples 16] [--joints open flush]``.
+Other processes on the machine inflate the seconds.
 """
 
 import argparse
@@ -29,13 +33,20 @@ PROBE = {"coverage": 0.99, "median_error": 0.0009, "false_occupied": 0.008, "sec
 MEASURES = ("coverage", "coverage_seen_by_3", "median_error", "false_occupied", "stray_occupied")
 
 
-def write_wall(path: Path) -> Path:
-    """The 42-brick wall as an IFC file, one plan step per course."""
+def flush_unit(unit):
+    """``unit`` grown by one head and one bed joint and laid with none: brick and flush mortar as one solid."""
+    length, width, height = unit.size
+    return replace(unit, key=f"{unit.key}-flush", type_name=f"{unit.type_name}, with its mortar struck flush", size=(length + unit.joint, width, height + unit.joint), joint=0.0)
+
+
+def write_wall(path: Path, joints: str) -> Path:
+    """The 42-brick wall with ``open`` or ``flush`` joints as an IFC file, one plan step per course."""
     from workface.sample_models.bond import straight_wall
     from workface.sample_models.ifc_writer import build_model
     from workface.sample_models.units import BRICK, HALF_BRICK
 
-    courses = straight_wall(BRICK, HALF_BRICK, (0.0, 0.0), "x", MODULES, COURSES)
+    full, half = (BRICK, HALF_BRICK) if joints == "open" else (flush_unit(BRICK), flush_unit(HALF_BRICK))
+    courses = straight_wall(full, half, (0.0, 0.0), "x", MODULES, COURSES)
     units = [replace(unit, step=number + 1) for number, course in enumerate(courses) for unit in course]
     build_model(units, project_name="Workface bench: 42-brick wall", seed=0).write(str(path))
     return path
@@ -83,16 +94,8 @@ def measure(photos: Path, model: Path, repeats: int) -> tuple[dict, dict]:
             {key: float(np.median([run[key] for run in sparse])) for key in sparse[0]})
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3, help="reconstructions (medians reported)")
-    parser.add_argument("--samples", type=int, default=16, help="Cycles samples for the renders")
-    args = parser.parse_args()
-    with tempfile.TemporaryDirectory(prefix="bench-dense-wall-") as temporary:
-        model = write_wall(Path(temporary) / "brick_wall.ifc")
-        photos = render_wall(model, Path(temporary) / "photos", args.samples)
-        dense, sparse = measure(photos, model, args.repeats)
-    print(f"42-brick wall, 4 images at 1024x768, known poses, median of {args.repeats} runs; "
+def print_table(joints: str, repeats: int, dense: dict, sparse: dict) -> None:
+    print(f"42-brick wall, {joints} joints, 4 images at 1024x768, known poses, median of {repeats} runs; "
           f"{int(dense['n_visible'])} voxels seen by two cameras")
     print(f"{'cloud':>14} {'coverage':>9} {'front':>6} {'seen by 3':>9} {'median mm':>9} {'false occ.':>10} "
           f"{'stray':>7} {'points':>9} {'seconds':>8}")
@@ -102,6 +105,21 @@ def main() -> None:
               f"{int(row['points']):>9d} {row['seconds']:>8.1f}")
     print(f"{'issue probe':>14} {PROBE['coverage']:>9.3f} {'':>6} {'':>9} {PROBE['median_error'] * 1000:>9.2f} "
           f"{PROBE['false_occupied']:>10.3f} {'':>7} {'':>9} {PROBE['seconds']:>8.1f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3, help="reconstructions (medians reported)")
+    parser.add_argument("--samples", type=int, default=16, help="Cycles samples for the renders")
+    parser.add_argument("--joints", nargs="+", choices=("open", "flush"), default=["open", "flush"],
+                        help="the wall variants to build")
+    args = parser.parse_args()
+    for joints in args.joints:
+        with tempfile.TemporaryDirectory(prefix="bench-dense-wall-") as temporary:
+            model = write_wall(Path(temporary) / "brick_wall.ifc", joints)
+            photos = render_wall(model, Path(temporary) / "photos", args.samples)
+            dense, sparse = measure(photos, model, args.repeats)
+        print_table(joints, args.repeats, dense, sparse)
 
 
 if __name__ == "__main__":

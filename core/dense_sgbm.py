@@ -27,6 +27,15 @@ MIN_COMMON_POINTS = 20
 UNIQUENESS_RATIO = 5
 #: Side (pixels) of the window over which :func:`epipolar_texture` averages.
 TEXTURE_WINDOW = 5
+#: Where SGBM's two modes agree within this many pixels, the two-pass disparity is taken.
+MODE_AGREEMENT_PX = 1.0
+#: Largest cost volume (canvas pixels times disparities) SGBM's two-pass mode is given at once:
+#: it takes about 3.5 bytes a cell (1.9 GB for 2048 x 1024 x 256), so about 500 MB. Larger
+#: canvases are matched in horizontal strips.
+STRIP_MAX_CELLS = 140_000_000
+#: Rows each strip shares with its neighbours, so that the paths reaching a strip's kept rows
+#: from above and below have run long enough for the cut not to show.
+STRIP_OVERLAP = 32
 
 
 @dataclass(frozen=True)
@@ -105,7 +114,18 @@ def rectify_for_stereo(left: Camera, right: Camera, points_of_interest: np.ndarr
 
 def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.ndarray,
                    block_size: int = 3) -> np.ndarray:
-    """Left-view disparity of a rectified pair.
+    """Left-view disparity of a rectified pair: which pixels match from SGBM's 3-way mode, how far from its 4-path one.
+
+    OpenCV's 3-way mode aggregates the costs along paths that run top to bottom only. On a
+    surface whose disparity changes down the image (a wall face seen from above its top) the
+    penalties along those one-sided paths pull every disparity towards the rows above: on the
+    rendered 42-brick wall its disparities were 0.29-0.49 px too large, the face 3 mm too near.
+    The full two-pass mode on 4 paths (``MODE_HH4``) is within 0.04-0.18 px there, but its paths
+    from below carry a surface's disparity up past its top edge into the background: used alone,
+    it put phantom points into the unbuilt course above and misread 9 of the 91 foundation scenes
+    of the evaluation (0 with the 3-way mode). So a pixel matches where the 3-way mode finds a
+    match, and takes the two-pass disparity where the two agree within :data:`MODE_AGREEMENT_PX`
+    (elsewhere its own).
 
     Parameters
     ----------
@@ -116,16 +136,44 @@ def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.nd
     -------
     (height, width) float32 disparity in pixels, NaN where SGBM found none.
     """
+    one_way = _sgbm_raw(pair, left_gray, right_gray, block_size, cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+    two_pass = two_pass_sgbm(pair, left_gray, right_gray, block_size)
+    invalid = (pair.min_disparity - 1) * 16
+    agree = (two_pass > invalid) & (np.abs(two_pass.astype(np.int32) - one_way) <= 16 * MODE_AGREEMENT_PX)
+    disparity = np.where(agree, two_pass, one_way).astype(np.float32) / 16.0
+    disparity[one_way <= invalid] = np.nan
+    return disparity
+
+
+def two_pass_sgbm(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.ndarray, block_size: int = 3,
+                  strip_max_cells: int = STRIP_MAX_CELLS) -> np.ndarray:
+    """``(height, width) int16`` fixed-point (1/16 px) disparities of SGBM's two-pass 4-path mode.
+
+    Canvases whose cost volume (pixels times disparities) exceeds ``strip_max_cells`` are matched
+    in overlapping horizontal strips, which bounds the mode's memory.
+    """
+    height = left_gray.shape[0]
+    kept_rows = max(strip_max_cells // (left_gray.shape[1] * pair.num_disparities) - 2 * STRIP_OVERLAP,
+                    STRIP_OVERLAP)
+    raw = np.empty(left_gray.shape, dtype=np.int16)
+    for top in range(0, height, kept_rows):
+        bottom = min(top + kept_rows, height)
+        low, high = max(top - STRIP_OVERLAP, 0), min(bottom + STRIP_OVERLAP, height)
+        strip = _sgbm_raw(pair, left_gray[low:high], right_gray[low:high], block_size, cv2.STEREO_SGBM_MODE_HH4)
+        raw[top:bottom] = strip[top - low:bottom - low]
+    return raw
+
+
+def _sgbm_raw(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.ndarray, block_size: int,
+              mode: int) -> np.ndarray:
+    """OpenCV's fixed-point (1/16 px) disparity map of SGBM in ``mode``."""
     channels = 1
     matcher = cv2.StereoSGBM_create(
         minDisparity=pair.min_disparity, numDisparities=pair.num_disparities, blockSize=block_size,
         P1=8 * channels * block_size ** 2, P2=32 * channels * block_size ** 2,
         disp12MaxDiff=1, preFilterCap=63, uniquenessRatio=UNIQUENESS_RATIO,
-        speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
-    raw = matcher.compute(left_gray, right_gray)
-    disparity = raw.astype(np.float32) / 16.0
-    disparity[raw <= (pair.min_disparity - 1) * 16] = np.nan
-    return disparity
+        speckleWindowSize=100, speckleRange=2, mode=mode)
+    return matcher.compute(left_gray, right_gray)
 
 
 def epipolar_texture(gray_rect: np.ndarray, window: int = TEXTURE_WINDOW) -> np.ndarray:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from workface.errors import WorkfaceError
-from workface.sample_models.units import MORTAR_JOINT, UnitSpec
+from workface.sample_models.units import UnitSpec
 
 BONDS = ("running", "stack")
 UNIT_LABELS = {"brick": "Brick", "cmu": "CMU"}
@@ -89,7 +89,7 @@ def check_bond(bond: str) -> None:
 
 def course_height(unit: UnitSpec) -> float:
     """Vertical distance between consecutive courses: the unit height plus one bed joint."""
-    return unit.size[2] + MORTAR_JOINT
+    return unit.size[2] + unit.joint
 
 
 def lay_run(
@@ -174,12 +174,12 @@ def ring_course(
     """
     check_bond(bond)
     length = full.nominal_length
-    thickness = full.size[1] + MORTAR_JOINT
+    thickness = full.size[1] + full.joint
     if not np.isclose(length, 2 * thickness):
         raise WorkfaceError(f"{full.key}: a ring bond needs units twice as long as wide (nominal)")
     x0, y0, z = origin
-    far_x = x0 + modules_x * length - MORTAR_JOINT - full.size[1]
-    far_y = y0 + modules_y * length - MORTAR_JOINT - full.size[1]
+    far_x = x0 + modules_x * length - full.joint - full.size[1]
+    far_y = y0 + modules_y * length - full.joint - full.size[1]
     x_faces_run_through = bond == "stack" or course_index % 2 == 0
     if x_faces_run_through:
         x_start, x_count = x0, modules_x

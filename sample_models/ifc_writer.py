@@ -62,13 +62,6 @@ MATERIALS = {
     "cmu": MaterialLook("CMU", "block", (0.62, 0.62, 0.6)),
 }
 
-TYPE_NAMES = {
-    "brick": "Modular brick 7-5/8 x 3-5/8 x 2-1/4 in",
-    "brick-half": "Half brick 3-5/8 x 3-5/8 x 2-1/4 in",
-    "cmu": "CMU 15-5/8 x 7-5/8 x 7-5/8 in, two cores",
-    "cmu-half": "Half CMU 7-5/8 x 7-5/8 x 7-5/8 in, one core",
-}
-
 
 def build_model(
     units: Sequence[UnitPlacement],
@@ -147,7 +140,7 @@ def _unit_types(model: ifcopenshell.file, body, units: Sequence[UnitSpec]) -> di
     styles = {key: _surface_style(model, look) for key, look in MATERIALS.items()}
     types = {}
     for unit in units:
-        unit_type = ifcopenshell.api.root.create_entity(model, ifc_class=TYPE_CLASS, predefined_type="USERDEFINED", name=TYPE_NAMES[unit.key])
+        unit_type = ifcopenshell.api.root.create_entity(model, ifc_class=TYPE_CLASS, predefined_type="USERDEFINED", name=unit.type_name)
         unit_type.ElementType = UNIT_LABELS[unit.material]
         vertices, faces = unit_mesh(unit)
         representation = ifcopenshell.api.geometry.add_mesh_representation(

@@ -32,21 +32,29 @@ class UnitSpec:
         Short identifier, also the IFC type name suffix (``"brick"``, ``"cmu-half"``...).
     material
         ``"brick"`` or ``"cmu"``, the key of ``sample_models.ifc_writer.MATERIALS``.
+    type_name
+        The name of its IFC element type.
     size
         (3,) actual length, width, height in metres.
     cores
         Hollow cores as ``(x0, y0, x1, y1)`` rectangles in the unit frame, running the full height.
+    joint
+        Width in metres of the open joint left at each head and bed: the 3/8 in mortar joint the
+        sample models leave empty, or 0 for units that stand for brick and struck-flush mortar
+        together.
     """
 
     key: str
     material: str
+    type_name: str
     size: tuple[float, float, float]
     cores: tuple[tuple[float, float, float, float], ...] = ()
+    joint: float = MORTAR_JOINT
 
     @property
     def nominal_length(self) -> float:
         """Length plus one head joint: the distance between consecutive units in a course."""
-        return self.size[0] + MORTAR_JOINT
+        return self.size[0] + self.joint
 
     @property
     def analytic_volume(self) -> float:
@@ -66,10 +74,12 @@ def _cmu_cores(length: float, width: float, count: int) -> tuple[tuple[float, fl
     )
 
 
-BRICK = UnitSpec("brick", "brick", (7.625 * INCH, 3.625 * INCH, 2.25 * INCH))
-HALF_BRICK = UnitSpec("brick-half", "brick", (3.625 * INCH, 3.625 * INCH, 2.25 * INCH))
-CMU = UnitSpec("cmu", "cmu", (15.625 * INCH, 7.625 * INCH, 7.625 * INCH), _cmu_cores(15.625 * INCH, 7.625 * INCH, 2))
-HALF_CMU = UnitSpec("cmu-half", "cmu", (7.625 * INCH, 7.625 * INCH, 7.625 * INCH), _cmu_cores(7.625 * INCH, 7.625 * INCH, 1))
+BRICK = UnitSpec("brick", "brick", "Modular brick 7-5/8 x 3-5/8 x 2-1/4 in", (7.625 * INCH, 3.625 * INCH, 2.25 * INCH))
+HALF_BRICK = UnitSpec("brick-half", "brick", "Half brick 3-5/8 x 3-5/8 x 2-1/4 in", (3.625 * INCH, 3.625 * INCH, 2.25 * INCH))
+CMU = UnitSpec("cmu", "cmu", "CMU 15-5/8 x 7-5/8 x 7-5/8 in, two cores", (15.625 * INCH, 7.625 * INCH, 7.625 * INCH),
+               _cmu_cores(15.625 * INCH, 7.625 * INCH, 2))
+HALF_CMU = UnitSpec("cmu-half", "cmu", "Half CMU 7-5/8 x 7-5/8 x 7-5/8 in, one core", (7.625 * INCH, 7.625 * INCH, 7.625 * INCH),
+                    _cmu_cores(7.625 * INCH, 7.625 * INCH, 1))
 
 UNITS = {unit.key: unit for unit in (BRICK, HALF_BRICK, CMU, HALF_CMU)}
 

@@ -6,12 +6,13 @@ occupies, the cloud's median distance to the true element meshes, and the share 
 voxels that hold no true surface (or none within a voxel).
 """
 
+import cv2
 import numpy as np
 import pytest
 
 from workface.core.camera import Camera, cam_from_world_look_at
 from workface.core.camera_io import read_cameras
-from workface.core.dense_sgbm import PairCloud, disparity_to_world, select_pairs
+from workface.core.dense_sgbm import PairCloud, disparity_to_world, select_pairs, two_pass_sgbm
 from workface.core.depth_fusion import MIN_EPIPOLAR_TEXTURE, fuse_pair_clouds, voxel_average
 from workface.core.rectification import rectify_pair
 from workface.evaluation.dense_quality import VOXEL, dense_quality, placed_meshes
@@ -108,6 +109,26 @@ def test_a_disparity_patch_keeps_its_border_pixels():
     # The outermost pixels of a surface (the back edge of a block's top) are kept, with a normal.
     assert len(points) == 100
     assert np.all(np.isfinite(normals))
+
+
+def test_a_canvas_matched_in_strips_gets_the_disparities_of_one_pass():
+    target = np.array([0.0, 0.0, 1.0])
+    cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
+                      *cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.3, 0.3))]
+    pair = rectify_pair(cameras[0], cameras[1], np.random.default_rng(2).uniform(-1, 1, size=(100, 3)) + target)
+    # Bands of rows at three depths, so that a strip put back at the wrong rows shows.
+    shifts = pair.num_disparities // 4 + 8 * ((np.arange(pair.height) // 24) % 3)
+    texture = cv2.GaussianBlur(np.random.default_rng(3).uniform(0, 255, (pair.height, pair.width + shifts.max())),
+                               (0, 0), 1.0)
+    left = texture[:, :pair.width].astype(np.uint8)
+    # The right view sees the left one's texture ``shift`` pixels further left.
+    right = np.stack([row[shift:shift + pair.width] for row, shift in zip(texture, shifts)]).astype(np.uint8)
+    whole = two_pass_sgbm(pair, left, right)
+    cells = pair.width * pair.num_disparities * (pair.height // 4)
+    strips = two_pass_sgbm(pair, left, right, strip_max_cells=cells)
+    valid = whole >= 16 * pair.min_disparity
+    assert valid.mean() > 0.5
+    assert np.mean(np.abs(strips[valid].astype(int) - whole[valid]) < 4) > 0.99
 
 
 def test_pairs_skip_cameras_looking_apart():
