@@ -113,7 +113,7 @@ def rectify_for_stereo(left: Camera, right: Camera, points_of_interest: np.ndarr
 
 
 def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.ndarray,
-                   block_size: int = 3) -> np.ndarray:
+                   block_size: int = 3, two_pass: bool = True) -> np.ndarray:
     """Left-view disparity of a rectified pair: which pixels match from SGBM's 3-way mode, how far from its 4-path one.
 
     OpenCV's 3-way mode aggregates the costs along paths that run top to bottom only. On a
@@ -125,22 +125,27 @@ def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.nd
     it put phantom points into the unbuilt course above and misread 9 of the 91 foundation scenes
     of the evaluation (0 with the 3-way mode). So a pixel matches where the 3-way mode finds a
     match, and takes the two-pass disparity where the two agree within :data:`MODE_AGREEMENT_PX`
-    (elsewhere its own).
+    (elsewhere its own). With ``two_pass`` False the 3-way disparities are kept as they are.
 
     Parameters
     ----------
     left_gray, right_gray : (height, width) uint8
         Rectified grey images.
+    two_pass : bool
+        Refine the disparities with the two-pass mode.
 
     Returns
     -------
     (height, width) float32 disparity in pixels, NaN where SGBM found none.
     """
     one_way = _sgbm_raw(pair, left_gray, right_gray, block_size, cv2.STEREO_SGBM_MODE_SGBM_3WAY)
-    two_pass = two_pass_sgbm(pair, left_gray, right_gray, block_size)
     invalid = (pair.min_disparity - 1) * 16
-    agree = (two_pass > invalid) & (np.abs(two_pass.astype(np.int32) - one_way) <= 16 * MODE_AGREEMENT_PX)
-    disparity = np.where(agree, two_pass, one_way).astype(np.float32) / 16.0
+    if two_pass:
+        refined = two_pass_sgbm(pair, left_gray, right_gray, block_size)
+        agree = (refined > invalid) & (np.abs(refined.astype(np.int32) - one_way) <= 16 * MODE_AGREEMENT_PX)
+        disparity = np.where(agree, refined, one_way).astype(np.float32) / 16.0
+    else:
+        disparity = one_way.astype(np.float32) / 16.0
     disparity[one_way <= invalid] = np.nan
     return disparity
 
@@ -259,18 +264,20 @@ def _tangent(points_rect: np.ndarray, axis: int) -> np.ndarray:
 
 
 def match_pair(pair: RectifiedPair, left_rgb: np.ndarray, right_rgb: np.ndarray,
-               left_index: int, right_index: int, block_size: int = 3) -> PairCloud:
+               left_index: int, right_index: int, block_size: int = 3, two_pass: bool = True) -> PairCloud:
     """Rectify, match and triangulate one pair.
 
     Parameters
     ----------
     left_rgb, right_rgb : (H, W, 3) uint8
         The original images of ``pair.left`` and ``pair.right``.
+    two_pass : bool
+        As for :func:`sgbm_disparity`.
     """
     left_rect = pair.rectify(left_rgb, "left")
     right_rect = pair.rectify(right_rgb, "right")
     left_gray = cv2.cvtColor(left_rect, cv2.COLOR_RGB2GRAY)
-    disparity = sgbm_disparity(pair, left_gray, cv2.cvtColor(right_rect, cv2.COLOR_RGB2GRAY), block_size)
+    disparity = sgbm_disparity(pair, left_gray, cv2.cvtColor(right_rect, cv2.COLOR_RGB2GRAY), block_size, two_pass)
     # Matches next to either canvas' empty border compare image content with black.
     disparity[~_valid_mask(pair, "left", block_size)] = np.nan
     right_valid = _valid_mask(pair, "right", block_size)

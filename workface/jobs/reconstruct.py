@@ -269,6 +269,8 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
     through by as many pairs as confirm them, only with known poses: SfM's poses err per image,
     and a second pair is what catches a pair's pose error. With estimated poses the extra points
     moved the unknown-scale registration of tests/test_sfm_alignment.py by 4 cm in two of four runs.
+    The two-pass refinement of the disparities (:func:`~workface.core.dense_sgbm.sgbm_disparity`)
+    is for known poses too: with estimated ones it moved that registration by 4.5 cm in both runs.
     """
     from workface.core import dense_sgbm, depth_fusion
     from workface.core.sfm import read_image
@@ -285,7 +287,7 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
             if index not in images:
                 images[index] = read_image(photo_dir / cameras[index].image_name)
         rectified = dense_sgbm.rectify_for_stereo(cameras[i], cameras[j], points_of_interest, SGBM_MAX_SIDE[quality])
-        clouds.append(dense_sgbm.match_pair(rectified, images[i], images[j], i, j))
+        clouds.append(dense_sgbm.match_pair(rectified, images[i], images[j], i, j, two_pass=known_poses))
     min_texture = depth_fusion.MIN_EPIPOLAR_TEXTURE if known_poses else np.inf
     points, colors, normals = depth_fusion.fuse_pair_clouds(clouds, cameras, min_texture=min_texture,
                                                             outvoting=known_poses,
