@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from workface.sample_models.units import UnitSpec
+
 REPO = Path(__file__).resolve().parents[1]
 MODULES, COURSES = 8, 5
 #: The issue's probe: coverage of the voxels two cameras see, median error (m), false occupied, seconds.
@@ -33,10 +35,11 @@ PROBE = {"coverage": 0.99, "median_error": 0.0009, "false_occupied": 0.008, "sec
 MEASURES = ("coverage", "coverage_seen_by_3", "median_error", "false_occupied", "stray_occupied")
 
 
-def flush_unit(unit):
+def flush_unit(unit: UnitSpec) -> UnitSpec:
     """``unit`` grown by one head and one bed joint and laid with none: brick and flush mortar as one solid."""
     length, width, height = unit.size
-    return replace(unit, key=f"{unit.key}-flush", type_name=f"{unit.type_name}, with its mortar struck flush", size=(length + unit.joint, width, height + unit.joint), joint=0.0)
+    return replace(unit, key=f"{unit.key}-flush", type_name=f"{unit.type_name}, with its mortar struck flush",
+                   size=(length + unit.joint, width, height + unit.joint), joint=0.0)
 
 
 def write_wall(path: Path, joints: str) -> Path:
