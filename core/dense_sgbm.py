@@ -138,7 +138,7 @@ def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.nd
     -------
     (height, width) float32 disparity in pixels, NaN where SGBM found none.
     """
-    one_way = _sgbm_raw(pair, left_gray, right_gray, block_size, cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+    one_way = _sgbm_matcher(pair, block_size, cv2.STEREO_SGBM_MODE_SGBM_3WAY).compute(left_gray, right_gray)
     invalid = (pair.min_disparity - 1) * 16
     if two_pass:
         refined = two_pass_sgbm(pair, left_gray, right_gray, block_size)
@@ -160,25 +160,23 @@ def two_pass_sgbm(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.nda
     height = left_gray.shape[0]
     kept_rows = max(strip_max_cells // (left_gray.shape[1] * pair.num_disparities) - 2 * STRIP_OVERLAP,
                     STRIP_OVERLAP)
+    matcher = _sgbm_matcher(pair, block_size, cv2.STEREO_SGBM_MODE_HH4)
     raw = np.empty(left_gray.shape, dtype=np.int16)
     for top in range(0, height, kept_rows):
         bottom = min(top + kept_rows, height)
         low, high = max(top - STRIP_OVERLAP, 0), min(bottom + STRIP_OVERLAP, height)
-        strip = _sgbm_raw(pair, left_gray[low:high], right_gray[low:high], block_size, cv2.STEREO_SGBM_MODE_HH4)
-        raw[top:bottom] = strip[top - low:bottom - low]
+        raw[top:bottom] = matcher.compute(left_gray[low:high], right_gray[low:high])[top - low:bottom - low]
     return raw
 
 
-def _sgbm_raw(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.ndarray, block_size: int,
-              mode: int) -> np.ndarray:
-    """OpenCV's fixed-point (1/16 px) disparity map of SGBM in ``mode``."""
+def _sgbm_matcher(pair: RectifiedPair, block_size: int, mode: int) -> cv2.StereoSGBM:
+    """OpenCV's SGBM in ``mode`` for the pair's disparity range; ``compute`` gives 1/16 px fixed point."""
     channels = 1
-    matcher = cv2.StereoSGBM_create(
+    return cv2.StereoSGBM_create(
         minDisparity=pair.min_disparity, numDisparities=pair.num_disparities, blockSize=block_size,
         P1=8 * channels * block_size ** 2, P2=32 * channels * block_size ** 2,
         disp12MaxDiff=1, preFilterCap=63, uniquenessRatio=UNIQUENESS_RATIO,
         speckleWindowSize=100, speckleRange=2, mode=mode)
-    return matcher.compute(left_gray, right_gray)
 
 
 def epipolar_texture(gray_rect: np.ndarray, window: int = TEXTURE_WINDOW) -> np.ndarray:

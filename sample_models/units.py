@@ -29,7 +29,7 @@ class UnitSpec:
     Attributes
     ----------
     key
-        Short identifier, also the IFC type name suffix (``"brick"``, ``"cmu-half"``...).
+        Short identifier of the unit kind (``"brick"``, ``"cmu-half"``...).
     material
         ``"brick"`` or ``"cmu"``, the key of ``sample_models.ifc_writer.MATERIALS``.
     type_name
