@@ -294,22 +294,37 @@ def over_footprint(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
     """``(n,) bool``: points inside the plan's box grown by ``margin`` and over its footprint.
 
     The footprint is the plan's surface seen from above on a raster of ``margin`` cells, grown
-    by one cell, so a point within about ``margin`` of an element (sideways) is over it.
+    by one cell, so a point within about ``margin`` of an element (sideways) is over it. Within
+    ``margin`` of the plan's base level the footprint is the elements' own, on a fine raster: there
+    the site's ground runs up to the elements' feet, and it is not the plan. Each of its points
+    would lie up to ``margin`` off the nearest side face, and where little is built (one block) they
+    outweigh the elements in the RMSE.
     """
-    from scipy import ndimage
-
     vertices = np.asarray(vertices, dtype=np.float64)
     low, high = vertices.min(axis=0) - margin, vertices.max(axis=0) + margin
     inside = np.all((points >= low) & (points <= high), axis=1)
-    shape = tuple(np.floor((high[:2] - low[:2]) / margin).astype(int) + 1)
-    plan_cells = np.floor((surface_samples(vertices, faces, spacing=min(0.01, margin / 2))[:, :2] - low[:2])
-                          / margin).astype(np.int64)
-    footprint = np.zeros(shape, dtype=bool)
-    footprint[tuple(plan_cells.T)] = True
-    footprint = ndimage.binary_dilation(footprint, np.ones((3, 3), dtype=bool))
-    cells = np.floor((points[inside, :2] - low[:2]) / margin).astype(np.int64)
-    inside[inside] = footprint[tuple(np.minimum(cells, np.array(shape) - 1).T)]
+    # A large plan is sampled coarser than asked (surface_samples' cap): no finer raster than its samples.
+    fine = 1.0 / np.sqrt(surface_sample_density(vertices, faces, spacing=min(0.01, margin / 2)))
+    plan_xy = surface_samples(vertices, faces, spacing=fine)[:, :2]
+    at_base = points[:, 2] < vertices[:, 2].min() + margin
+    beside = inside & ~at_base
+    inside[beside] = _raster_footprint(plan_xy, low[:2], high[:2], margin, points[beside, :2])
+    inside[inside & at_base] = _raster_footprint(plan_xy, low[:2], high[:2], fine, points[inside & at_base, :2])
     return inside
+
+
+def _raster_footprint(plan_xy: np.ndarray, low: np.ndarray, high: np.ndarray, cell: float,
+                      query_xy: np.ndarray) -> np.ndarray:
+    """``(q,) bool``: which ``(q, 2)`` query points fall in the cells of a ``cell``-sized raster over
+    ``low``..``high`` that hold one of the ``(p, 2)`` plan samples, or next to one."""
+    from scipy import ndimage
+
+    shape = tuple(np.floor((high - low) / cell).astype(int) + 1)
+    footprint = np.zeros(shape, dtype=bool)
+    footprint[tuple(np.floor((plan_xy - low) / cell).astype(np.int64).T)] = True
+    footprint = ndimage.binary_dilation(footprint, np.ones((3, 3), dtype=bool))
+    cells = np.clip(np.floor((query_xy - low) / cell).astype(np.int64), 0, np.array(shape) - 1)
+    return footprint[tuple(cells.T)]
 
 
 def require_quality(result: AlignmentResult, min_fitness: float = MIN_FITNESS,

@@ -83,6 +83,19 @@ def test_open_ground_inside_an_l_shaped_plans_box_is_not_judged():
     assert shifted.fitness < 0.5
 
 
+def test_the_ground_at_a_lone_blocks_feet_is_not_judged():
+    """One block built on open ground: the ground beside it lies up to the margin off its side faces."""
+    vertices, faces = box_mesh((0, 0, 0), (0.4, 0.2, 0.2))
+    block = surface_samples(vertices, faces, spacing=0.01)
+    block = block[block[:, 2] > 0.001]
+    grid = np.stack(np.meshgrid(np.arange(-1.0, 1.4, 0.01), np.arange(-1.0, 1.2, 0.01)), axis=-1).reshape(-1, 2)
+    grid = grid[~np.all((grid >= 0) & (grid <= [0.4, 0.2]), axis=1)]
+    ground = np.column_stack([grid, np.zeros(len(grid))])
+    noise = np.random.default_rng(3).normal(0, 0.002, (len(block) + len(ground), 3))
+    result = verify_alignment(np.vstack([block, ground]) + noise, vertices, faces)
+    assert result.fitness > 0.99 and result.rmse < 0.004
+
+
 def test_a_shifted_cloud_fails_the_quality_gate(site):
     vertices, faces, cloud = site
     result = verify_alignment(cloud + [0.3, 0.2, 0.1], vertices, faces)
