@@ -6,14 +6,16 @@ at its ends), written to IFC by the sample-model writer and rendered by the simu
 depth and object-index passes. It is reconstructed with its known poses ``--repeats`` times
 (pose-rectified SGBM + fusion, ``quality low``) and measured as the issue's probe was
 (``workface.evaluation.dense_quality``: 1-inch voxels of the bricks that two cameras see), over
-all of them and over the front face's layer alone.
+all of them and over the front face's layer alone. The stereo canvases (their crop and disparity range)
+come from the sparse points, as ``workface reconstruct`` sizes them, and from the wall's box, as
+``workface run`` does with the model at hand (the issue's "BIM's depth range").
 
 The wall is built twice. With ``open`` joints it is laid as the sample models are, bricks 3/8 in
 apart and no mortar, so the cameras see into the joints and those voxels count in the first
 figure. With ``flush`` joints each unit is a brick and its share of mortar struck flush with the
 face (the unit grown by one joint, laid with none), the continuous face a mortared wall shows.
 The table gives the medians beside the sparse points of the same runs (the baseline) and the
-probe's published figures.
+probe's published figures; the seconds are the whole reconstruction and its dense stage alone.
 
 Run ``python bench/bench_dense_wall.py [--repeats 3] [--samples 16] [--joints open flush]``.
 Other processes on the machine inflate the seconds.
@@ -71,8 +73,11 @@ def render_wall(model: Path, out_dir: Path, samples: int) -> Path:
                        cache_dir=cache, elements=elements)
 
 
-def measure(photos: Path, model: Path, repeats: int) -> tuple[dict, dict]:
-    """Median dense and sparse quality (and seconds, units) over ``repeats`` reconstructions."""
+def measure(photos: Path, model: Path, repeats: int, region: np.ndarray | None) -> tuple[dict, dict]:
+    """Median dense and sparse quality (and seconds) over ``repeats`` reconstructions.
+
+    ``region``: the ``(2, 3)`` BIM-frame box that bounds the stereo canvases, or None for the sparse points.
+    """
     from workface.evaluation.dense_quality import VOXEL, dense_quality, placed_meshes
     from workface.jobs.reconstruct import quiet_colmap_logging, run_reconstruction
 
@@ -88,26 +93,30 @@ def measure(photos: Path, model: Path, repeats: int) -> tuple[dict, dict]:
 
     dense, sparse = [], []
     for _ in range(repeats):
-        result = run_reconstruction(photos, photos / "cameras.json", "sgbm", "low")
+        result = run_reconstruction(photos, photos / "cameras.json", "sgbm", "low", region=region)
         seconds = sum(result.timings.values())
-        dense.append(quality(result.cloud.points, result.cameras) | {"seconds": seconds, "points": len(result.cloud)})
+        dense.append(quality(result.cloud.points, result.cameras)
+                     | {"seconds": seconds, "dense_seconds": result.timings["dense"], "points": len(result.cloud)})
         sparse.append(quality(result.sparse.points, result.cameras)
-                      | {"seconds": seconds - result.timings["dense"], "points": len(result.sparse.points)})
+                      | {"seconds": seconds - result.timings["dense"], "dense_seconds": 0.0,
+                         "points": len(result.sparse.points)})
     return ({key: float(np.median([run[key] for run in dense])) for key in dense[0]},
             {key: float(np.median([run[key] for run in sparse])) for key in sparse[0]})
 
 
-def print_table(joints: str, repeats: int, dense: dict, sparse: dict) -> None:
+def print_table(joints: str, repeats: int, rows: dict[str, dict]) -> None:
+    """``rows``: measures by cloud name, as :func:`measure` gives them."""
+    seen = int(next(iter(rows.values()))["n_visible"])
     print(f"42-brick wall, {joints} joints, 4 images at 1024x768, known poses, median of {repeats} runs; "
-          f"{int(dense['n_visible'])} voxels seen by two cameras")
-    print(f"{'cloud':>14} {'coverage':>9} {'front':>6} {'seen by 3':>9} {'median mm':>9} {'false occ.':>10} "
-          f"{'stray':>7} {'points':>9} {'seconds':>8}")
-    for name, row in (("dense (SGBM)", dense), ("sparse (SfM)", sparse)):
-        print(f"{name:>14} {row['coverage']:>9.3f} {row['front_coverage']:>6.3f} {row['coverage_seen_by_3']:>9.3f} "
+          f"{seen} voxels seen by two cameras")
+    print(f"{'cloud':>24} {'coverage':>9} {'front':>6} {'seen by 3':>9} {'median mm':>9} {'false occ.':>10} "
+          f"{'stray':>7} {'points':>9} {'seconds':>8} {'dense s':>8}")
+    for name, row in rows.items():
+        print(f"{name:>24} {row['coverage']:>9.3f} {row['front_coverage']:>6.3f} {row['coverage_seen_by_3']:>9.3f} "
               f"{row['median_error'] * 1000:>9.2f} {row['false_occupied']:>10.3f} {row['stray_occupied']:>7.3f} "
-              f"{int(row['points']):>9d} {row['seconds']:>8.1f}")
-    print(f"{'issue probe':>14} {PROBE['coverage']:>9.3f} {'':>6} {'':>9} {PROBE['median_error'] * 1000:>9.2f} "
-          f"{PROBE['false_occupied']:>10.3f} {'':>7} {'':>9} {PROBE['seconds']:>8.1f}")
+              f"{int(row['points']):>9d} {row['seconds']:>8.1f} {row['dense_seconds']:>8.1f}")
+    print(f"{'issue probe':>24} {PROBE['coverage']:>9.3f} {'':>6} {'':>9} {PROBE['median_error'] * 1000:>9.2f} "
+          f"{PROBE['false_occupied']:>10.3f} {'':>7} {'':>9} {'':>8} {PROBE['seconds']:>8.1f}")
 
 
 def main() -> None:
@@ -117,12 +126,16 @@ def main() -> None:
     parser.add_argument("--joints", nargs="+", choices=("open", "flush"), default=["open", "flush"],
                         help="the wall variants to build")
     args = parser.parse_args()
+    from workface.jobs.run import model_box
+
     for joints in args.joints:
         with tempfile.TemporaryDirectory(prefix="bench-dense-wall-") as temporary:
             model = write_wall(Path(temporary) / "brick_wall.ifc", joints)
             photos = render_wall(model, Path(temporary) / "photos", args.samples)
-            dense, sparse = measure(photos, model, args.repeats)
-        print_table(joints, args.repeats, dense, sparse)
+            dense, sparse = measure(photos, model, args.repeats, None)
+            boxed, _ = measure(photos, model, args.repeats, model_box(model))
+        print_table(joints, args.repeats, {"dense, sparse canvases": dense, "dense, model-box canvases": boxed,
+                                           "sparse (SfM)": sparse})
 
 
 if __name__ == "__main__":

@@ -105,11 +105,12 @@ def select_pairs(cameras: list[Camera], points_of_interest: np.ndarray, max_pair
 
 
 def rectify_for_stereo(left: Camera, right: Camera, points_of_interest: np.ndarray,
-                       max_side: int | None) -> RectifiedPair:
-    """Rectify a pair, scaled down so the longer original side is at most ``max_side`` pixels."""
+                       max_side: int | None, scene_points: np.ndarray | None = None) -> RectifiedPair:
+    """Rectify a pair, scaled down so the longer original side is at most ``max_side`` pixels
+    (``points_of_interest``, ``scene_points``: see :func:`~workface.core.rectification.rectify_pair`)."""
     longest = max(left.width, left.height, right.width, right.height)
     scale = 1.0 if max_side is None else min(1.0, max_side / longest)
-    return rectify_pair(left, right, points_of_interest, resolution_scale=scale)
+    return rectify_pair(left, right, points_of_interest, resolution_scale=scale, scene_points=scene_points)
 
 
 def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.ndarray,

@@ -4,7 +4,7 @@ OpenCV's ``stereoRectify`` keeps the whole image plane and, for converged camera
 apart in a probe), pushes the scene off the canvas. Here the rectified frame is built from the
 poses directly and the canvas is cropped to a region of interest: 3D points of the scene
 (sparse SfM points or the corners of the BIM's bounding box). The same points bound the
-disparity search.
+disparity search, widened by the rest of the scene seen on the canvas.
 
 Frames: ``rect`` is the shared rectified camera frame. Its +X runs along the baseline from the
 left camera's centre to the right camera's, +Z is the mean viewing direction made orthogonal to
@@ -22,6 +22,10 @@ from workface.errors import WorkfaceError
 
 #: Pixels of slack around the region of interest on the rectified canvas and in disparity.
 MARGIN_PX = 16
+#: The canvas reaches this share of the region of interest's longer side beyond it (at least
+#: MARGIN_PX): the fusion can only see through a phantom (a wall's end face carried into the
+#: background) where the other pairs' canvases reach past the region.
+CANVAS_MARGIN_RATIO = 0.125
 #: Rectified canvases larger than this many times the original image side are cropped.
 MAX_CANVAS_RATIO = 2.0
 
@@ -105,7 +109,7 @@ class RectifiedPair:
 
 
 def rectify_pair(left: Camera, right: Camera, points_of_interest: np.ndarray,
-                 resolution_scale: float = 1.0) -> RectifiedPair:
+                 resolution_scale: float = 1.0, scene_points: np.ndarray | None = None) -> RectifiedPair:
     """Build the rectified frame of a pair and crop it to the points of interest.
 
     Parameters
@@ -118,6 +122,12 @@ def rectify_pair(left: Camera, right: Camera, points_of_interest: np.ndarray,
         Only those in front of and inside both original images are used.
     resolution_scale : float
         Rectified focal length relative to the sharper camera's (below 1 for faster, coarser stereo).
+    scene_points : (m, 3) float64, optional
+        The rest of the scene (all sparse points): those that fall on the canvas widen the
+        disparity search, so what is seen past the region of interest (the ground behind a wall,
+        or before it) is matched at its own depth. Forced into the region's depths, its
+        mismatches put phantom points around the elements (8.9 % of the occupied voxels around
+        the bench's brick wall, against 2.0 %).
 
     Raises
     ------
@@ -142,23 +152,31 @@ def rectify_pair(left: Camera, right: Camera, points_of_interest: np.ndarray,
         raise WorkfaceError(f"{left.image_name} and {right.image_name} see no common part of the scene")
     focal = resolution_scale * max(*left.focal_lengths, *right.focal_lengths)
 
-    def rect_normalized(camera: Camera) -> np.ndarray:
-        local = (points - camera.center_world) @ rect_from_world.T
+    def rect_normalized(camera: Camera, world: np.ndarray) -> np.ndarray:
+        local = (world - camera.center_world) @ rect_from_world.T
         return focal * local[:, :2] / local[:, 2:3]
 
-    uv_left, uv_right = rect_normalized(left), rect_normalized(right)
+    uv_left, uv_right = rect_normalized(left, points), rect_normalized(right, points)
     max_width = int(MAX_CANVAS_RATIO * resolution_scale * max(left.width, right.width))
     max_height = int(MAX_CANVAS_RATIO * resolution_scale * max(left.height, right.height))
     v_low, v_high = np.percentile(np.concatenate([uv_left[:, 1], uv_right[:, 1]]), [0.5, 99.5])
     u_low, u_high = np.percentile(uv_left[:, 0], [0.5, 99.5])
-    shift_low, shift_high = np.percentile(uv_left[:, 0] - uv_right[:, 0], [0.5, 99.5])
+    margin = max(MARGIN_PX, int(np.ceil(CANVAS_MARGIN_RATIO * max(u_high - u_low, v_high - v_low))))
+    shifts = uv_left[:, 0] - uv_right[:, 0]
+    if scene_points is not None:
+        scene = _points_seen_by_both(left, right, np.asarray(scene_points, dtype=np.float64).reshape(-1, 3))
+        scene_left, scene_right = rect_normalized(left, scene), rect_normalized(right, scene)
+        on_canvas = ((np.abs(scene_left[:, 0] - (u_low + u_high) / 2) <= (u_high - u_low) / 2 + margin)
+                     & (np.abs(scene_left[:, 1] - (v_low + v_high) / 2) <= (v_high - v_low) / 2 + margin))
+        shifts = np.concatenate([shifts, scene_left[on_canvas, 0] - scene_right[on_canvas, 0]])
+    shift_low, shift_high = np.percentile(shifts, [0.5, 99.5])
     num_disparities = max(int(np.ceil((shift_high - shift_low + 2 * MARGIN_PX) / 16.0)) * 16, 16)
     # SGBM finds no match in the left canvas' first min_disparity + num_disparities columns, and
     # none whose partner would fall off the right canvas. So disparities start at 0 (the right
     # view is shifted left by shift_low - margin) and the left view's content starts after that band.
-    roi_width = min(int(np.ceil(u_high - u_low)) + 2 * MARGIN_PX, max_width)
+    roi_width = min(int(np.ceil(u_high - u_low)) + 2 * margin, max_width)
     width = num_disparities + roi_width
-    height = min(int(np.ceil(v_high - v_low)) + 2 * MARGIN_PX, max_height)
+    height = min(int(np.ceil(v_high - v_low)) + 2 * margin, max_height)
     # A region of interest larger than the cap is cropped symmetrically.
     cx_left = num_disparities + roi_width / 2 - (u_low + u_high) / 2
     cx_right = cx_left + shift_low - MARGIN_PX

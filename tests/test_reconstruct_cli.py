@@ -80,6 +80,32 @@ def test_reconstruct_with_a_missing_image_exits_2_and_leaves_no_output(cmu_corne
     assert not out.exists() and not (tmp_path / "out" / "asbuilt_sparse").exists()
 
 
+def test_reconstruct_with_the_model_keeps_the_dense_cloud_near_its_box(reconstructed, cmu_corner_photos, cmu_corner_ifc,
+                                                                       tmp_path):
+    # Without the model the canvases reach as far as the sparse points: the ground to the horizon.
+    # With it they reach a little past the model's box, for the fusion to see through phantoms there.
+    from workface.jobs.run import model_box
+
+    out = tmp_path / "asbuilt.ply"
+    assert main(["reconstruct", str(cmu_corner_photos), "--cameras", str(cmu_corner_photos / "cameras.json"),
+                 "--model", str(cmu_corner_ifc), "-o", str(out)]) == 0
+    box = model_box(cmu_corner_ifc)
+
+    def beyond(points, margin):
+        return np.count_nonzero(~np.all((points >= box[0] - margin) & (points <= box[1] + margin), axis=1))
+
+    bounded, whole = read_cloud(out).points, read_cloud(reconstructed[1]).points
+    assert beyond(bounded, 3.0) < 0.05 * beyond(whole, 3.0)
+    assert len(bounded) - beyond(bounded, 0.0) > 0.85 * (len(whole) - beyond(whole, 0.0))
+
+
+def test_reconstruct_with_a_model_needs_cameras_in_the_bim_frame(cmu_corner_photos, cmu_corner_ifc, tmp_path, capsys):
+    out = tmp_path / "asbuilt.ply"
+    assert main(["reconstruct", str(cmu_corner_photos), "--model", str(cmu_corner_ifc), "-o", str(out)]) == 2
+    assert "give --cameras, --camera-centres or --control-points" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_patchmatch_without_cuda_is_refused_clearly(cmu_corner_photos, tmp_path, capsys):
     import pycolmap
 

@@ -27,6 +27,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--rig-config", type=Path, metavar="RIG_CONFIG.json",
                         help="unknown poses from a calibrated camera rig (a stereo camera's baseline): COLMAP's rig "
                              "config JSON, sensors by image name prefix; the model comes out in metres")
+    parser.add_argument("--model", type=Path, metavar="MODEL.ifc",
+                        help="bound the dense stereo (its crop and depth range) to this model's box; the cameras "
+                             "must be in the BIM frame: give --cameras, --camera-centres or --control-points")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="ASBUILT.ply", help="output cloud (PLY)")
     parser.set_defaults(func=run)
 
@@ -38,18 +41,23 @@ def run(args) -> int:
     from workface.core.camera_io import read_cameras
     from workface.errors import WorkfaceError
     from workface.jobs.reconstruct import quiet_colmap_logging, run_reconstruction, write_reconstruction
+    from workface.jobs.run import model_box
 
     if args.output.suffix.lower() != ".ply":
         raise WorkfaceError(f"the output cloud is written as PLY; {args.output} does not end in .ply")
     if args.cameras is not None and (args.camera_centres or args.control_points):
         raise WorkfaceError("--camera-centres and --control-points are for unknown poses; drop --cameras")
+    if args.model is not None and args.cameras is None and args.camera_centres is None and args.control_points is None:
+        raise WorkfaceError("--model bounds the dense stereo in the BIM frame; give --cameras, --camera-centres or "
+                            "--control-points with it")
+    region = None if args.model is None else model_box(args.model)
     quiet_colmap_logging()
     centres = None
     if args.camera_centres is not None:
         centres = {c.image_name: c.center_world for c in read_cameras(args.camera_centres)}
     with ProgressBar("reconstruct") as progress:
         result = run_reconstruction(args.photos, args.cameras, args.dense, args.quality, progress,
-                                    camera_centres=centres, control_points=args.control_points,
+                                    region=region, camera_centres=centres, control_points=args.control_points,
                                     rig_config=args.rig_config)
         paths = write_reconstruction(result, args.output)
     stats = result.sparse.stats

@@ -185,8 +185,10 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
     dense_progress = subrange(progress, 0.4, 1.0)
     pairs: list[tuple[str, str]] = []
     if dense == "sgbm":
-        points_of_interest = _points_of_interest(model, region if frame == "bim" else None)
-        points, colors, normals, pairs = _sgbm(photo_dir, model.cameras, points_of_interest, quality, known is not None,
+        bounded = region is not None and frame == "bim"
+        points_of_interest = _points_of_interest(model, region if bounded else None)
+        points, colors, normals, pairs = _sgbm(photo_dir, model.cameras, points_of_interest,
+                                               model.points if bounded else None, quality, known is not None,
                                                dense_progress)
     elif dense == "patchmatch":
         from workface.core.patchmatch import patchmatch_dense
@@ -261,9 +263,12 @@ def _points_of_interest(model, region: np.ndarray | None) -> np.ndarray:
     return np.vstack([points[inside], corners])
 
 
-def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray, quality: str, known_poses: bool,
-          progress: ProgressCallback | None):
+def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray, scene_points: np.ndarray | None,
+          quality: str, known_poses: bool, progress: ProgressCallback | None):
     """Pose-rectified SGBM on the selected pairs, fused.
+
+    ``points_of_interest`` crop the canvases; ``scene_points`` (all sparse points, when the points
+    of interest are the model's part of them) widen the disparity search to what else is seen there.
 
     Points no other pair confirms are kept on their own match, and confirmed points may be seen
     through by as many pairs as confirm them, only with known poses: SfM's poses err per image,
@@ -286,7 +291,8 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
         for index in (i, j):
             if index not in images:
                 images[index] = read_image(photo_dir / cameras[index].image_name)
-        rectified = dense_sgbm.rectify_for_stereo(cameras[i], cameras[j], points_of_interest, SGBM_MAX_SIDE[quality])
+        rectified = dense_sgbm.rectify_for_stereo(cameras[i], cameras[j], points_of_interest, SGBM_MAX_SIDE[quality],
+                                                  scene_points)
         clouds.append(dense_sgbm.match_pair(rectified, images[i], images[j], i, j, two_pass=known_poses))
     min_texture = depth_fusion.MIN_EPIPOLAR_TEXTURE if known_poses else np.inf
     points, colors, normals = depth_fusion.fuse_pair_clouds(clouds, cameras, min_texture=min_texture,

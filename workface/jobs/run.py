@@ -204,7 +204,7 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     out_dir = Path(out_dir)
     model = open_ifc(model_path)
     reconstruction = run_reconstruction(photo_dir, cameras, dense, quality, subrange(progress, 0.0, 0.6),
-                                        region=_model_box(model), rig_config=rig_config)
+                                        region=model_box(model), rig_config=rig_config)
     reconstruction, alignment = register_to_plan(reconstruction, model, parameters, subrange(progress, 0.6, 0.7))
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = write_reconstruction(reconstruction, out_dir / "asbuilt.ply")
@@ -216,7 +216,8 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     return RunResult(reconstruction, alignment, detection)
 
 
-def _model_box(model) -> np.ndarray:
+def model_box(model) -> np.ndarray:
+    """``(2, 3) float64`` BIM-frame box (min, max) of the model's elements with geometry."""
     vertices, _ = plan_surface(model)
     return np.stack([vertices.min(axis=0), vertices.max(axis=0)])
 
