@@ -3,14 +3,16 @@
 The photos are simulator renders of ``cmu_corner`` built through step 3, seen by the ``group4``
 rig with the ``sim-2048`` preset (the paper's camera); the 1024 x 768 set is the same renders
 halved (with the cameras' intrinsics halved). Each configuration is reconstructed with known
-poses ``--repeats`` times; the table gives the median seconds per stage (check images, features
-and matching, sparse triangulation, dense SGBM + fusion), the number of stereo pairs and points,
-and the total relative to the 1024 x 768 baseline of the same run. Last, the whole job from the
+poses ``--repeats`` times, its stereo canvases sized from the sparse points (``workface
+reconstruct``) and from the model's box (``workface reconstruct --model``, as ``workface run``
+does); the table gives the median seconds per stage (check images, features and matching, sparse
+triangulation, dense SGBM + fusion), the number of stereo pairs and points, and the total relative
+to the 1024 x 768 baseline (sparse canvases) of the same run. Last, the whole job from the
 1024 x 768 photos to the materials list (``workface run``: reconstruct, verify the alignment,
 detect, write the report) is timed the same way.
 
-Run ``python bench/bench_reconstruct.py [--repeats 3] [--samples 16]``. Other processes on the
-machine inflate the times.
+Run ``python bench/bench_reconstruct.py [--repeats 3] [--samples 16] [--canvas sparse model]``.
+Other processes on the machine inflate the times.
 """
 
 import argparse
@@ -24,16 +26,17 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 STAGES = ("check_images", "features_and_matching", "sparse", "dense")
+MODEL = REPO / "sample_models" / "cmu_corner.ifc"
 
 
 def render_photos(out_dir: Path, samples: int) -> Path:
     """Renders of cmu_corner at 2048 x 1536 (cached with the test renders)."""
     sys.path.insert(0, str(REPO / "tests"))
-    from render_fixtures import CMU_CORNER_BUILT_THROUGH, SAMPLE_MODELS, render_rig_photos
+    from render_fixtures import CMU_CORNER_BUILT_THROUGH, render_rig_photos
 
     cache = REPO / ".pytest_cache" / "d" / "workface-renders"
     cache.mkdir(parents=True, exist_ok=True)
-    return render_rig_photos(SAMPLE_MODELS / "cmu_corner.ifc", CMU_CORNER_BUILT_THROUGH, out_dir, cache,
+    return render_rig_photos(MODEL, CMU_CORNER_BUILT_THROUGH, out_dir, cache,
                              preset="sim-2048", samples=samples)
 
 
@@ -55,10 +58,12 @@ def halved(photos: Path, out_dir: Path) -> Path:
     return out_dir
 
 
-def measure(photos: Path, quality: str, repeats: int) -> dict:
+def measure(photos: Path, quality: str, repeats: int, region: np.ndarray | None) -> dict:
+    """Median stage seconds, pairs and points; ``region``: the ``(2, 3)`` box bounding the canvases, or None."""
     from workface.jobs.reconstruct import run_reconstruction
 
-    runs = [run_reconstruction(photos, photos / "cameras.json", "sgbm", quality) for _ in range(repeats)]
+    runs = [run_reconstruction(photos, photos / "cameras.json", "sgbm", quality, region=region)
+            for _ in range(repeats)]
     row = {stage: float(np.median([r.timings[stage] for r in runs])) for stage in STAGES}
     row["total"] = float(np.median([sum(r.timings.values()) for r in runs]))
     row["pairs"] = len(runs[0].pairs)
@@ -76,7 +81,7 @@ def end_to_end(photos: Path, repeats: int) -> tuple[float, dict, str]:
     for _ in range(repeats):
         with tempfile.TemporaryDirectory(prefix="bench-run-") as out_dir:
             started = time.perf_counter()
-            result = run_pipeline(REPO / "sample_models" / "cmu_corner.ifc", photos, out_dir, photos / "cameras.json")
+            result = run_pipeline(MODEL, photos, out_dir, photos / "cameras.json")
             seconds.append(time.perf_counter() - started)
     report = result.detection.report
     stages = {"reconstruct": sum(result.reconstruction.timings.values()),
@@ -89,21 +94,27 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, help="runs per configuration (median reported)")
     parser.add_argument("--samples", type=int, default=16, help="Cycles samples for the renders")
+    parser.add_argument("--canvas", nargs="+", choices=("sparse", "model"), default=["sparse", "model"],
+                        help="what sizes the stereo canvases: the sparse points, or the model's box")
     args = parser.parse_args()
+    from workface.jobs.run import model_box
+
+    regions = {"sparse": None, "model": model_box(MODEL)}
     with tempfile.TemporaryDirectory(prefix="bench-reconstruct-") as temporary:
         full = render_photos(Path(temporary) / "2048", args.samples)
         half = halved(full, Path(temporary) / "1024")
         configurations = [("1024x768", half, "low"), ("2048x1536", full, "low"), ("2048x1536", full, "high")]
-        rows = [(size, quality, measure(photos, quality, args.repeats)) for size, photos, quality in configurations]
+        rows = [(size, quality, canvas, measure(photos, quality, args.repeats, regions[canvas]))
+                for canvas in args.canvas for size, photos, quality in configurations]
         run_seconds, run_stages, delivered = end_to_end(half, args.repeats)
         shutil.rmtree(full, ignore_errors=True)
-    baseline = rows[0][2]["total"]
-    header = f"{'images':>10} {'quality':>7} " + " ".join(f"{s:>22}" for s in STAGES) + \
+    baseline = rows[0][3]["total"]
+    header = f"{'images':>10} {'quality':>7} {'canvas':>6} " + " ".join(f"{s:>22}" for s in STAGES) + \
         f" {'total s':>8} {'vs 1024':>7} {'pairs':>5} {'points':>9}"
     print(f"4 images, known poses, median of {args.repeats} runs (seconds)")
     print(header)
-    for size, quality, row in rows:
-        print(f"{size:>10} {quality:>7} " + " ".join(f"{row[s]:>22.2f}" for s in STAGES) +
+    for size, quality, canvas, row in rows:
+        print(f"{size:>10} {quality:>7} {canvas:>6} " + " ".join(f"{row[s]:>22.2f}" for s in STAGES) +
               f" {row['total']:>8.2f} {row['total'] / baseline:>7.2f} {row['pairs']:>5d} {row['points']:>9d}")
     print(f"photos to materials list (workface run, 4 images at 1024x768): {run_seconds:.1f} s "
           f"(reconstruct {run_stages['reconstruct']:.1f} s, detect {run_stages['detect']:.1f} s); {delivered}")

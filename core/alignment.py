@@ -35,6 +35,8 @@ MIN_FITNESS = 0.5
 MAX_RMSE = 0.02
 #: Fewer as-built points than this inside the plan's box means the cloud is not on the plan at all.
 MIN_POINTS_NEAR_PLAN = 100
+#: Cells of the fine footprint raster at the plan's base (:func:`over_footprint`) at most.
+MAX_FOOTPRINT_CELLS = 16_000_000
 
 
 @dataclass(frozen=True)
@@ -303,8 +305,10 @@ def over_footprint(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
     vertices = np.asarray(vertices, dtype=np.float64)
     low, high = vertices.min(axis=0) - margin, vertices.max(axis=0) + margin
     inside = np.all((points >= low) & (points <= high), axis=1)
-    # A large plan is sampled coarser than asked (surface_samples' cap): no finer raster than its samples.
-    fine = 1.0 / np.sqrt(surface_sample_density(vertices, faces, spacing=min(0.01, margin / 2)))
+    # A large plan is sampled coarser than asked (surface_samples' cap): no finer raster than its
+    # samples, and none of more than MAX_FOOTPRINT_CELLS over a wide, sparsely built site.
+    fine = max(1.0 / np.sqrt(surface_sample_density(vertices, faces, spacing=min(0.01, margin / 2))),
+               float(np.sqrt(np.prod(high[:2] - low[:2]) / MAX_FOOTPRINT_CELLS)))
     plan_xy = surface_samples(vertices, faces, spacing=fine)[:, :2]
     at_base = points[:, 2] < vertices[:, 2].min() + margin
     beside = inside & ~at_base

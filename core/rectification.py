@@ -22,9 +22,9 @@ from workface.errors import WorkfaceError
 
 #: Pixels of slack around the region of interest on the rectified canvas and in disparity.
 MARGIN_PX = 16
-#: The canvas reaches this share of the region of interest's longer side beyond it (at least
-#: MARGIN_PX): the fusion can only see through a phantom (a wall's end face carried into the
-#: background) where the other pairs' canvases reach past the region.
+#: Where the region of interest is a part of the scene (``scene_points`` given), the canvas reaches
+#: this share of its longer side beyond it: the fusion can only see through a phantom (a wall's
+#: end face carried into the background) where the other pairs' canvases reach past the region.
 CANVAS_MARGIN_RATIO = 0.125
 #: Rectified canvases larger than this many times the original image side are cropped.
 MAX_CANVAS_RATIO = 2.0
@@ -161,9 +161,10 @@ def rectify_pair(left: Camera, right: Camera, points_of_interest: np.ndarray,
     max_height = int(MAX_CANVAS_RATIO * resolution_scale * max(left.height, right.height))
     v_low, v_high = np.percentile(np.concatenate([uv_left[:, 1], uv_right[:, 1]]), [0.5, 99.5])
     u_low, u_high = np.percentile(uv_left[:, 0], [0.5, 99.5])
-    margin = max(MARGIN_PX, int(np.ceil(CANVAS_MARGIN_RATIO * max(u_high - u_low, v_high - v_low))))
+    margin = MARGIN_PX
     shifts = uv_left[:, 0] - uv_right[:, 0]
     if scene_points is not None:
+        margin = max(MARGIN_PX, int(np.ceil(CANVAS_MARGIN_RATIO * max(u_high - u_low, v_high - v_low))))
         scene = _points_seen_by_both(left, right, np.asarray(scene_points, dtype=np.float64).reshape(-1, 3))
         scene_left, scene_right = rect_normalized(left, scene), rect_normalized(right, scene)
         on_canvas = ((np.abs(scene_left[:, 0] - (u_low + u_high) / 2) <= (u_high - u_low) / 2 + margin)
