@@ -97,8 +97,10 @@ def main() -> None:
     parser.add_argument("--canvas", nargs="+", choices=("sparse", "model"), default=["sparse", "model"],
                         help="what sizes the stereo canvases: the sparse points, or the model's box")
     args = parser.parse_args()
+    from workface.jobs.reconstruct import quiet_colmap_logging
     from workface.jobs.run import model_box
 
+    quiet_colmap_logging()
     regions = {"sparse": None, "model": model_box(MODEL)}
     with tempfile.TemporaryDirectory(prefix="bench-reconstruct-") as temporary:
         full = render_photos(Path(temporary) / "2048", args.samples)
