@@ -127,7 +127,7 @@ def rectify_pair(left: Camera, right: Camera, points_of_interest: np.ndarray,
         disparity search, so what is seen past the region of interest (the ground behind a wall,
         or before it) is matched at its own depth. Forced into the region's depths, its
         mismatches put phantom points around the elements (8.9 % of the occupied voxels around
-        the bench's brick wall, against 2.0 %).
+        the bench's brick wall, against 1.4 %).
 
     Raises
     ------

@@ -97,6 +97,30 @@ def test_rectified_pair_puts_a_point_on_the_same_row_in_both_views():
     assert pair.min_disparity <= disparity.min() and disparity.max() <= pair.min_disparity + pair.num_disparities
 
 
+def test_the_scene_seen_past_a_region_of_interest_widens_its_disparity_search():
+    # The ground behind a wall, outside the wall's depth range, must be matched at its own depth,
+    # not forced into the wall's; what lies off the canvas must not widen the search.
+    target = np.array([0.0, 0.0, 1.0])
+    cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
+                      *cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.3, 0.3))]
+    wall = np.random.default_rng(4).uniform([-1.2, -0.05, 0.2], [1.2, 0.05, 1.8], size=(100, 3))
+    behind = np.array([[0.0, 6.0, 1.0]])
+    off_canvas = np.array([[0.0, -3.0, 1.0]])
+
+    def disparity(pair, point):
+        return pair.focal * pair.baseline / ((point - cameras[0].center_world) @ pair.rect_from_world[2]) \
+            + pair.cx_left - pair.cx_right
+
+    alone = rectify_pair(cameras[0], cameras[1], wall)
+    assert disparity(alone, behind[0]) < alone.min_disparity
+    with_scene = rectify_pair(cameras[0], cameras[1], wall, scene_points=np.vstack([wall, np.repeat(behind, 20, 0),
+                                                                                      np.repeat(off_canvas, 20, 0)]))
+    assert with_scene.min_disparity <= disparity(with_scene, behind[0])
+    assert disparity(with_scene, off_canvas[0]) > with_scene.min_disparity + with_scene.num_disparities
+    # And the canvas reaches past the region, for the fusion to see through what is carried beyond it.
+    assert with_scene.height > alone.height
+
+
 def test_a_disparity_patch_keeps_its_border_pixels():
     target = np.array([0.0, 0.0, 1.0])
     cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
