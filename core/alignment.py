@@ -305,11 +305,12 @@ def over_footprint(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
     vertices = np.asarray(vertices, dtype=np.float64)
     low, high = vertices.min(axis=0) - margin, vertices.max(axis=0) + margin
     inside = np.all((points >= low) & (points <= high), axis=1)
+    spacing = min(0.01, margin / 2)
+    plan_xy = surface_samples(vertices, faces, spacing=spacing)[:, :2]
     # A large plan is sampled coarser than asked (surface_samples' cap): no finer raster than its
     # samples, and none of more than MAX_FOOTPRINT_CELLS over a wide, sparsely built site.
-    fine = max(1.0 / np.sqrt(surface_sample_density(vertices, faces, spacing=min(0.01, margin / 2))),
+    fine = max(1.0 / np.sqrt(surface_sample_density(vertices, faces, spacing)),
                float(np.sqrt(np.prod(high[:2] - low[:2]) / MAX_FOOTPRINT_CELLS)))
-    plan_xy = surface_samples(vertices, faces, spacing=fine)[:, :2]
     at_base = points[:, 2] < vertices[:, 2].min() + margin
     beside = inside & ~at_base
     inside[beside] = _raster_footprint(plan_xy, low[:2], high[:2], margin, points[beside, :2])

@@ -47,7 +47,7 @@ def run(args) -> int:
         raise WorkfaceError(f"the output cloud is written as PLY; {args.output} does not end in .ply")
     if args.cameras is not None and (args.camera_centres or args.control_points):
         raise WorkfaceError("--camera-centres and --control-points are for unknown poses; drop --cameras")
-    if args.model is not None and args.cameras is None and args.camera_centres is None and args.control_points is None:
+    if args.model is not None and not (args.cameras or args.camera_centres or args.control_points):
         raise WorkfaceError("--model bounds the dense stereo in the BIM frame; give --cameras, --camera-centres or "
                             "--control-points with it")
     region = None if args.model is None else model_box(args.model)
