@@ -37,6 +37,9 @@ MAX_ICP_RESCALE = 1.1
 #: The best this many levelled hypotheses after ICP are also slid, by up to SHIFT_REACH feature voxels.
 SLID_HYPOTHESES = 3
 SHIFT_REACH = 3.0
+#: The winning levelled pose is refined again from starts this many feature voxels away along the
+#: plan's x and y axes (:func:`restarted_refinement`).
+RESTART_SHIFT = 2.0
 #: The shift search scores this many occupied cells of each grid (a random sample) per shift.
 SHIFT_SAMPLES = 20_000
 #: Point-to-plane fits use at most this many points.
@@ -52,7 +55,7 @@ DISTINCT_ANGLE_DEG = 10.0
 def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
                         estimate_scale: bool = True, voxel_size: float | None = None,
                         max_distance: float = 0.05, seed: int = 0, camera_centres: np.ndarray | None = None,
-                        progress: ProgressCallback | None = None) -> AlignmentResult:
+                        restart: bool = True, progress: ProgressCallback | None = None) -> AlignmentResult:
     """Register an as-built cloud to the as-planned surface: coarse hypotheses, then scaled ICP on the plan's neighbourhood.
 
     Two sources of coarse hypotheses, all refined and the best kept:
@@ -69,7 +72,9 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     so the ground and the site around do not drag the scale, and scored by the plan area it
     covers times its precision squared (:func:`_hypothesis_score`; a cloud shrunk into the plan
     gains nothing). The :data:`SLID_HYPOTHESES` best levelled ones get two more chances
-    (:func:`_slid_refinement`), which catch ICP settling a few centimetres off.
+    (:func:`_slid_refinement`), which catch ICP settling a few centimetres off, and with ``restart``
+    the winner, if levelled, four more (:func:`restarted_refinement`), which catch it settling in
+    the next basin.
 
     Parameters
     ----------
@@ -88,6 +93,9 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         farther than :data:`~workface.core.rigs.VISIBILITY_DISTANCE` from every camera are then left
         out of the registration: detection sees nothing there, and a photographed site reaches to
         the horizon, whose ground and clutter outweigh the plan in every search.
+    restart : bool
+        Restart the winner's refinement from shifted starts (four more refinements; registrations
+        that only offer hypotheses to choose from, such as the plan's prefixes, skip it).
 
     Notes
     -----
@@ -104,7 +112,8 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     if len(registered) < 100:
         raise WorkfaceError(f"the as-built cloud has only {len(registered)} points{where}; too few to align")
     voxel_size = voxel_size or feature_voxel_size(vertices, faces)
-    ranked = _register(registered, vertices, faces, estimate_scale, voxel_size, seed, camera_centres, progress)
+    ranked = _register(registered, vertices, faces, estimate_scale, voxel_size, seed, camera_centres, restart,
+                       progress)
     report(progress, 0.97, "alignment: measuring fit")
     result = verify_alignment(points, vertices, faces, ranked[0][0], "automatic", max_distance)
     report(progress, 1.0, "alignment: done")
@@ -126,7 +135,7 @@ def within_reach(points: np.ndarray, camera_centres: np.ndarray, reach: float) -
 
 
 def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estimate_scale: bool,
-              voxel_size: float, seed: int, camera_centres: np.ndarray | None,
+              voxel_size: float, seed: int, camera_centres: np.ndarray | None, restart: bool,
               progress: ProgressCallback | None) -> list[tuple[Similarity, float]]:
     """The refined hypotheses for ``points`` with their scores, best first (see :func:`align_automatically`).
 
@@ -149,14 +158,7 @@ def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estim
                f"alignment: ICP on hypothesis {number + 1} of {len(hypotheses)}")
         refined.append(_refine(points, target, initial, voxel_size, estimate_scale, ground_targets.get(ground)))
 
-    # The facing faces are sampled as densely as the whole plan, so coverages compare.
-    density = surface_sample_density(vertices, faces)
-
-    def score(transform: Similarity) -> float:
-        seen = (None if camera_centres is None
-                else _facing_samples(vertices, faces, transform.apply(camera_centres), density))
-        return _hypothesis_score(transform.apply(points), target, voxel_size, seen)
-
+    score = _pose_scorer(points, vertices, faces, target, voxel_size, camera_centres)
     scores = [score(t) for t in refined]
     levelled = [index for index in np.argsort(scores)[::-1] if hypotheses[index][1] is not None]
     for number, index in enumerate(levelled[:SLID_HYPOTHESES]):
@@ -166,7 +168,79 @@ def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estim
         refined[index] = _slid_refinement(points, target, initial, refined[index], voxel_size, estimate_scale,
                                           ground_targets[ground])
         scores[index] = score(refined[index])
+    best = int(np.argmax(scores))
+    if restart and hypotheses[best][1] is not None:
+        report(progress, 0.95, "alignment: restarting the best pose from shifted starts")
+        refined[best], scores[best] = _restarted(points, target, refined[best], scores[best], voxel_size,
+                                                 estimate_scale, ground_targets[hypotheses[best][1]], score)
     return [(refined[index], scores[index]) for index in np.argsort(scores)[::-1]]
+
+
+def restarted_refinement(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, transform: Similarity,
+                         ground: float, estimate_scale: bool = True, voxel_size: float | None = None,
+                         camera_centres: np.ndarray | None = None) -> Similarity:
+    """``transform``, or the best-scoring of its refinements restarted from four shifted starts.
+
+    A levelled registration can settle in the next basin: on a 12-image tripod set of cmu_corner
+    built through step 10, it settled 16 cm along one wall and 4 cm down from the truth (fitness 0.99,
+    RMSE 10 mm, both within the quality gate, and step 9 reported), a shift no slide
+    (:func:`_slid_refinement`, up to :data:`SHIFT_REACH` voxels sideways and one cell in height)
+    reaches. Started :data:`RESTART_SHIFT` feature voxels away along each of the plan's +x, -x, +y
+    and -y, refitted on the ground and slid, one start lands in the true basin, which scores twice
+    as high; from the true pose every start came back to it.
+
+    Parameters
+    ----------
+    transform : Similarity
+        The registration to restart.
+    ground : float
+        The plan level the cloud's ground stands on under ``transform``.
+    points, vertices, faces, estimate_scale, voxel_size, camera_centres
+        As for :func:`align_automatically` (``points`` are used whole: leave out what lies beyond
+        the cameras' reach first).
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    voxel_size = voxel_size or feature_voxel_size(vertices, faces)
+    target = surface_samples(vertices, faces)
+    seen_from_above = surface_samples(vertices, _faces_not_facing_down(vertices, faces))
+    score = _pose_scorer(points, vertices, faces, target, voxel_size, camera_centres)
+    return _restarted(points, target, transform, score(transform), voxel_size, estimate_scale,
+                      _ground_target(seen_from_above, target, ground, voxel_size), score)[0]
+
+
+def _restarted(points: np.ndarray, target: np.ndarray, transform: Similarity, transform_score: float,
+               voxel_size: float, estimate_scale: bool, ground_target: tuple[np.ndarray, np.ndarray],
+               score) -> tuple[Similarity, float]:
+    """The best of ``transform`` (scoring ``transform_score``) and its restarts, with its ``score``
+    (see :func:`restarted_refinement`)."""
+    best = (transform, transform_score)
+    for direction in ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)):
+        shift = RESTART_SHIFT * voxel_size * np.array([*direction, 0.0])
+        start = Similarity(1.0, np.eye(3), shift).compose(transform)
+        refined = _refine(points, target, start, voxel_size, estimate_scale, ground_target)
+        candidate = _slid_refinement(points, target, start, refined, voxel_size, estimate_scale, ground_target)
+        candidate_score = score(candidate)
+        if candidate_score > best[1]:
+            best = (candidate, candidate_score)
+    return best
+
+
+def _pose_scorer(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, target: np.ndarray,
+                 voxel_size: float, camera_centres: np.ndarray | None):
+    """``score(transform) -> float``: :func:`_hypothesis_score` of the moved ``points``.
+
+    With ``camera_centres``, a pose is scored against the plan faces whose front one of its moved
+    cameras faces (see :func:`_register`).
+    """
+    # The facing faces are sampled as densely as the whole plan, so coverages compare.
+    density = surface_sample_density(vertices, faces)
+
+    def score(transform: Similarity) -> float:
+        seen = (None if camera_centres is None
+                else _facing_samples(vertices, faces, transform.apply(camera_centres), density))
+        return _hypothesis_score(transform.apply(points), target, voxel_size, seen)
+
+    return score
 
 
 def _fpfh_hypothesis(points: np.ndarray, target: np.ndarray, voxel_size: float, estimate_scale: bool,

@@ -41,8 +41,9 @@ def register_to_prefixes(points: np.ndarray, elements: Sequence[PlannedElement],
 
     Each prefix's registration is :func:`~workface.core.auto_alignment.align_automatically` on the
     surface of the elements of steps up to it, with the whole plan's ``voxel_size`` so that every
-    prefix is searched at one scale; its best pose and its alternatives are all returned. A prefix
-    whose registration fails (too few points near it) adds nothing.
+    prefix is searched at one scale; its best pose and its alternatives are all returned, the best
+    not restarted (the plan order chooses among them; the whole plan's registration restarts its
+    own). A prefix whose registration fails (too few points near it) adds nothing.
 
     Parameters
     ----------
@@ -65,7 +66,7 @@ def register_to_prefixes(points: np.ndarray, elements: Sequence[PlannedElement],
         try:
             result = align_automatically(points, *merged_surface(built), estimate_scale=estimate_scale,
                                          voxel_size=voxel_size, max_distance=max_distance,
-                                         camera_centres=camera_centres,
+                                         camera_centres=camera_centres, restart=False,
                                          progress=subrange(progress, number / len(last_steps),
                                                            (number + 1) / len(last_steps)))
         except WorkfaceError:

@@ -8,8 +8,9 @@ from scipy.spatial.transform import Rotation
 
 from workface.core.alignment import (Similarity, read_transform, require_quality,
                                      similarity_umeyama, surface_samples, verify_alignment)
-from workface.core.auto_alignment import align_automatically
+from workface.core.auto_alignment import align_automatically, restarted_refinement
 from workface.core.camera import Camera, cam_from_world_look_at
+from workface.core.cloud_io import read_cloud
 from workface.errors import WorkfaceError
 
 
@@ -94,6 +95,30 @@ def test_the_ground_at_a_lone_blocks_feet_is_not_judged():
     noise = np.random.default_rng(3).normal(0, 0.002, (len(block) + len(ground), 3))
     result = verify_alignment(np.vstack([block, ground]) + noise, vertices, faces)
     assert result.fitness > 0.99 and result.rmse < 0.004
+
+
+def test_a_registration_settled_in_the_next_basin_is_restarted_into_the_true_one(data_dir, sample_dir):
+    # A 12-image tripod set of cmu_corner built through step 10 (the evaluation's physical morning set at
+    # position 0): one of its registrations settled 16 cm along a wall and 4 cm down, inside the quality gate,
+    # and the detection reported step 9. No slide reaches that far; a restart two feature voxels away does.
+    from workface.jobs.run import plan_surface
+
+    cloud = read_cloud(data_dir / "cmu_corner_tripod_k10_cloud.ply").points
+    registration = json.loads((data_dir / "cmu_corner_tripod_k10_registration.json").read_text())
+    centres, true_centres = np.array(registration["camera_centres"]), np.array(registration["true_camera_centres"])
+    settled = Similarity.from_matrix(np.array(registration["settled_bim_from_cloud"]))
+    vertices, faces = plan_surface(sample_dir / "cmu_corner.ifc")
+
+    def camera_error(transform: Similarity) -> float:
+        return float(np.median(np.linalg.norm(transform.apply(centres) - true_centres, axis=1)))
+
+    assert camera_error(settled) > 0.15
+    restarted = restarted_refinement(cloud, vertices, faces, settled, ground=0.0, estimate_scale=False,
+                                     camera_centres=centres)
+    # Measured 1.3 cm, as the set's best registration.
+    assert camera_error(restarted) < 0.02
+    assert camera_error(restarted_refinement(cloud, vertices, faces, restarted, ground=0.0, estimate_scale=False,
+                                             camera_centres=centres)) < 0.02
 
 
 def test_a_shifted_cloud_fails_the_quality_gate(site):

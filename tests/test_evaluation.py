@@ -133,3 +133,23 @@ def test_quick_grid_detects_every_step_and_writes_the_results_file(tmp_path):
     assert set(ROW_KEYS) <= set(rows[0])
     assert rows[0]["min_p"] > 0.25
     assert (output / "evaluation.md").read_text().startswith("# Workface evaluation")
+
+    # The published case records let a later run, in a fresh work folder, skip what it need not re-do.
+    records = json.loads((output / "evaluation-cases.json").read_text())
+    assert sorted(record["key"] for record in records) == sorted(case.key for case in grid.quick_grid())
+    again = tmp_path / "again"
+    status = main(["evaluate", "--quick", "--reuse", str(output / "evaluation-cases.json"),
+                   "--work", str(tmp_path / "fresh-work"), "-o", str(again)])
+    assert status == 0
+    assert json.loads((again / "evaluation.json").read_text()) == rows
+    assert not (tmp_path / "fresh-work" / "cases").exists()
+
+
+def test_reusing_a_file_that_is_not_case_records_is_refused(tmp_path, capsys):
+    records = tmp_path / "evaluation.json"
+    records.write_text(json.dumps([{"setting": "quick", "min_p": 0.5}]))
+    status = main(["evaluate", "--quick", "--reuse", str(records), "--work", str(tmp_path / "work"),
+                   "-o", str(tmp_path / "docs")])
+    assert status != 0
+    assert "not an evaluation-cases.json" in capsys.readouterr().err
+    assert not (tmp_path / "work").exists()

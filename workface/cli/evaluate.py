@@ -26,6 +26,9 @@ def add_parser(subparsers) -> None:
                         help="run at most N cases of each setting, spread over its steps (the full grid takes hours)")
     parser.add_argument("--work", type=Path, default=Path("evaluation-work"),
                         help="folder for photos, reports and per-case results; a re-run resumes from it")
+    parser.add_argument("--reuse", type=Path, metavar="CASES_JSON",
+                        help="take the finished cases recorded in an earlier run's evaluation-cases.json "
+                             "instead of running them again (results already in --work are kept)")
     parser.add_argument("--workers", type=int, default=1, help="cases run in parallel (default: 1)")
     parser.add_argument("-o", "--output", type=Path, default=Path("docs"),
                         help="folder for evaluation.json, evaluation.md and figures (default: docs)")
@@ -67,11 +70,14 @@ def run(args) -> int:
     from workface.cli._progress import ProgressBar
     from workface.core.detection import DetectionParameters
     from workface.evaluation import table
-    from workface.evaluation.runner import run_grid
+    from workface.evaluation.runner import reuse_records, run_grid
 
     if args.workers < 1:
         raise WorkfaceError("--workers must be at least 1")
     cases = _cases(args)
+    if args.reuse is not None:
+        reused = reuse_records(_read_records(args.reuse), cases, args.work)
+        print(f"reusing {reused} finished case{'' if reused == 1 else 's'} from {args.reuse}", file=sys.stderr)
     started = time.perf_counter()
     with ProgressBar("evaluate") as progress:
         results = run_grid(cases, _model_paths(), args.work, workers=args.workers, progress=progress)
@@ -87,6 +93,7 @@ def run(args) -> int:
     command = "workface evaluate " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else "workface evaluate"
     stage_seconds = sum(sum(r["seconds"].values()) for r in results)
     table.write_json(output / "evaluation.json", rows)
+    table.write_json(output / "evaluation-cases.json", results)
     markdown = table.markdown(rows, margin, stage_seconds, figures, command)
     (output / "evaluation.md").write_text(markdown)
     print(markdown)
@@ -94,6 +101,19 @@ def run(args) -> int:
     print(f"{len(results)} reconstructions, {mistaken} mistaken step{'' if mistaken == 1 else 's'} without occlusion, "
           f"{wall_seconds:.0f} s wall time", file=sys.stderr)
     return 1 if mistaken else 0
+
+
+def _read_records(path: Path) -> list[dict]:
+    """The case records of an ``evaluation-cases.json``."""
+    import json
+
+    try:
+        records = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise WorkfaceError(f"cannot read the case records {path}: {error}") from error
+    if not isinstance(records, list) or not all(isinstance(r, dict) and "key" in r and "score" in r for r in records):
+        raise WorkfaceError(f"{path} is not an evaluation-cases.json (a list of case records with key and score)")
+    return records
 
 
 def _copy_failure_board(results, work: Path, output: Path) -> str | None:

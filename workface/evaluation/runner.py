@@ -2,7 +2,9 @@
 
 Each case's record is written to ``<work>/results/<key>.json`` when the case finishes, so an
 interrupted run resumes where it stopped. Cases run in parallel worker processes. The
-simulator's render cache makes re-runs of the same photos free.
+simulator's render cache makes re-runs of the same photos free. The records of a published
+run (``evaluation-cases.json``) can be put back into a fresh work folder
+(:func:`reuse_records`), so that a later run re-does only the rows it must.
 
 Only the simulator sees ``built_through``: the reconstruction and the detection get the photos
 and their cameras, and the case's truth is used afterwards, to score. The tripod sets of the
@@ -113,6 +115,22 @@ def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, element
     if reconstruction.frame == "bim":
         return reconstruction, None
     return register_to_plan(reconstruction, model_path)
+
+
+def reuse_records(records: Sequence[dict], cases: Sequence[EvaluationCase], work_dir: Path) -> int:
+    """Write the ``records`` of ``cases`` not yet finished in ``work_dir`` as their results; return how many.
+
+    ``records`` are earlier runs' case records (as :func:`run_case` returns them); those of other
+    cases are ignored, and a result already in ``work_dir`` is kept.
+    """
+    by_key = {record["key"]: record for record in records}
+    reused = 0
+    for case in cases:
+        path = result_path(work_dir, case)
+        if case.key in by_key and not path.exists():
+            write_json(path, by_key[case.key])
+            reused += 1
+    return reused
 
 
 def run_grid(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,
