@@ -218,7 +218,10 @@ def test_a_point_more_pairs_confirm_than_see_through_it_is_kept_with_known_poses
 
     def wall_points(outvoting: bool) -> int:
         points, _, _ = fuse_pair_clouds(walls + past, cameras, outvoting=outvoting, merge_voxel=1e-4)
-        return np.count_nonzero(np.abs(points[:, 1]) < 1e-9)
+        # The three pairs' copies of a grid point merge into one, or, where rounding puts a copy across a
+        # merge voxel's wall (the grid lies on those walls), into neighbours: count the grid points kept.
+        on_wall = points[np.abs(points[:, 1]) < 1e-9]
+        return len(np.unique(np.round(on_wall[:, [0, 2]] / 0.01).astype(np.int64), axis=0))
 
     assert wall_points(outvoting=True) == len(walls[0].points)
     assert wall_points(outvoting=False) == 0
