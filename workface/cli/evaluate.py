@@ -1,5 +1,6 @@
 """``workface evaluate``: reproduce the paper's Table 2 with Workface's own pipeline."""
 
+import json
 import shutil
 from pathlib import Path
 
@@ -105,8 +106,6 @@ def run(args) -> int:
 
 def _read_records(path: Path) -> list[dict]:
     """The case records of an ``evaluation-cases.json``."""
-    import json
-
     try:
         records = json.loads(Path(path).read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
