@@ -31,6 +31,17 @@ def test_the_grid_has_the_papers_reconstruction_counts():
     assert len(keys) == len(set(keys))
 
 
+
+@pytest.mark.parametrize("per_setting", [1, 2, 5])
+def test_a_subset_keeps_that_many_cases_of_each_setting_including_its_last(per_setting):
+    cases = grid.physical_cases()
+    kept = grid.subset(cases, per_setting)
+    for setting in ("physical morning", "physical noon", "physical evening"):
+        of_setting = [case for case in cases if case.setting == setting]
+        kept_of_setting = [case for case in kept if case.setting == setting]
+        assert len(kept_of_setting) == per_setting
+        assert kept_of_setting[-1] == of_setting[-1]
+
 def test_material_names_fall_into_the_papers_columns():
     assert material_class("Standard brick") == "brick"
     assert material_class("CMU") == "cmu"
@@ -121,6 +132,27 @@ def test_margins_report_both_distributions_against_the_threshold():
     assert margin["absent_margin"] == pytest.approx(0.15)
     assert margin["absent_above_threshold"] == 0
 
+
+
+def test_the_report_says_on_which_side_of_the_threshold_each_margin_lies():
+    leaking = _record("simulation", "foundation", [0.6], False) | {
+        "score": {"current_p": [0.6], "present_p": [0.6, 0.1], "absent_p": [0.0, 0.4],
+                  "mistaken": False, "not_selected": {"brick": 0, "cmu": 0}}}
+    text = markdown(aggregate([leaking]), margins([leaking], 0.25), 1.0, [], "workface evaluate")
+    assert "- current-step elements: min P 0.6, 0.350 above the threshold 0.25" in text
+    assert "- elements not yet built: max P 0.4, 0.150 above the threshold 0.25; 1 of 2 at or above it" in text
+    assert "built elements at their own step: 1 of 2 below the threshold" in text
+
+
+def test_each_row_reports_the_median_case_time_from_photos_to_materials_list():
+    records = [_record("simulation", "foundation", [0.5], False) | {
+        "case": {"setting": "simulation", "model": "foundation", "rig": "workface", "preset": "test"},
+        "seconds": {"render": 30.0, "reconstruct": reconstruct, "detect": 1.0}} for reconstruct in (10.0, 12.0, 20.0)]
+    rows = aggregate(records)
+    assert rows[0]["seconds_per_case"] == {"render": 30.0, "reconstruct": 12.0, "detect": 1.0,
+                                           "photos_to_materials": 13.0}
+    text = markdown(rows, margins(records, 0.25), 1.0, [], "workface evaluate", records)
+    assert "| simulation | workface, 640 x 480 | 30.0 | 12.0 | 1.0 | 13.0 |" in text
 
 @pytest.mark.slow
 def test_quick_grid_detects_every_step_and_writes_the_results_file(tmp_path):

@@ -70,6 +70,8 @@ def spread_steps(count: int, n_steps: int) -> list[int]:
     """``count`` plan steps spread evenly over ``1..n_steps``, always including the last."""
     if count >= n_steps:
         return list(range(1, n_steps + 1))
+    if count == 1:
+        return [n_steps]
     return sorted({round(1 + i * (n_steps - 1) / (count - 1)) for i in range(count)})
 
 

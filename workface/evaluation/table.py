@@ -75,12 +75,20 @@ def _row(setting: str, model: str, group: list[dict]) -> dict:
         "cmus_not_selected": sum(r["score"]["not_selected"].get("cmu", 0) for r in group),
         "seconds": round(sum(seconds.values()), 1),
         "seconds_by_stage": {stage: round(value, 1) for stage, value in seconds.items()},
+        "seconds_per_case": seconds_per_case(group),
         "paper": paper_row(setting),
     }
     registered = [r["registration"] for r in group if "registration" in r]
     if registered:
         row["registration"] = registration_summary(registered)
     return row
+
+
+def seconds_per_case(group: Sequence[dict]) -> dict:
+    """Median seconds of one case per stage, and from photos to materials list (reconstruct + detect)."""
+    medians = {stage: _rounded(np.median([r["seconds"].get(stage, 0.0) for r in group])) for stage in STAGES}
+    to_materials = [r["seconds"].get("reconstruct", 0.0) + r["seconds"].get("detect", 0.0) for r in group]
+    return medians | {"photos_to_materials": _rounded(np.median(to_materials))}
 
 
 def registration_summary(registrations: Sequence[dict]) -> dict:
@@ -114,6 +122,36 @@ def margins(results: Sequence[dict], threshold: float) -> dict:
     }
 
 
+def _timing_lines(rows: Sequence[dict], cases: Sequence[dict]) -> list[str]:
+    from workface.core.camera import CAMERA_PRESETS
+
+    capture = {}
+    for record in cases:
+        case = record["case"]
+        width, height = CAMERA_PRESETS[case["preset"]][:2]
+        capture.setdefault((case["setting"], case["model"]), f"{case['rig']}, {width} x {height}")
+    lines = ["## Time per case", "",
+             "Medians over a row's cases, in seconds; photos to materials list is reconstruct + detect (the renders "
+             "stand in for the site photos). Rigs: `workface`, 4 cameras facing the work face with known poses; "
+             "`tripod12`, a stereo camera at 6 heights on one tripod, 12 photos without poses.", "",
+             "| setting | rig, images | render | reconstruct | detect | photos to materials list |",
+             "|---|---|---|---|---|---|"]
+    for row in rows:
+        median = row["seconds_per_case"]
+        lines.append(f"| {row['setting']} | {capture.get((row['setting'], row['model']), '')} | "
+                     f"{median['render']:.1f} | {median['reconstruct']:.1f} | {median['detect']:.1f} | "
+                     f"{median['photos_to_materials']:.1f} |")
+    return lines + [""]
+
+
+def _against(p: float | None, threshold: float) -> str:
+    """``p`` beside the threshold in words: "P 0.531, 0.281 above the threshold 0.25"."""
+    if p is None:
+        return "P: none scored"
+    side = "above" if p >= threshold else "below"
+    return f"P {p}, {abs(p - threshold):.3f} {side} the threshold {threshold}"
+
+
 def write_json(path: Path, payload) -> Path:
     """Write ``payload`` as indented JSON, atomically."""
     return write_json_atomic(path, payload, indent=2)
@@ -145,8 +183,8 @@ def plot_distributions(results: Sequence[dict], threshold: float, path: Path) ->
 
 
 def markdown(rows: Sequence[dict], margin: dict, total_seconds: float, figures: Sequence[str],
-             command: str) -> str:
-    """The evaluation report as Markdown."""
+             command: str, cases: Sequence[dict] = ()) -> str:
+    """The evaluation report as Markdown (``cases``: the case records, for each row's rig and image size)."""
     lines = ["# Workface evaluation: Table 2 reproduced", "",
              f"Made with `{command}` (total {total_seconds / 60:.1f} min).", "",
              "| setting | model | # rec. | min P | avg P | max P | mistaken steps | bricks not sel. "
@@ -157,14 +195,15 @@ def markdown(rows: Sequence[dict], margin: dict, total_seconds: float, figures: 
         lines.append(_table_line(row, "Workface", stages))
         if row["paper"] is not None:
             lines.append(_table_line(row["paper"] | {"model": "paper"}, "paper", ""))
+    threshold = margin["threshold"]
     lines += ["", "## Margin to the threshold", "",
-              f"- current-step elements: min P {margin['current_step_min_p']} "
-              f"(margin {margin['current_step_margin']} above {margin['threshold']})",
-              f"- elements not yet built: max P {margin['absent_max_p']} "
-              f"(margin {margin['absent_margin']} below the threshold)",
-              f"- built elements below the threshold: {margin['present_below_threshold']} "
-              f"of {margin['present_count']}; not-built elements at or above it: "
-              f"{margin['absent_above_threshold']} of {margin['absent_count']}", ""]
+              f"- current-step elements: min {_against(margin['current_step_min_p'], threshold)}",
+              f"- elements not yet built: max {_against(margin['absent_max_p'], threshold)}; "
+              f"{margin['absent_above_threshold']} of {margin['absent_count']} at or above it",
+              f"- built elements at their own step: {margin['present_below_threshold']} of "
+              f"{margin['present_count']} below the threshold (in a scene built past their step, the later units "
+              "hide many of them; the plan traversal reads a step only while no later step is detected)", ""]
+    lines += _timing_lines(rows, cases)
     registered = [row for row in rows if "registration" in row]
     if registered:
         lines += ["## Registration of the sets without poses", "",
