@@ -21,7 +21,8 @@ without the texture test unusable: on the foundation renders a pair matches the 
 cameras' height and so parallel to the baseline, at any depth within the search range, and
 those points lifted unbuilt units of the upper courses to P 0.9. Exempting supported points
 from the see-through test of cameras behind them too kept half as many points again on a
-stereo tripod set, and its registration missed the 2 cm RMSE gate.
+stereo tripod set, and its registration missed the 2 cm RMSE gate. Where the image is flat along
+the epipolar line (a clear sky) no point is kept at all, since the pairs' fill-ins there agree.
 
 Each kept point moves to the mean of its own and its supporters' estimates along the supporting
 camera's ray (pairs with different baselines err differently, so the mean is closer to the
@@ -56,6 +57,15 @@ MIN_FACING = 0.3
 MIN_EPIPOLAR_TEXTURE = 2.0
 #: Narrowest angle (degrees) between a pair's two rays at a point that is kept without support.
 MIN_UNSUPPORTED_ANGLE = 6.0
+#: Epipolar texture below which no point is kept, confirmed or not: the image is flat along the
+#: epipolar line there (a clear sky, a clipped highlight), and SGBM's smoothness fills it with the
+#: disparities of its edges, alike in every pair, so the pairs confirm each other. On the
+#: foundation's step-2 render such points hung in the air before the upper courses (38 % of the
+#: confirmed points there are below it) and lifted an unbuilt unit to P 0.43; of the confirmed
+#: points within 1 cm of a placed unit none was below it, there or on cmu_corner. Sensor noise
+#: alone (sigma = 3 grey levels) gives 1.7. The flat points still take part in the consistency
+#: check: dropped before it, they took three voxels of cmu_corner's coverage with them.
+MIN_KEPT_TEXTURE = 0.1
 #: Default merge voxel as a fraction of the median depth.
 MERGE_VOXEL_PER_DEPTH = 0.0013
 
@@ -171,7 +181,8 @@ def triangulation_angle(cloud: PairCloud, cameras: list[Camera]) -> np.ndarray:
 
 
 def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support: int = 1, max_violations: int = 1,
-                     min_texture: float = MIN_EPIPOLAR_TEXTURE, outvoting: bool = True,
+                     min_texture: float = MIN_EPIPOLAR_TEXTURE, min_kept_texture: float = MIN_KEPT_TEXTURE,
+                     outvoting: bool = True,
                      relative_tolerance: float = RELATIVE_TOLERANCE, stride: int = DEPTH_MAP_STRIDE,
                      merge_voxel: float | None = None,
                      progress: ProgressCallback | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -191,6 +202,8 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
     min_texture : float
         Epipolar texture (:attr:`PairCloud.epipolar_texture`) above which a point is kept
         without support (where its pair's rays meet at :data:`MIN_UNSUPPORTED_ANGLE` or more).
+    min_kept_texture : float
+        Epipolar texture below which no point is kept (:data:`MIN_KEPT_TEXTURE`).
     outvoting : bool
         A supported point may be seen through by as many other pairs as support it, when that is
         more than ``max_violations`` (for known poses).
@@ -217,8 +230,9 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
                       & (triangulation_angle(cloud, cameras) >= np.radians(MIN_UNSUPPORTED_ANGLE)))
         supported = support >= min_support
         allowed = np.maximum(support, max_violations) if outvoting else max_violations
-        keep = ((supported & (violations <= allowed))
-                | (~supported & well_posed & (facing_violations <= max_violations)))
+        keep = (((supported & (violations <= allowed))
+                 | (~supported & well_posed & (facing_violations <= max_violations)))
+                & (cloud.epipolar_texture >= min_kept_texture))
         points.append(refined[keep])
         colors.append(cloud.colors[keep])
         normals.append(cloud.normals[keep])

@@ -13,7 +13,7 @@ import pytest
 from workface.core.camera import Camera, cam_from_world_look_at
 from workface.core.camera_io import read_cameras
 from workface.core.dense_sgbm import PairCloud, disparity_to_world, select_pairs, two_pass_sgbm
-from workface.core.depth_fusion import MIN_EPIPOLAR_TEXTURE, fuse_pair_clouds, voxel_average
+from workface.core.depth_fusion import MIN_EPIPOLAR_TEXTURE, MIN_KEPT_TEXTURE, fuse_pair_clouds, voxel_average
 from workface.core.rectification import rectify_pair
 from workface.evaluation.dense_quality import VOXEL, dense_quality, placed_meshes
 
@@ -194,6 +194,19 @@ def test_a_point_no_other_pair_confirms_is_kept_only_where_its_match_was_well_po
     assert len(kept) == np.count_nonzero(alone.points[:, 0] < 0)
     assert np.all(kept[:, 0] < 0)
 
+
+
+def test_points_where_the_image_is_flat_are_not_kept_even_where_pairs_confirm_them():
+    # Over a clear sky SGBM fills in the disparities of the sky's edges, alike in every pair.
+    cameras = [wall_camera(f"{i}.png", x, -3.0) for i, x in enumerate((-0.3, 0.3, -0.9, 0.9))]
+    clouds = []
+    for left, right in ((0, 1), (2, 3)):
+        cloud = plane_pair_cloud(left, right, 0.0, (-0.5, 0.5), -1.0)
+        clouds.append(PairCloud(left, right, cloud.points, cloud.colors, cloud.normals,
+                                np.where(cloud.points[:, 0] < 0, 10.0, 0.5 * MIN_KEPT_TEXTURE)))
+    points, _, _ = fuse_pair_clouds(clouds, cameras, merge_voxel=1e-4)
+    assert len(points) > 0.9 * np.count_nonzero(clouds[0].points[:, 0] < 0)
+    assert np.all(points[:, 0] < 0)
 
 def test_only_cameras_facing_a_surface_can_see_through_it():
     front = [wall_camera(f"{i}.png", x, -3.0) for i, x in enumerate((-0.3, 0.3, -0.9, 0.9))]
