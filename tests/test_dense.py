@@ -195,7 +195,6 @@ def test_a_point_no_other_pair_confirms_is_kept_only_where_its_match_was_well_po
     assert np.all(kept[:, 0] < 0)
 
 
-
 def test_points_where_the_image_is_flat_are_not_kept_even_where_pairs_confirm_them():
     # Over a clear sky SGBM fills in the disparities of the sky's edges, alike in every pair.
     cameras = [wall_camera(f"{i}.png", x, -3.0) for i, x in enumerate((-0.3, 0.3, -0.9, 0.9))]
@@ -207,6 +206,7 @@ def test_points_where_the_image_is_flat_are_not_kept_even_where_pairs_confirm_th
     points, _, _ = fuse_pair_clouds(clouds, cameras, merge_voxel=1e-4)
     assert len(points) > 0.9 * np.count_nonzero(clouds[0].points[:, 0] < 0)
     assert np.all(points[:, 0] < 0)
+
 
 def test_only_cameras_facing_a_surface_can_see_through_it():
     front = [wall_camera(f"{i}.png", x, -3.0) for i, x in enumerate((-0.3, 0.3, -0.9, 0.9))]

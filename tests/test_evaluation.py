@@ -31,7 +31,6 @@ def test_the_grid_has_the_papers_reconstruction_counts():
     assert len(keys) == len(set(keys))
 
 
-
 @pytest.mark.parametrize("per_setting", [1, 2, 5])
 def test_a_subset_keeps_that_many_cases_of_each_setting_including_its_last(per_setting):
     cases = grid.physical_cases()
@@ -41,6 +40,7 @@ def test_a_subset_keeps_that_many_cases_of_each_setting_including_its_last(per_s
         kept_of_setting = [case for case in kept if case.setting == setting]
         assert len(kept_of_setting) == per_setting
         assert kept_of_setting[-1] == of_setting[-1]
+
 
 def test_material_names_fall_into_the_papers_columns():
     assert material_class("Standard brick") == "brick"
@@ -133,7 +133,6 @@ def test_margins_report_both_distributions_against_the_threshold():
     assert margin["absent_above_threshold"] == 0
 
 
-
 def test_the_report_says_on_which_side_of_the_threshold_each_margin_lies():
     leaking = _record("simulation", "foundation", [0.6], False) | {
         "score": {"current_p": [0.6], "present_p": [0.6, 0.1], "absent_p": [0.0, 0.4],
@@ -153,6 +152,7 @@ def test_each_row_reports_the_median_case_time_from_photos_to_materials_list():
                                            "photos_to_materials": 13.0}
     text = markdown(rows, margins(records, 0.25), 1.0, [], "workface evaluate", records)
     assert "| simulation | workface, 640 x 480 | 30.0 | 12.0 | 1.0 | 13.0 |" in text
+
 
 @pytest.mark.slow
 def test_quick_grid_detects_every_step_and_writes_the_results_file(tmp_path):

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from workface.core.atomic_files import write_json_atomic
+from workface.core.camera import CAMERA_PRESETS
 
 #: The paper's Table 2: reconstructions, min / avg / max P, mistaken steps, bricks and CMUs
 #: not selected.
@@ -123,8 +124,7 @@ def margins(results: Sequence[dict], threshold: float) -> dict:
 
 
 def _timing_lines(rows: Sequence[dict], cases: Sequence[dict]) -> list[str]:
-    from workface.core.camera import CAMERA_PRESETS
-
+    """The "Time per case" section: each row's median seconds, with the rig and image size of its cases."""
     capture = {}
     for record in cases:
         case = record["case"]
