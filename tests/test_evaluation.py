@@ -90,7 +90,7 @@ def test_a_failed_reconstruction_is_a_mistake_that_delivers_nothing(foundation):
 
 
 def _record(setting, model, current_p, mistaken, bricks=0):
-    return {"case": {"setting": setting, "model": model},
+    return {"case": {"setting": setting, "model": model, "rig": "workface", "preset": "test"},
             "score": {"current_p": current_p, "present_p": current_p, "absent_p": [0.0, 0.1],
                       "mistaken": mistaken, "not_selected": {"brick": bricks, "cmu": 0}},
             "seconds": {"render": 1.0, "reconstruct": 2.0, "detect": 0.5}}
@@ -150,7 +150,7 @@ def test_each_row_reports_the_median_case_time_from_photos_to_materials_list():
     rows = aggregate(records)
     assert rows[0]["seconds_per_case"] == {"render": 30.0, "reconstruct": 12.0, "detect": 1.0,
                                            "photos_to_materials": 13.0}
-    text = markdown(rows, margins(records, 0.25), 1.0, [], "workface evaluate", records)
+    text = markdown(rows, margins(records, 0.25), 1.0, [], "workface evaluate")
     assert "| simulation | workface, 640 x 480 | 30.0 | 12.0 | 1.0 | 13.0 |" in text
 
 

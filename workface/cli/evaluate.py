@@ -95,7 +95,7 @@ def run(args) -> int:
     stage_seconds = sum(sum(r["seconds"].values()) for r in results)
     table.write_json(output / "evaluation.json", rows)
     table.write_json(output / "evaluation-cases.json", results)
-    markdown = table.markdown(rows, margin, stage_seconds, figures, command, results)
+    markdown = table.markdown(rows, margin, stage_seconds, figures, command)
     (output / "evaluation.md").write_text(markdown)
     print(markdown)
     mistaken = sum(row["mistaken_steps"] for row in rows if not row["setting"].startswith("sim. occluded"))

@@ -77,6 +77,7 @@ def _row(setting: str, model: str, group: list[dict]) -> dict:
         "seconds": round(sum(seconds.values()), 1),
         "seconds_by_stage": {stage: round(value, 1) for stage, value in seconds.items()},
         "seconds_per_case": seconds_per_case(group),
+        "capture": capture(group[0]["case"]),
         "paper": paper_row(setting),
     }
     registered = [r["registration"] for r in group if "registration" in r]
@@ -90,6 +91,12 @@ def seconds_per_case(group: Sequence[dict]) -> dict:
     medians = {stage: _rounded(np.median([r["seconds"].get(stage, 0.0) for r in group])) for stage in STAGES}
     to_materials = [r["seconds"].get("reconstruct", 0.0) + r["seconds"].get("detect", 0.0) for r in group]
     return medians | {"photos_to_materials": _rounded(np.median(to_materials))}
+
+
+def capture(case: dict) -> dict:
+    """The rig and image size that photographed a case (``case``: a case record's ``case``)."""
+    width, height = CAMERA_PRESETS[case["preset"]][:2]
+    return {"rig": case["rig"], "width": width, "height": height}
 
 
 def registration_summary(registrations: Sequence[dict]) -> dict:
@@ -123,13 +130,8 @@ def margins(results: Sequence[dict], threshold: float) -> dict:
     }
 
 
-def _timing_lines(rows: Sequence[dict], cases: Sequence[dict]) -> list[str]:
+def _timing_lines(rows: Sequence[dict]) -> list[str]:
     """The "Time per case" section: each row's median seconds, with the rig and image size of its cases."""
-    capture = {}
-    for record in cases:
-        case = record["case"]
-        width, height = CAMERA_PRESETS[case["preset"]][:2]
-        capture.setdefault((case["setting"], case["model"]), f"{case['rig']}, {width} x {height}")
     lines = ["## Time per case", "",
              "Medians over a row's cases, in seconds; photos to materials list is reconstruct + detect (the renders "
              "stand in for the site photos). Rigs: `workface`, 4 cameras facing the work face with known poses; "
@@ -137,8 +139,8 @@ def _timing_lines(rows: Sequence[dict], cases: Sequence[dict]) -> list[str]:
              "| setting | rig, images | render | reconstruct | detect | photos to materials list |",
              "|---|---|---|---|---|---|"]
     for row in rows:
-        median = row["seconds_per_case"]
-        lines.append(f"| {row['setting']} | {capture.get((row['setting'], row['model']), '')} | "
+        median, shot = row["seconds_per_case"], row["capture"]
+        lines.append(f"| {row['setting']} | {shot['rig']}, {shot['width']} x {shot['height']} | "
                      f"{median['render']:.1f} | {median['reconstruct']:.1f} | {median['detect']:.1f} | "
                      f"{median['photos_to_materials']:.1f} |")
     return lines + [""]
@@ -183,8 +185,8 @@ def plot_distributions(results: Sequence[dict], threshold: float, path: Path) ->
 
 
 def markdown(rows: Sequence[dict], margin: dict, total_seconds: float, figures: Sequence[str],
-             command: str, cases: Sequence[dict] = ()) -> str:
-    """The evaluation report as Markdown (``cases``: the case records, for each row's rig and image size)."""
+             command: str) -> str:
+    """The evaluation report as Markdown."""
     lines = ["# Workface evaluation: Table 2 reproduced", "",
              f"Made with `{command}` (total {total_seconds / 60:.1f} min).", "",
              "| setting | model | # rec. | min P | avg P | max P | mistaken steps | bricks not sel. "
@@ -203,7 +205,7 @@ def markdown(rows: Sequence[dict], margin: dict, total_seconds: float, figures: 
               f"- built elements at their own step: {margin['present_below_threshold']} of "
               f"{margin['present_count']} below the threshold (in a scene built past their step, the later units "
               "hide many of them; the plan traversal reads a step only while no later step is detected)", ""]
-    lines += _timing_lines(rows, cases)
+    lines += _timing_lines(rows)
     registered = [row for row in rows if "registration" in row]
     if registered:
         lines += ["## Registration of the sets without poses", "",
