@@ -332,10 +332,15 @@ def _raster_footprint(plan_xy: np.ndarray, low: np.ndarray, high: np.ndarray, ce
     return footprint[tuple(cells.T)]
 
 
+def meets_quality(result: AlignmentResult, min_fitness: float = MIN_FITNESS, max_rmse: float = MAX_RMSE) -> bool:
+    """Whether ``result`` passes the quality gate (an unmeasured fit, NaN RMSE, does not)."""
+    return result.fitness >= min_fitness and result.rmse <= max_rmse
+
+
 def require_quality(result: AlignmentResult, min_fitness: float = MIN_FITNESS,
                     max_rmse: float = MAX_RMSE) -> AlignmentResult:
     """The quality gate: return ``result`` if good enough, else raise WorkfaceError saying why."""
-    if not (result.fitness >= min_fitness) or not (result.rmse <= max_rmse):
+    if not meets_quality(result, min_fitness, max_rmse):
         raise WorkfaceError(
             f"alignment ({result.method}) is too poor to report progress: fitness {result.fitness:.2f} "
             f"(need >= {min_fitness:.2f}), RMSE {result.rmse * 1000:.1f} mm (need <= {max_rmse * 1000:.1f} mm) "

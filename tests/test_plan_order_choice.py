@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from workface.core.alignment import Similarity, verify_alignment
+from workface.core.alignment import MAX_RMSE, Similarity, verify_alignment
 from workface.core.cloud_io import PointCloud
 from workface.core.detection import DetectionParameters, detect_progress
 from workface.core.rigs import rig_preset, workface_bbox
 from workface.core.synthetic_cloud import synthesize_cloud
+from workface.errors import WorkfaceError
 from workface.jobs.detect import load_planned_elements
 from workface.jobs.run import choose_by_plan_order, plan_surface
 
@@ -66,3 +67,25 @@ def test_the_turned_pose_leaves_holes_in_the_plan_order(corner_scene):
         return board.plan_order_fit()
 
     assert fit(corner_scene.true) > fit(corner_scene.turned)
+
+
+def shifted(transform: Similarity, offset) -> Similarity:
+    return Similarity(1.0, np.eye(3), np.asarray(offset, dtype=np.float64)).compose(transform)
+
+
+def test_a_prefix_pose_that_passes_the_gate_is_taken_where_the_whole_plans_fails_it(corner_scene, cmu_corner_ifc):
+    # Registered to the whole plan a lone block can land a few centimetres off; its own
+    # built prefix's pose is then the only one the gate lets through, and it must not be lost.
+    offered = alignment_offering(corner_scene, cmu_corner_ifc, shifted(corner_scene.true, [0.05, 0.05, 0.05]),
+                                 corner_scene.true)
+    assert offered.rmse > MAX_RMSE
+    chosen = choose_by_plan_order(corner_scene.reconstruction, cmu_corner_ifc, offered)
+    np.testing.assert_allclose(chosen.transform.matrix, corner_scene.true.matrix, atol=1e-9)
+    assert any("failed the quality gate" in warning for warning in chosen.warnings)
+
+
+def test_no_pose_through_the_gate_is_refused_with_the_geometric_bests_fit(corner_scene, cmu_corner_ifc):
+    off = shifted(corner_scene.true, [0.05, 0.05, 0.05])
+    offered = alignment_offering(corner_scene, cmu_corner_ifc, off, shifted(corner_scene.true, [-0.05, 0.05, -0.05]))
+    with pytest.raises(WorkfaceError, match=f"RMSE {offered.rmse * 1000:.1f} mm"):
+        choose_by_plan_order(corner_scene.reconstruction, cmu_corner_ifc, offered)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from workface.core.alignment import AlignmentResult, Similarity, require_quality, verify_alignment
+from workface.core.alignment import AlignmentResult, Similarity, meets_quality, require_quality, verify_alignment
 from workface.core.auto_alignment import align_automatically
 from workface.core.cloud_io import PointCloud
 from workface.core.planned import merged_surface
@@ -88,7 +88,8 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
     is automatic (rigid when the cloud is metric), and the cameras follow the cloud. When the model
     carries plan steps, the cloud is also registered to the plan as built through each step
     (:func:`~workface.core.prefix_registration.register_to_prefixes`), and of all the poses found the
-    one :func:`choose_by_plan_order` picks is taken. The quality gate raises WorkfaceError.
+    one :func:`choose_by_plan_order` picks is taken. The quality gate, applied to the pose taken,
+    raises WorkfaceError.
 
     Parameters
     ----------
@@ -100,24 +101,28 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
     from workface.ifc_tools.elements import load_elements
     from workface.jobs.reconstruct import apply_similarity
 
-    automatic = reconstruction.frame != "bim"
-    centres = (np.array([camera.center_world for camera in reconstruction.cameras])
-               if automatic and reconstruction.metric else None)
     element_set = load_elements(model)
-    _, alignment = align_to_model(reconstruction.cloud, model, automatic=automatic,
-                                  estimate_scale=not reconstruction.metric, camera_centres=centres,
-                                  progress=subrange(progress, 0.0, 0.2), element_set=element_set)
-    if automatic:
-        elements = _planned_elements_quietly(element_set)
-        if elements:
-            prefix_poses = register_to_prefixes(
-                reconstruction.cloud.points, elements, feature_voxel_size(*plan_surface(model, element_set)),
-                estimate_scale=not reconstruction.metric, camera_centres=centres,
-                max_distance=alignment.max_distance, progress=subrange(progress, 0.2, 0.8))
-            alignment = replace(alignment, alternatives=alignment.alternatives + prefix_poses)
-        if alignment.alternatives:
-            alignment = choose_by_plan_order(reconstruction, model, alignment, parameters,
-                                             subrange(progress, 0.8, 1.0), element_set=element_set)
+    if reconstruction.frame == "bim":
+        _, alignment = align_to_model(reconstruction.cloud, model, progress=progress, element_set=element_set)
+        return apply_similarity(reconstruction, alignment.transform), alignment
+    centres = np.array([camera.center_world for camera in reconstruction.cameras]) if reconstruction.metric else None
+    vertices, faces = plan_surface(model, element_set)
+    # Not gated yet: where little is built, the whole plan is the wrong target, and a built
+    # prefix's pose may pass the gate where this one fails it.
+    alignment = align_automatically(reconstruction.cloud.points, vertices, faces,
+                                    estimate_scale=not reconstruction.metric, camera_centres=centres,
+                                    progress=subrange(progress, 0.0, 0.2))
+    elements = _planned_elements_quietly(element_set)
+    if elements:
+        prefix_poses = register_to_prefixes(
+            reconstruction.cloud.points, elements, feature_voxel_size(vertices, faces),
+            estimate_scale=not reconstruction.metric, camera_centres=centres,
+            max_distance=alignment.max_distance, progress=subrange(progress, 0.2, 0.8))
+        alignment = replace(alignment, alternatives=alignment.alternatives + prefix_poses)
+    alignment = (choose_by_plan_order(reconstruction, model, alignment, parameters, subrange(progress, 0.8, 1.0),
+                                      element_set=element_set)
+                 if alignment.alternatives else require_quality(alignment))
+    report(progress, 1.0, f"alignment: fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm")
     return apply_similarity(reconstruction, alignment.transform), alignment
 
 
@@ -126,7 +131,9 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     """Of the automatic alignment's pose and its alternatives, the one whose detections best follow the plan.
 
     Poses that repeat an earlier one are dropped; each other one that passes the quality gate
-    moves the cloud and the cameras onto the plan, the progress board is computed, and the pose
+    (the geometric best included: registered to the whole plan, a few placed blocks can fail it
+    where their own built prefix fits them well) moves the cloud and the cameras onto the plan, the
+    progress board is computed, and the pose
     whose board a built prefix of the plan explains best
     (:meth:`~workface.core.detection.ProgressBoard.plan_order_fit`) wins; ties go to the earlier
     pose (the geometric ranking first, then the prefixes' poses). A partly built plan often fits
@@ -134,9 +141,8 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     of blocks laid onto unbuilt courses), but only in place are its detections the first steps of
     the plan, clearly present, and the rest clearly absent. A model without plan steps keeps the
     geometric choice. ``element_set``: the model's ``ifc_tools.elements.ElementSet`` when it has
-    been read already.
+    been read already. When no pose passes the gate, it raises WorkfaceError about the geometric best.
     """
-    from workface.core.alignment import MAX_RMSE, MIN_FITNESS
     from workface.core.auto_alignment import distinct_poses, feature_voxel_size
     from workface.core.detection import DetectionParameters, detect_progress
     from workface.ifc_tools.elements import load_elements
@@ -144,17 +150,19 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     element_set = element_set if element_set is not None else load_elements(model)
     elements = _planned_elements_quietly(element_set)
     if not elements:
-        return replace(alignment, alternatives=())
+        return replace(require_quality(alignment), alternatives=())
     vertices, faces = plan_surface(model, element_set)
-    candidates = [alignment]
+    candidates = [alignment] if meets_quality(alignment) else []
     # A prefix's registration often lands where the whole plan's did: such repeats are not choices.
     poses = distinct_poses([alignment.transform, *alignment.alternatives], reconstruction.cloud.points,
                            feature_voxel_size(vertices, faces))
     for transform in poses[1:]:
         checked = verify_alignment(reconstruction.cloud.points, vertices, faces, transform, "automatic",
                                    alignment.max_distance)
-        if checked.fitness >= MIN_FITNESS and checked.rmse <= MAX_RMSE:
+        if meets_quality(checked):
             candidates.append(checked)
+    if not candidates:
+        require_quality(alignment)
     fits = []
     for number, candidate in enumerate(candidates):
         report(progress, number / len(candidates), f"alignment: plan order of pose {number + 1} of {len(candidates)}")
@@ -164,10 +172,15 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
         fits.append(board.plan_order_fit())
     report(progress, 1.0, "alignment: plan order compared")
     best = int(np.argmax(fits))
-    if best == 0:
+    if candidates[best] is alignment:
         return replace(alignment, alternatives=())
-    note = (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
-            f"{fits[0]:.2f} for the best geometric fit)")
+    if candidates[0] is alignment:
+        note = (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
+                f"{fits[0]:.2f} for the best geometric fit)")
+    else:
+        note = (f"chose an alternative pose: the best geometric fit to the whole plan failed the quality gate "
+                f"(fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm); this one's detections "
+                f"follow the plan order best (fit {fits[best]:.2f})")
     return replace(candidates[best], warnings=(*alignment.warnings, note), alternatives=())
 
 
