@@ -28,6 +28,7 @@ RIG_PRESETS = (
 RENDER_PRESETS = (
     ("test", "Test (640 x 480)", "Small and quick, same field of view as sim-2048"),
     ("sim-2048", "sim-2048", "The paper's simulated camera: 2048 x 1536, f = 1525.1 px"),
+    ("sim-1024", "sim-1024", "The paper's simulated camera halved: 1024 x 768, f = 762.55 px"),
     ("zed2i", "ZED 2i", "The paper's physical camera: 2208 x 1242, f = 1063.6 px"),
 )
 

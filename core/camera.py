@@ -37,6 +37,8 @@ MODEL_PARAM_COUNT = {
 #: The paper's cameras (Table 1) and a small one for tests: (width, height, f, cx, cy).
 CAMERA_PRESETS = {
     "sim-2048": (2048, 1536, 1525.1, 1024.0, 768.0),
+    # sim-2048 halved: the 1024 x 768 for the end-to-end time.
+    "sim-1024": (1024, 768, 1525.1 / 2, 512.0, 384.0),
     "zed2i": (2208, 1242, 1063.6, 1107.2, 632.1),
     # Same field of view as sim-2048, at 640 x 480.
     "test": (640, 480, 1525.1 * 640 / 2048, 320.0, 240.0),

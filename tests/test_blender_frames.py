@@ -40,7 +40,7 @@ def test_scale_in_matrix_world_is_ignored():
     np.testing.assert_allclose(translation, camera.translation, atol=1e-12)
 
 
-@pytest.mark.parametrize("preset", ["sim-2048", "zed2i", "test"])
+@pytest.mark.parametrize("preset", ["sim-2048", "sim-1024", "zed2i", "test"])
 def test_round_trip_keeps_intrinsics_and_pose(preset):
     camera = _camera(preset)
     back = camera_from_blender(blender_from_camera(camera), camera.image_name)

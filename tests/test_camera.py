@@ -70,8 +70,10 @@ def test_presets_match_the_papers_table_1():
     camera = camera_preset("zed2i", "a.png", np.eye(3), np.zeros(3))
     assert (camera.width, camera.height) == (2208, 1242)
     np.testing.assert_allclose(camera.params, [1063.6, 1063.6, 1107.2, 632.1])
-    small, large = (camera_preset(name, "a.png", np.eye(3), np.zeros(3)) for name in ("test", "sim-2048"))
-    assert small.width / small.focal_lengths[0] == pytest.approx(large.width / large.focal_lengths[0])
+    large = camera_preset("sim-2048", "a.png", np.eye(3), np.zeros(3))
+    for name in ("test", "sim-1024"):
+        small = camera_preset(name, "a.png", np.eye(3), np.zeros(3))
+        assert small.width / small.focal_lengths[0] == pytest.approx(large.width / large.focal_lengths[0])
 
 
 def make_rig():

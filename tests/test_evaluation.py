@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from workface.cli import main
+from workface.cli.evaluate import with_included
 from workface.core.detection import detect_progress
 from workface.core.synthetic_cloud import synthesize_cloud
 from workface.evaluation import grid
@@ -89,8 +90,9 @@ def test_a_failed_reconstruction_is_a_mistake_that_delivers_nothing(foundation):
     assert score.to_dict()["current_p"] == []
 
 
-def _record(setting, model, current_p, mistaken, bricks=0):
-    return {"case": {"setting": setting, "model": model, "rig": "workface", "preset": "test"},
+def _record(setting, model, current_p, mistaken, bricks=0, preset="test"):
+    return {"key": f"{setting}-{model}-{preset}-{current_p}",
+            "case": {"setting": setting, "model": model, "rig": "workface", "preset": preset},
             "score": {"current_p": current_p, "present_p": current_p, "absent_p": [0.0, 0.1],
                       "mistaken": mistaken, "not_selected": {"brick": bricks, "cmu": 0}},
             "seconds": {"render": 1.0, "reconstruct": 2.0, "detect": 0.5}}
@@ -108,6 +110,25 @@ def test_rows_aggregate_cases_in_the_documented_schema_beside_the_paper():
     assert simulation["seconds"] == 7.0
     assert simulation["paper"]["reconstructions"] == 57
     assert quick["paper"] is None
+
+
+def test_a_setting_photographed_at_two_image_sizes_is_two_rows_side_by_side_before_the_papers():
+    records = [_record("simulation", "foundation", [0.5], False), _record("quick", "cmu_corner", [0.9], False),
+               _record("simulation", "foundation", [0.7], False, preset="sim-1024")]
+    rows = aggregate(records)
+    assert [(row["setting"], row["capture"]["width"]) for row in rows] == [
+        ("simulation", 640), ("simulation", 1024), ("quick", 640)]
+    table = markdown(rows, margins(records, 0.25), 1.0, [], "workface evaluate").split("## Margin")[0]
+    labels = [line.split(" | ")[0].lstrip("| ") for line in table.splitlines() if line.startswith("| ")][1:]
+    assert labels == ["simulation, 640 x 480", "simulation, 1024 x 768", "*paper: simulation*", "quick"]
+
+
+def test_included_cases_join_the_report_once_and_this_runs_own_record_of_a_case_wins():
+    own = _record("simulation", "foundation", [0.5], False)
+    included = [own | {"score": own["score"] | {"current_p": [0.1]}},
+                _record("simulation", "foundation", [0.7], False, preset="sim-1024")]
+    merged = with_included([own], included + included[1:])
+    assert [record["score"]["current_p"] for record in merged] == [[0.5], [0.7]]
 
 
 def test_sets_without_poses_report_how_far_their_registered_cameras_are_from_the_rendered_ones():

@@ -47,6 +47,7 @@ RENDER_PRESETS = {
     # Sunlit diffuse scenes are clean at 8 samples; OpenImageDenoise would double the time here.
     "test": RenderSettings("test", samples=8, denoise=False),
     "sim-2048": RenderSettings("sim-2048", samples=32),
+    "sim-1024": RenderSettings("sim-1024", samples=16),
     "zed2i": RenderSettings("zed2i", samples=32),
 }
 

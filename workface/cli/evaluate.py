@@ -30,6 +30,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--reuse", type=Path, metavar="CASES_JSON",
                         help="take the finished cases recorded in an earlier run's evaluation-cases.json "
                              "instead of running them again (results already in --work are kept)")
+    parser.add_argument("--include", type=Path, action="append", metavar="CASES_JSON", default=[],
+                        help="add the cases recorded in another run's evaluation-cases.json to the report "
+                             "(a subset at another camera preset, say); repeat for several")
     parser.add_argument("--workers", type=int, default=1, help="cases run in parallel (default: 1)")
     parser.add_argument("-o", "--output", type=Path, default=Path("docs"),
                         help="folder for evaluation.json, evaluation.md and figures (default: docs)")
@@ -83,6 +86,7 @@ def run(args) -> int:
     with ProgressBar("evaluate") as progress:
         results = run_grid(cases, _model_paths(), args.work, workers=args.workers, progress=progress)
     wall_seconds = time.perf_counter() - started
+    results = with_included(results, [record for path in args.include for record in _read_records(path)])
     rows = table.aggregate(results)
     threshold = DetectionParameters().threshold
     margin = table.margins(results, threshold)
@@ -102,6 +106,17 @@ def run(args) -> int:
     print(f"{len(results)} reconstructions, {mistaken} mistaken step{'' if mistaken == 1 else 's'} without occlusion, "
           f"{wall_seconds:.0f} s wall time", file=sys.stderr)
     return 1 if mistaken else 0
+
+
+def with_included(results: list[dict], included: list[dict]) -> list[dict]:
+    """``results`` followed by the ``included`` case records of cases they do not have (the first of each key)."""
+    seen = {record["key"] for record in results}
+    extra = []
+    for record in included:
+        if record["key"] not in seen:
+            seen.add(record["key"])
+            extra.append(record)
+    return results + extra
 
 
 def _read_records(path: Path) -> list[dict]:

@@ -5,7 +5,7 @@ from pathlib import Path
 
 RIG_PRESETS = ("group4", "around8", "tripod12")
 LIGHTING = ("morning", "noon", "evening", "overcast")
-RENDER_PRESETS = ("test", "sim-2048", "zed2i")
+RENDER_PRESETS = ("test", "sim-2048", "sim-1024", "zed2i")
 
 
 def add_parser(subparsers) -> None:

@@ -48,17 +48,22 @@ def paper_row(setting: str) -> dict | None:
 
 
 def aggregate(results: Sequence[dict]) -> list[dict]:
-    """One row per (setting, model) over the case results, in first-seen order.
+    """One row per (setting, model, camera preset) over the case results.
+
+    Rows come in the order their setting and model were first seen, the presets of one setting
+    next to each other: a setting photographed at two image sizes is two experiments, side by side.
 
     Parameters
     ----------
     results : sequence of dict
         Case records with ``case``, ``score`` and ``seconds`` (see ``runner.run_case``).
     """
-    groups: dict[tuple[str, str], list[dict]] = {}
+    groups: dict[tuple[str, str], dict[str, list[dict]]] = {}
     for result in results:
-        groups.setdefault((result["case"]["setting"], result["case"]["model"]), []).append(result)
-    return [_row(setting, model, group) for (setting, model), group in groups.items()]
+        case = result["case"]
+        groups.setdefault((case["setting"], case["model"]), {}).setdefault(case["preset"], []).append(result)
+    return [_row(setting, model, group) for (setting, model), by_preset in groups.items()
+            for group in by_preset.values()]
 
 
 def _row(setting: str, model: str, group: list[dict]) -> dict:
@@ -130,6 +135,15 @@ def margins(results: Sequence[dict], threshold: float) -> dict:
     }
 
 
+def row_label(row: dict, rows: Sequence[dict]) -> str:
+    """``row``'s setting, with its image size where ``rows`` hold the setting at more than one."""
+    captures = {(r["capture"]["width"], r["capture"]["height"]) for r in rows
+                if (r["setting"], r["model"]) == (row["setting"], row["model"])}
+    if len(captures) == 1:
+        return row["setting"]
+    return f"{row['setting']}, {row['capture']['width']} x {row['capture']['height']}"
+
+
 def _timing_lines(rows: Sequence[dict]) -> list[str]:
     """The "Time per case" section: each row's median seconds, with the rig and image size of its cases."""
     lines = ["## Time per case", "",
@@ -140,7 +154,7 @@ def _timing_lines(rows: Sequence[dict]) -> list[str]:
              "|---|---|---|---|---|---|"]
     for row in rows:
         median, shot = row["seconds_per_case"], row["capture"]
-        lines.append(f"| {row['setting']} | {shot['rig']}, {shot['width']} x {shot['height']} | "
+        lines.append(f"| {row_label(row, rows)} | {shot['rig']}, {shot['width']} x {shot['height']} | "
                      f"{median['render']:.1f} | {median['reconstruct']:.1f} | {median['detect']:.1f} | "
                      f"{median['photos_to_materials']:.1f} |")
     return lines + [""]
@@ -192,10 +206,11 @@ def markdown(rows: Sequence[dict], margin: dict, total_seconds: float, figures: 
              "| setting | model | # rec. | min P | avg P | max P | mistaken steps | bricks not sel. "
              "| CMUs not sel. | s (render / reconstruct / detect) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
-    for row in rows:
+    for number, row in enumerate(rows):
         stages = " / ".join(f"{row['seconds_by_stage'][s]:.0f}" for s in STAGES)
-        lines.append(_table_line(row, "Workface", stages))
-        if row["paper"] is not None:
+        lines.append(_table_line(row | {"setting": row_label(row, rows)}, "Workface", stages))
+        last_of_setting = number + 1 == len(rows) or rows[number + 1]["setting"] != row["setting"]
+        if row["paper"] is not None and last_of_setting:
             lines.append(_table_line(row["paper"] | {"model": "paper"}, "paper", ""))
     threshold = margin["threshold"]
     lines += ["", "## Margin to the threshold", "",
@@ -214,7 +229,7 @@ def markdown(rows: Sequence[dict], margin: dict, total_seconds: float, figures: 
                   "straight row). The plan order chose against the geometric ranking where counted.", "",
                   "| setting | sets | in place | median camera error (m) | chosen by plan order |",
                   "|---|---|---|---|---|"]
-        lines += [f"| {row['setting']} | {row['registration']['sets']} | {row['registration']['in_place']} "
+        lines += [f"| {row_label(row, rows)} | {row['registration']['sets']} | {row['registration']['in_place']} "
                   f"| {row['registration']['median_camera_error_m']:g} "
                   f"| {row['registration']['chosen_by_plan_order']} |" for row in registered]
         lines.append("")
