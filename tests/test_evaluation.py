@@ -197,6 +197,16 @@ def test_quick_grid_detects_every_step_and_writes_the_results_file(tmp_path):
     assert json.loads((again / "evaluation.json").read_text()) == rows
     assert not (tmp_path / "fresh-work" / "cases").exists()
 
+    # Another run's cases, at another camera preset, join the report as a row of their own.
+    other = tmp_path / "other-cases.json"
+    other.write_text(json.dumps([record | {"key": f"{record['key']}-larger",
+                                           "case": record["case"] | {"preset": "sim-1024"}} for record in records]))
+    status = main(["evaluate", "--quick", "--work", str(tmp_path / "fresh-work"), "--include", str(other),
+                   "-o", str(tmp_path / "with-other")])
+    assert status == 0
+    widths = [row["capture"]["width"] for row in json.loads((tmp_path / "with-other" / "evaluation.json").read_text())]
+    assert widths == [640, 1024]
+
 
 def test_reusing_a_file_that_is_not_case_records_is_refused(tmp_path, capsys):
     records = tmp_path / "evaluation.json"
