@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from workface.cli import main
-from workface.cli.evaluate import with_included
 from workface.core.detection import detect_progress
 from workface.core.synthetic_cloud import synthesize_cloud
 from workface.evaluation import grid
 from workface.evaluation.capture import case_cameras, work_face
+from workface.evaluation.runner import with_included
 from workface.evaluation.scoring import material_class, score_case, score_failed
 from workface.evaluation.table import ROW_KEYS, aggregate, margins, markdown
 from workface.ifc_tools.elements import load_elements

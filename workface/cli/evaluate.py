@@ -74,7 +74,7 @@ def run(args) -> int:
     from workface.cli._progress import ProgressBar
     from workface.core.detection import DetectionParameters
     from workface.evaluation import table
-    from workface.evaluation.runner import reuse_records, run_grid
+    from workface.evaluation.runner import reuse_records, run_grid, with_included
 
     if args.workers < 1:
         raise WorkfaceError("--workers must be at least 1")
@@ -106,17 +106,6 @@ def run(args) -> int:
     print(f"{len(results)} reconstructions, {mistaken} mistaken step{'' if mistaken == 1 else 's'} without occlusion, "
           f"{wall_seconds:.0f} s wall time", file=sys.stderr)
     return 1 if mistaken else 0
-
-
-def with_included(results: list[dict], included: list[dict]) -> list[dict]:
-    """``results`` followed by the ``included`` case records of cases they do not have (the first of each key)."""
-    seen = {record["key"] for record in results}
-    extra = []
-    for record in included:
-        if record["key"] not in seen:
-            seen.add(record["key"])
-            extra.append(record)
-    return results + extra
 
 
 def _read_records(path: Path) -> list[dict]:

@@ -133,6 +133,17 @@ def reuse_records(records: Sequence[dict], cases: Sequence[EvaluationCase], work
     return reused
 
 
+def with_included(results: list[dict], included: list[dict]) -> list[dict]:
+    """``results`` followed by the ``included`` case records of cases they do not have (the first of each key)."""
+    seen = {record["key"] for record in results}
+    extra = []
+    for record in included:
+        if record["key"] not in seen:
+            seen.add(record["key"])
+            extra.append(record)
+    return results + extra
+
+
 def run_grid(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,
              workers: int = 1, progress: ProgressCallback | None = None) -> list[dict]:
     """Run every case not already finished in ``work_dir``; return all records in grid order."""
