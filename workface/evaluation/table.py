@@ -209,7 +209,8 @@ def markdown(rows: Sequence[dict], margin: dict, total_seconds: float, figures: 
     for number, row in enumerate(rows):
         stages = " / ".join(f"{row['seconds_by_stage'][s]:.0f}" for s in STAGES)
         lines.append(_table_line(row | {"setting": row_label(row, rows)}, "Workface", stages))
-        last_of_setting = number + 1 == len(rows) or rows[number + 1]["setting"] != row["setting"]
+        following = rows[number + 1] if number + 1 < len(rows) else {}
+        last_of_setting = (following.get("setting"), following.get("model")) != (row["setting"], row["model"])
         if row["paper"] is not None and last_of_setting:
             lines.append(_table_line(row["paper"] | {"model": "paper"}, "paper", ""))
     threshold = margin["threshold"]
