@@ -53,7 +53,8 @@ def parameters_from(props):
     from workface.core.detection import DetectionParameters
 
     return DetectionParameters(
-        voxel_size=props.voxel_size, density=props.density, threshold=props.threshold, max_distance=props.max_distance
+        voxel_size=props.voxel_size, density=props.density, threshold=props.threshold, max_distance=props.max_distance,
+        occlusion_aware=props.occlusion_aware, nearest_surface=props.nearest_surface,
     )
 
 

@@ -174,7 +174,7 @@ class WORKFACE_PT_detect_parameters(_WorkfacePanel, bpy.types.Panel):
         layout = self.layout
         parameters = context.scene.workface.detection
         layout.use_property_split = True
-        for name in ("voxel_size", "density", "threshold", "max_distance"):
+        for name in ("voxel_size", "density", "threshold", "max_distance", "occlusion_aware", "nearest_surface"):
             layout.prop(parameters, name)
 
 

@@ -88,6 +88,16 @@ class WorkfaceDetectionProperties(bpy.types.PropertyGroup):
         name="Distance", default=4.0, min=0.1, soft_max=50.0, unit="LENGTH",
         description="Voxels farther than this from a camera count as blocked for that image",
     )
+    occlusion_aware: BoolProperty(
+        name="Occlusion-aware",
+        description="Beyond the paper: pixels hidden by unplanned objects in the cloud block the voxels behind them, "
+                    "and a voxel needs two unblocked views",
+    )
+    nearest_surface: BoolProperty(
+        name="Nearest surface",
+        description="Beyond the paper: an as-built point counts only for the placed element whose planned surface is "
+                    "nearest to it, so a built unit's edge does not make the unbuilt unit above it look occupied",
+    )
 
 
 class WorkfaceSceneProperties(bpy.types.PropertyGroup):

@@ -13,7 +13,9 @@ The pipeline, one module per idea:
 3. :mod:`workface.core.visibility` - for each voxel and image, the step from which the voxel is
    blocked (its footprint covered by nearer voxels of ``V_k``), in one distance-ordered pass;
 4. :mod:`workface.core.voxel_labels` - the step from which a voxel is no longer occupied
-   (own as-built points, or points in a face-adjacent voxel outside ``V_k``);
+   (own as-built points, or points in a face-adjacent voxel outside ``V_k``), or, with
+   ``nearest_surface``, :mod:`workface.core.point_attribution` - the same for points attributed
+   to the nearest planned surface;
 5. :mod:`workface.core.plan_traversal` - eq. 3 and the traversal from step N down to 1.
 
 Nothing is re-labelled per step: each voxel's labels are intervals of steps, and every
@@ -32,6 +34,7 @@ from workface.core.occlusion import MIN_VIEWS, covered_pixel_ids, unplanned_occl
 from workface.core.plan_traversal import (complete_columns, detected, element_probability, own_step_probability,
                                           plan_order_fit, traverse_plan)
 from workface.core.planned import PlannedElement
+from workface.core.point_attribution import attributed_occupied_until
 from workface.core.progress import ProgressCallback, report
 from workface.core.surface_sampling import sample_meshes
 from workface.core.visibility import ImageView, NearbyVoxels, visible_until
@@ -70,6 +73,12 @@ class DetectionParameters:
         finds unplanned occluders in the cloud (:mod:`workface.core.occlusion`), treats the
         pixels they hide as covered in each image, and counts a voxel visible only when it is
         unblocked in at least ``MIN_VIEWS`` (2) images, as multi-view stereo needs.
+    nearest_surface : bool
+        False (the default) is the paper's method: any as-built point in a voxel (or in a face
+        neighbour outside ``V_k``) makes it occupied. True counts a point only for the element
+        placed by step k whose planned surface is nearest to it, within half a voxel width
+        (:mod:`workface.core.point_attribution`), so that a built brick's edge does not make the
+        unbuilt brick above it look occupied.
     """
 
     voxel_size: float = 0.0254
@@ -80,6 +89,7 @@ class DetectionParameters:
     bounds: np.ndarray | None = None
     pixel_stride: int = 1
     occlusion_aware: bool = False
+    nearest_surface: bool = False
 
     def __post_init__(self):
         for name in ("voxel_size", "density", "threshold", "max_distance", "min_distance"):
@@ -100,6 +110,7 @@ class DetectionParameters:
             raise WorkfaceError(f"pixel stride must be a positive integer, got {self.pixel_stride}")
         object.__setattr__(self, "pixel_stride", int(self.pixel_stride))
         object.__setattr__(self, "occlusion_aware", bool(self.occlusion_aware))
+        object.__setattr__(self, "nearest_surface", bool(self.nearest_surface))
         if self.bounds is not None:
             bounds = np.array(self.bounds, dtype=np.float64)
             if bounds.shape != (2, 3) or not np.all(np.isfinite(bounds)) or np.any(bounds[0] >= bounds[1]):
@@ -118,6 +129,7 @@ class DetectionParameters:
             "bounds": None if self.bounds is None else self.bounds.tolist(),
             "pixel_stride": self.pixel_stride,
             "occlusion_aware": self.occlusion_aware,
+            "nearest_surface": self.nearest_surface,
         }
 
 
@@ -151,13 +163,13 @@ class ProgressBoard:
         For a plan numbered 1..N this is ``last_completed_step + 1``.
     voxel_centers : (V, 3) float64
         Voxel centres in world coordinates.
-    voxel_birth, voxel_visible_until, voxel_occupied_until : (V,) int64
+    voxel_birth, voxel_visible_until : (V,) int64
         Step-index intervals of each voxel's labels: in ``V_k`` from column ``voxel_birth``;
-        visible (not blocked in at least one image) in columns ``< voxel_visible_until``;
-        occupied in columns ``< voxel_occupied_until`` (else empty).
-    owner_voxel, owner_element, owner_start, owner_end : (S,) int64
+        visible (not blocked in at least one image) in columns ``< voxel_visible_until``.
+    owner_voxel, owner_element, owner_start, owner_end, owner_occupied_until : (S,) int64
         Ownership segments: voxel ``owner_voxel[s]`` belongs to element row ``owner_element[s]``
-        in columns ``owner_start[s] <= j < owner_end[s]``.
+        in columns ``owner_start[s] <= j < owner_end[s]``, and is occupied in those of them
+        ``< owner_occupied_until[s]`` (else empty).
     excluded_ids : list[str]
         Ids of input elements left out (outside the bounds, or too small to get a surface point).
     parameters : DetectionParameters
@@ -177,11 +189,11 @@ class ProgressBoard:
     voxel_centers: np.ndarray
     voxel_birth: np.ndarray
     voxel_visible_until: np.ndarray
-    voxel_occupied_until: np.ndarray
     owner_voxel: np.ndarray
     owner_element: np.ndarray
     owner_start: np.ndarray
     owner_end: np.ndarray
+    owner_occupied_until: np.ndarray
     parameters: DetectionParameters
     excluded_ids: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
@@ -212,17 +224,21 @@ class ProgressBoard:
         labels = np.full(len(self.voxel_birth), NOT_IN_GRID, dtype=np.uint8)
         in_grid = self.voxel_birth <= column
         labels[in_grid] = EMPTY
-        labels[in_grid & (column < self.voxel_occupied_until)] = OCCUPIED
+        active = self._active_segments(column)
+        labels[self.owner_voxel[active & (column < self.owner_occupied_until)]] = OCCUPIED
         labels[in_grid & (column >= self.voxel_visible_until)] = BLOCKED
         return labels
 
     def owners_at_step(self, k: int) -> np.ndarray:
         """``(V,) int64`` row of the element owning each voxel at plan step ``k``, -1 outside ``V_k``."""
-        column = self.column_of_step(k)
         owners = np.full(len(self.voxel_birth), -1, dtype=np.int64)
-        active = (self.owner_start <= column) & (column < self.owner_end)
+        active = self._active_segments(self.column_of_step(k))
         owners[self.owner_voxel[active]] = self.owner_element[active]
         return owners
+
+    def _active_segments(self, column: int) -> np.ndarray:
+        """``(S,) bool``: the ownership segments in force at step column ``column``."""
+        return (self.owner_start <= column) & (column < self.owner_end)
 
 
 def detect_progress(elements: Sequence[PlannedElement], cameras: Sequence[Camera], cloud: np.ndarray,
@@ -277,8 +293,13 @@ def detect_progress(elements: Sequence[PlannedElement], cameras: Sequence[Camera
 
     clock = time.perf_counter()
     report(progress, 0.9, "labelling occupied voxels")
-    occupied_until_column = occupied_until(grid, owners.birth, CellSet(cloud, grid), len(steps))
-    occupied, empty = board_counts(owners, visible, occupied_until_column, len(kept), len(steps))
+    if parameters.nearest_surface:
+        samples, sample_element = sample_elements(kept, parameters)
+        segment_until = attributed_occupied_until(grid, owners.birth, owners.voxel, owners.element, cloud, samples,
+                                                  sample_element, element_column, len(steps))
+    else:
+        segment_until = occupied_until(grid, owners.birth, CellSet(cloud, grid), len(steps))[owners.voxel]
+    occupied, empty = board_counts(owners, visible, segment_until, len(kept), len(steps))
     placed = element_column[:, None] <= np.arange(len(steps))[None, :]
     probability = element_probability(occupied, empty, placed)
     last, current = traverse_plan(steps, complete_columns(element_column, probability, parameters.threshold))
@@ -291,8 +312,8 @@ def detect_progress(elements: Sequence[PlannedElement], cameras: Sequence[Camera
         probability=probability, occupied=occupied, empty=empty,
         detected=detected(probability, parameters.threshold), last_completed_step=last, current_step=current,
         voxel_centers=grid.centers, voxel_birth=owners.birth, voxel_visible_until=visible,
-        voxel_occupied_until=occupied_until_column, owner_voxel=owners.voxel, owner_element=owners.element,
-        owner_start=owners.start, owner_end=owners.end, parameters=parameters,
+        owner_voxel=owners.voxel, owner_element=owners.element, owner_start=owners.start, owner_end=owners.end,
+        owner_occupied_until=segment_until, parameters=parameters,
         excluded_ids=[element.id for element in elements if element.id not in kept_ids], timings=timings)
 
 
@@ -307,19 +328,12 @@ def voxelize_elements(elements: Sequence[PlannedElement],
     rows : list[int]
         Indices into ``elements`` of the elements that have points inside the bounds, in input order.
     """
-    bounds = parameters.bounds
     vertices_low = np.min([element.vertices.min(axis=0) for element in elements if len(element.vertices)], axis=0)
-    origin = grid_origin(vertices_low, parameters.voxel_size, bounds)
+    origin = grid_origin(vertices_low, parameters.voxel_size, parameters.bounds)
 
     def batch_cells(batch: list[int]):
-        points, mesh_index = sample_meshes([(elements[row].vertices, elements[row].faces) for row in batch],
-                                           parameters.density)
-        if bounds is not None:
-            inside = np.all((points >= bounds[0]) & (points <= bounds[1]), axis=1)
-            points, mesh_index = points[inside], mesh_index[inside]
-        if len(points) == 0:
-            return None
-        return count_element_cells(points, np.asarray(batch, dtype=np.int64)[mesh_index], origin, parameters.voxel_size)
+        points, rows = _sample_batch(elements, batch, parameters)
+        return count_element_cells(points, rows, origin, parameters.voxel_size) if len(points) else None
 
     with ThreadPoolExecutor(max_workers=_WORKERS) as pool:
         parts = [part for part in pool.map(batch_cells, _batches_by_triangles(elements, _TRIANGLES_PER_BATCH))
@@ -330,6 +344,27 @@ def voxelize_elements(elements: Sequence[PlannedElement],
     rows = np.unique(element_rows)
     grid = build_voxel_grid(keys, np.searchsorted(rows, element_rows), counts, origin, parameters.voxel_size)
     return grid, rows.tolist()
+
+
+def sample_elements(elements: Sequence[PlannedElement],
+                    parameters: DetectionParameters) -> tuple[np.ndarray, np.ndarray]:
+    """The elements' surface points inside the bounds: ``(s, 3) float64`` points, ``(s,) int64`` element rows."""
+    with ThreadPoolExecutor(max_workers=_WORKERS) as pool:
+        parts = list(pool.map(lambda batch: _sample_batch(elements, batch, parameters),
+                              _batches_by_triangles(elements, _TRIANGLES_PER_BATCH)))
+    return np.concatenate([points for points, _ in parts]), np.concatenate([rows for _, rows in parts])
+
+
+def _sample_batch(elements: Sequence[PlannedElement], batch: list[int],
+                  parameters: DetectionParameters) -> tuple[np.ndarray, np.ndarray]:
+    """Surface points inside the bounds of the elements at rows ``batch``, and their rows."""
+    points, mesh_index = sample_meshes([(elements[row].vertices, elements[row].faces) for row in batch],
+                                       parameters.density)
+    rows = np.asarray(batch, dtype=np.int64)[mesh_index]
+    if parameters.bounds is None:
+        return points, rows
+    inside = np.all((points >= parameters.bounds[0]) & (points <= parameters.bounds[1]), axis=1)
+    return points[inside], rows[inside]
 
 
 #: Elements are sampled in batches of about this many triangles, to bound memory.
@@ -390,21 +425,21 @@ def blocked_columns(grid: VoxelGrid, birth: np.ndarray, cameras: Sequence[Camera
     return until
 
 
-def board_counts(owners: Ownership, visible_until_column: np.ndarray, occupied_until_column: np.ndarray,
+def board_counts(owners: Ownership, visible_until_column: np.ndarray, segment_occupied_until: np.ndarray,
                  n_elements: int, n_columns: int) -> tuple[np.ndarray, np.ndarray]:
     """Occupied and empty voxel counts of every element at every step column.
 
     Each ownership segment contributes, to its element, the columns where its voxel is visible
-    and occupied, and those where it is visible and empty; difference arrays turn the
-    intervals into per-column counts.
+    and occupied (below ``segment_occupied_until``, one bound per segment), and those where it is
+    visible and empty; difference arrays turn the intervals into per-column counts.
 
     Returns
     -------
     occupied, empty : (E, K) int64
     """
     visible_end = np.minimum(owners.end, visible_until_column[owners.voxel])
-    occupied_end = np.minimum(visible_end, occupied_until_column[owners.voxel])
-    empty_start = np.maximum(owners.start, occupied_until_column[owners.voxel])
+    occupied_end = np.minimum(visible_end, segment_occupied_until)
+    empty_start = np.maximum(owners.start, segment_occupied_until)
     return (_interval_counts(owners.element, owners.start, occupied_end, n_elements, n_columns),
             _interval_counts(owners.element, empty_start, visible_end, n_elements, n_columns))
 

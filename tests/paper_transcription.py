@@ -7,12 +7,17 @@ looking up the as-built cells and the face-adjacent cells outside ``V_k``, count
 applies eq. 3 and walks the plan backwards. It shares only the definitions with the engine:
 the surface lattice (``sample_surface``) and a single voxel's footprint (``ImageView.footprints``),
 both tested on their own.
+
+With ``parameters.nearest_surface`` it applies Workface's attribution instead of the paper's
+any-point rule, as literally: at each step, every point goes to the placed element with the
+nearest surface point (the earlier step on a tie), if that is within the tolerance.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
+from workface.core.point_attribution import SURFACE_TOLERANCE
 from workface.core.surface_sampling import sample_surface
 from workface.core.visibility import ImageView
 
@@ -72,7 +77,7 @@ def transcribe_board(elements, cameras, cloud, parameters, columns=None) -> Lite
 
     # §3.3: P_e for every element, inside the bounds; the voxels with their elements' point counts.
     voxel_points = {}
-    kept = []
+    kept, kept_points = [], []
     for element in elements:
         points = sample_surface(element.vertices, element.faces, parameters.density)
         if bounds is not None:
@@ -81,6 +86,7 @@ def transcribe_board(elements, cameras, cloud, parameters, columns=None) -> Lite
             continue
         row = len(kept)
         kept.append(element)
+        kept_points.append(points)
         for cell in map(tuple, np.floor((points - origin) / size).astype(np.int64)):
             counts = voxel_points.setdefault(cell, {})
             counts[row] = counts.get(row, 0) + 1
@@ -91,7 +97,13 @@ def transcribe_board(elements, cameras, cloud, parameters, columns=None) -> Lite
     # Figure 2: each voxel's elements, most points first (ties: input order).
     ordered = [sorted(voxel_points[cell], key=lambda row, cell=cell: (-voxel_points[cell][row], row)) for cell in cells]
     steps = np.unique([element.step for element in kept])
-    as_built = set(map(tuple, np.floor((np.asarray(cloud).reshape(-1, 3) - origin) / size).astype(np.int64)))
+    cloud = np.asarray(cloud, dtype=np.float64).reshape(-1, 3)
+    cloud_cells = [tuple(cell) for cell in np.floor((cloud - origin) / size).astype(np.int64)]
+    as_built = set(cloud_cells)
+    if parameters.nearest_surface:
+        # Distance of every as-built point to every element's nearest surface point.
+        to_element = np.array([[np.min(np.linalg.norm(points - point, axis=1)) for points in kept_points]
+                               for point in cloud]).reshape(len(cloud), len(kept))
 
     views = [ImageView.of(camera, parameters.pixel_stride) for camera in cameras]
     footprint_cache = [{} for _ in views]
@@ -125,16 +137,26 @@ def transcribe_board(elements, cameras, cloud, parameters, columns=None) -> Lite
                     visible.add(index)
                 taken[pixels] = True
         # §3.4.2: occupied or empty for the voxels not blocked.
+        supports = None
+        if parameters.nearest_surface:
+            # Workface: the cells holding points that each placed element explains at step k.
+            supports = {row: set() for row in range(n_elements)}
+            placed = [row for row, element in enumerate(kept) if element.step <= k]
+            for point, cell in enumerate(cloud_cells):
+                nearest = min(placed, key=lambda row, point=point: (to_element[point, row], kept[row].step, row))
+                if to_element[point, nearest] <= SURFACE_TOLERANCE * size:
+                    supports[nearest].add(cell)
         label = np.zeros(len(cells), dtype=np.uint8)
         for index in owner:
             label[index] = 2
         for index in visible:
             cell = cells[index]
-            hit = cell in as_built
+            evidence = as_built if supports is None else supports[owner[index]]
+            hit = cell in evidence
             for offset in FACES:
                 neighbour = (cell[0] + offset[0], cell[1] + offset[1], cell[2] + offset[2])
                 outside_v_k = index_of.get(neighbour) not in owner
-                if outside_v_k and neighbour in as_built:
+                if outside_v_k and neighbour in evidence:
                     hit = True
             label[index] = 3 if hit else 1
             if hit:

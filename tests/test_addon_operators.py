@@ -212,6 +212,17 @@ def detection_built_through_4(tmp_path_factory, sample_dir):
     return run_detection(model_path, PointCloud(cloud.points, cloud.colors, None), cameras, out)
 
 
+def test_the_detect_panels_switches_beyond_the_paper_reach_the_method_parameters(scene):
+    from workface.addon.detection_flow import parameters_from
+
+    props = scene.workface.detection
+    default = parameters_from(props)
+    assert (default.occlusion_aware, default.nearest_surface) == (False, False)
+    props.occlusion_aware, props.nearest_surface = True, True
+    chosen = parameters_from(props)
+    assert (chosen.occlusion_aware, chosen.nearest_surface) == (True, True)
+
+
 def test_detection_colours_each_element_by_its_report_probability(scene, detection_built_through_4):
     from workface.addon import detection_flow
 

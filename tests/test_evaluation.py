@@ -12,7 +12,7 @@ from workface.evaluation import grid
 from workface.evaluation.capture import case_cameras, work_face
 from workface.evaluation.runner import with_included
 from workface.evaluation.scoring import material_class, score_case, score_failed
-from workface.evaluation.table import ROW_KEYS, aggregate, margins, markdown
+from workface.evaluation.table import ROW_KEYS, aggregate, histogram_name, margins, margins_by_method, markdown
 from workface.ifc_tools.elements import load_elements
 from workface.jobs.detect import planned_elements
 
@@ -118,7 +118,7 @@ def test_a_setting_photographed_at_two_image_sizes_is_two_rows_side_by_side_befo
     rows = aggregate(records)
     assert [(row["setting"], row["capture"]["width"]) for row in rows] == [
         ("simulation", 640), ("simulation", 1024), ("quick", 640)]
-    table = markdown(rows, margins(records, 0.25), 1.0, [], "workface evaluate").split("## Margin")[0]
+    table = markdown(rows, margins_by_method(records, 0.25), 1.0, [], "workface evaluate").split("## Margin")[0]
     labels = [line.split(" | ")[0].lstrip("| ") for line in table.splitlines() if line.startswith("| ")][1:]
     assert labels == ["simulation, 640 x 480", "simulation, 1024 x 768", "*paper: simulation*", "quick"]
 
@@ -143,7 +143,7 @@ def test_sets_without_poses_report_how_far_their_registered_cameras_are_from_the
     assert physical["registration"] == {"sets": 3, "in_place": 2, "median_camera_error_m": 0.02,
                                         "chosen_by_plan_order": 1}
     assert "registration" not in simulation
-    text = markdown(rows, margins([], 0.25), 1.0, [], "workface evaluate")
+    text = markdown(rows, margins_by_method([], 0.25), 1.0, [], "workface evaluate")
     assert "| physical noon | 3 | 2 | 0.02 | 1 |" in text
 
 
@@ -154,11 +154,26 @@ def test_margins_report_both_distributions_against_the_threshold():
     assert margin["absent_above_threshold"] == 0
 
 
+def test_each_detection_method_has_its_own_margins_and_histogram():
+    paper = _record("simulation", "foundation", [0.6], False)
+    paper["score"] = paper["score"] | {"absent_p": [0.4]}
+    nearest = _record("simulation, nearest-surface", "foundation", [0.7], False)
+    nearest["case"] = nearest["case"] | {"nearest_surface": True}
+    by_method = margins_by_method([nearest, paper], 0.25)
+    assert list(by_method) == ["the paper's method", "nearest-surface"]
+    assert (by_method["the paper's method"]["absent_max_p"], by_method["nearest-surface"]["absent_max_p"]) == (0.4, 0.1)
+    text = markdown(aggregate([paper, nearest]), by_method, 1.0, [], "workface evaluate")
+    assert "With the paper's method (1 reconstructions):" in text and "With nearest-surface (1 reconstructions):" in text
+    assert histogram_name("nearest-surface") == "evaluation-p-histogram-nearest-surface.png"
+    assert len(grid.nearest_surface_cases()) == 57 + 34
+    assert all(case.nearest_surface and case.key.endswith("-nearest") for case in grid.nearest_surface_cases())
+
+
 def test_the_report_says_on_which_side_of_the_threshold_each_margin_lies():
     leaking = _record("simulation", "foundation", [0.6], False) | {
         "score": {"current_p": [0.6], "present_p": [0.6, 0.1], "absent_p": [0.0, 0.4],
                   "mistaken": False, "not_selected": {"brick": 0, "cmu": 0}}}
-    text = markdown(aggregate([leaking]), margins([leaking], 0.25), 1.0, [], "workface evaluate")
+    text = markdown(aggregate([leaking]), margins_by_method([leaking], 0.25), 1.0, [], "workface evaluate")
     assert "- current-step elements: min P 0.6, 0.350 above the threshold 0.25" in text
     assert "- elements not yet built: max P 0.4, 0.150 above the threshold 0.25; 1 of 2 at or above it" in text
     assert "built elements at their own step: 1 of 2 below the threshold" in text
@@ -171,7 +186,7 @@ def test_each_row_reports_the_median_case_time_from_photos_to_materials_list():
     rows = aggregate(records)
     assert rows[0]["seconds_per_case"] == {"render": 30.0, "reconstruct": 12.0, "detect": 1.0,
                                            "photos_to_materials": 13.0}
-    text = markdown(rows, margins(records, 0.25), 1.0, [], "workface evaluate")
+    text = markdown(rows, margins_by_method(records, 0.25), 1.0, [], "workface evaluate")
     assert "| simulation | workface, 640 x 480 | 30.0 | 12.0 | 1.0 | 13.0 |" in text
 
 

@@ -49,9 +49,9 @@ def board(last_completed: int, probability: np.ndarray) -> ProgressBoard:
         current_step=last_completed + 1,
         voxel_centers=np.array([[0.5, 0.5, 0.5], [1.5, 0.5, 0.5], [2.5, 0.5, 0.5], [3.5, 0.5, 0.5]]),
         voxel_birth=np.array([0, 0, 1, 2]), voxel_visible_until=np.array([3, 0, 3, 3]),
-        voxel_occupied_until=np.array([3, 3, 0, 3]),
         owner_voxel=np.arange(4), owner_element=np.arange(4), owner_start=np.array([0, 0, 1, 2]),
-        owner_end=np.full(4, 3), parameters=DetectionParameters(), excluded_ids=["outside"],
+        owner_end=np.full(4, 3), owner_occupied_until=np.array([3, 3, 0, 3]), parameters=DetectionParameters(),
+        excluded_ids=["outside"],
         timings={"visibility": 0.5})
 
 
@@ -119,8 +119,8 @@ def test_board_csv_of_a_larger_board_has_one_column_per_step(tmp_path):
         element_ids=[e.id for e in elements], element_steps=element_steps, steps=steps, probability=probability,
         occupied=np.zeros((10, 5), int), empty=np.zeros((10, 5), int), detected=probability > 0.25,
         last_completed_step=5, current_step=6, voxel_centers=np.zeros((0, 3)), voxel_birth=np.zeros(0, int),
-        voxel_visible_until=np.zeros(0, int), voxel_occupied_until=np.zeros(0, int), owner_voxel=np.zeros(0, int),
-        owner_element=np.zeros(0, int), owner_start=np.zeros(0, int), owner_end=np.zeros(0, int),
+        voxel_visible_until=np.zeros(0, int), owner_voxel=np.zeros(0, int), owner_element=np.zeros(0, int),
+        owner_start=np.zeros(0, int), owner_end=np.zeros(0, int), owner_occupied_until=np.zeros(0, int),
         parameters=DetectionParameters())
     write_board_csv(tmp_path / "board.csv", progress, elements)
     with open(tmp_path / "board.csv", newline="") as stream:

@@ -34,6 +34,10 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--occlusion-aware", action="store_true",
                         help="beyond the paper: pixels hidden by unplanned objects in the cloud block the voxels "
                              "behind them, and a voxel needs two unblocked views (default off)")
+    parser.add_argument("--nearest-surface", action="store_true",
+                        help="beyond the paper: an as-built point counts only for the placed element whose planned "
+                             "surface is nearest to it, within half a voxel, so that a built unit's edge does not "
+                             "make the unbuilt unit above it look occupied (default off)")
     parser.add_argument("--bounds", type=float, nargs=6, metavar=("XMIN", "YMIN", "ZMIN", "XMAX", "YMAX", "ZMAX"),
                         help="only elements inside these world bounds are detected (default: the whole model)")
     parser.set_defaults(func=run)
@@ -50,7 +54,8 @@ def parameters_from_args(args: argparse.Namespace):
     overrides = {name: value for name, value in (
         ("voxel_size", args.voxel), ("density", args.density), ("threshold", args.threshold),
         ("max_distance", args.max_distance), ("min_distance", args.min_distance),
-        ("pixel_stride", args.pixel_stride), ("occlusion_aware", args.occlusion_aware or None)) if value is not None}
+        ("pixel_stride", args.pixel_stride), ("occlusion_aware", args.occlusion_aware or None),
+        ("nearest_surface", args.nearest_surface or None)) if value is not None}
     if args.bounds is not None:
         bounds = np.array(args.bounds, dtype=np.float64).reshape(2, 3)
         if np.any(bounds[0] >= bounds[1]):

@@ -7,7 +7,7 @@ from pathlib import Path
 from workface.cli.simulate import RENDER_PRESETS
 from workface.errors import WorkfaceError
 
-GRIDS = ("full", "simulation", "lighting", "physical", "occluded")
+GRIDS = ("full", "simulation", "lighting", "physical", "occluded", "nearest-surface")
 
 
 def add_parser(subparsers) -> None:
@@ -48,6 +48,7 @@ def _cases(args):
               "simulation": lambda: grid.simulation_cases(args.preset),
               "lighting": lambda: grid.lighting_cases(args.preset),
               "occluded": lambda: grid.occluded_cases(args.preset),
+              "nearest-surface": lambda: grid.nearest_surface_cases(args.preset),
               "physical": lambda: grid.physical_cases(args.physical_preset)}
     cases = [case for name in args.grid or ["full"] for case in choose[name]()]
     if args.subset is not None:
@@ -89,9 +90,11 @@ def run(args) -> int:
     results = with_included(results, [record for path in args.include for record in _read_records(path)])
     rows = table.aggregate(results)
     threshold = DetectionParameters().threshold
-    margin = table.margins(results, threshold)
+    margin_by_method = table.margins_by_method(results, threshold)
     output = args.output
-    figures = [table.plot_distributions(results, threshold, output / "evaluation-p-histogram.png").name]
+    figures = [table.plot_distributions([r for r in results if table.detection_method(r["case"]) == method],
+                                        threshold, output / table.histogram_name(method), method).name
+               for method in margin_by_method]
     failure = _copy_failure_board(results, args.work, output)
     if failure is not None:
         figures.append(failure)
@@ -99,7 +102,7 @@ def run(args) -> int:
     stage_seconds = sum(sum(r["seconds"].values()) for r in results)
     table.write_json(output / "evaluation.json", rows)
     table.write_json(output / "evaluation-cases.json", results)
-    markdown = table.markdown(rows, margin, stage_seconds, figures, command)
+    markdown = table.markdown(rows, margin_by_method, stage_seconds, figures, command)
     (output / "evaluation.md").write_text(markdown)
     print(markdown)
     mistaken = sum(row["mistaken_steps"] for row in rows if not row["setting"].startswith("sim. occluded"))

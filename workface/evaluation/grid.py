@@ -5,7 +5,7 @@ camera rig, the lighting, the camera preset and the occluders. The photos are re
 the case; nothing downstream of the renders sees the case's ``built_through``.
 """
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 FOUNDATION_STEPS = 57
 CMU_CORNER_STEPS = 10
@@ -42,6 +42,8 @@ class EvaluationCase:
     seed : int
     occlusion_aware : bool
         Detect with Workface's occlusion-aware mode instead of the paper's method.
+    nearest_surface : bool
+        Detect with Workface's nearest-surface attribution of the as-built points.
     """
 
     setting: str
@@ -54,13 +56,14 @@ class EvaluationCase:
     occluders: int = 0
     seed: int = 0
     occlusion_aware: bool = False
+    nearest_surface: bool = False
 
     @property
     def key(self) -> str:
         """A file-name-safe identifier, stable between runs, used to resume."""
         return (f"{self.setting}-{self.model}-k{self.built_through:02d}-{self.rig}{self.position}"
                 f"-{self.lighting}-{self.preset}-o{self.occluders}-s{self.seed}"
-                + ("-aware" if self.occlusion_aware else ""))
+                + ("-aware" if self.occlusion_aware else "") + ("-nearest" if self.nearest_surface else ""))
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -119,10 +122,16 @@ def occluded_cases(preset: str = "sim-2048") -> list[EvaluationCase]:
             for k in OCCLUDED_STEPS]
 
 
+def nearest_surface_cases(preset: str = "sim-2048") -> list[EvaluationCase]:
+    """The simulation and lighting scenes again, detected with the nearest-surface attribution."""
+    return [replace(case, setting=f"{case.setting}, nearest-surface", nearest_surface=True)
+            for case in simulation_cases(preset) + lighting_cases(preset)]
+
+
 def full_grid(preset: str = "sim-2048", physical_preset: str = "zed2i") -> list[EvaluationCase]:
-    """Every row of Table 2."""
+    """Every row of Table 2, and Workface's rows beyond the paper's method."""
     return (simulation_cases(preset) + lighting_cases(preset) + physical_cases(physical_preset)
-            + occluded_cases(preset))
+            + occluded_cases(preset) + nearest_surface_cases(preset))
 
 
 def quick_grid() -> list[EvaluationCase]:

@@ -87,7 +87,8 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     else:
         started = time.perf_counter()
         result = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, case_dir / "report",
-                               DetectionParameters(occlusion_aware=case.occlusion_aware))
+                               DetectionParameters(occlusion_aware=case.occlusion_aware,
+                                                   nearest_surface=case.nearest_surface))
         seconds["detect"] = time.perf_counter() - started
         record["score"] = score_case(result.board, materials, case.built_through).to_dict()
     write_json(result_path(work_dir, case), record)

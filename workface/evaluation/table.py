@@ -117,6 +117,25 @@ def _rounded(value: float) -> float:
     return round(float(value), 3)
 
 
+#: How a case's cloud was read, in the report's words.
+PAPER_METHOD = "the paper's method"
+
+
+def detection_method(case: dict) -> str:
+    """The detection a case record's ``case`` used: the paper's method or one of Workface's modes."""
+    modes = [name for flag, name in (("occlusion_aware", "occlusion-aware"), ("nearest_surface", "nearest-surface"))
+             if case.get(flag)]
+    return ", ".join(modes) or PAPER_METHOD
+
+
+def margins_by_method(results: Sequence[dict], threshold: float) -> dict[str, dict]:
+    """:func:`margins` of each detection method's cases, the paper's method first."""
+    groups: dict[str, list[dict]] = {PAPER_METHOD: []}
+    for result in results:
+        groups.setdefault(detection_method(result["case"]), []).append(result)
+    return {method: margins(group, threshold) for method, group in groups.items() if group}
+
+
 def margins(results: Sequence[dict], threshold: float) -> dict:
     """The distributions of P for built and not-built elements, and their margins to the threshold."""
     present = np.array([p for r in results for p in r["score"]["present_p"]], dtype=np.float64)
@@ -124,6 +143,7 @@ def margins(results: Sequence[dict], threshold: float) -> dict:
     current = np.array([p for r in results for p in r["score"]["current_p"]], dtype=np.float64)
     return {
         "threshold": threshold,
+        "reconstructions": len(results),
         "current_step_min_p": _rounded(current.min()) if current.size else None,
         "current_step_margin": _rounded(current.min() - threshold) if current.size else None,
         "absent_max_p": _rounded(absent.max()) if absent.size else None,
@@ -173,7 +193,14 @@ def write_json(path: Path, payload) -> Path:
     return write_json_atomic(path, payload, indent=2)
 
 
-def plot_distributions(results: Sequence[dict], threshold: float, path: Path) -> Path:
+def histogram_name(method: str) -> str:
+    """File name of a detection method's P histogram: ``evaluation-p-histogram[-mode].png``."""
+    if method == PAPER_METHOD:
+        return "evaluation-p-histogram.png"
+    return f"evaluation-p-histogram-{method.replace(', ', '-')}.png"
+
+
+def plot_distributions(results: Sequence[dict], threshold: float, path: Path, method: str = PAPER_METHOD) -> Path:
     """Histogram of P for built (present) and not-built (absent) elements, with the threshold."""
     import matplotlib
 
@@ -190,6 +217,7 @@ def plot_distributions(results: Sequence[dict], threshold: float, path: Path) ->
     axes.set_xlabel("P = O / (O + E) at the element's own step")
     axes.set_ylabel("elements")
     axes.set_yscale("log")
+    axes.set_title(f"{method} ({len(results)} reconstructions)", fontsize=10)
     axes.legend()
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -198,9 +226,9 @@ def plot_distributions(results: Sequence[dict], threshold: float, path: Path) ->
     return path
 
 
-def markdown(rows: Sequence[dict], margin: dict, total_seconds: float, figures: Sequence[str],
+def markdown(rows: Sequence[dict], margin_by_method: dict[str, dict], total_seconds: float, figures: Sequence[str],
              command: str) -> str:
-    """The evaluation report as Markdown."""
+    """The evaluation report as Markdown (``margin_by_method``: :func:`margins_by_method`)."""
     lines = ["# Workface evaluation: Table 2 reproduced", "",
              f"Made with `{command}` (total {total_seconds / 60:.1f} min).", "",
              "| setting | model | # rec. | min P | avg P | max P | mistaken steps | bricks not sel. "
@@ -213,14 +241,18 @@ def markdown(rows: Sequence[dict], margin: dict, total_seconds: float, figures: 
         last_of_setting = (following.get("setting"), following.get("model")) != (row["setting"], row["model"])
         if row["paper"] is not None and last_of_setting:
             lines.append(_table_line(row["paper"] | {"model": "paper"}, "paper", ""))
-    threshold = margin["threshold"]
     lines += ["", "## Margin to the threshold", "",
-              f"- current-step elements: min {_against(margin['current_step_min_p'], threshold)}",
-              f"- elements not yet built: max {_against(margin['absent_max_p'], threshold)}; "
-              f"{margin['absent_above_threshold']} of {margin['absent_count']} at or above it",
-              f"- built elements at their own step: {margin['present_below_threshold']} of "
-              f"{margin['present_count']} below the threshold (in a scene built past their step, the later units "
-              "hide many of them; the plan traversal reads a step only while no later step is detected)", ""]
+              "Built elements at their own step below the threshold are expected: in a scene built past their "
+              "step, the later units hide many of them, and the plan traversal reads a step only while no later "
+              "step is detected.", ""]
+    for method, margin in margin_by_method.items():
+        threshold = margin["threshold"]
+        lines += [f"With {method} ({margin['reconstructions']} reconstructions):", "",
+                  f"- current-step elements: min {_against(margin['current_step_min_p'], threshold)}",
+                  f"- elements not yet built: max {_against(margin['absent_max_p'], threshold)}; "
+                  f"{margin['absent_above_threshold']} of {margin['absent_count']} at or above it",
+                  f"- built elements at their own step: {margin['present_below_threshold']} of "
+                  f"{margin['present_count']} below the threshold", ""]
     lines += _timing_lines(rows)
     registered = [row for row in rows if "registration" in row]
     if registered:

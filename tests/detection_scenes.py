@@ -1,0 +1,65 @@
+"""Small detection scenes built from boxes: walls of courses, occluders, random cameras."""
+
+import numpy as np
+
+from workface.core.camera import Camera, cam_from_world_look_at
+from workface.core.detection import DetectionParameters
+from workface.core.planned import PlannedElement
+from workface.core.surface_sampling import sample_meshes
+
+BOX_FACES = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
+                      [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]], dtype=np.int64)
+
+
+def box(element_id, low, high, step, material="brick"):
+    (x0, y0, z0), (x1, y1, z1) = low, high
+    vertices = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
+                         [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], dtype=np.float64)
+    return PlannedElement(id=element_id, name=element_id, material=material, step=step,
+                          vertices=vertices, faces=BOX_FACES)
+
+
+def wall_courses(origin, length, courses, unit=(0.2, 0.1, 0.06), joint=0.01, first_step=1, prefix="w"):
+    """A straight wall along x, one course per step; joints thinner than a voxel so units share voxels."""
+    elements = []
+    for course in range(courses):
+        offset = 0.5 * unit[0] * (course % 2)
+        x = origin[0] - offset
+        index = 0
+        while x < origin[0] + length:
+            low = np.array([max(x, origin[0]), origin[1], origin[2] + course * (unit[2] + joint)])
+            high = np.array([min(x + unit[0], origin[0] + length), origin[1] + unit[1], low[2] + unit[2]])
+            elements.append(box(f"{prefix}{course}-{index}", low, high, first_step + course))
+            x += unit[0] + joint
+            index += 1
+    return elements
+
+
+def random_scene(seed):
+    """Walls, an occluding wall in front, overlapping units, random cameras near and far."""
+    rng = np.random.default_rng(seed)
+    elements = wall_courses((0.0, 0.0, 0.0), 0.8, 4, prefix="a")
+    elements += wall_courses((0.1, 0.45, 0.0), 0.6, 3, first_step=2, prefix="b")
+    # An occluding wall placed late, between the cameras and wall a.
+    elements += [box("occluder", (0.2, -0.35, 0.0), (0.5, -0.3, 0.3), 5, material="cmu")]
+    # Overlapping units: their voxels hold points of several elements.
+    for index in range(3):
+        low = rng.uniform([0.0, 0.0, 0.25], [0.6, 0.05, 0.3])
+        elements.append(box(f"overlap{index}", low, low + rng.uniform(0.05, 0.15, 3), int(rng.integers(1, 6))))
+    cameras = []
+    for index in range(3):
+        angle = rng.uniform(-2.6, -0.5)
+        distance = rng.uniform(0.9, 3.4)
+        eye = np.array([0.4 + distance * np.cos(angle), distance * np.sin(angle), rng.uniform(0.3, 1.2)])
+        rotation, translation = cam_from_world_look_at(eye, rng.uniform([0.2, 0.0, 0.0], [0.6, 0.4, 0.2]))
+        model, params = ("PINHOLE", [70.0, 72.0, 48.0, 36.0]) if index != 1 else (
+            "OPENCV", [70.0, 70.0, 47.5, 36.5, -0.08, 0.01, 0.001, -0.002])
+        cameras.append(Camera(f"i{index}", model, 96, 72, np.array(params), rotation, translation))
+    built = int(rng.integers(1, 6))
+    points, _ = sample_meshes([(e.vertices, e.faces) for e in elements if e.step <= built], 6000.0)
+    # Noise plus a small misalignment, so points also land in face-adjacent cells outside V_k.
+    points = points + rng.normal(0, 0.004, points.shape) + rng.normal(0, 0.012, 3)
+    points = points[rng.random(len(points)) > 0.3]
+    parameters = DetectionParameters(voxel_size=0.04, density=1500.0, max_distance=2.6,
+                                     min_distance=0.0 if seed % 2 else 0.95)
+    return elements, cameras, points, parameters
