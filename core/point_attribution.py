@@ -119,8 +119,10 @@ def attributed_occupied_until(grid: VoxelGrid, birth: np.ndarray, owner_voxel: n
     for offset in FACE_OFFSETS:
         near_grid |= grid.lookup(pack_cells(cells + offset)) >= 0
     kept = np.flatnonzero(near_grid)
-    point, element, start, end = supported_intervals(points[kept], samples, sample_element, element_column,
-                                                     SURFACE_TOLERANCE * grid.voxel_size, n_columns)
+    # A point supports an element from the element's own column, before which the element owns no
+    # voxel, so only where each support ends matters.
+    point, element, _, end = supported_intervals(points[kept], samples, sample_element, element_column,
+                                                 SURFACE_TOLERANCE * grid.voxel_size, n_columns)
     cells, point_voxel = cells[kept][point], point_voxel[kept][point]
     cell_birth = np.where(point_voxel >= 0, birth[np.maximum(point_voxel, 0)], n_columns)
     n_elements = len(element_column)
@@ -139,7 +141,7 @@ def attributed_occupied_until(grid: VoxelGrid, birth: np.ndarray, owner_voxel: n
     best = np.zeros(len(unique_keys), dtype=np.int64)
     np.maximum.at(best, inverse, until)
     segment_keys = owner_voxel * n_elements + owner_element
-    position = np.minimum(np.searchsorted(unique_keys, segment_keys), max(len(unique_keys) - 1, 0))
     if len(unique_keys) == 0:
         return np.zeros(len(segment_keys), dtype=np.int64)
+    position = np.minimum(np.searchsorted(unique_keys, segment_keys), len(unique_keys) - 1)
     return np.where(unique_keys[position] == segment_keys, best[position], 0).astype(np.int64)

@@ -123,9 +123,10 @@ def test_patchmatch_without_cuda_is_refused_clearly(cmu_corner_photos, tmp_path,
 def test_run_goes_from_photos_to_a_progress_report(cmu_corner_photos, cmu_corner_ifc, tmp_path, capsys):
     out = tmp_path / "report"
     assert main(["run", str(cmu_corner_ifc), "--photos", str(cmu_corner_photos),
-                 "--cameras", str(cmu_corner_photos / "cameras.json"), "-o", str(out)]) == 0
+                 "--cameras", str(cmu_corner_photos / "cameras.json"), "--nearest-surface", "-o", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "alignment (identity)" in printed and "current step" in printed
     report = json.loads((out / "report.json").read_text())
     assert report["inputs"]["n_cameras"] == 4
+    assert report["parameters"]["nearest_surface"] is True
     assert (out / "asbuilt.ply").is_file() and (out / "alignment.json").is_file()

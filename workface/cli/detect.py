@@ -21,6 +21,12 @@ def add_parser(subparsers) -> None:
                         help="as-built point cloud: PLY, PCD, XYZ, LAS, LAZ or E57, aligned to the model")
     parser.add_argument("--cameras", type=Path, required=True, metavar="CAMERAS", help=CAMERAS_HELP)
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
+    add_parameter_arguments(parser)
+    parser.set_defaults(func=run)
+
+
+def add_parameter_arguments(parser: argparse.ArgumentParser) -> None:
+    """The method's parameters as options (``parameters_from_args`` reads them back)."""
     parser.add_argument("--voxel", type=float, metavar="METRES", help="voxel width δ (default 0.0254)")
     parser.add_argument("--density", type=float, metavar="POINTS_PER_M2",
                         help="as-planned sampling density ρ (default 15500)")
@@ -40,7 +46,6 @@ def add_parser(subparsers) -> None:
                              "make the unbuilt unit above it look occupied (default off)")
     parser.add_argument("--bounds", type=float, nargs=6, metavar=("XMIN", "YMIN", "ZMIN", "XMAX", "YMAX", "ZMAX"),
                         help="only elements inside these world bounds are detected (default: the whole model)")
-    parser.set_defaults(func=run)
 
 
 def parameters_from_args(args: argparse.Namespace):

@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+from workface.cli.detect import add_parameter_arguments
+
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -17,18 +19,20 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--dense", choices=("sgbm", "patchmatch", "none"), default="sgbm", help="dense method")
     parser.add_argument("--quality", choices=("low", "high"), default="low", help="reconstruction quality")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
+    add_parameter_arguments(parser)
     parser.set_defaults(func=run)
 
 
 def run(args) -> int:
     from workface.cli._progress import ProgressBar
+    from workface.cli.detect import parameters_from_args
     from workface.jobs.run import run_pipeline
     from workface.jobs.reconstruct import quiet_colmap_logging
 
     quiet_colmap_logging()
     with ProgressBar("run") as progress:
         result = run_pipeline(args.model, args.photos, args.output, args.cameras, args.dense, args.quality,
-                              progress=progress, rig_config=args.rig_config)
+                              parameters=parameters_from_args(args), progress=progress, rig_config=args.rig_config)
     alignment = result.alignment
     board = result.detection.board
     print(f"alignment ({alignment.method}): fitness {alignment.fitness:.3f}, RMSE {alignment.rmse * 1000:.1f} mm")
