@@ -92,9 +92,8 @@ def run(args) -> int:
     threshold = DetectionParameters().threshold
     margin_by_method = table.margins_by_method(results, threshold)
     output = args.output
-    figures = [table.plot_distributions([r for r in results if table.detection_method(r["case"]) == method],
-                                        threshold, output / table.histogram_name(method), method).name
-               for method in margin_by_method]
+    figures = [table.plot_distributions(group, threshold, output / table.histogram_name(method), method).name
+               for method, group in table.by_detection_method(results).items()]
     failure = _copy_failure_board(results, args.work, output)
     if failure is not None:
         figures.append(failure)

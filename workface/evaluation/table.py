@@ -117,7 +117,7 @@ def _rounded(value: float) -> float:
     return round(float(value), 3)
 
 
-#: How a case's cloud was read, in the report's words.
+#: The report's name for the paper's detection method (Workface's modes go by their options' names).
 PAPER_METHOD = "the paper's method"
 
 
@@ -128,12 +128,17 @@ def detection_method(case: dict) -> str:
     return ", ".join(modes) or PAPER_METHOD
 
 
-def margins_by_method(results: Sequence[dict], threshold: float) -> dict[str, dict]:
-    """:func:`margins` of each detection method's cases, the paper's method first."""
+def by_detection_method(results: Sequence[dict]) -> dict[str, list[dict]]:
+    """The case records grouped by :func:`detection_method`, the paper's method first."""
     groups: dict[str, list[dict]] = {PAPER_METHOD: []}
     for result in results:
         groups.setdefault(detection_method(result["case"]), []).append(result)
-    return {method: margins(group, threshold) for method, group in groups.items() if group}
+    return {method: group for method, group in groups.items() if group}
+
+
+def margins_by_method(results: Sequence[dict], threshold: float) -> dict[str, dict]:
+    """:func:`margins` of each detection method's cases, the paper's method first."""
+    return {method: margins(group, threshold) for method, group in by_detection_method(results).items()}
 
 
 def margins(results: Sequence[dict], threshold: float) -> dict:
