@@ -115,24 +115,22 @@ def attributed_occupied_until(grid: VoxelGrid, birth: np.ndarray, owner_voxel: n
     """
     cells = cells_of(points, grid.origin, grid.voxel_size)
     point_voxel = grid.lookup(pack_cells(cells))
-    near_grid = point_voxel >= 0
-    for offset in FACE_OFFSETS:
-        near_grid |= grid.lookup(pack_cells(cells + offset)) >= 0
-    kept = np.flatnonzero(near_grid)
+    # The voxels whose face neighbour is each point's cell (FACE_OFFSETS holds both signs of each axis).
+    beside_voxels = np.stack([grid.lookup(pack_cells(cells - offset)) for offset in FACE_OFFSETS])
+    kept = np.flatnonzero((point_voxel >= 0) | np.any(beside_voxels >= 0, axis=0))
     # A point supports an element from the element's own column, before which the element owns no
     # voxel, so only where each support ends matters.
     point, element, _, end = supported_intervals(points[kept], samples, sample_element, element_column,
                                                  SURFACE_TOLERANCE * grid.voxel_size, n_columns)
-    cells, point_voxel = cells[kept][point], point_voxel[kept][point]
+    point_voxel, beside_voxels = point_voxel[kept][point], beside_voxels[:, kept][:, point]
     cell_birth = np.where(point_voxel >= 0, birth[np.maximum(point_voxel, 0)], n_columns)
     n_elements = len(element_column)
     pair_keys, pair_until = [], []
     own = point_voxel >= 0
     pair_keys.append(point_voxel[own] * n_elements + element[own])
     pair_until.append(end[own])
-    for offset in FACE_OFFSETS:
-        # The point's cell is the face neighbour, outside V_j until it is born, of the voxel at cells - offset.
-        voxel = grid.lookup(pack_cells(cells - offset))
+    for voxel in beside_voxels:
+        # The point's cell is this voxel's face neighbour, outside V_j until the cell is born.
         beside = voxel >= 0
         pair_keys.append(voxel[beside] * n_elements + element[beside])
         pair_until.append(np.minimum(end[beside], cell_birth[beside]))
