@@ -27,8 +27,13 @@ MIN_COMMON_POINTS = 20
 UNIQUENESS_RATIO = 5
 #: Side (pixels) of the window over which :func:`epipolar_texture` averages.
 TEXTURE_WINDOW = 5
-#: Where SGBM's two modes agree within this many pixels, the two-pass disparity is taken.
+#: The two-pass disparity is taken where it is at most this many pixels larger (nearer) than the
+#: 3-way mode's: its carry past a top edge into the background is larger than that.
 MODE_AGREEMENT_PX = 1.0
+#: ... and where it is at most this many pixels smaller (farther): the 3-way mode's lag on a face
+#: seen from above reaches 1-2 px (where the modes differ by more than 1 px on the bench's flush
+#: wall, the 3-way disparities are 1.0 px too large, the two-pass ones 0.35-0.65 px too small).
+MODE_LAG_PX = 3.0
 #: Largest cost volume (canvas pixels times disparities) SGBM's two-pass mode is given at once:
 #: it takes about 3.5 bytes a cell (1.9 GB for 2048 x 1024 x 256), so about 500 MB. Larger
 #: canvases are matched in horizontal strips.
@@ -125,8 +130,9 @@ def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.nd
     from below carry a surface's disparity up past its top edge into the background: used alone,
     it put phantom points into the unbuilt course above and misread 9 of the 91 foundation scenes
     of the evaluation (0 with the 3-way mode). So a pixel matches where the 3-way mode finds a
-    match, and takes the two-pass disparity where the two agree within :data:`MODE_AGREEMENT_PX`
-    (elsewhere its own). With ``two_pass`` False the 3-way disparities are kept as they are.
+    match, and takes the two-pass disparity where it is at most :data:`MODE_AGREEMENT_PX` nearer
+    or :data:`MODE_LAG_PX` farther (elsewhere its own). With ``two_pass`` False the 3-way
+    disparities are kept as they are.
 
     Parameters
     ----------
@@ -140,13 +146,30 @@ def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.nd
     (height, width) float32 disparity in pixels, NaN where SGBM found none.
     """
     one_way = _sgbm_matcher(pair, block_size, cv2.STEREO_SGBM_MODE_SGBM_3WAY).compute(left_gray, right_gray)
-    invalid = (pair.min_disparity - 1) * 16
-    if two_pass:
-        refined = two_pass_sgbm(pair, left_gray, right_gray, block_size)
-        agree = (refined > invalid) & (np.abs(refined.astype(np.int32) - one_way) <= 16 * MODE_AGREEMENT_PX)
-        disparity = np.where(agree, refined, one_way).astype(np.float32) / 16.0
-    else:
-        disparity = one_way.astype(np.float32) / 16.0
+    refined = two_pass_sgbm(pair, left_gray, right_gray, block_size) if two_pass else None
+    return merge_sgbm_modes(one_way, refined, pair.min_disparity)
+
+
+def merge_sgbm_modes(one_way: np.ndarray, refined: np.ndarray | None, min_disparity: int) -> np.ndarray:
+    """The disparity map of :func:`sgbm_disparity` from SGBM's two modes.
+
+    Parameters
+    ----------
+    one_way, refined : (height, width) int16
+        Fixed-point (1/16 px) disparities of the 3-way and the two-pass mode (``refined`` None: the
+        3-way ones alone); values below ``min_disparity`` mark pixels without a match.
+
+    Returns
+    -------
+    (height, width) float32 disparity in pixels, NaN where the 3-way mode found none.
+    """
+    invalid = (min_disparity - 1) * 16
+    disparity = one_way
+    if refined is not None:
+        nearer_by = refined.astype(np.int32) - one_way
+        taken = (refined > invalid) & (nearer_by <= 16 * MODE_AGREEMENT_PX) & (nearer_by >= -16 * MODE_LAG_PX)
+        disparity = np.where(taken, refined, one_way)
+    disparity = disparity.astype(np.float32) / 16.0
     disparity[one_way <= invalid] = np.nan
     return disparity
 

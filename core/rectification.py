@@ -90,15 +90,6 @@ class RectifiedPair:
         map_x, map_y = self.warp_maps(side)
         return cv2.remap(image, map_x, map_y, interpolation, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
-    def rect_pixels_of_original(self, side: str) -> np.ndarray:
-        """``(H, W, 2) float32``: where each pixel of the original image of ``side`` lands when rectified."""
-        camera = self.left if side == "left" else self.right
-        rows, cols = np.mgrid[0:camera.height, 0:camera.width].astype(np.float32)
-        pixels = np.stack([cols, rows], axis=-1).reshape(-1, 1, 2)
-        rectified = cv2.undistortPoints(pixels, _opencv_K(camera), camera.distortion,
-                                        R=self.rect_from_cam(side), P=self.K_rect(side))
-        return rectified.reshape(camera.height, camera.width, 2)
-
     def depth_rect_from_disparity(self, disparity: np.ndarray) -> np.ndarray:
         """Depth along rectified +Z for a left-view disparity map (same shape; NaN where invalid)."""
         offset = self.cx_left - self.cx_right

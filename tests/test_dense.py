@@ -12,7 +12,8 @@ import pytest
 
 from workface.core.camera import Camera, cam_from_world_look_at
 from workface.core.camera_io import read_cameras
-from workface.core.dense_sgbm import PairCloud, disparity_to_world, select_pairs, two_pass_sgbm
+from workface.core.dense_sgbm import (PairCloud, disparity_to_world, merge_sgbm_modes, select_pairs,
+                                     two_pass_sgbm)
 from workface.core.depth_fusion import MIN_EPIPOLAR_TEXTURE, MIN_KEPT_TEXTURE, fuse_pair_clouds, voxel_average
 from workface.core.rectification import rectify_pair
 from workface.evaluation.dense_quality import VOXEL, dense_quality, placed_meshes
@@ -37,9 +38,9 @@ def cmu_dense_quality(cmu_known_poses, cmu_corner_photos, cmu_corner_ifc) -> dic
 
 
 def test_known_pose_dense_cloud_lies_within_5_mm_of_the_placed_elements(cmu_dense_quality):
-    # Measured 2.3 mm.
+    # Measured 2.06-2.07 mm (2.1 before the two-pass disparity was taken up to 3 px farther).
     assert cmu_dense_quality["median_error"] < 0.005
-    # Measured 0.24-0.25 (0.19-0.21 before the well-posed points without support were kept): mostly voxels next to
+    # Measured 0.25-0.26 (0.19-0.21 before the well-posed points without support were kept): mostly voxels next to
     # true ones, since the blocks' 7.625-inch tops sit 3 mm from a voxel wall and SGBM's depths on the tops run
     # 1-5 mm low, differently per pair.
     assert cmu_dense_quality["false_occupied"] < 0.27
@@ -48,7 +49,7 @@ def test_known_pose_dense_cloud_lies_within_5_mm_of_the_placed_elements(cmu_dens
 
 
 def test_known_pose_dense_cloud_covers_most_visible_voxels(cmu_dense_quality):
-    # Issue 7 asks for 90 %. Measured 0.899-0.910 on the 640 x 480 test renders (0.86-0.87 while points no other pair
+    # Issue 7 asks for 90 %. Measured 0.898-0.910 on the 640 x 480 test renders (0.86-0.87 while points no other pair
     # agreed with were dropped; 0.82 before border pixels were kept and the depth tolerance went from 0.4 % to 2 %):
     # COLMAP's run-to-run differences move it by about a voxel in a hundred, so the bound sits below the target
     # until the margin is real.
@@ -153,6 +154,17 @@ def test_a_canvas_matched_in_strips_gets_the_disparities_of_one_pass():
     valid = whole >= 16 * pair.min_disparity
     assert valid.mean() > 0.5
     assert np.mean(np.abs(strips[valid].astype(int) - whole[valid]) < 4) > 0.99
+
+
+def test_the_two_pass_disparity_replaces_a_lagging_one_but_not_one_carried_nearer():
+    # 3-way disparities of 10 px (the last pixel unmatched) against two-pass ones 0.5 px nearer, 1.875 px
+    # farther (the 3-way mode's lag on a face seen from above), 1.25 px nearer and 3.75 px farther.
+    one_way = np.array([[160, 160, 160, 160, -16]], dtype=np.int16)
+    refined = np.array([[168, 130, 180, 100, 160]], dtype=np.int16)
+    merged = merge_sgbm_modes(one_way, refined, min_disparity=0)
+    np.testing.assert_array_equal(merged[0, :4], [10.5, 8.125, 10.0, 10.0])
+    assert np.isnan(merged[0, 4])
+    np.testing.assert_array_equal(merge_sgbm_modes(one_way, None, 0)[0, :4], 10.0)
 
 
 def test_pairs_skip_cameras_looking_apart():
