@@ -90,10 +90,6 @@ class Similarity:
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         return self.scale * points @ self.rotation.T + self.translation
 
-    def apply_to_directions(self, directions: np.ndarray) -> np.ndarray:
-        """Rotate ``(n, 3)`` direction vectors (normals), returns ``(n, 3) float64``."""
-        return np.asarray(directions, dtype=np.float64).reshape(-1, 3) @ self.rotation.T
-
     def inverse(self) -> "Similarity":
         rotation = self.rotation.T
         return Similarity(1.0 / self.scale, rotation, -(rotation @ self.translation) / self.scale)

@@ -129,11 +129,6 @@ class Camera:
         return -self.rotation.T @ self.translation
 
     @property
-    def world_from_cam_rotation(self) -> np.ndarray:
-        """(3, 3) float64 rotation taking camera-frame directions to the world frame."""
-        return self.rotation.T
-
-    @property
     def viewing_direction_world(self) -> np.ndarray:
         """(3,) float64 unit vector of the optical axis (+Z of the camera) in world coordinates."""
         return self.rotation[2].copy()

@@ -17,8 +17,6 @@ import networkx as nx
 
 from workface.errors import WorkfaceError
 
-SEQUENCE_TYPES = ("FINISH_START", "START_START", "FINISH_FINISH", "START_FINISH", "USERDEFINED")
-
 # Where a schedule has no dates at all, derived starts are counted from this arbitrary day.
 _UNDATED_ORIGIN = datetime.datetime(2000, 1, 3)
 # A task without a known duration is taken to last one day, as in Workface's own schedules.

@@ -14,9 +14,6 @@ with the object at the origin) are world metres, so patterns have real sizes:
 
 import bpy
 
-MATERIAL_NAMES = ("brick_wall", "brick_unit", "cmu_wall", "cmu_unit", "concrete", "gravel", "wood", "metal",
-                  "plastic", "cloth")
-
 
 def site_material(name: str):
     """The ``bpy.types.Material`` called ``workface_<name>``, created on first use."""
