@@ -27,13 +27,13 @@ MIN_COMMON_POINTS = 20
 UNIQUENESS_RATIO = 5
 #: Side (pixels) of the window over which :func:`epipolar_texture` averages.
 TEXTURE_WINDOW = 5
-#: The two-pass disparity is taken where it is at most this many pixels larger (nearer) than the
-#: 3-way mode's: its carry past a top edge into the background is larger than that.
-MODE_AGREEMENT_PX = 1.0
-#: ... and where it is at most this many pixels smaller (farther): the 3-way mode's lag on a face
-#: seen from above reaches 1-2 px (where the modes differ by more than 1 px on the bench's flush
-#: wall, the 3-way disparities are 1.0 px too large, the two-pass ones 0.35-0.65 px too small).
-MODE_LAG_PX = 3.0
+#: How much larger (nearer) than the 3-way disparity the two-pass one may be and still be taken:
+#: its carry past a top edge into the background is larger than that.
+TWO_PASS_NEARER_PX = 1.0
+#: How much smaller (farther) it may be: the 3-way mode's lag on a face seen from above reaches
+#: 1-2 px (where the modes differ by more than 1 px on the bench's flush wall, the 3-way
+#: disparities are 1.0 px too large, the two-pass ones 0.35-0.65 px too small).
+TWO_PASS_FARTHER_PX = 3.0
 #: Largest cost volume (canvas pixels times disparities) SGBM's two-pass mode is given at once:
 #: it takes about 3.5 bytes a cell (1.9 GB for 2048 x 1024 x 256), so about 500 MB. Larger
 #: canvases are matched in horizontal strips.
@@ -130,8 +130,8 @@ def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.nd
     from below carry a surface's disparity up past its top edge into the background: used alone,
     it put phantom points into the unbuilt course above and misread 9 of the 91 foundation scenes
     of the evaluation (0 with the 3-way mode). So a pixel matches where the 3-way mode finds a
-    match, and takes the two-pass disparity where it is at most :data:`MODE_AGREEMENT_PX` nearer
-    or :data:`MODE_LAG_PX` farther (elsewhere its own). With ``two_pass`` False the 3-way
+    match, and takes the two-pass disparity where it is at most :data:`TWO_PASS_NEARER_PX` nearer
+    or :data:`TWO_PASS_FARTHER_PX` farther (elsewhere its own). With ``two_pass`` False the 3-way
     disparities are kept as they are.
 
     Parameters
@@ -167,7 +167,7 @@ def merge_sgbm_modes(one_way: np.ndarray, refined: np.ndarray | None, min_dispar
     disparity = one_way
     if refined is not None:
         nearer_by = refined.astype(np.int32) - one_way
-        taken = (refined > invalid) & (nearer_by <= 16 * MODE_AGREEMENT_PX) & (nearer_by >= -16 * MODE_LAG_PX)
+        taken = (refined > invalid) & (nearer_by <= 16 * TWO_PASS_NEARER_PX) & (nearer_by >= -16 * TWO_PASS_FARTHER_PX)
         disparity = np.where(taken, refined, one_way)
     disparity = disparity.astype(np.float32) / 16.0
     disparity[one_way <= invalid] = np.nan
