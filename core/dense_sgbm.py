@@ -34,6 +34,15 @@ TWO_PASS_NEARER_PX = 1.0
 #: 1-2 px (where the modes differ by more than 1 px on the bench's flush wall, the 3-way
 #: disparities are 1.0 px too large, the two-pass ones 0.35-0.65 px too small).
 TWO_PASS_FARTHER_PX = 3.0
+#: Rows of the stereo canvases per row of the images' resolution, for known poses. Upsampling
+#: down the columns costs time in proportion and leaves the disparity range as it is (upsampling
+#: along the rows too widens it, so SGBM's cost grows with the square). More rows give the
+#: aggregation paths more pixels on faces foreshortened in the views: a wall's top seen from
+#: just above it, whose back edge was half a pixel high, a block's end face at a grazing angle.
+#: On the bench's flush wall the coverage went from 0.985 to 0.993 and the median error from
+#: 0.9 to 0.7 mm, on cmu_corner's test renders from 0.905 to 0.924; upsampled both ways by 1.5
+#: the wall reached 0.992 at three times the dense time, along the rows alone 0.981.
+ROW_UPSAMPLING = 1.5
 #: Largest cost volume (canvas pixels times disparities) SGBM's two-pass mode is given at once:
 #: it takes about 3.5 bytes a cell (1.9 GB for 2048 x 1024 x 256), so about 500 MB. Larger
 #: canvases are matched in horizontal strips.
@@ -110,12 +119,15 @@ def select_pairs(cameras: list[Camera], points_of_interest: np.ndarray, max_pair
 
 
 def rectify_for_stereo(left: Camera, right: Camera, points_of_interest: np.ndarray,
-                       max_side: int | None, scene_points: np.ndarray | None = None) -> RectifiedPair:
+                       max_side: int | None, scene_points: np.ndarray | None = None,
+                       row_scale: float = 1.0) -> RectifiedPair:
     """Rectify a pair, scaled down so the longer original side is at most ``max_side`` pixels
-    (``points_of_interest``, ``scene_points``: see :func:`~workface.core.rectification.rectify_pair`)."""
+    (``points_of_interest``, ``scene_points``, ``row_scale``: see
+    :func:`~workface.core.rectification.rectify_pair`)."""
     longest = max(left.width, left.height, right.width, right.height)
     scale = 1.0 if max_side is None else min(1.0, max_side / longest)
-    return rectify_pair(left, right, points_of_interest, resolution_scale=scale, scene_points=scene_points)
+    return rectify_pair(left, right, points_of_interest, resolution_scale=scale, scene_points=scene_points,
+                        row_scale=row_scale)
 
 
 def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.ndarray,
@@ -249,7 +261,7 @@ def disparity_to_world(pair: RectifiedPair, disparity: np.ndarray) -> tuple[np.n
     depth = pair.depth_rect_from_disparity(disparity.astype(np.float64))
     rows, cols = np.mgrid[0:pair.height, 0:pair.width]
     points_rect = np.stack([(cols - pair.cx_left) * depth / pair.focal,
-                            (rows - pair.cy) * depth / pair.focal, depth], axis=-1)
+                            (rows - pair.cy) * depth / pair.focal_y, depth], axis=-1)
     normals_rect = np.cross(_tangent(points_rect, axis=1), _tangent(points_rect, axis=0))
     length = np.linalg.norm(normals_rect, axis=-1)
     valid = np.isfinite(depth) & np.isfinite(length) & (length > 0)

@@ -26,7 +26,9 @@ the epipolar line (a clear sky) no point is kept at all, since the pairs' fill-i
 
 Each kept point moves to the mean of its own and its supporters' estimates along the supporting
 camera's ray (pairs with different baselines err differently, so the mean is closer to the
-surface), and the kept points are averaged per small voxel.
+surface), and the kept points are averaged per small voxel. With known poses a merged point that
+has few others within a few pixels of it is dropped (:func:`isolated_points`): what the rules
+above let through beside a surface is a point or two where the surface has dozens.
 
 ``pycolmap.stereo_fusion`` would need COLMAP's dense workspace (undistorted images, depth *and*
 normal maps per image, patch-match configuration) and does not average across pairs; it is used
@@ -68,6 +70,16 @@ MIN_UNSUPPORTED_ANGLE = 6.0
 MIN_KEPT_TEXTURE = 0.1
 #: Default merge voxel as a fraction of the median depth.
 MERGE_VOXEL_PER_DEPTH = 0.0013
+#: A merged point with fewer other points than this within :data:`ISOLATION_RADIUS_PX` pixel
+#: footprints of it is dropped, where the fusion is asked to (known poses). On the bench's flush wall
+#: a merged point has a median of 60 others within that radius (a quarter of them fewer than 46;
+#: rows upsampled 1.5 times, merged per 4 mm at 3 m); the false occupied voxels beside the bench wall's ends and above its top held one
+#: or two points each. On the flush wall false occupied went from 1.75 to 0.81 % (0.993 -> 0.991
+#: coverage), on cmu_corner's test renders stray voxels from 0.020 to 0.006 (0.924 -> 0.913). A
+#: radius fixed in metres suits one image size only: at cmu_corner's 640 x 480 a pixel is 6 mm
+#: wide at 3 m, and 8 mm took its coverage to 0.877.
+ISOLATION_NEIGHBOURS = 12
+ISOLATION_RADIUS_PX = 4.0
 
 
 def depth_map(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MAP_STRIDE,
@@ -184,7 +196,7 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
                      min_texture: float = MIN_EPIPOLAR_TEXTURE, min_kept_texture: float = MIN_KEPT_TEXTURE,
                      outvoting: bool = True,
                      relative_tolerance: float = RELATIVE_TOLERANCE, stride: int = DEPTH_MAP_STRIDE,
-                     merge_voxel: float | None = None,
+                     merge_voxel: float | None = None, drop_isolated: bool = False,
                      progress: ProgressCallback | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Keep the points other pairs agree with or whose match was well-posed; refine and merge them per voxel.
 
@@ -214,6 +226,8 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
     merge_voxel : float, optional
         Points within one voxel of this size are averaged into one; default 0.0013 times the
         median depth (4 mm at 3 m), so that it also suits SfM models of unknown scale.
+    drop_isolated : bool
+        Drop the merged points :func:`isolated_points` finds.
 
     Returns
     -------
@@ -243,8 +257,32 @@ def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support
         merge_voxel = MERGE_VOXEL_PER_DEPTH * _median_depth(clouds, cameras)
     points, colors, normals = voxel_average(points, merge_voxel,
                                             np.concatenate(colors), np.concatenate(normals))
+    if drop_isolated:
+        kept = ~isolated_points(points, cameras)
+        points, colors, normals = points[kept], colors[kept], normals[kept]
     lengths = np.linalg.norm(normals, axis=1, keepdims=True)
     return points, colors, normals / np.where(lengths > 0, lengths, 1.0)
+
+
+def isolated_points(points: np.ndarray, cameras: list[Camera], radius_px: float = ISOLATION_RADIUS_PX,
+                    min_neighbours: int = ISOLATION_NEIGHBOURS) -> np.ndarray:
+    """``(n,) bool``: the ``(n, 3)`` points with fewer than ``min_neighbours`` others within ``radius_px`` pixels.
+
+    A point's pixel is its footprint in the nearest camera at the sharpest focal length (its
+    distance from that camera's centre over the focal length), so the radius suits every image
+    size and depth.
+    """
+    from scipy.spatial import cKDTree
+
+    if len(points) == 0:
+        return np.zeros(0, dtype=bool)
+    distance = np.full(len(points), np.inf)
+    for camera in cameras:
+        distance = np.minimum(distance, np.linalg.norm(points - camera.center_world, axis=1))
+    focal = max(max(camera.focal_lengths) for camera in cameras)
+    # The counts include the point itself.
+    counts = cKDTree(points).query_ball_point(points, radius_px * distance / focal, return_length=True, workers=-1)
+    return counts <= min_neighbours
 
 
 def _median_depth(clouds: list[PairCloud], cameras: list[Camera]) -> float:

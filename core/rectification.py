@@ -41,7 +41,9 @@ class RectifiedPair:
     rect_from_world : (3, 3) float64
         Rotation from the world frame to the rectified frame.
     focal : float
-        Focal length of both rectified views, pixels.
+        Focal length of both rectified views along the rows (the disparity direction), pixels.
+    focal_y : float
+        Focal length down the columns: larger than ``focal`` where the rows are upsampled.
     cx_left, cx_right, cy : float
         Rectified principal points (OpenCV pixel convention).
     width, height : int
@@ -56,6 +58,7 @@ class RectifiedPair:
     right: Camera
     rect_from_world: np.ndarray
     focal: float
+    focal_y: float
     cx_left: float
     cx_right: float
     cy: float
@@ -68,7 +71,7 @@ class RectifiedPair:
     def K_rect(self, side: str) -> np.ndarray:
         """(3, 3) float64 calibration matrix of the rectified ``"left"`` or ``"right"`` view."""
         cx = self.cx_left if side == "left" else self.cx_right
-        return np.array([[self.focal, 0.0, cx], [0.0, self.focal, self.cy], [0.0, 0.0, 1.0]])
+        return np.array([[self.focal, 0.0, cx], [0.0, self.focal_y, self.cy], [0.0, 0.0, 1.0]])
 
     def rect_from_cam(self, side: str) -> np.ndarray:
         """(3, 3) float64 rotation from the original camera frame of ``side`` to the rectified frame."""
@@ -100,7 +103,8 @@ class RectifiedPair:
 
 
 def rectify_pair(left: Camera, right: Camera, points_of_interest: np.ndarray,
-                 resolution_scale: float = 1.0, scene_points: np.ndarray | None = None) -> RectifiedPair:
+                 resolution_scale: float = 1.0, scene_points: np.ndarray | None = None,
+                 row_scale: float = 1.0) -> RectifiedPair:
     """Build the rectified frame of a pair and crop it to the points of interest.
 
     Parameters
@@ -119,6 +123,9 @@ def rectify_pair(left: Camera, right: Camera, points_of_interest: np.ndarray,
         or before it) is matched at its own depth. Forced into the region's depths, its
         mismatches put phantom points around the elements (8.9 % of the occupied voxels around
         the bench's brick wall, against 1.4 %).
+    row_scale : float
+        Rows per row of the sharper camera's resolution (``focal_y / focal``): above 1 the
+        canvases are upsampled down the columns only, so the disparity range stays as it is.
 
     Raises
     ------
@@ -173,9 +180,11 @@ def rectify_pair(left: Camera, right: Camera, points_of_interest: np.ndarray,
     cx_left = num_disparities + roi_width / 2 - (u_low + u_high) / 2
     cx_right = cx_left + shift_low - MARGIN_PX
     cy = height / 2 - (v_low + v_high) / 2
+    # The canvas laid out, its rows are upsampled (pixel centres at integers, as OpenCV has them).
     return RectifiedPair(left=left, right=right, rect_from_world=rect_from_world, focal=focal,
-                         cx_left=float(cx_left), cx_right=float(cx_right), cy=float(cy),
-                         width=width, height=height, baseline=baseline,
+                         focal_y=row_scale * focal,
+                         cx_left=float(cx_left), cx_right=float(cx_right), cy=float(row_scale * (cy + 0.5) - 0.5),
+                         width=width, height=int(np.ceil(row_scale * height)), baseline=baseline,
                          min_disparity=0, num_disparities=num_disparities)
 
 

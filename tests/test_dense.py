@@ -14,7 +14,8 @@ from workface.core.camera import Camera, cam_from_world_look_at
 from workface.core.camera_io import read_cameras
 from workface.core.dense_sgbm import (PairCloud, disparity_to_world, merge_sgbm_modes, select_pairs,
                                      two_pass_sgbm)
-from workface.core.depth_fusion import MIN_EPIPOLAR_TEXTURE, MIN_KEPT_TEXTURE, fuse_pair_clouds, voxel_average
+from workface.core.depth_fusion import (MIN_EPIPOLAR_TEXTURE, MIN_KEPT_TEXTURE, fuse_pair_clouds, isolated_points,
+                                        voxel_average)
 from workface.core.rectification import rectify_pair
 from workface.evaluation.dense_quality import VOXEL, dense_quality, placed_meshes
 
@@ -38,28 +39,31 @@ def cmu_dense_quality(cmu_known_poses, cmu_corner_photos, cmu_corner_ifc) -> dic
 
 
 def test_known_pose_dense_cloud_lies_within_5_mm_of_the_placed_elements(cmu_dense_quality):
-    # Measured 2.06-2.07 mm (2.1 before the two-pass disparity was taken up to 3 px farther).
+    # Measured 1.9 mm (2.06-2.07 before the canvases' rows were upsampled, 2.1 before the two-pass disparity was
+    # taken up to 3 px farther).
     assert cmu_dense_quality["median_error"] < 0.005
     # Measured 0.25-0.26 (0.19-0.21 before the well-posed points without support were kept): mostly voxels next to
     # true ones, since the blocks' 7.625-inch tops sit 3 mm from a voxel wall and SGBM's depths on the tops run
     # 1-5 mm low, differently per pair.
     assert cmu_dense_quality["false_occupied"] < 0.27
-    # Measured 0.016-0.018 (0 before): occupied voxels with no true surface in them or in any of their 26 neighbours.
-    assert cmu_dense_quality["stray_occupied"] < 0.03
+    # Measured 0.000-0.006 (0.013-0.018 before isolated points were dropped; 0 before the well-posed points without
+    # support were kept): occupied voxels with no true surface in them or in any of their 26 neighbours.
+    assert cmu_dense_quality["stray_occupied"] < 0.015
 
 
 def test_known_pose_dense_cloud_covers_most_visible_voxels(cmu_dense_quality):
-    # Issue 7 asks for 90 %. Measured 0.898-0.910 on the 640 x 480 test renders (0.86-0.87 while points no other pair
-    # agreed with were dropped; 0.82 before border pixels were kept and the depth tolerance went from 0.4 % to 2 %):
-    # COLMAP's run-to-run differences move it by about a voxel in a hundred, so the bound sits below the target
-    # until the margin is real.
-    assert cmu_dense_quality["coverage"] >= 0.89
+    # Issue 7 asks for 90 %. Measured 0.913-0.920 on the 640 x 480 test renders (0.898-0.910 before the canvases'
+    # rows were upsampled; 0.86-0.87 while points no other pair agreed with were dropped; 0.82 before border pixels
+    # were kept and the depth tolerance went from 0.4 % to 2 %). COLMAP's run-to-run differences move it by about a
+    # voxel in a hundred.
+    assert cmu_dense_quality["coverage"] >= 0.90
 
 
 def test_known_pose_dense_cloud_covers_the_voxels_three_cameras_see(cmu_dense_quality):
-    # Measured 0.955-0.956. Most of the misses are voxels only two cameras see: a wall's end face, 17 pixels per voxel
-    # in one view and 5 in the other, which SGBM's fronto-parallel blocks match only in part.
-    assert cmu_dense_quality["coverage_seen_by_3"] >= 0.94
+    # Measured 0.958-0.965 (0.955-0.956 before the canvases' rows were upsampled). Most of the misses are voxels only
+    # two cameras see: a wall's end face, 17 pixels per voxel in one view and 5 in the other, which SGBM's
+    # fronto-parallel blocks match only in part.
+    assert cmu_dense_quality["coverage_seen_by_3"] >= 0.95
 
 
 def test_dense_cloud_beats_the_sparse_points_on_coverage(cmu_dense_quality, cmu_known_poses, cmu_corner_photos,
@@ -96,6 +100,33 @@ def test_rectified_pair_puts_a_point_on_the_same_row_in_both_views():
     disparity = pair.focal * pair.baseline / depth_left + pair.cx_left - pair.cx_right
     np.testing.assert_allclose(pair.depth_rect_from_disparity(disparity), depth_left, rtol=1e-12)
     assert pair.min_disparity <= disparity.min() and disparity.max() <= pair.min_disparity + pair.num_disparities
+
+
+def test_upsampled_rows_keep_the_disparity_range_and_the_surface_in_place():
+    target = np.array([0.0, 0.0, 1.0])
+    cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
+                      *cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.3, 0.3))]
+    scene = np.random.default_rng(1).uniform([-1, -0.5, 0], [1, 0.5, 2], size=(200, 3))
+    plain = rectify_pair(cameras[0], cameras[1], scene)
+    upsampled = rectify_pair(cameras[0], cameras[1], scene, row_scale=1.5)
+    assert (upsampled.width, upsampled.num_disparities) == (plain.width, plain.num_disparities)
+    assert abs(upsampled.height - 1.5 * plain.height) <= 1
+    # A point lands on one row of both views, and one disparity map gives the same plane either way.
+    rows = []
+    for side, camera in (("left", cameras[0]), ("right", cameras[1])):
+        rect = (scene - camera.center_world) @ upsampled.rect_from_world.T
+        rows.append(upsampled.K_rect(side)[1] @ (rect / rect[:, 2:3]).T)
+    np.testing.assert_allclose(rows[0], rows[1], atol=1e-9)
+    extents = []
+    for pair in (plain, upsampled):
+        disparity = np.full((pair.height, pair.width), pair.num_disparities / 2, dtype=np.float32)
+        points, _, _ = disparity_to_world(pair, disparity)
+        rect = (points - cameras[0].center_world) @ pair.rect_from_world.T
+        extents.append([rect[:, 1].min(), rect[:, 1].max(), len(points)])
+    (top, bottom, count), (top_up, bottom_up, count_up) = extents
+    pixel = 4.0 / 500
+    assert abs(top_up - top) < pixel and abs(bottom_up - bottom) < pixel
+    assert 1.4 < count_up / count < 1.6
 
 
 def test_the_scene_seen_past_a_region_of_interest_widens_its_disparity_search():
@@ -258,6 +289,23 @@ def test_voxel_average_merges_points_of_one_cell():
     assert len(merged) == 2
     np.testing.assert_allclose(sorted(merged[:, 0]), [0.002, 0.011])
     np.testing.assert_allclose(sorted(colors[:, 0]), [0.5, 0.5])
+
+
+def test_a_stray_point_is_isolated_but_a_surface_is_not_even_at_its_corners():
+    camera = Camera("0.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
+                    *cam_from_world_look_at(np.array([0.0, -3.0, 0.5]), np.array([0.0, 0.0, 0.5])))
+    # A face 3 m away sampled every 3 mm, half a pixel there; a point 5 cm in front of it; a
+    # few points 2 cm apart, as a pair's mismatches leave them.
+    u, v = np.meshgrid(np.arange(-0.3, 0.3, 0.003), np.arange(0.2, 0.8, 0.003))
+    face = np.column_stack([u.ravel(), np.zeros(u.size), v.ravel()])
+    stray = np.array([[0.0, -0.05, 0.5]])
+    scattered = np.array([[0.6 + 0.02 * i, 0.0, 0.5] for i in range(6)])
+    isolated = isolated_points(np.vstack([face, stray, scattered]), [camera])
+    assert not isolated[:len(face)].any()
+    assert isolated[len(face):].all()
+    # The radius is in pixels: through a lens ten times longer the face's samples are 5 pixels apart.
+    sharp = Camera("1.png", "PINHOLE", 640, 480, [5000, 5000, 320, 240], camera.rotation, camera.translation)
+    assert isolated_points(face, [sharp]).all()
 
 
 def test_known_cameras_round_trip_through_the_written_sparse_model(cmu_known_poses, tmp_path):

@@ -10,7 +10,7 @@ from workface.core.detection import detect_progress
 from workface.core.synthetic_cloud import synthesize_cloud
 from workface.evaluation import grid
 from workface.evaluation.capture import case_cameras, work_face
-from workface.evaluation.runner import with_included
+from workface.evaluation.runner import finished_and_next, result_path, with_included
 from workface.evaluation.scoring import material_class, score_case, score_failed
 from workface.evaluation.table import ROW_KEYS, aggregate, histogram_name, margins, margins_by_method, markdown
 from workface.ifc_tools.elements import load_elements
@@ -41,6 +41,21 @@ def test_a_subset_keeps_that_many_cases_of_each_setting_including_its_last(per_s
         kept_of_setting = [case for case in kept if case.setting == setting]
         assert len(kept_of_setting) == per_setting
         assert kept_of_setting[-1] == of_setting[-1]
+
+
+def test_a_run_of_new_cases_adds_that_many_unfinished_ones_spread_over_the_grid_beside_the_finished(tmp_path):
+    cases = grid.physical_cases()
+    finished = cases[:3] + cases[20:22]
+    for case in finished:
+        result_path(tmp_path, case).parent.mkdir(parents=True, exist_ok=True)
+        result_path(tmp_path, case).write_text("{}")
+    chosen = finished_and_next(cases, tmp_path, 3)
+    new = [case for case in chosen if case not in finished]
+    assert len(new) == 3
+    assert new[0] == cases[3] and new[-1] == cases[-1]
+    assert [case for case in chosen if case in finished] == finished
+    assert chosen == [case for case in cases if case in chosen]
+    assert finished_and_next(cases, tmp_path, 0) == finished
 
 
 def test_material_names_fall_into_the_papers_columns():

@@ -25,6 +25,10 @@ def add_parser(subparsers) -> None:
                         help="camera preset of the physical analogue's tripod sets (default: zed2i)")
     parser.add_argument("--subset", type=int, metavar="N",
                         help="run at most N cases of each setting, spread over its steps (the full grid takes hours)")
+    parser.add_argument("--new", type=int, metavar="N",
+                        help="run only N of the unfinished cases, spread over the grid (0: none, to report on what is "
+                             "finished); the report holds these and the cases already finished (in --work or taken "
+                             "with --reuse)")
     parser.add_argument("--work", type=Path, default=Path("evaluation-work"),
                         help="folder for photos, reports and per-case results; a re-run resumes from it")
     parser.add_argument("--reuse", type=Path, metavar="CASES_JSON",
@@ -75,14 +79,18 @@ def run(args) -> int:
     from workface.cli._progress import ProgressBar
     from workface.core.detection import DetectionParameters
     from workface.evaluation import table
-    from workface.evaluation.runner import reuse_records, run_grid, with_included
+    from workface.evaluation.runner import finished_and_next, reuse_records, run_grid, with_included
 
     if args.workers < 1:
         raise WorkfaceError("--workers must be at least 1")
+    if args.new is not None and args.new < 0:
+        raise WorkfaceError("--new must be at least 0")
     cases = _cases(args)
     if args.reuse is not None:
         reused = reuse_records(_read_records(args.reuse), cases, args.work)
         print(f"reusing {reused} finished case{'' if reused == 1 else 's'} from {args.reuse}", file=sys.stderr)
+    if args.new is not None:
+        cases = finished_and_next(cases, args.work, args.new)
     started = time.perf_counter()
     with ProgressBar("evaluate") as progress:
         results = run_grid(cases, _model_paths(), args.work, workers=args.workers, progress=progress)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from workface.core.progress import ProgressCallback, report
 from workface.errors import WorkfaceError
-from workface.evaluation.grid import EvaluationCase
+from workface.evaluation.grid import EvaluationCase, spread_steps
 from workface.evaluation.table import write_json
 
 
@@ -132,6 +132,17 @@ def reuse_records(records: Sequence[dict], cases: Sequence[EvaluationCase], work
             write_json(path, by_key[case.key])
             reused += 1
     return reused
+
+
+def finished_and_next(cases: Sequence[EvaluationCase], work_dir: Path, count: int) -> list[EvaluationCase]:
+    """The ``cases`` finished in ``work_dir`` and ``count`` unfinished ones spread over the rest, in grid order.
+
+    A grid too long for one sitting then grows by a few cases a run, spread rather than front
+    first, and each run's report holds every case finished so far.
+    """
+    pending = [case for case in cases if not result_path(work_dir, case).exists()]
+    chosen = {pending[index - 1] for index in spread_steps(count, len(pending))} if pending and count else set()
+    return [case for case in cases if case in chosen or result_path(work_dir, case).exists()]
 
 
 def with_included(results: list[dict], included: list[dict]) -> list[dict]:

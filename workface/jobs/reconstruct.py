@@ -276,6 +276,9 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
     moved the unknown-scale registration of tests/test_sfm_alignment.py by 4 cm in two of four runs.
     The two-pass refinement of the disparities (:func:`~workface.core.dense_sgbm.sgbm_disparity`)
     is for known poses too: with estimated ones it moved that registration by 4.5 cm in both runs.
+    So are the canvases' upsampled rows (:data:`~workface.core.dense_sgbm.ROW_UPSAMPLING`) and the
+    drop of isolated points (:func:`~workface.core.depth_fusion.isolated_points`): they were
+    measured with known poses only, and the physical analogue's tripod sets were evaluated without.
     """
     from workface.core import dense_sgbm, depth_fusion
     from workface.core.sfm import read_image
@@ -283,6 +286,7 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
     pairs = dense_sgbm.select_pairs(cameras, points_of_interest)
     if not pairs:
         raise WorkfaceError("no image pair suits dense stereo (too little overlap, or baselines too short or too wide)")
+    row_scale = dense_sgbm.ROW_UPSAMPLING if known_poses else 1.0
     images: dict[int, np.ndarray] = {}
     clouds = []
     for number, (i, j) in enumerate(pairs):
@@ -292,11 +296,11 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
             if index not in images:
                 images[index] = read_image(photo_dir / cameras[index].image_name)
         rectified = dense_sgbm.rectify_for_stereo(cameras[i], cameras[j], points_of_interest, SGBM_MAX_SIDE[quality],
-                                                  scene_points)
+                                                  scene_points, row_scale=row_scale)
         clouds.append(dense_sgbm.match_pair(rectified, images[i], images[j], i, j, two_pass=known_poses))
     min_texture = depth_fusion.MIN_EPIPOLAR_TEXTURE if known_poses else np.inf
     points, colors, normals = depth_fusion.fuse_pair_clouds(clouds, cameras, min_texture=min_texture,
-                                                            outvoting=known_poses,
+                                                            outvoting=known_poses, drop_isolated=known_poses,
                                                             progress=subrange(progress, 0.75, 1.0))
     return points, colors, normals, [(cameras[i].image_name, cameras[j].image_name) for i, j in pairs]
 
