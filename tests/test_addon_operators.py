@@ -44,6 +44,11 @@ def select(scene, objects):
         obj.select_set(obj in objects)
 
 
+def assert_colour(obj, expected):
+    # Blender keeps an object's colour in float32: near zero a relative tolerance is finer than that.
+    assert tuple(obj.color) == pytest.approx(expected, abs=1e-6)
+
+
 def test_register_adds_the_workface_tab_and_unregister_removes_it(addon):
     assert hasattr(bpy.types, "WORKFACE_PT_model") and hasattr(bpy.types, "WORKFACE_PT_detect_parameters")
     assert hasattr(bpy.ops.workface, "run_detection")
@@ -120,7 +125,7 @@ def test_colour_by_step_runs_blue_to_red_and_marks_untagged_magenta(scene):
     first, *_, last = elements(scene)
     last.workface.step = 0
     assert bpy.ops.workface.color_by_step() == {"FINISHED"}
-    assert tuple(last.color) == pytest.approx(coloring.UNTAGGED)
+    assert_colour(last, coloring.UNTAGGED)
     assert first.color[2] > first.color[0]
     assert elements(scene)[-1].color[0] > elements(scene)[-1].color[2]
     assert scene.display.shading.color_type == "OBJECT"
@@ -236,7 +241,7 @@ def test_detection_colours_each_element_by_its_report_probability(scene, detecti
     assert len(report_rows) == 5
     for row in report_rows:
         probability = float("nan") if row["probability"] is None else row["probability"]
-        assert tuple(objects[row["id"]].color) == pytest.approx(coloring.probability_color(probability))
+        assert_colour(objects[row["id"]], coloring.probability_color(probability))
     unbuilt = [o for o in objects.values() if o.workface.step > 5]
     assert all(o.color[0] > o.color[1] for o in unbuilt if o.workface.probability >= 0), "unbuilt elements are red"
     assert bpy.data.images[scene.workface.board_image].size[0] > 0
@@ -292,7 +297,7 @@ def test_detect_operator_on_rendered_photos_finds_the_built_step(scene, cmu_corn
     objects = model_session.objects_by_global_id(scene)
     for row in report["elements"]:
         probability = float("nan") if row["probability"] is None else row["probability"]
-        assert tuple(objects[row["id"]].color) == pytest.approx(coloring.probability_color(probability))
+        assert_colour(objects[row["id"]], coloring.probability_color(probability))
 
 
 @pytest.mark.slow
