@@ -124,7 +124,7 @@ def test_upsampled_rows_keep_the_disparity_range_and_the_surface_in_place():
         rect = (points - cameras[0].center_world) @ pair.rect_from_world.T
         extents.append([rect[:, 1].min(), rect[:, 1].max(), len(points)])
     (top, bottom, count), (top_up, bottom_up, count_up) = extents
-    pixel = 4.0 / 500
+    pixel = 4.0 / 500  # a pixel's footprint 4 m away
     assert abs(top_up - top) < pixel and abs(bottom_up - bottom) < pixel
     assert 1.4 < count_up / count < 1.6
 

@@ -140,9 +140,10 @@ def finished_and_next(cases: Sequence[EvaluationCase], work_dir: Path, count: in
     A grid too long for one sitting then grows by a few cases a run, spread rather than front
     first, and each run's report holds every case finished so far.
     """
-    pending = [case for case in cases if not result_path(work_dir, case).exists()]
+    finished = {case for case in cases if result_path(work_dir, case).exists()}
+    pending = [case for case in cases if case not in finished]
     chosen = {pending[index - 1] for index in spread_steps(count, len(pending))} if pending and count else set()
-    return [case for case in cases if case in chosen or result_path(work_dir, case).exists()]
+    return [case for case in cases if case in chosen or case in finished]
 
 
 def with_included(results: list[dict], included: list[dict]) -> list[dict]:
