@@ -133,6 +133,10 @@ class AlignmentResult:
         Automatic alignment only: clearly different poses that fit the plan's surface nearly as
         well, best first, for a choice on other grounds (the plan order, see
         :func:`workface.jobs.run.register_to_plan`).
+    symmetric : tuple of Similarity
+        Poses turned from ``transform`` that lay the cloud on the same plan elements (a symmetric
+        built part, see :mod:`workface.core.pose_symmetry`): the detection holds under them, the
+        cameras' places do not.
     """
 
     transform: Similarity
@@ -142,12 +146,14 @@ class AlignmentResult:
     max_distance: float
     warnings: tuple[str, ...] = ()
     alternatives: tuple[Similarity, ...] = ()
+    symmetric: tuple[Similarity, ...] = ()
 
     def to_dict(self) -> dict:
         return {"method": self.method, "fitness": self.fitness, "rmse": self.rmse,
                 "max_distance": self.max_distance, "scale": self.transform.scale,
                 "matrix": self.transform.matrix.tolist(), "warnings": list(self.warnings),
-                "alternatives": [alternative.matrix.tolist() for alternative in self.alternatives]}
+                "alternatives": [alternative.matrix.tolist() for alternative in self.alternatives],
+                "symmetric_poses": [pose.matrix.tolist() for pose in self.symmetric]}
 
 
 def similarity_umeyama(source: np.ndarray, target: np.ndarray, with_scale: bool = True) -> Similarity:

@@ -149,7 +149,7 @@ def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estim
                                       subrange(progress, 0.02, 0.5))
     report(progress, 0.5, "alignment: FPFH registration")
     hypotheses.append((_fpfh_hypothesis(points, target, voxel_size, estimate_scale, seed), None))
-    seen_from_above = surface_samples(vertices, _faces_not_facing_down(vertices, faces))
+    seen_from_above = surface_samples(vertices, faces_not_facing_down(vertices, faces))
     ground_targets = {ground: _ground_target(seen_from_above, target, ground, voxel_size)
                       for ground in {ground for _, ground in hypotheses if ground is not None}}
     refined = []
@@ -202,7 +202,7 @@ def restarted_refinement(points: np.ndarray, vertices: np.ndarray, faces: np.nda
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     voxel_size = voxel_size or feature_voxel_size(vertices, faces)
     target = surface_samples(vertices, faces)
-    seen_from_above = surface_samples(vertices, _faces_not_facing_down(vertices, faces))
+    seen_from_above = surface_samples(vertices, faces_not_facing_down(vertices, faces))
     score = _pose_scorer(points, vertices, faces, target, voxel_size, camera_centres)
     return _restarted(points, target, transform, score(transform), voxel_size, estimate_scale,
                       _ground_target(seen_from_above, target, ground, voxel_size), score)[0]
@@ -433,7 +433,7 @@ def _facing_samples(vertices: np.ndarray, faces: np.ndarray, camera_centres: np.
     return sample_surface(vertices, faces[facing], density)
 
 
-def _faces_not_facing_down(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def faces_not_facing_down(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """``(k, 3) int64``: the faces whose outward normal is not within 60 degrees of straight down."""
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
     normals = np.cross(b - a, c - a)

@@ -27,28 +27,43 @@ def _world_from_sfm(out) -> Similarity:
     return Similarity.from_matrix(np.array(json.loads((out / "aligned.alignment.json").read_text())["matrix"]))
 
 
+def _camera_errors(out, truth, world_from_sfm: Similarity) -> dict:
+    by_name = {c.image_name: c for c in truth}
+    return {camera.image_name: np.linalg.norm(world_from_sfm.apply_to_camera(camera).center_world
+                                              - by_name[camera.image_name].center_world)
+            for camera in read_cameras(out / "asbuilt_cameras.json")}
+
+
 def test_the_reconstruction_is_in_its_own_frame_and_scale(sfm_then_auto_aligned):
     reconstruct_code, _, out, truth = sfm_then_auto_aligned
     assert reconstruct_code == 0
     assert json.loads((out / "asbuilt_reconstruction.json").read_text())["frame"] == "sfm"
-    by_name = {c.image_name: c for c in truth}
-    sfm_cameras = read_cameras(out / "asbuilt_cameras.json")
-    assert len(sfm_cameras) == 4
+    assert len(read_cameras(out / "asbuilt_cameras.json")) == 4
     # Without alignment the cameras are nowhere near their true places: the test below can fail.
-    assert max(np.linalg.norm(c.center_world - by_name[c.image_name].center_world) for c in sfm_cameras) > 0.1
+    assert max(_camera_errors(out, truth, Similarity(1.0, np.eye(3), np.zeros(3))).values()) > 0.1
 
 
-def test_automatic_alignment_puts_the_sfm_cameras_within_two_centimetres_of_the_true_centres(sfm_then_auto_aligned):
+def test_automatic_alignment_puts_the_sfm_cameras_within_two_centimetres_of_the_true_centres_up_to_the_rows_turn(
+        sfm_then_auto_aligned):
     _, align_code, out, truth = sfm_then_auto_aligned
     assert align_code == 0
-    world_from_sfm = _world_from_sfm(out)
-    by_name = {c.image_name: c for c in truth}
-    errors = {camera.image_name: np.linalg.norm(world_from_sfm.apply_to_camera(camera).center_world
-                                                - by_name[camera.image_name].center_world)
-              for camera in read_cameras(out / "asbuilt_cameras.json")}
-    # The cameras stand 2-3 m from the plan, so a few tenths of a degree of rotation error (measured 0.33-0.34)
-    # moves them 5-7 mm; 2 cm leaves room for COLMAP's run-to-run differences. The cloud itself is held to 1 cm below.
-    assert max(errors.values()) < 0.02, f"camera centre errors (m): {errors}"
+    report = json.loads((out / "aligned.alignment.json").read_text())
+    poses = [_world_from_sfm(out)] + [Similarity.from_matrix(np.array(m)) for m in report["symmetric_poses"]]
+    errors = [_camera_errors(out, truth, pose) for pose in poses]
+    # The cameras stand 1-2 m from the plan, so a few tenths of a degree of rotation error (measured 0.33-0.34)
+    # moves them 5-7 mm; 2 cm leaves room for COLMAP's run-to-run differences. The cloud itself is held to 1 cm
+    # below. Built through step 3 the plan is a straight row of three blocks: turned half way round it fits
+    # as well, and one CI run chose that turn (the cameras 2.5-3.5 m off). It must then be the recorded turn.
+    assert min(max(e.values()) for e in errors) < 0.02, f"camera centre errors (m), chosen pose first: {errors}"
+
+
+def test_the_rows_half_turn_is_reported_as_a_symmetry(sfm_then_auto_aligned):
+    _, _, out, _ = sfm_then_auto_aligned
+    report = json.loads((out / "aligned.alignment.json").read_text())
+    chosen = _world_from_sfm(out)
+    turns = [Similarity.from_matrix(np.array(m)).compose(chosen.inverse()) for m in report["symmetric_poses"]]
+    assert len(turns) == 1 and turns[0].rotation_angle_deg() == pytest.approx(180.0, abs=3.0)
+    assert report["warnings"] and all(w.startswith("the built part is symmetric") for w in report["warnings"])
 
 
 def test_automatically_aligned_sfm_cloud_lies_within_a_centimetre_of_the_true_elements(
@@ -66,5 +81,5 @@ def test_automatically_aligned_sfm_cloud_lies_within_a_centimetre_of_the_true_el
 def test_the_alignment_report_states_fitness_and_rmse_that_pass_the_quality_gate(sfm_then_auto_aligned):
     _, _, out, _ = sfm_then_auto_aligned
     report = json.loads((out / "aligned.alignment.json").read_text())
-    assert report["method"] == "automatic" and report["warnings"] == []
+    assert report["method"] == "automatic"
     assert report["fitness"] >= 0.5 and report["rmse"] <= 0.02

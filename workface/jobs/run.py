@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from workface.core.alignment import AlignmentResult, Similarity, meets_quality, require_quality, verify_alignment
-from workface.core.auto_alignment import align_automatically
+from workface.core.auto_alignment import align_automatically, distinct_poses, feature_voxel_size
 from workface.core.cloud_io import PointCloud
 from workface.core.planned import merged_surface
 from workface.core.progress import ProgressCallback, report, subrange
@@ -54,7 +54,8 @@ def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Simi
         A given similarity (CloudCompare text or JSON file); without it and without
         ``automatic`` the cloud is taken to be in the BIM frame already (verified).
     automatic : bool
-        Register automatically (FPFH + RANSAC, then scaled point-to-plane ICP).
+        Register automatically (FPFH + RANSAC, then scaled point-to-plane ICP); alternatives that
+        are turns of a symmetric built part are recorded (:func:`with_symmetric_poses`).
     estimate_scale : bool
         With ``automatic``: the cloud's scale is unknown (an SfM model without metric poses).
     camera_centres : (k, 3) float64, optional
@@ -64,14 +65,18 @@ def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Simi
         The model's elements when they have been read already.
     """
     from workface.core.alignment import MAX_RMSE, MIN_FITNESS, read_transform
+    from workface.ifc_tools.elements import load_elements
 
     if transform is not None and automatic:
         raise WorkfaceError("give either a transform or automatic alignment, not both")
     report(progress, 0.0, "alignment: reading the plan")
+    element_set = element_set if element_set is not None else load_elements(model)
     vertices, faces = plan_surface(model, element_set)
     if automatic:
         result = align_automatically(cloud.points, vertices, faces, estimate_scale=estimate_scale,
                                      max_distance=max_distance, camera_centres=camera_centres, progress=progress)
+        result = with_symmetric_poses(result, cloud.points, _planned_elements_quietly(element_set),
+                                      result.alternatives, feature_voxel_size(vertices, faces))
     else:
         given = transform if isinstance(transform, Similarity) or transform is None else read_transform(transform)
         result = verify_alignment(cloud.points, vertices, faces, given, "given" if given else "identity", max_distance)
@@ -88,15 +93,15 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
     is automatic (rigid when the cloud is metric), and the cameras follow the cloud. When the model
     carries plan steps, the cloud is also registered to the plan as built through each step
     (:func:`~workface.core.prefix_registration.register_to_prefixes`), and of all the poses found the
-    one :func:`choose_by_plan_order` picks is taken. The quality gate, applied to the pose taken,
-    raises WorkfaceError.
+    one :func:`choose_by_plan_order` picks is taken; those of the others that are turns of a
+    symmetric built part are recorded with it (:func:`with_symmetric_poses`). The quality gate,
+    applied to the pose taken, raises WorkfaceError.
 
     Parameters
     ----------
     parameters : DetectionParameters, optional
         For the detections that compare alternative poses.
     """
-    from workface.core.auto_alignment import feature_voxel_size
     from workface.core.prefix_registration import register_to_prefixes
     from workface.ifc_tools.elements import load_elements
     from workface.jobs.reconstruct import apply_similarity
@@ -119,9 +124,12 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
             estimate_scale=not reconstruction.metric, camera_centres=centres,
             max_distance=alignment.max_distance, progress=subrange(progress, 0.2, 0.8))
         alignment = replace(alignment, alternatives=alignment.alternatives + prefix_poses)
+    poses = (alignment.transform, *alignment.alternatives)
     alignment = (choose_by_plan_order(reconstruction, model, alignment, parameters, subrange(progress, 0.8, 1.0),
                                       element_set=element_set)
                  if alignment.alternatives else require_quality(alignment))
+    alignment = with_symmetric_poses(alignment, reconstruction.cloud.points, elements, poses,
+                                     feature_voxel_size(vertices, faces))
     report(progress, 1.0, f"alignment: fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm")
     return apply_similarity(reconstruction, alignment.transform), alignment
 
@@ -143,7 +151,6 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     geometric choice. ``element_set``: the model's ``ifc_tools.elements.ElementSet`` when it has
     been read already. When no pose passes the gate, it raises WorkfaceError about the geometric best.
     """
-    from workface.core.auto_alignment import distinct_poses, feature_voxel_size
     from workface.core.detection import DetectionParameters, detect_progress
     from workface.ifc_tools.elements import load_elements
 
@@ -182,6 +189,26 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
                 f"(fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm); this one's detections "
                 f"follow the plan order best (fit {fits[best]:.2f})")
     return replace(candidates[best], warnings=(*alignment.warnings, note), alternatives=())
+
+
+def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, elements, poses,
+                         voxel_size: float) -> AlignmentResult:
+    """``alignment`` with those of ``poses`` that are turns of a symmetric built part recorded, and a warning.
+
+    A turn lays the ``(n, 3)`` cloud (in its own frame) on the same ``elements`` as the chosen pose
+    (:func:`~workface.core.pose_symmetry.symmetric_poses`); repeats closer than ``voxel_size`` count once.
+    """
+    from workface.core.pose_symmetry import symmetric_poses
+
+    turns = symmetric_poses(points, elements, alignment.transform, poses) if elements else ()
+    if not turns:
+        return alignment
+    turns = tuple(distinct_poses(list(turns), points, voxel_size))
+    angles = ", ".join(f"{turn.compose(alignment.transform.inverse()).rotation_angle_deg():.0f}" for turn in turns)
+    note = (f"the built part is symmetric: turned by {angles} degrees the cloud lies on the same elements, so what "
+            f"is detected holds, but the cameras may stand turned with it (\"symmetric_poses\" in the alignment "
+            f"report; `workface align --transform` takes the right pose where the cameras matter)")
+    return replace(alignment, symmetric=turns, warnings=(*alignment.warnings, note))
 
 
 def _planned_elements_quietly(element_set):

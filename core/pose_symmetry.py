@@ -1,0 +1,92 @@
+"""Turns of a symmetric built part: poses that lay the cloud on the same plan elements as the chosen one.
+
+A straight row of equal blocks fits turned half way round as well as in place, and nothing in
+its surface says which is right: on the four photos of cmu_corner built through step 3 the turned
+pose scored 0.75 of the true one in six local COLMAP runs and won in one CI run. The turn puts the cameras
+metres from where they stood, but the cloud still lies on the same elements, so what is detected
+as built holds. Such poses are told apart from misplacements (the cloud laid onto the plan's
+unbuilt parts) by the elements the cloud covers (:func:`covered_elements`), and reported.
+"""
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from workface.core.alignment import Similarity
+from workface.core.auto_alignment import DISTINCT_ANGLE_DEG, faces_not_facing_down
+from workface.core.planned import PlannedElement
+from workface.core.surface_sampling import sample_meshes
+
+#: A surface sample is covered by a point this close (metres): an aligned SfM cloud of cmu_corner
+#: lies within 5 mm RMS of the plan, and the 9-10 mm joints keep neighbours' faces apart.
+COVER_RADIUS = 0.01
+#: An element is covered when points lie on this share of its faces that do not face down.
+#: A built block seen from the front only shows a quarter of them; an unbuilt block against a
+#: built one gets the points of the face across the joint, an eighth of its faces.
+MIN_COVERED_SHARE = 0.15
+#: Two poses cover the same elements when their sets overlap this much (intersection over union):
+#: elements near the threshold may fall either side, a misplaced pose covers other elements.
+MIN_SAME_ELEMENTS = 0.7
+#: A turn of a symmetric part keeps the scale: at most this factor apart.
+MAX_SCALE_RATIO = 1.02
+#: Surface samples per square metre (a 1 cm lattice) and the most points looked at.
+SAMPLE_DENSITY = 10_000.0
+MAX_POINTS = 100_000
+
+
+def covered_elements(points: np.ndarray, elements: Sequence[PlannedElement]) -> frozenset[int]:
+    """Indices into ``elements`` of those whose surface the aligned cloud covers.
+
+    Faces turned down are left out: an SfM cloud's ground lies on the bottom face of every
+    element of the lowest course, built or not.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        As-built cloud in the BIM frame (a random :data:`MAX_POINTS` of them are used, the same
+        ones for every pose of one cloud).
+    elements : sequence of PlannedElement
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) > MAX_POINTS:
+        points = points[np.random.default_rng(0).choice(len(points), MAX_POINTS, replace=False)]
+    meshes = [(element.vertices, faces_not_facing_down(element.vertices, element.faces)) for element in elements]
+    samples, element_of_sample = sample_meshes(meshes, SAMPLE_DENSITY)
+    if len(samples) == 0 or len(points) == 0:
+        return frozenset()
+    distance, _ = cKDTree(points).query(samples, distance_upper_bound=COVER_RADIUS)
+    covered = np.bincount(element_of_sample[np.isfinite(distance)], minlength=len(elements))
+    total = np.bincount(element_of_sample, minlength=len(elements))
+    return frozenset(np.flatnonzero(covered >= MIN_COVERED_SHARE * np.maximum(total, 1)).tolist())
+
+
+def symmetric_poses(points: np.ndarray, elements: Sequence[PlannedElement], chosen: Similarity,
+                    candidates: Sequence[Similarity]) -> tuple[Similarity, ...]:
+    """The ``candidates`` that turn the cloud from ``chosen`` by more than
+    :data:`~workface.core.auto_alignment.DISTINCT_ANGLE_DEG`, at its scale (:data:`MAX_SCALE_RATIO`),
+    yet lay it on the same elements (:data:`MIN_SAME_ELEMENTS`).
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        As-built cloud in its own frame (the poses map it into the BIM frame).
+    elements : sequence of PlannedElement
+    chosen : Similarity
+    candidates : sequence of Similarity
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    covered = covered_elements(chosen.apply(points), elements)
+    if not covered:
+        return ()
+    turns = []
+    for candidate in candidates:
+        relative = candidate.compose(chosen.inverse())
+        turned = relative.rotation_angle_deg() > DISTINCT_ANGLE_DEG
+        if not turned or abs(np.log(relative.scale)) > np.log(MAX_SCALE_RATIO):
+            continue
+        other = covered_elements(candidate.apply(points), elements)
+        if len(covered & other) >= MIN_SAME_ELEMENTS * len(covered | other):
+            turns.append(candidate)
+    return tuple(turns)
+

@@ -1,0 +1,67 @@
+"""Turns of a symmetric built part: same elements under another pose, told apart from misplacements."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from workface.core.alignment import Similarity
+from workface.core.pose_symmetry import covered_elements, symmetric_poses
+from workface.core.rigs import rig_preset, workface_bbox
+from workface.core.synthetic_cloud import synthesize_cloud
+from workface.jobs.detect import load_planned_elements
+
+IDENTITY = Similarity(1.0, np.eye(3), np.zeros(3))
+
+
+@pytest.fixture(scope="module")
+def corner_elements(cmu_corner_ifc):
+    return load_planned_elements(cmu_corner_ifc)
+
+
+def _cloud(elements, built_through: int) -> np.ndarray:
+    """What the group4 rig sees of cmu_corner built through ``built_through``, ground included."""
+    boxes = np.array([element.bbox for element in elements])
+    steps = np.array([element.step for element in elements])
+    model_box = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
+    cameras = rig_preset("group4", model_box, workface_bbox(boxes, steps, built_through)).cameras("test")
+    return synthesize_cloud(elements, cameras, built_through).points
+
+
+def _turn_about(angle_deg: float, centre: np.ndarray) -> Similarity:
+    rotation = Rotation.from_euler("z", angle_deg, degrees=True).as_matrix()
+    return Similarity(1.0, rotation, centre - rotation @ centre)
+
+
+def _built_centre(elements, built_through: int) -> np.ndarray:
+    boxes = np.array([element.bbox for element in elements if element.step <= built_through])
+    return 0.5 * (boxes[:, 0].min(axis=0) + boxes[:, 1].max(axis=0))
+
+
+def test_the_cloud_covers_the_built_elements_not_their_unbuilt_neighbours_or_the_ground_under_them(
+        corner_elements):
+    covered = covered_elements(_cloud(corner_elements, 3), corner_elements)
+    assert sorted(corner_elements[index].step for index in covered) == [1, 2, 3]
+
+
+def test_a_straight_row_turned_half_way_round_lies_on_the_same_elements(corner_elements):
+    cloud = _cloud(corner_elements, 3)
+    half_turn = _turn_about(180.0, _built_centre(corner_elements, 3))
+    assert symmetric_poses(cloud, corner_elements, IDENTITY, [half_turn]) == (half_turn,)
+
+
+def test_a_row_laid_onto_the_unbuilt_arm_is_a_misplacement_not_a_turn(corner_elements):
+    cloud = _cloud(corner_elements, 3)
+    # The row runs along x from the corner; turned 90 degrees about the corner it lies along the other arm.
+    onto_other_arm = _turn_about(90.0, np.array([0.097, 0.097, 0.0]))
+    covered = covered_elements(onto_other_arm.apply(cloud), corner_elements)
+    assert {corner_elements[index].step for index in covered} == {1, 4, 5}
+    assert symmetric_poses(cloud, corner_elements, IDENTITY, [onto_other_arm]) == ()
+
+
+def test_small_turns_and_rescaled_poses_are_not_turns_of_a_symmetry(corner_elements):
+    cloud = _cloud(corner_elements, 3)
+    centre = _built_centre(corner_elements, 3)
+    nudged = _turn_about(5.0, centre)
+    half_turn = _turn_about(180.0, centre)
+    rescaled = Similarity(1.1, half_turn.rotation, half_turn.translation)
+    assert symmetric_poses(cloud, corner_elements, IDENTITY, [nudged, rescaled]) == ()
