@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from workface.core.alignment import Similarity
 from workface.core.auto_alignment import DISTINCT_ANGLE_DEG, faces_not_facing_down
-from workface.core.planned import PlannedElement
+from workface.core.planned import PlannedElement, plan_bbox
 from workface.core.surface_sampling import sample_meshes
 
 #: A surface sample is covered by a point this close (metres): an aligned SfM cloud of cmu_corner
@@ -44,11 +44,13 @@ def covered_elements(points: np.ndarray, elements: Sequence[PlannedElement]) -> 
     Parameters
     ----------
     points : (n, 3) float64
-        As-built cloud in the BIM frame (a random :data:`MAX_POINTS` of them are used, the same
-        ones for every pose of one cloud).
+        As-built cloud in the BIM frame; of those in the plan's box, a random :data:`MAX_POINTS`
+        are used (a photographed site reaches far beyond the plan).
     elements : sequence of PlannedElement
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    box = plan_bbox(elements)
+    points = points[np.all((points >= box[0] - COVER_RADIUS) & (points <= box[1] + COVER_RADIUS), axis=1)]
     if len(points) > MAX_POINTS:
         points = points[np.random.default_rng(0).choice(len(points), MAX_POINTS, replace=False)]
     meshes = [(element.vertices, faces_not_facing_down(element.vertices, element.faces)) for element in elements]

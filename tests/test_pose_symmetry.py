@@ -65,3 +65,20 @@ def test_small_turns_and_rescaled_poses_are_not_turns_of_a_symmetry(corner_eleme
     half_turn = _turn_about(180.0, centre)
     rescaled = Similarity(1.1, half_turn.rotation, half_turn.translation)
     assert symmetric_poses(cloud, corner_elements, IDENTITY, [nudged, rescaled]) == ()
+
+
+def test_the_alignment_report_records_each_turn_once_with_a_warning(corner_elements, cmu_corner_ifc):
+    from workface.core.alignment import verify_alignment
+    from workface.core.auto_alignment import feature_voxel_size
+    from workface.jobs.run import plan_surface, with_symmetric_poses
+
+    cloud = _cloud(corner_elements, 3)
+    vertices, faces = plan_surface(cmu_corner_ifc)
+    half_turn = _turn_about(180.0, _built_centre(corner_elements, 3))
+    repeat = Similarity(1.0, np.eye(3), np.array([0.002, 0.0, 0.0])).compose(half_turn)
+    alignment = verify_alignment(cloud, vertices, faces, IDENTITY, "automatic", 0.05)
+    recorded = with_symmetric_poses(alignment, cloud, corner_elements, (IDENTITY, half_turn, repeat),
+                                    feature_voxel_size(vertices, faces))
+    assert recorded.symmetric == (half_turn,)
+    assert recorded.to_dict()["symmetric_poses"] == [half_turn.matrix.tolist()]
+    assert len(recorded.warnings) == 1 and "symmetric: turned by 180 degrees" in recorded.warnings[0]
