@@ -9,6 +9,7 @@ unbuilt parts) by the elements the cloud covers (:func:`covered_elements`), and 
 """
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -35,6 +36,22 @@ SAMPLE_DENSITY = 10_000.0
 MAX_POINTS = 100_000
 
 
+class _ElementSurfaces(NamedTuple):
+    """The elements' faces that do not face down, sampled once for every pose compared."""
+
+    box: np.ndarray
+    samples: np.ndarray
+    element_of_sample: np.ndarray
+    samples_per_element: np.ndarray
+
+    @classmethod
+    def of(cls, elements: Sequence[PlannedElement]) -> "_ElementSurfaces":
+        meshes = [(element.vertices, faces_not_facing_down(element.vertices, element.faces)) for element in elements]
+        samples, element_of_sample = sample_meshes(meshes, SAMPLE_DENSITY)
+        return cls(plan_bbox(elements), samples, element_of_sample,
+                   np.bincount(element_of_sample, minlength=len(elements)))
+
+
 def covered_elements(points: np.ndarray, elements: Sequence[PlannedElement]) -> frozenset[int]:
     """Indices into ``elements`` of those whose surface the aligned cloud covers.
 
@@ -48,19 +65,23 @@ def covered_elements(points: np.ndarray, elements: Sequence[PlannedElement]) -> 
         are used (a photographed site reaches far beyond the plan).
     elements : sequence of PlannedElement
     """
+    return _covered(points, _ElementSurfaces.of(elements))
+
+
+def _covered(points: np.ndarray, surfaces: _ElementSurfaces) -> frozenset[int]:
+    """:func:`covered_elements` against surfaces sampled already."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    box = plan_bbox(elements)
-    points = points[np.all((points >= box[0] - COVER_RADIUS) & (points <= box[1] + COVER_RADIUS), axis=1)]
+    low, high = surfaces.box[0] - COVER_RADIUS, surfaces.box[1] + COVER_RADIUS
+    points = points[np.all((points >= low) & (points <= high), axis=1)]
     if len(points) > MAX_POINTS:
         points = points[np.random.default_rng(0).choice(len(points), MAX_POINTS, replace=False)]
-    meshes = [(element.vertices, faces_not_facing_down(element.vertices, element.faces)) for element in elements]
-    samples, element_of_sample = sample_meshes(meshes, SAMPLE_DENSITY)
-    if len(samples) == 0 or len(points) == 0:
+    if len(surfaces.samples) == 0 or len(points) == 0:
         return frozenset()
-    distance, _ = cKDTree(points).query(samples, distance_upper_bound=COVER_RADIUS)
-    covered = np.bincount(element_of_sample[np.isfinite(distance)], minlength=len(elements))
-    total = np.bincount(element_of_sample, minlength=len(elements))
-    return frozenset(np.flatnonzero(covered >= MIN_COVERED_SHARE * np.maximum(total, 1)).tolist())
+    distance, _ = cKDTree(points).query(surfaces.samples, distance_upper_bound=COVER_RADIUS)
+    covered = np.bincount(surfaces.element_of_sample[np.isfinite(distance)],
+                          minlength=len(surfaces.samples_per_element))
+    enough = covered >= MIN_COVERED_SHARE * np.maximum(surfaces.samples_per_element, 1)
+    return frozenset(np.flatnonzero(enough).tolist())
 
 
 def symmetric_poses(points: np.ndarray, elements: Sequence[PlannedElement], chosen: Similarity,
@@ -78,7 +99,8 @@ def symmetric_poses(points: np.ndarray, elements: Sequence[PlannedElement], chos
     candidates : sequence of Similarity
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    covered = covered_elements(chosen.apply(points), elements)
+    surfaces = _ElementSurfaces.of(elements)
+    covered = _covered(chosen.apply(points), surfaces)
     if not covered:
         return ()
     turns = []
@@ -87,7 +109,7 @@ def symmetric_poses(points: np.ndarray, elements: Sequence[PlannedElement], chos
         turned = relative.rotation_angle_deg() > DISTINCT_ANGLE_DEG
         if not turned or abs(np.log(relative.scale)) > np.log(MAX_SCALE_RATIO):
             continue
-        other = covered_elements(candidate.apply(points), elements)
+        other = _covered(candidate.apply(points), surfaces)
         if len(covered & other) >= MIN_SAME_ELEMENTS * len(covered | other):
             turns.append(candidate)
     return tuple(turns)
