@@ -112,6 +112,7 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
         return apply_similarity(reconstruction, alignment.transform), alignment
     centres = np.array([camera.center_world for camera in reconstruction.cameras]) if reconstruction.metric else None
     vertices, faces = plan_surface(model, element_set)
+    voxel_size = feature_voxel_size(vertices, faces)
     # Not gated yet: where little is built, the whole plan is the wrong target, and a built
     # prefix's pose may pass the gate where this one fails it.
     alignment = align_automatically(reconstruction.cloud.points, vertices, faces,
@@ -120,7 +121,7 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
     elements = _planned_elements_quietly(element_set)
     if elements:
         prefix_poses = register_to_prefixes(
-            reconstruction.cloud.points, elements, feature_voxel_size(vertices, faces),
+            reconstruction.cloud.points, elements, voxel_size,
             estimate_scale=not reconstruction.metric, camera_centres=centres,
             max_distance=alignment.max_distance, progress=subrange(progress, 0.2, 0.8))
         alignment = replace(alignment, alternatives=alignment.alternatives + prefix_poses)
@@ -128,8 +129,7 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
     alignment = (choose_by_plan_order(reconstruction, model, alignment, parameters, subrange(progress, 0.8, 1.0),
                                       element_set=element_set)
                  if alignment.alternatives else require_quality(alignment))
-    alignment = with_symmetric_poses(alignment, reconstruction.cloud.points, elements, poses,
-                                     feature_voxel_size(vertices, faces))
+    alignment = with_symmetric_poses(alignment, reconstruction.cloud.points, elements, poses, voxel_size)
     report(progress, 1.0, f"alignment: fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm")
     return apply_similarity(reconstruction, alignment.transform), alignment
 
