@@ -153,7 +153,12 @@ class AlignmentResult:
                 "max_distance": self.max_distance, "scale": self.transform.scale,
                 "matrix": self.transform.matrix.tolist(), "warnings": list(self.warnings),
                 "alternatives": [alternative.matrix.tolist() for alternative in self.alternatives],
-                "symmetric_poses": [pose.matrix.tolist() for pose in self.symmetric]}
+                "symmetric_poses": [pose.matrix.tolist() for pose in self.symmetric],
+                "symmetric_turns_deg": self.symmetric_turns_deg()}
+
+    def symmetric_turns_deg(self) -> list[float]:
+        """The angle, degrees, by which each of the ``symmetric`` poses turns the chosen one."""
+        return [pose.compose(self.transform.inverse()).rotation_angle_deg() for pose in self.symmetric]
 
 
 def similarity_umeyama(source: np.ndarray, target: np.ndarray, with_scale: bool = True) -> Similarity:

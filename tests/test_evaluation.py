@@ -147,19 +147,29 @@ def test_included_cases_join_the_report_once_and_this_runs_own_record_of_a_case_
 
 
 def test_sets_without_poses_report_how_far_their_registered_cameras_are_from_the_rendered_ones():
-    def registered(camera_error, warnings=()):
+    def registered(camera_error, warnings=(), **symmetry):
         return _record("physical noon", "cmu_corner", [0.9], False) | {
-            "registration": {"fitness": 0.9, "rmse": 0.01, "warnings": list(warnings), "camera_error_m": camera_error}}
+            "registration": {"fitness": 0.9, "rmse": 0.01, "warnings": list(warnings), "camera_error_m": camera_error,
+                             **symmetry}}
 
-    rows = aggregate([registered(0.01), registered(3.0, ["chose an alternative pose: its detections follow the "
-                                                         "plan order (fit 2.82, against 1.06 ...)"]),
+    rows = aggregate([registered(0.01, symmetric_turns_deg=[]),
+                      registered(3.0, ["chose an alternative pose: its detections follow the "
+                                       "plan order (fit 2.82, against 1.06 ...)"], symmetric_turns_deg=[180.0]),
                       registered(0.02), _record("simulation", "foundation", [0.5], False)])
     physical, simulation = rows
     assert physical["registration"] == {"sets": 3, "in_place": 2, "median_camera_error_m": 0.02,
-                                        "chosen_by_plan_order": 1}
+                                        "chosen_by_plan_order": 1, "checked_for_symmetry": 2, "symmetric": 1}
     assert "registration" not in simulation
     text = markdown(rows, margins_by_method([], 0.25), 1.0, [], "workface evaluate")
-    assert "| physical noon | 3 | 2 | 0.02 | 1 |" in text
+    assert "| physical noon | 3 | 2 | 0.02 | 1 | 1 of 2 |" in text
+
+
+def test_sets_registered_before_the_symmetry_check_are_not_counted_as_checked():
+    record = _record("physical noon", "cmu_corner", [0.9], False) | {
+        "registration": {"fitness": 0.9, "rmse": 0.01, "warnings": [], "camera_error_m": 0.01}}
+    rows = aggregate([record])
+    assert rows[0]["registration"]["checked_for_symmetry"] == 0
+    assert "| physical noon | 1 | 1 | 0.01 | 0 | – |" in markdown(rows, margins_by_method([], 0.25), 1.0, [], "x")
 
 
 def test_margins_report_both_distributions_against_the_threshold():

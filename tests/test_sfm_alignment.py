@@ -63,6 +63,7 @@ def test_the_rows_half_turn_is_reported_as_a_symmetry(sfm_then_auto_aligned):
     chosen = _world_from_sfm(out)
     turns = [Similarity.from_matrix(np.array(m)).compose(chosen.inverse()) for m in report["symmetric_poses"]]
     assert len(turns) == 1 and turns[0].rotation_angle_deg() == pytest.approx(180.0, abs=3.0)
+    assert report["symmetric_turns_deg"] == pytest.approx([turns[0].rotation_angle_deg()])
     assert report["warnings"] and all(w.startswith("the built part is symmetric") for w in report["warnings"])
 
 

@@ -37,8 +37,9 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     dict with ``case``, ``key``, ``score`` (see :class:`scoring.CaseScore`), ``seconds`` per
     stage (the registration of a set without poses counts in ``reconstruct``), ``report_dir``,
     ``failed`` (the error message) where the reconstruction or its registration failed, and for a
-    set registered automatically ``registration``: fitness, RMSE, warnings, and ``camera_error_m``,
-    the median distance of the registered cameras from the rendered ones.
+    set registered automatically ``registration``: fitness, RMSE, warnings, ``symmetric_turns_deg``
+    (the turns of a symmetric built part that fit as well) and ``camera_error_m``, the median
+    distance of the registered cameras from the rendered ones.
     """
     from workface.addon.simulator import render_site
     from workface.core.detection import DetectionParameters
@@ -78,6 +79,7 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
         # The rendered cameras are read only now, to score the registration.
         record["registration"] = {"fitness": alignment.fitness, "rmse": alignment.rmse,
                                   "warnings": list(alignment.warnings),
+                                  "symmetric_turns_deg": alignment.symmetric_turns_deg(),
                                   "camera_error_m": camera_error(reconstruction.cameras,
                                                                  read_cameras(photo_dir / "cameras.json"))}
 

@@ -107,10 +107,14 @@ def capture(case: dict) -> dict:
 def registration_summary(registrations: Sequence[dict]) -> dict:
     """How a setting's sets without poses were registered (``registration`` records of ``runner.run_case``)."""
     errors = np.array([r["camera_error_m"] for r in registrations], dtype=np.float64)
+    # Records made before the symmetry check have no turns recorded: they count as unchecked.
+    checked = [r["symmetric_turns_deg"] for r in registrations if "symmetric_turns_deg" in r]
     return {"sets": len(registrations),
             "in_place": int((errors <= IN_PLACE_CAMERA_ERROR).sum()),
             "median_camera_error_m": _rounded(np.median(errors)),
-            "chosen_by_plan_order": sum(any("plan order" in w for w in r["warnings"]) for r in registrations)}
+            "chosen_by_plan_order": sum(any("plan order" in w for w in r["warnings"]) for r in registrations),
+            "checked_for_symmetry": len(checked),
+            "symmetric": sum(bool(turns) for turns in checked)}
 
 
 def _rounded(value: float) -> float:
@@ -264,15 +268,23 @@ def markdown(rows: Sequence[dict], margin_by_method: dict[str, dict], total_seco
         lines += ["## Registration of the sets without poses", "",
                   f"Cameras within {IN_PLACE_CAMERA_ERROR * 100:g} cm of the rendered ones count as in place; a set "
                   "registered elsewhere with its step right is a symmetric built part's turn (a lone block, a "
-                  "straight row). The plan order chose against the geometric ranking where counted.", "",
-                  "| setting | sets | in place | median camera error (m) | chosen by plan order |",
-                  "|---|---|---|---|---|"]
+                  "straight row). The plan order chose against the geometric ranking where counted. Symmetric: "
+                  "the sets whose registration reported that a turn lays the cloud on the same elements, of "
+                  "those checked (records made before that check are not).", "",
+                  "| setting | sets | in place | median camera error (m) | chosen by plan order | symmetric |",
+                  "|---|---|---|---|---|---|"]
         lines += [f"| {row_label(row, rows)} | {row['registration']['sets']} | {row['registration']['in_place']} "
                   f"| {row['registration']['median_camera_error_m']:g} "
-                  f"| {row['registration']['chosen_by_plan_order']} |" for row in registered]
+                  f"| {row['registration']['chosen_by_plan_order']} | {_symmetric_cell(row['registration'])} |"
+                  for row in registered]
         lines.append("")
     lines += [f"![{Path(figure).stem}]({figure})" for figure in figures]
     return "\n".join(lines) + "\n"
+
+
+def _symmetric_cell(summary: dict) -> str:
+    checked = summary["checked_for_symmetry"]
+    return "–" if checked == 0 else f"{summary['symmetric']} of {checked}"
 
 
 def _table_line(row: dict, source: str, stages: str) -> str:

@@ -203,12 +203,12 @@ def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, element
     turns = symmetric_poses(points, elements, alignment.transform, poses) if elements else ()
     if not turns:
         return alignment
-    turns = tuple(distinct_poses(list(turns), points, voxel_size))
-    angles = ", ".join(f"{turn.compose(alignment.transform.inverse()).rotation_angle_deg():.0f}" for turn in turns)
+    alignment = replace(alignment, symmetric=tuple(distinct_poses(list(turns), points, voxel_size)))
+    angles = ", ".join(f"{angle:.0f}" for angle in alignment.symmetric_turns_deg())
     note = (f"the built part is symmetric: turned by {angles} degrees the cloud lies on the same elements, so what "
             f"is detected holds, but the cameras may stand turned with it (\"symmetric_poses\" in the alignment "
             f"report; `workface align --transform` takes the right pose where the cameras matter)")
-    return replace(alignment, symmetric=turns, warnings=(*alignment.warnings, note))
+    return replace(alignment, warnings=(*alignment.warnings, note))
 
 
 def _planned_elements_quietly(element_set):
