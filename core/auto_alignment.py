@@ -7,7 +7,7 @@ RANSAC. Each is refined by ICP on the plan's neighbourhood (rigid, then scaled p
 best levelled ones also by a direct search of the shift that most raises the score, and all are
 ranked by the plan area they cover times their precision squared, so shrinking a cloud into the
 plan gains nothing. A warning is raised when a very different pose fits almost as well (a symmetric
-built part).
+built part, or too little of the plan seen to tell; :mod:`workface.core.pose_symmetry` tells them apart).
 """
 
 import numpy as np
@@ -478,7 +478,7 @@ def _ambiguity_warnings(ranked: list[tuple[Similarity, float]]) -> tuple[str, ..
             break
         angle = transform.compose(best.inverse()).rotation_angle_deg()
         if angle > DISTINCT_ANGLE_DEG:
-            return (f"the plan's built part looks symmetric: a pose {angle:.0f} degrees away fits almost as well "
+            return (f"the pose is ambiguous: one {angle:.0f} degrees away fits almost as well "
                     f"(score {score / best_score:.2f} of the best); check the cameras or give --transform",)
     return ()
 

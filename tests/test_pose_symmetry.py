@@ -81,4 +81,5 @@ def test_the_alignment_report_records_each_turn_once_with_a_warning(corner_eleme
                                     feature_voxel_size(vertices, faces))
     assert recorded.symmetric == (half_turn,)
     assert recorded.to_dict()["symmetric_poses"] == [half_turn.matrix.tolist()]
+    assert recorded.to_dict()["symmetric_turns_deg"] == pytest.approx([180.0])
     assert len(recorded.warnings) == 1 and "symmetric: turned by 180 degrees" in recorded.warnings[0]
