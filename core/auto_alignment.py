@@ -50,6 +50,8 @@ FIT_SAMPLES = 50_000
 ALTERNATIVE_SCORE_RATIO = 0.2
 #: Poses this many degrees apart (or a voxel apart) are distinct alternatives.
 DISTINCT_ANGLE_DEG = 10.0
+#: A pose turned away from the chosen one that scores this share of it makes the pose ambiguous.
+AMBIGUOUS_SCORE_RATIO = 0.9
 
 
 def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
@@ -118,7 +120,7 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     result = verify_alignment(points, vertices, faces, ranked[0][0], "automatic", max_distance)
     report(progress, 1.0, "alignment: done")
     return AlignmentResult(result.transform, result.fitness, result.rmse, result.method, result.max_distance,
-                           _ambiguity_warnings(ranked), _alternatives(ranked, registered, voxel_size))
+                           ambiguity_warnings(ranked), _alternatives(ranked, registered, voxel_size))
 
 
 def feature_voxel_size(vertices: np.ndarray, faces: np.ndarray) -> float:
@@ -470,11 +472,23 @@ def _hypothesis_score(moved: np.ndarray, target: np.ndarray, voxel_size: float,
     return float(np.isfinite(covered).sum() / len(target)) * precision ** 2
 
 
-def _ambiguity_warnings(ranked: list[tuple[Similarity, float]]) -> tuple[str, ...]:
-    """A warning when a clearly different pose scores nearly as well as the chosen one."""
+def ambiguity_warnings(ranked: list[tuple[Similarity, float]]) -> tuple[str, ...]:
+    """A warning when a clearly different pose scores nearly as well as the chosen one.
+
+    Parameters
+    ----------
+    ranked : list of (Similarity, float)
+        Refined poses and their scores, best first; the first is the chosen pose.
+
+    Returns
+    -------
+    One warning when a pose turned more than :data:`DISTINCT_ANGLE_DEG` from the chosen one scores
+    at least :data:`AMBIGUOUS_SCORE_RATIO` of it, else none. Poses that differ only by a shift
+    are left to :func:`_alternatives`.
+    """
     best, best_score = ranked[0]
     for transform, score in ranked[1:]:
-        if score < 0.9 * best_score:
+        if score < AMBIGUOUS_SCORE_RATIO * best_score:
             break
         angle = transform.compose(best.inverse()).rotation_angle_deg()
         if angle > DISTINCT_ANGLE_DEG:

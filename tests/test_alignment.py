@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from workface.core.alignment import (Similarity, read_transform, require_quality,
                                      similarity_umeyama, surface_samples, verify_alignment)
-from workface.core.auto_alignment import align_automatically, restarted_refinement
+from workface.core.auto_alignment import align_automatically, ambiguity_warnings, restarted_refinement
 from workface.core.camera import Camera, cam_from_world_look_at
 from workface.core.cloud_io import read_cloud
 from workface.errors import WorkfaceError
@@ -197,3 +197,23 @@ def test_camera_centres_are_refused_for_a_cloud_of_unknown_scale(site):
     vertices, faces, cloud = site
     with pytest.raises(WorkfaceError, match="metric cloud only"):
         align_automatically(cloud, vertices, faces, estimate_scale=True, camera_centres=np.zeros((1, 3)))
+
+
+def _turned(angle_deg: float) -> Similarity:
+    return Similarity(1.0, Rotation.from_euler("z", angle_deg, degrees=True).as_matrix(), np.zeros(3))
+
+
+def test_a_pose_turned_half_way_round_that_fits_almost_as_well_makes_the_alignment_ambiguous():
+    warnings = ambiguity_warnings([(_turned(0.0), 1.0), (_turned(180.0), 0.95)])
+    assert len(warnings) == 1
+    assert "ambiguous: one 180 degrees away" in warnings[0] and "score 0.95 of the best" in warnings[0]
+
+
+def test_a_turned_pose_that_fits_clearly_worse_is_no_ambiguity():
+    assert ambiguity_warnings([(_turned(0.0), 1.0), (_turned(180.0), 0.85)]) == ()
+
+
+def test_poses_a_few_degrees_or_only_a_shift_from_the_best_are_no_ambiguity():
+    shifted = Similarity(1.0, np.eye(3), np.array([0.5, 0.0, 0.0]))
+    assert ambiguity_warnings([(_turned(0.0), 1.0), (_turned(5.0), 0.99), (shifted, 0.98)]) == ()
+

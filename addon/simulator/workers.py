@@ -11,6 +11,7 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -52,6 +53,10 @@ def run_jobs(job_paths: Sequence[Path], runtime: str, workers: int = MAX_WORKERS
              on_done: Callable[[Path], None] | None = None) -> None:
     """Run every job, ``workers`` at a time; ``on_done(job_path)`` after each success.
 
+    When the caller is interrupted (Ctrl-C, SIGTERM) or a render fails, the renders still running
+    are stopped and no more start: the caller's temporary folder can then go, and no orphaned
+    render keeps the cores busy.
+
     Raises
     ------
     RuntimeError
@@ -59,19 +64,55 @@ def run_jobs(job_paths: Sequence[Path], runtime: str, workers: int = MAX_WORKERS
     """
     workers = max(1, min(workers, MAX_WORKERS, len(job_paths)))
     environment = _worker_environment(runtime)
+    processes = _WorkerProcesses()
 
     def run(job_path: Path) -> Path:
-        completed = subprocess.run(worker_command(job_path, runtime), capture_output=True, text=True,
-                                   env=environment)
-        if completed.returncode != 0:
-            tail = "\n".join((completed.stdout + completed.stderr).splitlines()[-25:])
+        returncode, output = processes.run(worker_command(job_path, runtime), environment)
+        if returncode != 0:
+            tail = "\n".join(output.splitlines()[-25:])
             raise RuntimeError(f"render worker failed for {json.loads(job_path.read_text())['image_name']}:\n{tail}")
         return job_path
 
-    with ThreadPoolExecutor(max_workers=workers) as pool:
+    pool = ThreadPoolExecutor(max_workers=workers)
+    try:
         for job_path in pool.map(run, job_paths):
             if on_done is not None:
                 on_done(job_path)
+    except BaseException:
+        processes.stop()
+        pool.shutdown(cancel_futures=True)
+        raise
+    pool.shutdown()
+
+
+class _WorkerProcesses:
+    """The render processes running now; once stopped, it stops them and starts no more."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._running: set[subprocess.Popen] = set()
+        self._stopped = False
+
+    def run(self, command: list[str], environment: dict) -> tuple[int, str]:
+        """Run ``command`` to its end; return its exit code and its stdout followed by its stderr."""
+        with self._lock:
+            if self._stopped:
+                raise RuntimeError("render workers were stopped")
+            process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                       env=environment)
+            self._running.add(process)
+        try:
+            stdout, stderr = process.communicate()
+        finally:
+            with self._lock:
+                self._running.discard(process)
+        return process.returncode, stdout + stderr
+
+    def stop(self) -> None:
+        with self._lock:
+            self._stopped = True
+            for process in self._running:
+                process.terminate()
 
 
 def threads_per_worker(workers: int) -> int:

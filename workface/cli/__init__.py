@@ -7,6 +7,7 @@ Each public module in this package is one subcommand. It defines
 import argparse
 import importlib
 import pkgutil
+import signal
 import sys
 
 from workface import __version__
@@ -28,9 +29,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived (a batch scheduler or ``kill`` stopping the job)."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # SIGTERM unwinds like Ctrl-C, so temporary folders are removed and render workers stopped.
+    # pycolmap's logging library takes SIGTERM over when it loads (to print a stack trace and
+    # die), so it is loaded first.
+    import pycolmap  # noqa: F401
+
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         return int(args.func(args) or 0)
     except WorkfaceError as error:
@@ -39,3 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("workface: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("workface: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -14,9 +14,10 @@ registration the quality gate refuses, counts as mistaken, with nothing delivere
 """
 
 import json
+import multiprocessing
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from workface.core.progress import ProgressCallback, report
@@ -172,10 +173,34 @@ def run_grid(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work
             done += 1
             report(progress, done / len(cases), f"{case.key}")
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(run_case, case, model_paths[case.model], work_dir): case for case in pending}
-            for future in as_completed(futures):
-                future.result()
-                done += 1
-                report(progress, done / len(cases), futures[future].key)
+        pool = ProcessPoolExecutor(max_workers=workers)
+        # Only as many cases are handed out as there are workers: a worker stopped by SIGTERM then
+        # has no queued case to take up next.
+        queue = iter(pending)
+        running = {}
+
+        def hand_out_next() -> None:
+            case = next(queue, None)
+            if case is not None:
+                running[pool.submit(run_case, case, model_paths[case.model], work_dir)] = case
+
+        try:
+            for _ in range(workers):
+                hand_out_next()
+            while running:
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    case = running.pop(future)
+                    future.result()
+                    done += 1
+                    report(progress, done / len(cases), case.key)
+                    hand_out_next()
+        except BaseException:
+            # Interrupted or failed: stop the running cases rather than wait for them (each stops its
+            # renders as it unwinds); the finished ones are kept, and a rerun resumes.
+            pool.shutdown(wait=False, cancel_futures=True)
+            for process in multiprocessing.active_children():
+                process.terminate()
+            raise
+        pool.shutdown()
     return [json.loads(result_path(work_dir, case).read_text()) for case in cases]
