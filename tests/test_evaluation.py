@@ -1,9 +1,11 @@
 """The evaluation: Table 2 rows, scoring against the rendered step, and the quick grid end to end."""
 
 import json
+import signal
 
 import numpy as np
 import pytest
+from terminated_runs import render_jobs_running, terminated_once_rendering
 
 from workface.cli import main
 from workface.core.detection import detect_progress
@@ -216,9 +218,22 @@ def test_each_row_reports_the_median_case_time_from_photos_to_materials_list():
 
 
 @pytest.mark.slow
+def test_a_terminated_evaluation_stops_its_cases_and_takes_up_no_more(tmp_path):
+    temporary, work = tmp_path / "tmp", tmp_path / "work"
+    returncode, stderr = terminated_once_rendering(
+        ["evaluate", "--quick", "--workers", "2", "--work", str(work), "-o", str(tmp_path / "docs")],
+        temporary, tmp_path / "cache")
+    assert returncode == 128 + signal.SIGTERM
+    assert stderr.strip().splitlines()[-1] == "workface: terminated"
+    assert render_jobs_running(temporary) == set()
+    assert list(temporary.iterdir()) == []
+    assert not (work / "results").exists()
+
+
+@pytest.mark.slow
 def test_quick_grid_detects_every_step_and_writes_the_results_file(tmp_path):
     output = tmp_path / "docs"
-    status = main(["evaluate", "--quick", "--work", str(tmp_path / "work"), "-o", str(output)])
+    status = main(["evaluate", "--quick", "--workers", "2", "--work", str(tmp_path / "work"), "-o", str(output)])
     rows = json.loads((output / "evaluation.json").read_text())
     assert status == 0
     assert [row["mistaken_steps"] for row in rows] == [0]

@@ -1,15 +1,14 @@
 """The site simulator, with real bpy renders of the CMU corner built through step 3."""
 
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from terminated_runs import render_jobs_running, terminated_once_rendering
 
 from workface.addon.simulator import render_site
 from workface.addon.simulator.lighting import LATITUDE_DEGREES, lighting_preset, solar_position
@@ -189,43 +188,16 @@ def test_cli_reports_a_missing_model_in_one_line(tmp_path):
     assert "Traceback" not in completed.stderr
 
 
-def _render_jobs_running(temporary: Path) -> set[str]:
-    """The folders (``render_0000`` ...) of the render workers running on jobs under ``temporary``."""
-    jobs = set()
-    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
-        try:
-            arguments = cmdline.read_bytes().decode(errors="replace").split("\0")
-        except OSError:
-            continue
-        jobs.update(Path(argument).parent.name for argument in arguments
-                    if argument.startswith(f"{temporary}/workface-render-") and argument.endswith("job.json"))
-    return jobs
-
-
 def test_a_terminated_simulation_stops_its_renders_and_leaves_no_temporary_folder(cmu_corner_ifc, tmp_path):
     temporary = tmp_path / "tmp"
-    temporary.mkdir()
     # Renders of minutes each: the simulation ends within the timeout only if it stops them.
-    command = [sys.executable, "-m", "workface", "simulate", str(cmu_corner_ifc), "--built-through", "3",
-               "--rig-preset", "group4", "--samples", "20000", "--workers", "2", "--no-cache",
-               "-o", str(tmp_path / "out")]
-    simulation = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                  env={**os.environ, "TMPDIR": str(temporary)}, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 120
-        while not _render_jobs_running(temporary) and time.monotonic() < deadline:
-            assert simulation.poll() is None, simulation.communicate()[1]
-            time.sleep(0.1)
-        assert _render_jobs_running(temporary), "no render worker started"
-        simulation.send_signal(signal.SIGTERM)
-        _, stderr = simulation.communicate(timeout=60)
-    finally:
-        if simulation.poll() is None:
-            os.killpg(simulation.pid, signal.SIGKILL)
-    assert simulation.returncode == 128 + signal.SIGTERM
+    returncode, stderr = terminated_once_rendering(
+        ["simulate", str(cmu_corner_ifc), "--built-through", "3", "--rig-preset", "group4", "--samples", "20000",
+         "--workers", "2", "--no-cache", "-o", str(tmp_path / "out")], temporary, tmp_path / "cache")
+    assert returncode == 128 + signal.SIGTERM
     assert stderr.strip().splitlines()[-1] == "workface: terminated"
     assert "Traceback" not in stderr
-    assert _render_jobs_running(temporary) == set()
+    assert render_jobs_running(temporary) == set()
     assert list(temporary.iterdir()) == []
     assert not (tmp_path / "out").exists()
 

@@ -16,7 +16,7 @@ registration the quality gate refuses, counts as mistaken, with nothing delivere
 import json
 import multiprocessing
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
@@ -167,40 +167,53 @@ def run_grid(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work
     pending = [case for case in cases if not result_path(work_dir, case).exists()]
     done = len(cases) - len(pending)
     report(progress, done / max(len(cases), 1), f"{done} of {len(cases)} cases done")
-    if workers <= 1:
-        for case in pending:
-            run_case(case, model_paths[case.model], work_dir)
-            done += 1
-            report(progress, done / len(cases), f"{case.key}")
-    else:
-        pool = ProcessPoolExecutor(max_workers=workers)
-        # Only as many cases are handed out as there are workers: a worker stopped by SIGTERM then
-        # has no queued case to take up next.
-        queue = iter(pending)
-        running = {}
-
-        def hand_out_next() -> None:
-            case = next(queue, None)
-            if case is not None:
-                running[pool.submit(run_case, case, model_paths[case.model], work_dir)] = case
-
-        try:
-            for _ in range(workers):
-                hand_out_next()
-            while running:
-                finished, _ = wait(running, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    case = running.pop(future)
-                    future.result()
-                    done += 1
-                    report(progress, done / len(cases), case.key)
-                    hand_out_next()
-        except BaseException:
-            # Interrupted or failed: stop the running cases rather than wait for them (each stops its
-            # renders as it unwinds); the finished ones are kept, and a rerun resumes.
-            pool.shutdown(wait=False, cancel_futures=True)
-            for process in multiprocessing.active_children():
-                process.terminate()
-            raise
-        pool.shutdown()
+    finishing = (_run_in_turn(pending, model_paths, work_dir) if workers <= 1
+                 else _run_in_workers(pending, model_paths, work_dir, workers))
+    for case in finishing:
+        done += 1
+        report(progress, done / len(cases), case.key)
     return [json.loads(result_path(work_dir, case).read_text()) for case in cases]
+
+
+def _run_in_turn(cases: Sequence[EvaluationCase], model_paths: dict[str, Path],
+                 work_dir: Path) -> Iterator[EvaluationCase]:
+    """Run the ``cases`` one after another in this process; yield each as it finishes."""
+    for case in cases:
+        run_case(case, model_paths[case.model], work_dir)
+        yield case
+
+
+def _run_in_workers(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,
+                    workers: int) -> Iterator[EvaluationCase]:
+    """Run the ``cases`` in ``workers`` processes; yield each as it finishes.
+
+    Only as many cases are handed out as there are workers, so a worker stopped by SIGTERM has no
+    queued case to take up next. When interrupted, or when a case fails, the running cases are
+    stopped rather than waited for (each stops its renders as it unwinds); the finished ones are
+    kept, and a rerun resumes.
+    """
+    pool = ProcessPoolExecutor(max_workers=workers)
+    queue = iter(cases)
+    running = {}
+
+    def hand_out_next() -> None:
+        case = next(queue, None)
+        if case is not None:
+            running[pool.submit(run_case, case, model_paths[case.model], work_dir)] = case
+
+    try:
+        for _ in range(workers):
+            hand_out_next()
+        while running:
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                case = running.pop(future)
+                future.result()
+                yield case
+                hand_out_next()
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in multiprocessing.active_children():
+            process.terminate()
+        raise
+    pool.shutdown()

@@ -1,0 +1,45 @@
+"""Run a ``workface`` command and send it SIGTERM once it renders, as a batch scheduler would stop it."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+
+def render_jobs_running(temporary: Path) -> set[str]:
+    """The folders (``render_0000`` ...) of the render workers running on jobs under ``temporary``."""
+    jobs = set()
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            arguments = cmdline.read_bytes().decode(errors="replace").split("\0")
+        except OSError:
+            continue
+        jobs.update(Path(argument).parent.name for argument in arguments
+                    if argument.startswith(f"{temporary}/workface-render-") and argument.endswith("job.json"))
+    return jobs
+
+
+def terminated_once_rendering(arguments: list[str], temporary: Path, render_cache: Path,
+                              timeout: float = 60) -> tuple[int, str]:
+    """Run ``workface *arguments`` with ``temporary`` as its TMPDIR and an empty ``render_cache`` (so
+    it renders), SIGTERM it as soon as a render worker runs, and return its exit code and stderr;
+    fail if it has not ended ``timeout`` s later."""
+    temporary.mkdir(parents=True, exist_ok=True)
+    command = [sys.executable, "-m", "workface", *arguments]
+    environment = {**os.environ, "TMPDIR": str(temporary), "WORKFACE_RENDER_CACHE": str(render_cache)}
+    run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment,
+                           start_new_session=True)
+    try:
+        deadline = time.monotonic() + 180
+        while not render_jobs_running(temporary) and time.monotonic() < deadline:
+            assert run.poll() is None, run.communicate()[1]
+            time.sleep(0.1)
+        assert render_jobs_running(temporary), "no render worker started"
+        run.send_signal(signal.SIGTERM)
+        _, stderr = run.communicate(timeout=timeout)
+    finally:
+        if run.poll() is None:
+            os.killpg(run.pid, signal.SIGKILL)
+    return run.returncode, stderr
