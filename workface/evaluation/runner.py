@@ -192,6 +192,8 @@ def _run_in_workers(cases: Sequence[EvaluationCase], model_paths: dict[str, Path
     stopped rather than waited for (each stops its renders as it unwinds); the finished ones are
     kept, and a rerun resumes.
     """
+    # The pool's processes are the children started from here on; others are not ours to stop.
+    others = set(multiprocessing.active_children())
     pool = ProcessPoolExecutor(max_workers=workers)
     queue = iter(cases)
     running = {}
@@ -213,7 +215,7 @@ def _run_in_workers(cases: Sequence[EvaluationCase], model_paths: dict[str, Path
                 hand_out_next()
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)
-        for process in multiprocessing.active_children():
+        for process in set(multiprocessing.active_children()) - others:
             process.terminate()
         raise
     pool.shutdown()
