@@ -216,4 +216,3 @@ def test_a_turned_pose_that_fits_clearly_worse_is_no_ambiguity():
 def test_poses_a_few_degrees_or_only_a_shift_from_the_best_are_no_ambiguity():
     shifted = Similarity(1.0, np.eye(3), np.array([0.5, 0.0, 0.0]))
     assert ambiguity_warnings([(_turned(0.0), 1.0), (_turned(5.0), 0.99), (shifted, 0.98)]) == ()
-
