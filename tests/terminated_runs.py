@@ -43,3 +43,13 @@ def terminated_once_rendering(arguments: list[str], temporary: Path, render_cach
         if run.poll() is None:
             os.killpg(run.pid, signal.SIGKILL)
     return run.returncode, stderr
+
+
+def assert_ended_as_terminated(returncode: int, stderr: str, temporary: Path) -> None:
+    """A terminated run exits with 128 + SIGTERM and one line, no traceback, and leaves no render
+    worker running and nothing in its TMPDIR ``temporary``."""
+    assert returncode == 128 + signal.SIGTERM
+    assert stderr.strip().splitlines()[-1] == "workface: terminated"
+    assert "Traceback" not in stderr
+    assert render_jobs_running(temporary) == set()
+    assert list(temporary.iterdir()) == []

@@ -1,11 +1,10 @@
 """The evaluation: Table 2 rows, scoring against the rendered step, and the quick grid end to end."""
 
 import json
-import signal
 
 import numpy as np
 import pytest
-from terminated_runs import render_jobs_running, terminated_once_rendering
+from terminated_runs import assert_ended_as_terminated, terminated_once_rendering
 
 from workface.cli import main
 from workface.core.detection import detect_progress
@@ -223,10 +222,7 @@ def test_a_terminated_evaluation_stops_its_cases_and_takes_up_no_more(tmp_path):
     returncode, stderr = terminated_once_rendering(
         ["evaluate", "--quick", "--workers", "2", "--work", str(work), "-o", str(tmp_path / "docs")],
         temporary, tmp_path / "cache")
-    assert returncode == 128 + signal.SIGTERM
-    assert stderr.strip().splitlines()[-1] == "workface: terminated"
-    assert render_jobs_running(temporary) == set()
-    assert list(temporary.iterdir()) == []
+    assert_ended_as_terminated(returncode, stderr, temporary)
     assert not (work / "results").exists()
 
 

@@ -1,6 +1,5 @@
 """The site simulator, with real bpy renders of the CMU corner built through step 3."""
 
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -8,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from terminated_runs import render_jobs_running, terminated_once_rendering
+from terminated_runs import assert_ended_as_terminated, terminated_once_rendering
 
 from workface.addon.simulator import render_site
 from workface.addon.simulator.lighting import LATITUDE_DEGREES, lighting_preset, solar_position
@@ -194,11 +193,7 @@ def test_a_terminated_simulation_stops_its_renders_and_leaves_no_temporary_folde
     returncode, stderr = terminated_once_rendering(
         ["simulate", str(cmu_corner_ifc), "--built-through", "3", "--rig-preset", "group4", "--samples", "20000",
          "--workers", "2", "--no-cache", "-o", str(tmp_path / "out")], temporary, tmp_path / "cache")
-    assert returncode == 128 + signal.SIGTERM
-    assert stderr.strip().splitlines()[-1] == "workface: terminated"
-    assert "Traceback" not in stderr
-    assert render_jobs_running(temporary) == set()
-    assert list(temporary.iterdir()) == []
+    assert_ended_as_terminated(returncode, stderr, temporary)
     assert not (tmp_path / "out").exists()
 
 
