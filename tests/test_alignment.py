@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from plan_meshes import boxes_mesh, corner_site
 from scipy.spatial.transform import Rotation
 
 from workface.core.alignment import (Similarity, read_transform, require_quality,
@@ -12,22 +13,6 @@ from workface.core.auto_alignment import align_automatically, ambiguity_warnings
 from workface.core.camera import Camera, cam_from_world_look_at
 from workface.core.cloud_io import read_cloud
 from workface.errors import WorkfaceError
-
-
-def box_mesh(low, high) -> tuple[np.ndarray, np.ndarray]:
-    low, high = np.asarray(low, float), np.asarray(high, float)
-    vertices = np.array([[(high if i & (1 << k) else low)[k] for k in range(3)] for i in range(8)])
-    quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
-    faces = [(a, b, c) for a, b, c, _ in quads] + [(a, c, d) for a, _, c, d in quads]
-    return vertices, np.array(faces, dtype=np.int64)
-
-
-def corner_site() -> tuple[np.ndarray, np.ndarray]:
-    """An L of walls on a slab with a pier: asymmetric, so the registration has one answer."""
-    parts = [box_mesh((0, 0, -0.2), (4, 3, 0)), box_mesh((0, 0, 0), (4, 0.2, 1.2)),
-             box_mesh((0, 0.2, 0), (0.2, 3, 1.2)), box_mesh((2.5, 1.5, 0), (2.9, 1.9, 0.6))]
-    offsets = np.cumsum([0] + [len(v) for v, _ in parts])[:-1]
-    return np.concatenate([v for v, _ in parts]), np.concatenate([f + o for (_, f), o in zip(parts, offsets)])
 
 
 @pytest.fixture(scope="module")
@@ -69,9 +54,7 @@ def test_identity_is_verified_with_fitness_and_rmse(site):
 
 def test_open_ground_inside_an_l_shaped_plans_box_is_not_judged():
     """Photos of a corner see mostly the ground around it: inside the L's box but over no element."""
-    parts = [box_mesh((0, 0, 0), (3, 0.2, 1.0)), box_mesh((0, 0.2, 0), (0.2, 3, 1.0))]
-    vertices = np.concatenate([parts[0][0], parts[1][0]])
-    faces = np.concatenate([parts[0][1], parts[1][1] + len(parts[0][0])])
+    vertices, faces = boxes_mesh(((0, 0, 0), (3, 0.2, 1.0)), ((0, 0.2, 0), (0.2, 3, 1.0)))
     walls = surface_samples(vertices, faces, spacing=0.02)
     walls = walls[walls[:, 2] > 0.01]
     grid = np.stack(np.meshgrid(np.arange(0.3, 3.0, 0.01), np.arange(0.3, 3.0, 0.01)), axis=-1).reshape(-1, 2)
@@ -86,7 +69,7 @@ def test_open_ground_inside_an_l_shaped_plans_box_is_not_judged():
 
 def test_the_ground_at_a_lone_blocks_feet_is_not_judged():
     """One block built on open ground: the ground beside it lies up to the margin off its side faces."""
-    vertices, faces = box_mesh((0, 0, 0), (0.4, 0.2, 0.2))
+    vertices, faces = boxes_mesh(((0, 0, 0), (0.4, 0.2, 0.2)))
     block = surface_samples(vertices, faces, spacing=0.01)
     block = block[block[:, 2] > 0.001]
     grid = np.stack(np.meshgrid(np.arange(-1.0, 1.4, 0.01), np.arange(-1.0, 1.2, 0.01)), axis=-1).reshape(-1, 2)
@@ -177,7 +160,7 @@ def test_a_metric_cloud_reaching_the_horizon_is_registered_on_what_its_cameras_s
     # A photographed site: ground out to 30 m and buildings 15-25 m away, far more of them than of the plan.
     ground = np.column_stack([rng.uniform(-30, 30, size=(200_000, 2)), np.zeros(200_000)])
     ground = ground[(np.abs(ground[:, 0] - 2.0) > 2.5) | (np.abs(ground[:, 1] - 1.5) > 2.0)]
-    buildings = [surface_samples(*box_mesh((x, y, 0), (x + 4, y + 6, 5)), spacing=0.05)
+    buildings = [surface_samples(*boxes_mesh(((x, y, 0), (x + 4, y + 6, 5))), spacing=0.05)
                  for x, y in ((12, 8), (-10, 15), (20, -12))]
     cloud = np.vstack([site_points, ground, *buildings])
     cloud += rng.normal(0, 0.002, size=cloud.shape)

@@ -1,0 +1,55 @@
+"""The levelled search: coarse poses that stand the cloud's ground on a level of the plan."""
+
+import numpy as np
+from plan_meshes import corner_site
+from scipy.spatial.transform import Rotation
+
+from workface.core.alignment import Similarity, surface_samples
+from workface.core.auto_alignment import feature_voxel_size
+from workface.core.levelled_search import YAW_STEP_DEG, levelled_hypotheses
+
+
+def site_cloud(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The slab's top and everything on it, as photos would see them (no underside)."""
+    cloud = surface_samples(vertices, faces, spacing=0.03)
+    return cloud[cloud[:, 2] > -0.01]
+
+
+def tilted_turned_scaled(scale: float) -> Similarity:
+    """An SfM frame: up is 20 degrees off, the site turned 130 degrees, moved and scaled."""
+    rotation = Rotation.from_euler("zx", [130, 20], degrees=True).as_matrix()
+    return Similarity(scale, rotation, np.array([3.0, -1.5, 0.7]))
+
+
+def search(cloud: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estimate_scale: bool):
+    return levelled_hypotheses(cloud, vertices, faces, surface_samples(vertices, faces),
+                               feature_voxel_size(vertices, faces), estimate_scale, seed=0, progress=None)
+
+
+def test_a_tilted_scaled_sfm_cloud_is_stood_on_its_slab_within_icps_reach():
+    vertices, faces = corner_site()
+    cloud = site_cloud(vertices, faces)
+    frame = tilted_turned_scaled(0.37)
+    hypotheses = search(frame.apply(cloud), vertices, faces, estimate_scale=True)
+    best, ground = hypotheses[0]
+    recovered = best.compose(frame)
+    assert ground == 0.0
+    assert abs(recovered.scale - 1.0) < 0.05
+    assert recovered.rotation_angle_deg() < YAW_STEP_DEG
+    # ICP's first round pairs points up to three feature voxels apart.
+    assert np.linalg.norm(recovered.apply(cloud) - cloud, axis=1).max() < 2 * feature_voxel_size(vertices, faces)
+
+
+def test_a_metric_cloud_keeps_its_scale():
+    vertices, faces = corner_site()
+    cloud = site_cloud(vertices, faces)
+    hypotheses = search(tilted_turned_scaled(1.0).apply(cloud), vertices, faces, estimate_scale=False)
+    assert hypotheses
+    assert all(abs(transform.scale - 1.0) < 1e-9 for transform, _ in hypotheses)
+
+
+def test_a_cloud_without_a_dominant_plane_gives_no_hypotheses():
+    vertices, faces = corner_site()
+    rng = np.random.default_rng(0)
+    ball = rng.normal(size=(20_000, 3))
+    assert search(ball, vertices, faces, estimate_scale=True) == []
