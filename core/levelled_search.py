@@ -30,8 +30,24 @@ def levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
 
     For each pairing of a plan level with that plane, and (with ``estimate_scale``) of a plan face
     height with a height of the cloud's horizontal surfaces above the plane, the yaw and the plan
-    position are searched on voxel grids (:func:`_yaw_translation_search`). Returns the best
-    :data:`LEVELLED_HYPOTHESES` poses, none when the cloud has no dominant plane.
+    position are searched on voxel grids (:func:`_yaw_translation_search`).
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        As-built cloud in its own frame (metric unless ``estimate_scale``).
+    vertices : (v, 3) float64, faces : (m, 3) int64
+        As-planned surface in the BIM frame (z up).
+    target : (t, 3) float64
+        Samples of that surface.
+    voxel_size : float
+        Feature scale in the BIM frame: the grids' cell.
+
+    Returns
+    -------
+    list of (Similarity, float)
+        The best :data:`LEVELLED_HYPOTHESES` poses (cloud to BIM frame), each with the plan level its
+        ground was put on; none when the cloud has no dominant plane.
     """
     tolerance = LEVEL_TOLERANCE * spread(points)
     normal, offset, fraction = _dominant_plane(points, tolerance, seed)
