@@ -32,8 +32,8 @@ from workface.core.atomic_files import staged_path
 from workface.core.cloud_io import PointCloud, write_cloud
 from workface.core.delivery import Delivery
 from workface.core.detection import ProgressBoard
+from workface.core.output_folders import check_output_folder
 from workface.core.planned import PlannedElement
-from workface.errors import WorkfaceError
 
 REPORT_NAME = "report.json"
 BOARD_CSV_NAME = "board.csv"
@@ -66,7 +66,7 @@ def write_report(out_dir: str | Path, board: ProgressBoard, elements: Sequence[P
     extra : dict, optional
         More top-level keys (inputs, warnings, timings of the caller, merged into ``timings``).
     """
-    out_dir = check_report_folder(out_dir)
+    out_dir = check_output_folder(out_dir, "report folder")
     content = report_content(board, elements, delivery, extra)
     write_board_csv(out_dir / BOARD_CSV_NAME, board, elements)
     write_board_png(out_dir / BOARD_PNG_NAME, board)
@@ -75,14 +75,6 @@ def write_report(out_dir: str | Path, board: ProgressBoard, elements: Sequence[P
     with staged_path(out_dir / REPORT_NAME) as temporary:
         temporary.write_text(json.dumps(content, indent=1, allow_nan=False) + "\n")
     return content
-
-
-def check_report_folder(out_dir: str | Path) -> Path:
-    """``out_dir`` as a Path; raise if it exists but is not a folder (checked before long work starts)."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise WorkfaceError(f"the report folder {out_dir} is a file")
-    return out_dir
 
 
 def report_content(board: ProgressBoard, elements: Sequence[PlannedElement], delivery: Delivery,

@@ -259,6 +259,22 @@ def test_quick_grid_detects_every_step_and_writes_the_results_file(tmp_path):
     assert widths == [640, 1024]
 
 
+def test_a_report_folder_that_is_a_file_is_refused_before_any_case_runs(tmp_path, capsys):
+    (tmp_path / "docs").write_text("notes")
+    status = main(["evaluate", "--quick", "--work", str(tmp_path / "work"), "-o", str(tmp_path / "docs")])
+    assert status == 2
+    assert "the report folder" in capsys.readouterr().err
+    assert not (tmp_path / "work").exists()
+
+
+def test_a_missing_included_run_is_refused_before_any_case_runs(tmp_path, capsys):
+    status = main(["evaluate", "--quick", "--work", str(tmp_path / "work"), "--include", str(tmp_path / "none.json"),
+                   "-o", str(tmp_path / "docs")])
+    assert status == 2
+    assert "cannot read the case records" in capsys.readouterr().err
+    assert not (tmp_path / "work").exists()
+
+
 def test_reusing_a_file_that_is_not_case_records_is_refused(tmp_path, capsys):
     records = tmp_path / "evaluation.json"
     records.write_text(json.dumps([{"setting": "quick", "min_p": 0.5}]))

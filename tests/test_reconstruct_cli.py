@@ -120,6 +120,18 @@ def test_patchmatch_without_cuda_is_refused_clearly(cmu_corner_photos, tmp_path,
     assert not out.exists()
 
 
+def test_an_output_folder_that_is_a_file_is_refused_before_reconstructing(cmu_corner_photos, cmu_corner_ifc,
+                                                                            tmp_path, capsys):
+    (tmp_path / "report").write_text("notes")
+    assert main(["run", str(cmu_corner_ifc), "--photos", str(cmu_corner_photos),
+                 "--cameras", str(cmu_corner_photos / "cameras.json"), "-o", str(tmp_path / "report")]) == 2
+    assert main(["reconstruct", str(cmu_corner_photos), "--cameras", str(cmu_corner_photos / "cameras.json"),
+                 "-o", str(tmp_path / "report" / "asbuilt.ply")]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.count("is a file") == 2 and "registered" not in captured.out
+    assert (tmp_path / "report").read_text() == "notes"
+
+
 def test_run_goes_from_photos_to_a_progress_report(cmu_corner_photos, cmu_corner_ifc, tmp_path, capsys):
     out = tmp_path / "report"
     assert main(["run", str(cmu_corner_ifc), "--photos", str(cmu_corner_photos),

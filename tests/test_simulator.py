@@ -178,6 +178,17 @@ def test_debian_blender_renders_the_same_scene(cmu_corner_photos, cmu_corner_ifc
     assert agreement > 0.995
 
 
+def test_a_photo_folder_that_is_a_file_is_refused_before_rendering(cmu_corner_ifc, tmp_path, capsys):
+    from workface.cli import main
+
+    (tmp_path / "photos").write_text("notes")
+    assert main(["simulate", str(cmu_corner_ifc), "--built-through", "3", "--rig-preset", "group4", "--no-cache",
+                 "-o", str(tmp_path / "photos")]) == 2
+    errors = capsys.readouterr().err
+    assert "the photo folder" in errors and "is a file" in errors and "rendered" not in errors
+    assert (tmp_path / "photos").read_text() == "notes"
+
+
 def test_cli_reports_a_missing_model_in_one_line(tmp_path):
     completed = subprocess.run([sys.executable, "-m", "workface", "simulate", str(tmp_path / "missing.ifc"),
                                 "--built-through", "3", "--rig-preset", "group4", "-o", str(tmp_path / "out")],

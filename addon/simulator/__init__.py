@@ -39,6 +39,7 @@ from workface.core.atomic_files import staged_path
 from workface.core.blender_frames import blender_from_camera
 from workface.core.camera import Camera
 from workface.core.camera_io import cameras_to_json, write_cameras_json
+from workface.core.output_folders import check_output_folder
 from workface.core.progress import ProgressCallback, report
 from workface.core.rigs import validate_rig
 from workface.errors import WorkfaceError
@@ -88,7 +89,7 @@ def render_site(model_path: str | os.PathLike, built_through: int, cameras: Sequ
     _check_cameras(cameras)
     settings = render_preset(preset, samples=samples, denoise=denoise, depth=depth)
     light = lighting_preset(lighting)
-    out_dir = Path(out_dir)
+    out_dir = check_output_folder(out_dir, "photo folder")
     runtime = runtime or default_runtime()
     scene_key = {
         "model_sha256": file_sha256(model_path), "built_through": built_through, "lighting": light.to_json(),

@@ -78,6 +78,7 @@ def run(args) -> int:
 
     from workface.cli._progress import ProgressBar
     from workface.core.detection import DetectionParameters
+    from workface.core.output_folders import check_output_folder
     from workface.evaluation import table
     from workface.evaluation.runner import finished_and_next, reuse_records, run_grid, with_included
 
@@ -86,8 +87,12 @@ def run(args) -> int:
     if args.new is not None and args.new < 0:
         raise WorkfaceError("--new must be at least 0")
     cases = _cases(args)
-    if args.reuse is not None:
-        reused = reuse_records(_read_records(args.reuse), cases, args.work)
+    reused_records = None if args.reuse is None else _read_records(args.reuse)
+    included = [record for path in args.include for record in _read_records(path)]
+    check_output_folder(args.work, "work folder")
+    check_output_folder(args.output, "report folder")
+    if reused_records is not None:
+        reused = reuse_records(reused_records, cases, args.work)
         print(f"reusing {reused} finished case{'' if reused == 1 else 's'} from {args.reuse}", file=sys.stderr)
     if args.new is not None:
         cases = finished_and_next(cases, args.work, args.new)
@@ -95,7 +100,7 @@ def run(args) -> int:
     with ProgressBar("evaluate") as progress:
         results = run_grid(cases, _model_paths(), args.work, workers=args.workers, progress=progress)
     wall_seconds = time.perf_counter() - started
-    results = with_included(results, [record for path in args.include for record in _read_records(path)])
+    results = with_included(results, included)
     rows = table.aggregate(results)
     threshold = DetectionParameters().threshold
     margin_by_method = table.margins_by_method(results, threshold)

@@ -26,9 +26,10 @@ from workface.core.delivery import Delivery, plan_delivery
 from workface.core.detection import DetectionParameters, ProgressBoard, detect_progress
 from workface.core.input_checks import (check_cameras_see_model, check_cloud_alignment, check_cloud_points,
                                         check_plan)
+from workface.core.output_folders import check_output_folder
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report, subrange
-from workface.core.report import check_report_folder, n_steps, write_report
+from workface.core.report import n_steps, write_report
 
 #: Material of elements whose model gives none; they are still delivered, under this name.
 UNKNOWN_MATERIAL = "unknown material"
@@ -115,7 +116,7 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
     -------
     DetectionResult
     """
-    check_report_folder(out_dir)
+    check_output_folder(out_dir, "report folder")
     timings: dict[str, float] = {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DetectionWarning)

@@ -12,6 +12,7 @@ import numpy as np
 from workface.core.alignment import AlignmentResult, Similarity, meets_quality, require_quality, verify_alignment
 from workface.core.auto_alignment import align_automatically, distinct_poses, feature_voxel_size
 from workface.core.cloud_io import PointCloud
+from workface.core.output_folders import check_output_folder
 from workface.core.planned import merged_surface
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.errors import WorkfaceError
@@ -241,12 +242,11 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     from workface.jobs.reconstruct import run_reconstruction, write_reconstruction
     from workface.ifc_tools.model_io import open_ifc
 
-    out_dir = Path(out_dir)
+    out_dir = check_output_folder(out_dir)
     model = open_ifc(model_path)
     reconstruction = run_reconstruction(photo_dir, cameras, dense, quality, subrange(progress, 0.0, 0.6),
                                         region=model_box(model), rig_config=rig_config)
     reconstruction, alignment = register_to_plan(reconstruction, model, parameters, subrange(progress, 0.6, 0.7))
-    out_dir.mkdir(parents=True, exist_ok=True)
     paths = write_reconstruction(reconstruction, out_dir / "asbuilt.ply")
     with staged_path(out_dir / "alignment.json") as temporary:
         temporary.write_text(json.dumps(alignment.to_dict(), indent=1))
