@@ -6,7 +6,7 @@ from scipy.spatial.transform import Rotation
 
 from workface.core.alignment import Similarity, surface_samples
 from workface.core.auto_alignment import feature_voxel_size
-from workface.core.levelled_search import YAW_STEP_DEG, levelled_hypotheses
+from workface.core.levelled_search import YAW_STEP_DEG, ground_normal, ground_tilt_deg, levelled_hypotheses
 
 
 def site_cloud(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -53,3 +53,17 @@ def test_a_cloud_without_a_dominant_plane_gives_no_hypotheses():
     rng = np.random.default_rng(0)
     ball = rng.normal(size=(20_000, 3))
     assert search(ball, vertices, faces, estimate_scale=True) == []
+
+
+def test_a_pose_that_stands_the_ground_on_its_edge_is_measured_as_tilted_by_a_right_angle():
+    vertices, faces = corner_site()
+    cloud = site_cloud(vertices, faces)
+    frame = tilted_turned_scaled(1.0)
+    normal = ground_normal(frame.apply(cloud))
+    assert ground_tilt_deg(frame.inverse(), normal) < 0.5
+    on_edge = Similarity(1.0, Rotation.from_euler("x", 90, degrees=True).as_matrix(), np.zeros(3))
+    assert abs(ground_tilt_deg(on_edge.compose(frame.inverse()), normal) - 90.0) < 0.5
+
+
+def test_a_cloud_without_a_dominant_plane_has_no_ground():
+    assert ground_normal(np.random.default_rng(0).normal(size=(20_000, 3))) is None

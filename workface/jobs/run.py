@@ -12,10 +12,15 @@ import numpy as np
 from workface.core.alignment import AlignmentResult, Similarity, meets_quality, require_quality, verify_alignment
 from workface.core.auto_alignment import align_automatically, distinct_poses, feature_voxel_size
 from workface.core.cloud_io import PointCloud
+from workface.core.levelled_search import ground_normal, ground_tilt_deg
 from workface.core.output_folders import check_output_folder
 from workface.core.planned import merged_surface
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.errors import WorkfaceError
+
+#: A pose that stands the cloud's ground (its dominant plane) further than this from level is not
+#: chosen while another one keeps it nearer: sites slope, but they are not built on cliffs.
+MAX_GROUND_TILT_DEG = 30.0
 
 
 @dataclass
@@ -148,8 +153,9 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     pose (the geometric ranking first, then the prefixes' poses). A partly built plan often fits
     turned or shifted as well as in place (a row of equal blocks, an L seen from inside, a pallet
     of blocks laid onto unbuilt courses), but only in place are its detections the first steps of
-    the plan, clearly present, and the rest clearly absent. A model without plan steps keeps the
-    geometric choice. ``element_set``: the model's ``ifc_tools.elements.ElementSet`` when it has
+    the plan, clearly present, and the rest clearly absent. Poses that stand the cloud's ground
+    more than :data:`MAX_GROUND_TILT_DEG` off level are left out while another one remains. A model
+    without plan steps keeps the geometric choice. ``element_set``: the model's ``ifc_tools.elements.ElementSet`` when it has
     been read already. When no pose passes the gate, it raises WorkfaceError about the geometric best.
     """
     from workface.core.detection import DetectionParameters, detect_progress
@@ -171,6 +177,14 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
             candidates.append(checked)
     if not candidates:
         require_quality(alignment)
+    # A pose standing the site's ground on its edge is no answer, however well the built part fits:
+    # on one tripod set of a lone block, one turned the ground vertical and laid the pallet beside
+    # the block onto the plan, and its board followed the plan order better than the true pose's.
+    normal = ground_normal(reconstruction.cloud.points)
+    tilts = [0.0 if normal is None else ground_tilt_deg(candidate.transform, normal) for candidate in candidates]
+    geometric_tilt = tilts[0] if candidates[0] is alignment and tilts[0] > MAX_GROUND_TILT_DEG else None
+    if min(tilts) <= MAX_GROUND_TILT_DEG:
+        candidates = [candidate for candidate, tilt in zip(candidates, tilts) if tilt <= MAX_GROUND_TILT_DEG]
     fits = []
     for number, candidate in enumerate(candidates):
         report(progress, number / len(candidates), f"alignment: plan order of pose {number + 1} of {len(candidates)}")
@@ -185,6 +199,10 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     if candidates[0] is alignment:
         note = (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
                 f"{fits[0]:.2f} for the best geometric fit)")
+    elif geometric_tilt is not None:
+        note = (f"chose an alternative pose: the best geometric fit to the whole plan stood the site's ground "
+                f"{geometric_tilt:.0f} degrees off horizontal; this one's detections follow the plan order best "
+                f"(fit {fits[best]:.2f})")
     else:
         note = (f"chose an alternative pose: the best geometric fit to the whole plan failed the quality gate "
                 f"(fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm); this one's detections "
