@@ -57,8 +57,8 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     * a levelled search (:func:`~workface.core.levelled_search.levelled_hypotheses`): the cloud's
       dominant plane is taken for the ground or a slab, which puts "up" and one height; the scale
       comes from the heights of the cloud's horizontal surfaces matched to the plan's upward faces;
-      yaw and plan position are then searched exhaustively by correlating voxel grids. This handles an SfM cloud of unknown scale
-      that holds far more ground and site than plan;
+      yaw and plan position are then searched exhaustively by correlating voxel grids. This
+      handles an SfM cloud of unknown scale that holds far more ground and site than plan;
     * FPFH features + fast global registration (RANSAC as fallback) at a few scales around the
       ratio of the clouds' spreads, for clouds without a ground plane.
 

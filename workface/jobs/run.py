@@ -147,16 +147,16 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     Poses that repeat an earlier one are dropped; each other one that passes the quality gate
     (the geometric best included: registered to the whole plan, a few placed blocks can fail it
     where their own built prefix fits them well) moves the cloud and the cameras onto the plan, the
-    progress board is computed, and the pose
-    whose board a built prefix of the plan explains best
+    progress board is computed, and the pose whose board a built prefix of the plan explains best
     (:meth:`~workface.core.detection.ProgressBoard.plan_order_fit`) wins; ties go to the earlier
     pose (the geometric ranking first, then the prefixes' poses). A partly built plan often fits
     turned or shifted as well as in place (a row of equal blocks, an L seen from inside, a pallet
     of blocks laid onto unbuilt courses), but only in place are its detections the first steps of
     the plan, clearly present, and the rest clearly absent. Poses that stand the cloud's ground
     more than :data:`MAX_GROUND_TILT_DEG` off level are left out while another one remains. A model
-    without plan steps keeps the geometric choice. ``element_set``: the model's ``ifc_tools.elements.ElementSet`` when it has
-    been read already. When no pose passes the gate, it raises WorkfaceError about the geometric best.
+    without plan steps keeps the geometric choice. ``element_set``: the model's
+    ``ifc_tools.elements.ElementSet`` when it has been read already. When no pose passes the gate,
+    it raises WorkfaceError about the geometric best.
     """
     from workface.core.detection import DetectionParameters, detect_progress
     from workface.ifc_tools.elements import load_elements
