@@ -78,21 +78,32 @@ def levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     return [(transform, ground) for _, transform, ground in found[:LEVELLED_HYPOTHESES]]
 
 
-def ground_normal(points: np.ndarray, seed: int = 0) -> np.ndarray | None:
-    """``(3,) float64`` unit normal of the cloud's ground, in its own frame; None if it has no dominant plane.
+def ground_plane(points: np.ndarray, seed: int = 0) -> tuple[np.ndarray, float] | None:
+    """The cloud's ground ``normal @ x + offset = 0`` in its own frame: a ``(3,) float64`` unit normal and
+    the offset; None if it has no dominant plane.
 
     The ground is the dominant plane when it holds at least :data:`MIN_GROUND_FRACTION` of the
     ``(n, 3)`` points, as for the levelled search; the normal points to the side most points lie on.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    normal, _, fraction = _dominant_plane(points, LEVEL_TOLERANCE * spread(points), seed)
-    return normal if fraction >= MIN_GROUND_FRACTION else None
+    normal, offset, fraction = _dominant_plane(points, LEVEL_TOLERANCE * spread(points), seed)
+    return (normal, offset) if fraction >= MIN_GROUND_FRACTION else None
 
 
-def ground_tilt_deg(bim_from_cloud: Similarity, normal: np.ndarray) -> float:
-    """How far from horizontal a pose stands the ground of normal ``normal`` (:func:`ground_normal`), degrees."""
-    moved = bim_from_cloud.rotation @ normal
+def ground_tilt_deg(bim_from_cloud: Similarity, plane: tuple[np.ndarray, float]) -> float:
+    """How far from horizontal a pose stands the cloud's ground ``plane`` (:func:`ground_plane`), degrees."""
+    moved = bim_from_cloud.rotation @ plane[0]
     return float(np.degrees(np.arccos(np.clip(abs(moved[2]) / np.linalg.norm(moved), 0.0, 1.0))))
+
+
+def ground_level(bim_from_cloud: Similarity, plane: tuple[np.ndarray, float], vertices: np.ndarray,
+                 faces: np.ndarray) -> float:
+    """The level of the plan (``(v, 3)`` vertices, ``(m, 3)`` faces) where a levelled pose stands the cloud's
+    ground ``plane``: of the levels the levelled search puts the ground on, the nearest to where
+    ``bim_from_cloud`` moves it."""
+    normal, offset = plane
+    height = bim_from_cloud.apply(-offset * normal)[0, 2]
+    return min(_plan_levels(vertices, faces)[0], key=lambda level: abs(level - height))
 
 
 def _dominant_plane(points: np.ndarray, tolerance: float, seed: int) -> tuple[np.ndarray, float, float]:

@@ -6,7 +6,8 @@ from scipy.spatial.transform import Rotation
 
 from workface.core.alignment import Similarity, surface_samples
 from workface.core.auto_alignment import feature_voxel_size
-from workface.core.levelled_search import YAW_STEP_DEG, ground_normal, ground_tilt_deg, levelled_hypotheses
+from workface.core.levelled_search import (YAW_STEP_DEG, ground_level, ground_plane, ground_tilt_deg,
+                                             levelled_hypotheses)
 
 
 def site_cloud(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -59,11 +60,25 @@ def test_a_pose_that_stands_the_ground_on_its_edge_is_measured_as_tilted_by_a_ri
     vertices, faces = corner_site()
     cloud = site_cloud(vertices, faces)
     frame = tilted_turned_scaled(1.0)
-    normal = ground_normal(frame.apply(cloud))
-    assert ground_tilt_deg(frame.inverse(), normal) < 0.5
+    plane = ground_plane(frame.apply(cloud))
+    assert ground_tilt_deg(frame.inverse(), plane) < 0.5
     on_edge = Similarity(1.0, Rotation.from_euler("x", 90, degrees=True).as_matrix(), np.zeros(3))
-    assert abs(ground_tilt_deg(on_edge.compose(frame.inverse()), normal) - 90.0) < 0.5
+    assert abs(ground_tilt_deg(on_edge.compose(frame.inverse()), plane) - 90.0) < 0.5
 
 
 def test_a_cloud_without_a_dominant_plane_has_no_ground():
-    assert ground_normal(np.random.default_rng(0).normal(size=(20_000, 3))) is None
+    assert ground_plane(np.random.default_rng(0).normal(size=(20_000, 3))) is None
+
+
+def test_a_pose_settled_a_few_centimetres_off_the_slab_has_its_ground_on_the_slab():
+    vertices, faces = corner_site()
+    cloud = site_cloud(vertices, faces)
+    frame = tilted_turned_scaled(1.0)
+    plane = ground_plane(frame.apply(cloud))
+
+    def lowered(depth: float) -> Similarity:
+        return Similarity(1.0, np.eye(3), np.array([0.3, -0.2, -depth])).compose(frame.inverse())
+
+    # The slab's top is at 0, its bottom (the plan's) at -0.2.
+    assert ground_level(lowered(0.04), plane, vertices, faces) == 0.0
+    assert ground_level(lowered(0.17), plane, vertices, faces) == -0.2

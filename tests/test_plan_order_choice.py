@@ -1,5 +1,6 @@
 """Choosing between registrations that fit the plan's surface alike: the detections must follow the plan order."""
 
+import json
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -8,7 +9,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from workface.core.alignment import MAX_RMSE, Similarity, verify_alignment
-from workface.core.cloud_io import PointCloud
+from workface.core.camera_io import read_cameras
+from workface.core.cloud_io import PointCloud, read_cloud
 from workface.core.detection import DetectionParameters, detect_progress
 from workface.core.rigs import rig_preset, workface_bbox
 from workface.core.synthetic_cloud import synthesize_cloud
@@ -30,7 +32,7 @@ def corner_scene(cmu_corner_ifc):
     cloud = synthesize_cloud(elements, cameras, BUILT_THROUGH).points
     sfm_from_bim = Similarity(1.0, Rotation.from_rotvec([0.1, -0.2, 0.7]).as_matrix(), np.array([3.0, -1.0, 0.5]))
     reconstruction = SimpleNamespace(cloud=PointCloud(sfm_from_bim.apply(cloud)),
-                                     cameras=[sfm_from_bim.apply_to_camera(c) for c in cameras])
+                                     cameras=[sfm_from_bim.apply_to_camera(c) for c in cameras], metric=True)
     centre = model_box.mean(axis=0)
     turn = Rotation.from_euler("z", 180, degrees=True).as_matrix()
     turned_about_centre = Similarity(1.0, turn, centre - turn @ centre)
@@ -89,3 +91,26 @@ def test_no_pose_through_the_gate_is_refused_with_the_geometric_bests_fit(corner
     offered = alignment_offering(corner_scene, cmu_corner_ifc, off, shifted(corner_scene.true, [-0.05, 0.05, -0.05]))
     with pytest.raises(WorkfaceError, match=f"RMSE {offered.rmse * 1000:.1f} mm"):
         choose_by_plan_order(corner_scene.reconstruction, cmu_corner_ifc, offered)
+
+
+def test_a_prefix_pose_settled_along_a_wall_is_restarted_into_the_true_one(data_dir, cmu_corner_ifc):
+    # A ZED 2i tripod set of cmu_corner built through step 10 (the evaluation's physical noon set at
+    # position 0): registered to the whole plan, the cloud landed 3.2 m off; a built prefix's pose stood
+    # 19.6 cm along a wall, its board followed the plan order best, and step 9 was read for 11.
+    cloud = read_cloud(data_dir / "cmu_corner_zed_k10_cloud.ply").points
+    cameras = read_cameras(data_dir / "cmu_corner_zed_k10_cameras.json")
+    registration = json.loads((data_dir / "cmu_corner_zed_k10_registration.json").read_text())
+    centres = np.array([camera.center_world for camera in cameras])
+    true_centres = np.array(registration["true_camera_centres"])
+    settled = Similarity.from_matrix(np.array(registration["settled_bim_from_cloud"]))
+    vertices, faces = plan_surface(cmu_corner_ifc)
+    geometric = verify_alignment(cloud, vertices, faces, Similarity.from_matrix(
+        np.array(registration["geometric_bim_from_cloud"])), "automatic", 0.05)
+    reconstruction = SimpleNamespace(cloud=PointCloud(cloud), cameras=cameras, metric=True)
+
+    def camera_error(transform: Similarity) -> float:
+        return float(np.median(np.linalg.norm(transform.apply(centres) - true_centres, axis=1)))
+
+    assert camera_error(geometric.transform) > 3.0 and camera_error(settled) > 0.15
+    chosen = choose_by_plan_order(reconstruction, cmu_corner_ifc, replace(geometric, alternatives=(settled,)))
+    assert camera_error(chosen.transform) < 0.02

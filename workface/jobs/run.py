@@ -10,12 +10,14 @@ from pathlib import Path
 import numpy as np
 
 from workface.core.alignment import AlignmentResult, Similarity, meets_quality, require_quality, verify_alignment
-from workface.core.auto_alignment import align_automatically, distinct_poses, feature_voxel_size
+from workface.core.auto_alignment import (align_automatically, distinct_poses, feature_voxel_size, restarted_refinement,
+                                          within_reach)
 from workface.core.cloud_io import PointCloud
-from workface.core.levelled_search import ground_normal, ground_tilt_deg
+from workface.core.levelled_search import ground_level, ground_plane, ground_tilt_deg
 from workface.core.output_folders import check_output_folder
 from workface.core.planned import merged_surface
 from workface.core.progress import ProgressCallback, report, subrange
+from workface.core.rigs import VISIBILITY_DISTANCE
 from workface.errors import WorkfaceError
 
 #: A pose that stands the cloud's ground (its dominant plane) further than this from level is not
@@ -153,8 +155,10 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     turned or shifted as well as in place (a row of equal blocks, an L seen from inside, a pallet
     of blocks laid onto unbuilt courses), but only in place are its detections the first steps of
     the plan, clearly present, and the rest clearly absent. Poses that stand the cloud's ground
-    more than :data:`MAX_GROUND_TILT_DEG` off level are left out while another one remains. A model
-    without plan steps keeps the geometric choice. ``element_set``: the model's
+    more than :data:`MAX_GROUND_TILT_DEG` off level are left out while another one remains. A winner
+    other than the geometric best (whose registration restarted it already) is refined again from
+    shifted starts (:func:`_restarted`), and the refined pose taken if its board follows the plan
+    order better. A model without plan steps keeps the geometric choice. ``element_set``: the model's
     ``ifc_tools.elements.ElementSet`` when it has been read already. When no pose passes the gate,
     it raises WorkfaceError about the geometric best.
     """
@@ -180,20 +184,31 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     # A pose standing the site's ground on its edge is no answer, however well the built part fits:
     # on one tripod set of a lone block, one turned the ground vertical and laid the pallet beside
     # the block onto the plan, and its board followed the plan order better than the true pose's.
-    normal = ground_normal(reconstruction.cloud.points)
-    tilts = [0.0 if normal is None else ground_tilt_deg(candidate.transform, normal) for candidate in candidates]
+    plane = ground_plane(reconstruction.cloud.points)
+    tilts = [0.0 if plane is None else ground_tilt_deg(candidate.transform, plane) for candidate in candidates]
     geometric_tilt = tilts[0] if candidates[0] is alignment and tilts[0] > MAX_GROUND_TILT_DEG else None
     if min(tilts) <= MAX_GROUND_TILT_DEG:
         candidates = [candidate for candidate, tilt in zip(candidates, tilts) if tilt <= MAX_GROUND_TILT_DEG]
-    fits = []
-    for number, candidate in enumerate(candidates):
-        report(progress, number / len(candidates), f"alignment: plan order of pose {number + 1} of {len(candidates)}")
-        transform = candidate.transform
+
+    def order_fit(transform: Similarity) -> float:
         board = detect_progress(elements, [transform.apply_to_camera(c) for c in reconstruction.cameras],
                                 transform.apply(reconstruction.cloud.points), parameters or DetectionParameters())
-        fits.append(board.plan_order_fit())
-    report(progress, 1.0, "alignment: plan order compared")
+        return board.plan_order_fit()
+
+    fits = []
+    for number, candidate in enumerate(candidates):
+        report(progress, 0.8 * number / len(candidates),
+               f"alignment: plan order of pose {number + 1} of {len(candidates)}")
+        fits.append(order_fit(candidate.transform))
     best = int(np.argmax(fits))
+    if candidates[best] is not alignment and plane is not None:
+        report(progress, 0.8, "alignment: restarting the chosen pose from shifted starts")
+        restarted = _restarted(reconstruction, vertices, faces, candidates[best], plane)
+        if restarted is not None:
+            restarted_fit = order_fit(restarted.transform)
+            if restarted_fit > fits[best]:
+                candidates[best], fits[best] = restarted, restarted_fit
+    report(progress, 1.0, "alignment: plan order compared")
     if candidates[best] is alignment:
         return replace(alignment, alternatives=())
     if candidates[0] is alignment:
@@ -208,6 +223,33 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
                 f"(fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm); this one's detections "
                 f"follow the plan order best (fit {fits[best]:.2f})")
     return replace(candidates[best], warnings=(*alignment.warnings, note), alternatives=())
+
+
+def _restarted(reconstruction, vertices: np.ndarray, faces: np.ndarray, chosen: AlignmentResult,
+               plane: tuple[np.ndarray, float]) -> AlignmentResult | None:
+    """``chosen`` refined again from shifted starts on the whole plan, verified; None if that left it
+    where it was or the refined pose fails the quality gate.
+
+    The whole plan's registration restarts its winner (:func:`~workface.core.auto_alignment.restarted_refinement`),
+    but a built prefix's poses are not restarted, and a prefix fits a cloud shifted along a wall
+    nearly as well: on a ZED 2i tripod set of cmu_corner built through step 10, the pose chosen
+    stood 19.6 cm along a wall and step 9 was read for 11, while a restart from it reached the
+    truth (0.7 cm), whose detections followed the plan order far better (fit 5.67 against 2.52).
+    """
+    points = reconstruction.cloud.points
+    centres = None
+    if reconstruction.metric:
+        centres = np.array([camera.center_world for camera in reconstruction.cameras])
+        points = points[within_reach(points, centres, VISIBILITY_DISTANCE)]
+    ground = ground_level(chosen.transform, plane, vertices, faces)
+    transform = restarted_refinement(points, vertices, faces, chosen.transform, ground,
+                                     estimate_scale=not reconstruction.metric,
+                                     voxel_size=feature_voxel_size(vertices, faces), camera_centres=centres)
+    if transform is chosen.transform:
+        return None
+    checked = verify_alignment(reconstruction.cloud.points, vertices, faces, transform, "automatic",
+                               chosen.max_distance)
+    return checked if meets_quality(checked) else None
 
 
 def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, elements, poses,
