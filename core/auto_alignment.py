@@ -29,8 +29,12 @@ MAX_ICP_RESCALE = 1.1
 #: The best this many levelled hypotheses after ICP are also slid, by up to SHIFT_REACH feature voxels.
 SLID_HYPOTHESES = 3
 SHIFT_REACH = 3.0
-#: The winning levelled pose is refined again from starts this many feature voxels away along the
-#: plan's x and y axes (:func:`restarted_refinement`).
+#: The best this many levelled poses after the slides are refined again from starts RESTART_SHIFT
+#: feature voxels away along the plan's x and y axes (:func:`restarted_refinement`). Not only the
+#: best: on a ZED 2i tripod set of cmu_corner built through step 10, the levelled hypothesis 19 cm
+#: from the truth settled in the next basin along a wall and lost to a half-turned one (score 0.0155
+#: after its restart); restarted, it reached the truth (8 mm, score 0.170).
+RESTARTED_HYPOTHESES = 2
 RESTART_SHIFT = 2.0
 #: The shift search scores this many occupied cells of each grid (a random sample) per shift.
 SHIFT_SAMPLES = 20_000
@@ -67,8 +71,8 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     covers times its precision squared (:func:`_hypothesis_score`; a cloud shrunk into the plan
     gains nothing). The :data:`SLID_HYPOTHESES` best levelled ones get two more chances
     (:func:`_slid_refinement`), which catch ICP settling a few centimetres off, and with ``restart``
-    the winner, if levelled, four more (:func:`restarted_refinement`), which catch it settling in
-    the next basin.
+    the :data:`RESTARTED_HYPOTHESES` best levelled ones after that four more each
+    (:func:`restarted_refinement`), which catch them settling in the next basin.
 
     Parameters
     ----------
@@ -88,8 +92,8 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         out of the registration: detection sees nothing there, and a photographed site reaches to
         the horizon, whose ground and clutter outweigh the plan in every search.
     restart : bool
-        Restart the winner's refinement from shifted starts (four more refinements; registrations
-        that only offer hypotheses to choose from, such as the plan's prefixes, skip it).
+        Restart the best levelled poses' refinements from shifted starts (four more refinements each;
+        registrations that only offer hypotheses to choose from, such as the plan's prefixes, skip it).
 
     Notes
     -----
@@ -154,19 +158,23 @@ def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estim
 
     score = _pose_scorer(points, vertices, faces, target, voxel_size, camera_centres)
     scores = [score(t) for t in refined]
-    levelled = [index for index in np.argsort(scores)[::-1] if hypotheses[index][1] is not None]
-    for number, index in enumerate(levelled[:SLID_HYPOTHESES]):
-        report(progress, 0.85 + 0.04 * number, f"alignment: sliding hypothesis {number + 1} of "
-                                               f"{min(len(levelled), SLID_HYPOTHESES)}")
+
+    def best_levelled(count: int) -> list[int]:
+        return [index for index in np.argsort(scores)[::-1] if hypotheses[index][1] is not None][:count]
+
+    slid = best_levelled(SLID_HYPOTHESES)
+    for number, index in enumerate(slid):
+        report(progress, 0.85 + 0.04 * number, f"alignment: sliding hypothesis {number + 1} of {len(slid)}")
         initial, ground = hypotheses[index]
         refined[index] = _slid_refinement(points, target, initial, refined[index], voxel_size, estimate_scale,
                                           ground_targets[ground])
         scores[index] = score(refined[index])
-    best = int(np.argmax(scores))
-    if restart and hypotheses[best][1] is not None:
-        report(progress, 0.95, "alignment: restarting the best pose from shifted starts")
-        refined[best], scores[best] = _restarted(points, target, refined[best], scores[best], voxel_size,
-                                                 estimate_scale, ground_targets[hypotheses[best][1]], score)
+    restarted = best_levelled(RESTARTED_HYPOTHESES) if restart else []
+    for number, index in enumerate(restarted):
+        report(progress, 0.95 + 0.02 * number, f"alignment: restarting pose {number + 1} of {len(restarted)} "
+                                               f"from shifted starts")
+        refined[index], scores[index] = _restarted(points, target, refined[index], scores[index], voxel_size,
+                                                   estimate_scale, ground_targets[hypotheses[index][1]], score)
     return [(refined[index], scores[index]) for index in np.argsort(scores)[::-1]]
 
 

@@ -104,6 +104,27 @@ def test_a_registration_settled_in_the_next_basin_is_restarted_into_the_true_one
                                              camera_centres=centres)) < 0.02
 
 
+def test_the_two_best_levelled_poses_are_restarted_not_only_the_winner(data_dir, sample_dir):
+    # A ZED 2i tripod set of cmu_corner built through step 10 (the evaluation's physical noon set at position
+    # 0): at full density (1.9 million points near the cameras) its levelled hypothesis with the right yaw,
+    # 19 cm off, settled along a wall and lost to a half-turned one, and only the winner was restarted: the
+    # registration lay 3.2 m from the truth; restarted too, it stood 7 mm away. Thinned as kept here the
+    # right hypothesis wins either way, so the test holds the registration and that both are restarted.
+    from workface.core.camera_io import read_cameras
+    from workface.jobs.run import plan_surface
+
+    cloud = read_cloud(data_dir / "cmu_corner_zed_k10_cloud.ply").points
+    centres = np.array([camera.center_world for camera in read_cameras(data_dir / "cmu_corner_zed_k10_cameras.json")])
+    true_centres = np.array(json.loads((data_dir / "cmu_corner_zed_k10_registration.json").read_text())
+                            ["true_camera_centres"])
+    vertices, faces = plan_surface(sample_dir / "cmu_corner.ifc")
+    stages = []
+    result = align_automatically(cloud, vertices, faces, estimate_scale=False, camera_centres=centres,
+                                 progress=lambda fraction, stage: stages.append(stage))
+    assert np.median(np.linalg.norm(result.transform.apply(centres) - true_centres, axis=1)) < 0.02
+    assert "alignment: restarting pose 2 of 2 from shifted starts" in stages
+
+
 def test_a_shifted_cloud_fails_the_quality_gate(site):
     vertices, faces, cloud = site
     result = verify_alignment(cloud + [0.3, 0.2, 0.1], vertices, faces)

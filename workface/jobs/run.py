@@ -230,9 +230,10 @@ def _restarted(reconstruction, vertices: np.ndarray, faces: np.ndarray, chosen: 
     """``chosen`` refined again from shifted starts on the whole plan, verified; None if that left it
     where it was or the refined pose fails the quality gate.
 
-    The whole plan's registration restarts its winner (:func:`~workface.core.auto_alignment.restarted_refinement`),
-    but a built prefix's poses are not restarted, and a prefix fits a cloud shifted along a wall
-    nearly as well: on a ZED 2i tripod set of cmu_corner built through step 10, the pose chosen
+    The whole plan's registration restarts its best poses
+    (:func:`~workface.core.auto_alignment.restarted_refinement`), but a built prefix's are not restarted,
+    and a prefix fits a cloud shifted along a wall nearly as well: on a ZED 2i tripod set of cmu_corner
+    built through step 10 (before the whole plan's second-best pose was restarted too), the pose chosen
     stood 19.6 cm along a wall and step 9 was read for 11, while a restart from it reached the
     truth (0.7 cm), whose detections followed the plan order far better (fit 5.67 against 2.52).
     """
