@@ -53,7 +53,8 @@ AMBIGUOUS_SCORE_RATIO = 0.9
 def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
                         estimate_scale: bool = True, voxel_size: float | None = None,
                         max_distance: float = 0.05, seed: int = 0, camera_centres: np.ndarray | None = None,
-                        restart: bool = True, progress: ProgressCallback | None = None) -> AlignmentResult:
+                        restarts: int = RESTARTED_HYPOTHESES,
+                        progress: ProgressCallback | None = None) -> AlignmentResult:
     """Register an as-built cloud to the as-planned surface: coarse hypotheses, then scaled ICP on the plan's neighbourhood.
 
     Two sources of coarse hypotheses, all refined and the best kept:
@@ -70,9 +71,9 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     so the ground and the site around do not drag the scale, and scored by the plan area it
     covers times its precision squared (:func:`_hypothesis_score`; a cloud shrunk into the plan
     gains nothing). The :data:`SLID_HYPOTHESES` best levelled ones get two more chances
-    (:func:`_slid_refinement`), which catch ICP settling a few centimetres off, and with ``restart``
-    the :data:`RESTARTED_HYPOTHESES` best levelled ones after that four more each
-    (:func:`restarted_refinement`), which catch them settling in the next basin.
+    (:func:`_slid_refinement`), which catch ICP settling a few centimetres off, and the ``restarts``
+    best levelled ones after that four more each (:func:`restarted_refinement`), which catch them
+    settling in the next basin.
 
     Parameters
     ----------
@@ -91,9 +92,10 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         farther than :data:`~workface.core.rigs.VISIBILITY_DISTANCE` from every camera are then left
         out of the registration: detection sees nothing there, and a photographed site reaches to
         the horizon, whose ground and clutter outweigh the plan in every search.
-    restart : bool
-        Restart the best levelled poses' refinements from shifted starts (four more refinements each;
-        registrations that only offer hypotheses to choose from, such as the plan's prefixes, skip it).
+    restarts : int
+        How many of the best levelled poses are refined again from shifted starts (four more
+        refinements each; registrations that only offer hypotheses to choose from, such as the
+        plan's prefixes, take 0).
 
     Notes
     -----
@@ -110,7 +112,7 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     if len(registered) < 100:
         raise WorkfaceError(f"the as-built cloud has only {len(registered)} points{where}; too few to align")
     voxel_size = voxel_size or feature_voxel_size(vertices, faces)
-    ranked = _register(registered, vertices, faces, estimate_scale, voxel_size, seed, camera_centres, restart,
+    ranked = _register(registered, vertices, faces, estimate_scale, voxel_size, seed, camera_centres, restarts,
                        progress)
     report(progress, 0.97, "alignment: measuring fit")
     result = verify_alignment(points, vertices, faces, ranked[0][0], "automatic", max_distance)
@@ -133,7 +135,7 @@ def within_reach(points: np.ndarray, camera_centres: np.ndarray, reach: float) -
 
 
 def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estimate_scale: bool,
-              voxel_size: float, seed: int, camera_centres: np.ndarray | None, restart: bool,
+              voxel_size: float, seed: int, camera_centres: np.ndarray | None, restarts: int,
               progress: ProgressCallback | None) -> list[tuple[Similarity, float]]:
     """The refined hypotheses for ``points`` with their scores, best first (see :func:`align_automatically`).
 
@@ -169,7 +171,7 @@ def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estim
         refined[index] = _slid_refinement(points, target, initial, refined[index], voxel_size, estimate_scale,
                                           ground_targets[ground])
         scores[index] = score(refined[index])
-    restarted = best_levelled(RESTARTED_HYPOTHESES) if restart else []
+    restarted = best_levelled(restarts)
     for number, index in enumerate(restarted):
         report(progress, 0.95 + 0.02 * number, f"alignment: restarting pose {number + 1} of {len(restarted)} "
                                                f"from shifted starts")

@@ -66,7 +66,7 @@ def register_to_prefixes(points: np.ndarray, elements: Sequence[PlannedElement],
         try:
             result = align_automatically(points, *merged_surface(built), estimate_scale=estimate_scale,
                                          voxel_size=voxel_size, max_distance=max_distance,
-                                         camera_centres=camera_centres, restart=False,
+                                         camera_centres=camera_centres, restarts=0,
                                          progress=subrange(progress, number / len(last_steps),
                                                            (number + 1) / len(last_steps)))
         except WorkfaceError:
