@@ -20,6 +20,7 @@ import numpy as np
 from workface.core.auto_alignment import align_automatically
 from workface.core.camera_io import read_cameras
 from workface.core.cloud_io import read_cloud
+from workface.evaluation.scoring import centre_error
 from workface.jobs.run import plan_surface
 from workface.sample_models import SAMPLE_FILES
 
@@ -58,8 +59,8 @@ def main(argv: list[str] | None = None) -> int:
                                              restarts=restarts)
                 wall.append(time.perf_counter() - started)
                 cpu.append(time.process_time() - started_cpu)
-            error = np.median(np.linalg.norm(result.transform.apply(centres) - true_centres, axis=1))
-            rows[restarts] = (float(np.median(wall)), float(np.median(cpu)), float(error))
+            error = centre_error(result.transform.apply(centres), true_centres)
+            rows[restarts] = (float(np.median(wall)), float(np.median(cpu)), error)
         for restarts, (wall, cpu, error) in rows.items():
             print(f"{name:<16} {len(cloud):>7} {restarts:>8} {wall:>7.1f} {cpu:>6.1f} {wall / rows[1][0]:>5.2f} "
                   f"{1000 * error:>15.1f}", flush=True)

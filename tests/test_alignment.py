@@ -13,6 +13,7 @@ from workface.core.auto_alignment import align_automatically, ambiguity_warnings
 from workface.core.camera import Camera, cam_from_world_look_at
 from workface.core.cloud_io import read_cloud
 from workface.errors import WorkfaceError
+from workface.evaluation.scoring import centre_error
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +94,7 @@ def test_a_registration_settled_in_the_next_basin_is_restarted_into_the_true_one
     vertices, faces = plan_surface(sample_dir / "cmu_corner.ifc")
 
     def camera_error(transform: Similarity) -> float:
-        return float(np.median(np.linalg.norm(transform.apply(centres) - true_centres, axis=1)))
+        return centre_error(transform.apply(centres), true_centres)
 
     assert camera_error(settled) > 0.15
     restarted = restarted_refinement(cloud, vertices, faces, settled, ground=0.0, estimate_scale=False,
@@ -121,7 +122,7 @@ def test_the_two_best_levelled_poses_are_restarted_not_only_the_winner(data_dir,
     stages = []
     result = align_automatically(cloud, vertices, faces, estimate_scale=False, camera_centres=centres,
                                  progress=lambda fraction, stage: stages.append(stage))
-    assert np.median(np.linalg.norm(result.transform.apply(centres) - true_centres, axis=1)) < 0.02
+    assert centre_error(result.transform.apply(centres), true_centres) < 0.02
     assert "alignment: restarting pose 2 of 2 from shifted starts" in stages
 
 

@@ -15,6 +15,7 @@ from workface.core.detection import DetectionParameters, detect_progress
 from workface.core.rigs import rig_preset, workface_bbox
 from workface.core.synthetic_cloud import synthesize_cloud
 from workface.errors import WorkfaceError
+from workface.evaluation.scoring import centre_error
 from workface.jobs.detect import load_planned_elements
 from workface.jobs.run import choose_by_plan_order, plan_surface
 
@@ -109,7 +110,7 @@ def test_a_prefix_pose_settled_along_a_wall_is_restarted_into_the_true_one(data_
     reconstruction = SimpleNamespace(cloud=PointCloud(cloud), cameras=cameras, metric=True)
 
     def camera_error(transform: Similarity) -> float:
-        return float(np.median(np.linalg.norm(transform.apply(centres) - true_centres, axis=1)))
+        return centre_error(transform.apply(centres), true_centres)
 
     assert camera_error(geometric.transform) > 3.0 and camera_error(settled) > 0.15
     chosen = choose_by_plan_order(reconstruction, cmu_corner_ifc, replace(geometric, alternatives=(settled,)))

@@ -102,8 +102,14 @@ def score_case(board: ProgressBoard, materials: Mapping[str, str], built_through
 def camera_error(registered: Sequence, true: Sequence) -> float:
     """Median distance (m) between the registered cameras' centres and the true ones, matched by image name."""
     true_centres = {camera.image_name: camera.center_world for camera in true}
-    return float(np.median([np.linalg.norm(camera.center_world - true_centres[camera.image_name])
-                            for camera in registered if camera.image_name in true_centres]))
+    matched = [camera for camera in registered if camera.image_name in true_centres]
+    return centre_error(np.array([camera.center_world for camera in matched]),
+                        np.array([true_centres[camera.image_name] for camera in matched]))
+
+
+def centre_error(centres: np.ndarray, true_centres: np.ndarray) -> float:
+    """Median distance (m) between ``(k, 3)`` camera centres and the true ``(k, 3)`` ones, row for row."""
+    return float(np.median(np.linalg.norm(np.asarray(centres) - np.asarray(true_centres), axis=1)))
 
 
 def score_failed(element_ids: Sequence[str], element_steps: Sequence[int], materials: Mapping[str, str],

@@ -118,7 +118,7 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
     if reconstruction.frame == "bim":
         _, alignment = align_to_model(reconstruction.cloud, model, progress=progress, element_set=element_set)
         return apply_similarity(reconstruction, alignment.transform), alignment
-    centres = np.array([camera.center_world for camera in reconstruction.cameras]) if reconstruction.metric else None
+    centres = _registration_centres(reconstruction)
     vertices, faces = plan_surface(model, element_set)
     voxel_size = feature_voxel_size(vertices, faces)
     # Not gated yet: where little is built, the whole plan is the wrong target, and a built
@@ -237,10 +237,8 @@ def _restarted(reconstruction, vertices: np.ndarray, faces: np.ndarray, chosen: 
     stood 19.6 cm along a wall and step 9 was read for 11, while a restart from it reached the
     truth (0.7 cm), whose detections followed the plan order far better (fit 5.67 against 2.52).
     """
-    points = reconstruction.cloud.points
-    centres = None
-    if reconstruction.metric:
-        centres = np.array([camera.center_world for camera in reconstruction.cameras])
+    points, centres = reconstruction.cloud.points, _registration_centres(reconstruction)
+    if centres is not None:
         points = points[within_reach(points, centres, VISIBILITY_DISTANCE)]
     ground = ground_level(chosen.transform, plane, vertices, faces)
     transform = restarted_refinement(points, vertices, faces, chosen.transform, ground,
@@ -251,6 +249,13 @@ def _restarted(reconstruction, vertices: np.ndarray, faces: np.ndarray, chosen: 
     checked = verify_alignment(reconstruction.cloud.points, vertices, faces, transform, "automatic",
                                chosen.max_distance)
     return checked if meets_quality(checked) else None
+
+
+def _registration_centres(reconstruction) -> np.ndarray | None:
+    """The ``(k, 3)`` camera centres that bound a metric cloud's registration to what they see
+    (``camera_centres`` of :func:`~workface.core.auto_alignment.align_automatically`); None for an SfM
+    cloud of unknown scale."""
+    return np.array([camera.center_world for camera in reconstruction.cameras]) if reconstruction.metric else None
 
 
 def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, elements, poses,
