@@ -11,13 +11,12 @@ from scipy.spatial.transform import Rotation
 from workface.core.alignment import MAX_RMSE, Similarity, verify_alignment
 from workface.core.camera_io import read_cameras
 from workface.core.cloud_io import PointCloud, read_cloud
-from workface.core.detection import DetectionParameters, detect_progress
 from workface.core.rigs import rig_preset, workface_bbox
 from workface.core.synthetic_cloud import synthesize_cloud
 from workface.errors import WorkfaceError
 from workface.evaluation.scoring import centre_error
 from workface.jobs.detect import load_planned_elements
-from workface.jobs.run import choose_by_plan_order, plan_surface
+from workface.jobs.run import choose_by_plan_order, plan_order_fit, plan_surface
 
 BUILT_THROUGH = 6
 
@@ -65,9 +64,7 @@ def test_the_geometric_choice_stays_when_it_follows_the_plan(corner_scene, cmu_c
 def test_the_turned_pose_leaves_holes_in_the_plan_order(corner_scene):
     def fit(transform: Similarity) -> float:
         reconstruction = corner_scene.reconstruction
-        board = detect_progress(corner_scene.elements, [transform.apply_to_camera(c) for c in reconstruction.cameras],
-                                transform.apply(reconstruction.cloud.points), DetectionParameters())
-        return board.plan_order_fit()
+        return plan_order_fit(corner_scene.elements, reconstruction.cloud.points, reconstruction.cameras, transform)
 
     assert fit(corner_scene.true) > fit(corner_scene.turned)
 

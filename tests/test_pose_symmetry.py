@@ -1,5 +1,7 @@
 """Turns of a symmetric built part: same elements under another pose, told apart from misplacements."""
 
+import json
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -18,13 +20,17 @@ def corner_elements(cmu_corner_ifc):
     return load_planned_elements(cmu_corner_ifc)
 
 
-def _cloud(elements, built_through: int) -> np.ndarray:
-    """What the group4 rig sees of cmu_corner built through ``built_through``, ground included."""
+def _cameras(elements, built_through: int) -> list:
+    """The group4 rig's cameras on cmu_corner built through ``built_through``."""
     boxes = np.array([element.bbox for element in elements])
     steps = np.array([element.step for element in elements])
     model_box = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
-    cameras = rig_preset("group4", model_box, workface_bbox(boxes, steps, built_through)).cameras("test")
-    return synthesize_cloud(elements, cameras, built_through).points
+    return rig_preset("group4", model_box, workface_bbox(boxes, steps, built_through)).cameras("test")
+
+
+def _cloud(elements, built_through: int) -> np.ndarray:
+    """What the group4 rig sees of cmu_corner built through ``built_through``, ground included."""
+    return synthesize_cloud(elements, _cameras(elements, built_through), built_through).points
 
 
 def _turn_about(angle_deg: float, centre: np.ndarray) -> Similarity:
@@ -78,8 +84,37 @@ def test_the_alignment_report_records_each_turn_once_with_a_warning(corner_eleme
     repeat = Similarity(1.0, np.eye(3), np.array([0.002, 0.0, 0.0])).compose(half_turn)
     alignment = verify_alignment(cloud, vertices, faces, IDENTITY, "automatic", 0.05)
     recorded = with_symmetric_poses(alignment, cloud, corner_elements, (IDENTITY, half_turn, repeat),
-                                    feature_voxel_size(vertices, faces))
+                                    feature_voxel_size(vertices, faces), _cameras(corner_elements, 3))
     assert recorded.symmetric == (half_turn,)
     assert recorded.to_dict()["symmetric_poses"] == [half_turn.matrix.tolist()]
     assert recorded.to_dict()["symmetric_turns_deg"] == pytest.approx([180.0])
     assert len(recorded.warnings) == 1 and "symmetric: turned by 180 degrees" in recorded.warnings[0]
+
+
+def test_a_turn_onto_the_same_elements_whose_board_breaks_the_plan_order_is_not_a_symmetry(
+        data_dir, corner_elements, cmu_corner_ifc, monkeypatch):
+    # The evaluation's evening tripod set of cmu_corner built through step 6 (position 2): its cameras
+    # stood 1 cm from the truth, yet a 104-degree turn was reported as a symmetry, for with most of the
+    # L built it lay on the same elements. In a later run the turn was 102 degrees and lay on 0.67 of
+    # them at full density; that is the one kept. Thinned as kept
+    # here the turn lies on half of them, so the geometric bar is lowered to let it through; its board
+    # follows the plan order far worse than the chosen pose's (fit 1.56 against 4.26).
+    from workface.core import pose_symmetry
+    from workface.core.alignment import verify_alignment
+    from workface.core.auto_alignment import feature_voxel_size
+    from workface.core.camera_io import read_cameras
+    from workface.core.cloud_io import read_cloud
+    from workface.jobs.run import plan_surface, with_symmetric_poses
+
+    monkeypatch.setattr(pose_symmetry, "MIN_SAME_ELEMENTS", 0.5)
+    cloud = read_cloud(data_dir / "cmu_corner_tripod_k06_cloud.ply").points
+    cameras = read_cameras(data_dir / "cmu_corner_tripod_k06_cameras.json")
+    registration = json.loads((data_dir / "cmu_corner_tripod_k06_registration.json").read_text())
+    chosen, turned = (Similarity.from_matrix(np.array(registration[key]))
+                      for key in ("chosen_bim_from_cloud", "turned_bim_from_cloud"))
+    assert symmetric_poses(cloud, corner_elements, chosen, [turned]) == (turned,)
+    vertices, faces = plan_surface(cmu_corner_ifc)
+    alignment = verify_alignment(cloud, vertices, faces, chosen, "automatic", 0.05)
+    recorded = with_symmetric_poses(alignment, cloud, corner_elements, (chosen, turned),
+                                    feature_voxel_size(vertices, faces), cameras)
+    assert recorded.symmetric == () and recorded.warnings == alignment.warnings

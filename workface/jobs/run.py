@@ -23,6 +23,11 @@ from workface.errors import WorkfaceError
 #: A pose that stands the cloud's ground (its dominant plane) further than this from level is not
 #: chosen while another one keeps it nearer: sites slope, but they are not built on cliffs.
 MAX_GROUND_TILT_DEG = 30.0
+#: A turn of a symmetric built part explains the plan order about as well as the chosen pose: its
+#: board's fit falls short of the chosen one's by at most this share of it. On tripod sets of
+#: cmu_corner, half turns of the built row fitted 0.91 to 0.98 of the chosen pose; a 102-degree
+#: turn of the built L through step 6 that lay on two thirds of the same elements fitted 0.37.
+SYMMETRIC_FIT_SHORTFALL = 0.2
 
 
 @dataclass
@@ -137,7 +142,8 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
     alignment = (choose_by_plan_order(reconstruction, model, alignment, parameters, subrange(progress, 0.8, 1.0),
                                       element_set=element_set)
                  if alignment.alternatives else require_quality(alignment))
-    alignment = with_symmetric_poses(alignment, reconstruction.cloud.points, elements, poses, voxel_size)
+    alignment = with_symmetric_poses(alignment, reconstruction.cloud.points, elements, poses, voxel_size,
+                                     reconstruction.cameras, parameters)
     report(progress, 1.0, f"alignment: fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm")
     return apply_similarity(reconstruction, alignment.transform), alignment
 
@@ -162,7 +168,6 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     ``ifc_tools.elements.ElementSet`` when it has been read already. When no pose passes the gate,
     it raises WorkfaceError about the geometric best.
     """
-    from workface.core.detection import DetectionParameters, detect_progress
     from workface.ifc_tools.elements import load_elements
 
     element_set = element_set if element_set is not None else load_elements(model)
@@ -191,9 +196,7 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
         candidates = [candidate for candidate, tilt in zip(candidates, tilts) if tilt <= MAX_GROUND_TILT_DEG]
 
     def order_fit(transform: Similarity) -> float:
-        board = detect_progress(elements, [transform.apply_to_camera(c) for c in reconstruction.cameras],
-                                transform.apply(reconstruction.cloud.points), parameters or DetectionParameters())
-        return board.plan_order_fit()
+        return plan_order_fit(elements, reconstruction.cloud.points, reconstruction.cameras, transform, parameters)
 
     fits = []
     for number, candidate in enumerate(candidates):
@@ -258,19 +261,42 @@ def _registration_centres(reconstruction) -> np.ndarray | None:
     return np.array([camera.center_world for camera in reconstruction.cameras]) if reconstruction.metric else None
 
 
-def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, elements, poses,
-                         voxel_size: float) -> AlignmentResult:
+def plan_order_fit(elements, points: np.ndarray, cameras, bim_from_cloud: Similarity, parameters=None) -> float:
+    """How well a built prefix of the plan explains the progress board of the ``(n, 3)`` cloud and its
+    cameras (both in the cloud's own frame) moved onto the plan by ``bim_from_cloud``
+    (:meth:`~workface.core.detection.ProgressBoard.plan_order_fit`)."""
+    from workface.core.detection import DetectionParameters, detect_progress
+
+    board = detect_progress(elements, [bim_from_cloud.apply_to_camera(c) for c in cameras],
+                            bim_from_cloud.apply(points), parameters or DetectionParameters())
+    return board.plan_order_fit()
+
+
+def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, elements, poses, voxel_size: float,
+                         cameras=None, parameters=None) -> AlignmentResult:
     """``alignment`` with those of ``poses`` that are turns of a symmetric built part recorded, and a warning.
 
     A turn lays the ``(n, 3)`` cloud (in its own frame) on the same ``elements`` as the chosen pose
-    (:func:`~workface.core.pose_symmetry.symmetric_poses`); repeats closer than ``voxel_size`` count once.
+    (:func:`~workface.core.pose_symmetry.symmetric_poses`). With the ``cameras`` that took the cloud
+    (in its frame), its board must also follow the plan order nearly as well
+    (:data:`SYMMETRIC_FIT_SHORTFALL`): with most of a plan built, a pose turned onto it lies on most
+    of the built elements too, but its board reads holes and unbuilt blocks, as a true symmetry's
+    does not. Repeats closer than ``voxel_size`` count once.
     """
     from workface.core.pose_symmetry import symmetric_poses
 
-    turns = symmetric_poses(points, elements, alignment.transform, poses) if elements else ()
+    turns = distinct_poses(list(symmetric_poses(points, elements, alignment.transform, poses)), points,
+                           voxel_size) if elements else []
+    if turns and cameras is not None:
+        def fit(transform: Similarity) -> float:
+            return plan_order_fit(elements, points, cameras, transform, parameters)
+
+        least_fit = fit(alignment.transform)
+        least_fit -= SYMMETRIC_FIT_SHORTFALL * abs(least_fit)
+        turns = [turn for turn in turns if fit(turn) >= least_fit]
     if not turns:
         return alignment
-    alignment = replace(alignment, symmetric=tuple(distinct_poses(list(turns), points, voxel_size)))
+    alignment = replace(alignment, symmetric=tuple(turns))
     angles = ", ".join(f"{angle:.0f}" for angle in alignment.symmetric_turns_deg())
     note = (f"the built part is symmetric: turned by {angles} degrees the cloud lies on the same elements, so what "
             f"is detected holds, but the cameras may stand turned with it (\"symmetric_poses\" in the alignment "
