@@ -16,7 +16,7 @@ from workface.core.synthetic_cloud import synthesize_cloud
 from workface.errors import WorkfaceError
 from workface.evaluation.scoring import centre_error
 from workface.jobs.detect import load_planned_elements
-from workface.jobs.run import choose_by_plan_order, plan_order_fit, plan_surface
+from workface.jobs.run import choose_by_plan_order, plan_surface, pose_plan_order_fit
 
 BUILT_THROUGH = 6
 
@@ -63,8 +63,8 @@ def test_the_geometric_choice_stays_when_it_follows_the_plan(corner_scene, cmu_c
 
 def test_the_turned_pose_leaves_holes_in_the_plan_order(corner_scene):
     def fit(transform: Similarity) -> float:
-        reconstruction = corner_scene.reconstruction
-        return plan_order_fit(corner_scene.elements, reconstruction.cloud.points, reconstruction.cameras, transform)
+        cloud, cameras = corner_scene.reconstruction.cloud, corner_scene.reconstruction.cameras
+        return pose_plan_order_fit(corner_scene.elements, cloud.points, cameras, transform)
 
     assert fit(corner_scene.true) > fit(corner_scene.turned)
 

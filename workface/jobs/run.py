@@ -196,7 +196,7 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
         candidates = [candidate for candidate, tilt in zip(candidates, tilts) if tilt <= MAX_GROUND_TILT_DEG]
 
     def order_fit(transform: Similarity) -> float:
-        return plan_order_fit(elements, reconstruction.cloud.points, reconstruction.cameras, transform, parameters)
+        return pose_plan_order_fit(elements, reconstruction.cloud.points, reconstruction.cameras, transform, parameters)
 
     fits = []
     for number, candidate in enumerate(candidates):
@@ -261,7 +261,7 @@ def _registration_centres(reconstruction) -> np.ndarray | None:
     return np.array([camera.center_world for camera in reconstruction.cameras]) if reconstruction.metric else None
 
 
-def plan_order_fit(elements, points: np.ndarray, cameras, bim_from_cloud: Similarity, parameters=None) -> float:
+def pose_plan_order_fit(elements, points: np.ndarray, cameras, bim_from_cloud: Similarity, parameters=None) -> float:
     """How well a built prefix of the plan explains the progress board of the ``(n, 3)`` cloud and its
     cameras (both in the cloud's own frame) moved onto the plan by ``bim_from_cloud``
     (:meth:`~workface.core.detection.ProgressBoard.plan_order_fit`)."""
@@ -289,7 +289,7 @@ def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, element
                            voxel_size) if elements else []
     if turns and cameras is not None:
         def fit(transform: Similarity) -> float:
-            return plan_order_fit(elements, points, cameras, transform, parameters)
+            return pose_plan_order_fit(elements, points, cameras, transform, parameters)
 
         least_fit = fit(alignment.transform)
         least_fit -= SYMMETRIC_FIT_SHORTFALL * abs(least_fit)
