@@ -106,6 +106,24 @@ def test_a_failed_reconstruction_is_a_mistake_that_delivers_nothing(foundation):
     assert score.to_dict()["current_p"] == []
 
 
+def test_a_cloud_the_detection_refuses_is_recorded_as_failed_and_the_grid_goes_on(foundation, sample_dir, tmp_path):
+    # A ZED 2i set of cmu_corner's lone first block stopped a whole evaluation run: the detection's
+    # input check refused its registered cloud, and the error left the case without a record.
+    from types import SimpleNamespace
+
+    from workface.core.cloud_io import PointCloud
+    from workface.evaluation.runner import detection_record
+
+    built_through = 23
+    case = grid.EvaluationCase("simulation", "foundation", built_through, preset="test")
+    cameras = case_cameras(case, foundation)
+    cloud = synthesize_cloud(foundation, cameras, built_through).points + [40.0, 0.0, 0.0]
+    materials = {element.id: element.material for element in foundation}
+    record = detection_record(case, SimpleNamespace(cloud=PointCloud(cloud), cameras=cameras),
+                              sample_dir / "foundation.ifc", tmp_path / "report", materials)
+    assert list(record) == ["failed"] and "is the cloud aligned to the model?" in record["failed"]
+
+
 def _record(setting, model, current_p, mistaken, bricks=0, preset="test"):
     return {"key": f"{setting}-{model}-{preset}-{current_p}",
             "case": {"setting": setting, "model": model, "rig": "workface", "preset": preset},

@@ -9,8 +9,9 @@ run (``evaluation-cases.json``) can be put back into a fresh work folder
 Only the simulator sees ``built_through``: the reconstruction and the detection get the photos
 and their cameras, and the case's truth is used afterwards, to score. The tripod sets of the
 physical analogue come without poses, as a ZED's photos would: their SfM model is registered to
-the plan automatically, as ``workface run`` does. A case whose reconstruction fails, or whose
-registration the quality gate refuses, counts as mistaken, with nothing delivered.
+the plan automatically, as ``workface run`` does. A case whose reconstruction fails, whose
+registration the quality gate refuses, or whose cloud the detection's input checks refuse counts
+as mistaken, with nothing delivered, and the grid goes on.
 """
 
 import json
@@ -37,19 +38,19 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     -------
     dict with ``case``, ``key``, ``score`` (see :class:`scoring.CaseScore`), ``seconds`` per
     stage (the registration of a set without poses counts in ``reconstruct``), ``report_dir``,
-    ``failed`` (the error message) where the reconstruction or its registration failed, and for a
+    ``failed`` (the error message) where the reconstruction, its registration or the detection
+    refused the case, and for a
     set registered automatically ``registration``: fitness, RMSE, warnings, ``symmetric_turns_deg``
     (the turns of a symmetric built part that fit as well) and ``camera_error_m``, the median
     distance of the registered cameras from the rendered ones.
     """
     from workface.addon.simulator import render_site
-    from workface.core.detection import DetectionParameters
     from workface.core.sensor_rig import RIG_CONFIG_NAME, write_rig_config
     from workface.evaluation.capture import case_rig
     from workface.core.camera_io import read_cameras
-    from workface.evaluation.scoring import camera_error, score_case, score_failed
+    from workface.evaluation.scoring import camera_error, score_failed
     from workface.ifc_tools.elements import load_elements
-    from workface.jobs.detect import planned_elements, run_detection
+    from workface.jobs.detect import planned_elements
     from workface.jobs.reconstruct import quiet_colmap_logging
 
     quiet_colmap_logging()
@@ -84,18 +85,36 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
                                   "camera_error_m": camera_error(reconstruction.cameras,
                                                                  read_cameras(photo_dir / "cameras.json"))}
 
-    if reconstruction is None:
+    if reconstruction is not None:
+        started = time.perf_counter()
+        record.update(detection_record(case, reconstruction, model_path, case_dir / "report", materials))
+        seconds["detect"] = time.perf_counter() - started
+    if "score" not in record:
         record["score"] = score_failed([e.id for e in elements], [e.step for e in elements], materials,
                                        case.built_through).to_dict()
-    else:
-        started = time.perf_counter()
-        result = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, case_dir / "report",
-                               DetectionParameters(occlusion_aware=case.occlusion_aware,
-                                                   nearest_surface=case.nearest_surface))
-        seconds["detect"] = time.perf_counter() - started
-        record["score"] = score_case(result.board, materials, case.built_through).to_dict()
     write_json(result_path(work_dir, case), record)
     return record
+
+
+def detection_record(case: EvaluationCase, reconstruction, model_path: Path, report_dir: Path,
+                     materials: dict[str, str]) -> dict:
+    """``{"score": ...}`` of the detection on the case's reconstruction (in the plan's frame), or
+    ``{"failed": message}`` where the detection's input checks refuse it (a cloud far off the model,
+    cameras that see none of it).
+
+    ``materials``: each planned element's material, by element id.
+    """
+    from workface.core.detection import DetectionParameters
+    from workface.evaluation.scoring import score_case
+    from workface.jobs.detect import run_detection
+
+    try:
+        result = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, report_dir,
+                               DetectionParameters(occlusion_aware=case.occlusion_aware,
+                                                   nearest_surface=case.nearest_surface))
+    except WorkfaceError as error:
+        return {"failed": str(error)}
+    return {"score": score_case(result.board, materials, case.built_through).to_dict()}
 
 
 def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, elements, model_path: Path):
