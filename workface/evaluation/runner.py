@@ -39,10 +39,9 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     dict with ``case``, ``key``, ``score`` (see :class:`scoring.CaseScore`), ``seconds`` per
     stage (the registration of a set without poses counts in ``reconstruct``), ``report_dir``,
     ``failed`` (the error message) where the reconstruction, its registration or the detection
-    refused the case, and for a
-    set registered automatically ``registration``: fitness, RMSE, warnings, ``symmetric_turns_deg``
-    (the turns of a symmetric built part that fit as well) and ``camera_error_m``, the median
-    distance of the registered cameras from the rendered ones.
+    refused the case, and for a set registered automatically ``registration``: fitness, RMSE,
+    warnings, ``symmetric_turns_deg`` (the turns of a symmetric built part that fit as well) and
+    ``camera_error_m``, the median distance of the registered cameras from the rendered ones.
     """
     from workface.addon.simulator import render_site
     from workface.core.sensor_rig import RIG_CONFIG_NAME, write_rig_config
