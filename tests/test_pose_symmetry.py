@@ -96,9 +96,9 @@ def test_a_turn_onto_the_same_elements_whose_board_breaks_the_plan_order_is_not_
     # The evaluation's evening tripod set of cmu_corner built through step 6 (position 2): its cameras
     # stood 1 cm from the truth, yet a 104-degree turn was reported as a symmetry, for with most of the
     # L built it lay on the same elements. In a later run the turn was 102 degrees and lay on 0.67 of
-    # them at full density; that is the one kept. Thinned as kept
-    # here the turn lies on half of them, so the geometric bar is lowered to let it through; its board
-    # follows the plan order far worse than the chosen pose's (fit 1.56 against 4.26).
+    # them at full density; that is the one kept. Thinned as kept here it lies on half of them, so the
+    # geometric bar is lowered to let it through; its board follows the plan order far worse than the
+    # chosen pose's (fit 1.56 against 4.26).
     from workface.core import pose_symmetry
     from workface.core.alignment import verify_alignment
     from workface.core.auto_alignment import feature_voxel_size
