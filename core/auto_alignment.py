@@ -15,6 +15,7 @@ import numpy as np
 
 from workface.core.alignment import (MIN_POINTS_NEAR_PLAN, AlignmentResult, Similarity, surface_sample_density,
                                      surface_samples, verify_alignment)
+from workface.core.camera import within_reach
 from workface.core.levelled_search import levelled_hypotheses, occupancy_grid, spread
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.rigs import VISIBILITY_DISTANCE
@@ -124,14 +125,6 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
 def feature_voxel_size(vertices: np.ndarray, faces: np.ndarray) -> float:
     """The default feature scale of a registration to this surface: 1/40 of its bounding-box diagonal."""
     return float(np.linalg.norm(np.ptp(vertices[np.unique(faces)], axis=0))) / 40.0
-
-
-def within_reach(points: np.ndarray, camera_centres: np.ndarray, reach: float) -> np.ndarray:
-    """``(n,) bool``: which of the ``(n, 3)`` points lie within ``reach`` of one of the ``(k, 3)`` centres."""
-    near = np.zeros(len(points), dtype=bool)
-    for centre in np.asarray(camera_centres, dtype=np.float64).reshape(-1, 3):
-        near |= np.einsum("ij,ij->i", points - centre, points - centre) < reach * reach
-    return near
 
 
 def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estimate_scale: bool,

@@ -254,3 +254,11 @@ def camera_preset(name: str, image_name: str, rotation: np.ndarray, translation:
     width, height, focal, cx, cy = CAMERA_PRESETS[name]
     return Camera(image_name=image_name, model="PINHOLE", width=width, height=height,
                   params=np.array([focal, focal, cx, cy]), rotation=rotation, translation=translation)
+
+
+def within_reach(points: np.ndarray, camera_centres: np.ndarray, reach: float) -> np.ndarray:
+    """``(n,) bool``: which of the ``(n, 3)`` points lie within ``reach`` of one of the ``(k, 3)`` centres."""
+    near = np.zeros(len(points), dtype=bool)
+    for centre in np.asarray(camera_centres, dtype=np.float64).reshape(-1, 3):
+        near |= np.einsum("ij,ij->i", points - centre, points - centre) < reach * reach
+    return near

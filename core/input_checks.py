@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from workface.core.camera import Camera
+from workface.core.camera import Camera, within_reach
 from workface.core.planned import PlannedElement
 from workface.errors import WorkfaceError
 
@@ -51,8 +51,14 @@ def near_model_margin(bounds: np.ndarray) -> float:
     return max(0.5, 0.25 * float(np.linalg.norm(bounds[1] - bounds[0])))
 
 
-def check_cloud_alignment(points: np.ndarray, bounds: np.ndarray) -> float:
+def check_cloud_alignment(points: np.ndarray, bounds: np.ndarray, camera_centres: np.ndarray | None = None,
+                          reach: float = np.inf) -> float:
     """Raise if the cloud lies mostly outside the model's bounds; returns the fraction near the model.
+
+    With ``camera_centres``, only the points within ``reach`` of a camera are counted: those are
+    the points detection uses. A reconstruction also holds the far surroundings the photos show
+    (a street, the next building), and from a tripod close to a small model they can outnumber
+    the points on it many times over without the cloud being misaligned.
 
     Parameters
     ----------
@@ -60,22 +66,33 @@ def check_cloud_alignment(points: np.ndarray, bounds: np.ndarray) -> float:
         World-frame cloud, non-empty.
     bounds : (2, 3) float64
         Model (or detection) bounds, minimum and maximum corners.
+    camera_centres : (k, 3) float64, optional
+        Centres of the cameras in the cloud's frame; none or empty counts every point.
+    reach : float
+        Metres from a camera within which points are counted (detection's ``max_distance``).
 
     Returns
     -------
     float
-        Fraction of the points within :func:`near_model_margin` of ``bounds``.
+        Fraction of the counted points within :func:`near_model_margin` of ``bounds``.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     bounds = np.asarray(bounds, dtype=np.float64)
+    counted, counted_what = points, "the cloud's points"
+    if camera_centres is not None and len(camera_centres) and np.isfinite(reach):
+        counted = points[within_reach(points, camera_centres, reach)]
+        counted_what = f"the cloud's points within {reach:g} m of a camera"
+        if len(counted) == 0:
+            raise WorkfaceError(f"none of the cloud's {len(points)} points lies within {reach:g} m of a camera: "
+                                "is the cloud aligned to the model, in the cameras' frame?")
     margin = near_model_margin(bounds)
-    near = np.all((points >= bounds[0] - margin) & (points <= bounds[1] + margin), axis=1)
+    near = np.all((counted >= bounds[0] - margin) & (counted <= bounds[1] + margin), axis=1)
     fraction = float(near.mean())
     if fraction < MIN_FRACTION_NEAR_MODEL:
-        centre = np.median(points, axis=0)
+        centre = np.median(counted, axis=0)
         raise WorkfaceError(
-            f"only {100 * fraction:.1f}% of the cloud's points lie within {margin:.2f} m of the model "
-            f"(model spans {_format_box(bounds)}, cloud centred at {_format_point(centre)}): "
+            f"only {100 * fraction:.1f}% of {counted_what} lie within {margin:.2f} m of the model "
+            f"(model spans {_format_box(bounds)}, those points centred at {_format_point(centre)}): "
             "is the cloud aligned to the model?")
     return fraction
 

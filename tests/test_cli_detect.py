@@ -197,7 +197,7 @@ def test_nan_points_are_refused(run_detect):
 
 
 def test_an_unaligned_cloud_is_refused(run_detect):
-    assert_refused(run_detect(on_model_points() * 30 + [500, -200, 40]), "is the cloud aligned to the model?")
+    assert_refused(run_detect(on_model_points() * 30 + [500, -200, 40]), "is the cloud aligned to the model")
 
 
 def test_cameras_that_see_none_of_the_model_are_refused(run_detect, tmp_path):

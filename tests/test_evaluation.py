@@ -121,7 +121,7 @@ def test_a_cloud_the_detection_refuses_is_recorded_as_failed_and_the_grid_goes_o
     materials = {element.id: element.material for element in foundation}
     record = detection_record(case, SimpleNamespace(cloud=PointCloud(cloud), cameras=cameras),
                               sample_dir / "foundation.ifc", tmp_path / "report", materials)
-    assert list(record) == ["failed"] and "is the cloud aligned to the model?" in record["failed"]
+    assert list(record) == ["failed"] and "is the cloud aligned to the model" in record["failed"]
 
 
 def _record(setting, model, current_p, mistaken, bricks=0, preset="test"):

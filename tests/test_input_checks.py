@@ -54,6 +54,25 @@ def test_a_cloud_mostly_outside_the_model_asks_whether_it_is_aligned():
         check_cloud_alignment(unaligned, BOUNDS)
 
 
+def test_far_surroundings_beyond_the_cameras_reach_do_not_make_an_aligned_cloud_look_unaligned():
+    rng = np.random.default_rng(0)
+    on_wall = rng.uniform(BOUNDS[0], BOUNDS[1], (300, 3))
+    # A street 10 to 30 m behind the tripod: twenty times the wall's points, none of them detected.
+    street = rng.uniform([-30, -30, 0], [30, -10, 8], (6000, 3))
+    cloud = np.vstack([on_wall, street])
+    centres = np.array([[2.0, -3.0, 1.5], [1.0, -3.0, 1.5]])
+    with pytest.raises(WorkfaceError, match="is the cloud aligned"):
+        check_cloud_alignment(cloud, BOUNDS)
+    assert check_cloud_alignment(cloud, BOUNDS, centres, reach=4.0) > 0.9
+
+
+def test_a_cloud_aligned_but_its_cameras_elsewhere_is_refused_as_a_frame_mix_up():
+    rng = np.random.default_rng(0)
+    on_wall = rng.uniform(BOUNDS[0], BOUNDS[1], (300, 3))
+    with pytest.raises(WorkfaceError, match="within 4 m of a camera: is the cloud aligned to the model, in the cameras' frame"):
+        check_cloud_alignment(on_wall, BOUNDS, np.array([[100.0, 50.0, 3.0]]), reach=4.0)
+
+
 def test_cameras_facing_the_model_pass_and_one_looking_away_is_named():
     facing = camera([2, -3, 1], [2, 0, 1], "facing.png")
     away = camera([2, -3, 1], [2, -6, 1], "away.png")

@@ -133,7 +133,9 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
 
         check_cloud_points(cloud.points)
         # The whole model's box, not --bounds: a site cloud is expected to reach beyond a focus region.
-        near_fraction = check_cloud_alignment(cloud.points, _elements_bounds(elements))
+        near_fraction = check_cloud_alignment(cloud.points, _elements_bounds(elements),
+                                              np.array([camera.center_world for camera in cameras]),
+                                              parameters.max_distance)
         for message in check_cameras_see_model(cameras, elements, parameters.max_distance, parameters.min_distance):
             warnings.warn(message, DetectionWarning, stacklevel=2)
 

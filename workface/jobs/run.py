@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from workface.core.alignment import AlignmentResult, Similarity, meets_quality, require_quality, verify_alignment
-from workface.core.auto_alignment import (align_automatically, distinct_poses, feature_voxel_size, restarted_refinement,
-                                          within_reach)
+from workface.core.auto_alignment import align_automatically, distinct_poses, feature_voxel_size, restarted_refinement
+from workface.core.camera import within_reach
 from workface.core.cloud_io import PointCloud
 from workface.core.levelled_search import ground_level, ground_plane, ground_tilt_deg
 from workface.core.output_folders import check_output_folder
