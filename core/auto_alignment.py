@@ -193,10 +193,11 @@ def restarted_refinement(points: np.ndarray, vertices: np.ndarray, faces: np.nda
     ground : float
         The plan level the cloud's ground stands on under ``transform``.
     points, vertices, faces, estimate_scale, voxel_size, camera_centres
-        As for :func:`align_automatically` (``points`` are used whole: leave out what lies beyond
-        the cameras' reach first).
+        As for :func:`align_automatically`.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if camera_centres is not None:
+        points = points[within_reach(points, camera_centres, VISIBILITY_DISTANCE)]
     voxel_size = voxel_size or feature_voxel_size(vertices, faces)
     target = surface_samples(vertices, faces)
     seen_from_above = surface_samples(vertices, faces_not_facing_down(vertices, faces))

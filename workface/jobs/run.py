@@ -11,13 +11,11 @@ import numpy as np
 
 from workface.core.alignment import AlignmentResult, Similarity, meets_quality, require_quality, verify_alignment
 from workface.core.auto_alignment import align_automatically, distinct_poses, feature_voxel_size, restarted_refinement
-from workface.core.camera import within_reach
 from workface.core.cloud_io import PointCloud
 from workface.core.levelled_search import ground_level, ground_plane, ground_tilt_deg
 from workface.core.output_folders import check_output_folder
 from workface.core.planned import merged_surface
 from workface.core.progress import ProgressCallback, report, subrange
-from workface.core.rigs import VISIBILITY_DISTANCE
 from workface.errors import WorkfaceError
 
 #: A pose that stands the cloud's ground (its dominant plane) further than this from level is not
@@ -240,13 +238,11 @@ def _restarted(reconstruction, vertices: np.ndarray, faces: np.ndarray, chosen: 
     stood 19.6 cm along a wall and step 9 was read for 11, while a restart from it reached the
     truth (0.7 cm), whose detections followed the plan order far better (fit 5.67 against 2.52).
     """
-    points, centres = reconstruction.cloud.points, _registration_centres(reconstruction)
-    if centres is not None:
-        points = points[within_reach(points, centres, VISIBILITY_DISTANCE)]
     ground = ground_level(chosen.transform, plane, vertices, faces)
-    transform = restarted_refinement(points, vertices, faces, chosen.transform, ground,
+    transform = restarted_refinement(reconstruction.cloud.points, vertices, faces, chosen.transform, ground,
                                      estimate_scale=not reconstruction.metric,
-                                     voxel_size=feature_voxel_size(vertices, faces), camera_centres=centres)
+                                     voxel_size=feature_voxel_size(vertices, faces),
+                                     camera_centres=_registration_centres(reconstruction))
     if transform is chosen.transform:
         return None
     checked = verify_alignment(reconstruction.cloud.points, vertices, faces, transform, "automatic",
