@@ -137,6 +137,10 @@ class AlignmentResult:
         Poses turned from ``transform`` that lay the cloud on the same plan elements (a symmetric
         built part, see :mod:`workface.core.pose_symmetry`): the detection holds under them, the
         cameras' places do not.
+    plan_order_fit : float or None
+        How well a built prefix of the plan explains the progress board under ``transform``
+        (:meth:`~workface.core.detection.ProgressBoard.plan_order_fit`), when the pose was chosen
+        by the plan order; None otherwise.
     """
 
     transform: Similarity
@@ -147,6 +151,7 @@ class AlignmentResult:
     warnings: tuple[str, ...] = ()
     alternatives: tuple[Similarity, ...] = ()
     symmetric: tuple[Similarity, ...] = ()
+    plan_order_fit: float | None = None
 
     def to_dict(self) -> dict:
         return {"method": self.method, "fitness": self.fitness, "rmse": self.rmse,
@@ -154,7 +159,7 @@ class AlignmentResult:
                 "matrix": self.transform.matrix.tolist(), "warnings": list(self.warnings),
                 "alternatives": [alternative.matrix.tolist() for alternative in self.alternatives],
                 "symmetric_poses": [pose.matrix.tolist() for pose in self.symmetric],
-                "symmetric_turns_deg": self.symmetric_turns_deg()}
+                "symmetric_turns_deg": self.symmetric_turns_deg(), "plan_order_fit": self.plan_order_fit}
 
     def symmetric_turns_deg(self) -> list[float]:
         """The angle, degrees, by which each of the ``symmetric`` poses turns the chosen one."""

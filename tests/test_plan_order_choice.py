@@ -61,12 +61,24 @@ def test_the_geometric_choice_stays_when_it_follows_the_plan(corner_scene, cmu_c
     assert chosen.warnings == ()
 
 
-def test_the_turned_pose_leaves_holes_in_the_plan_order(corner_scene):
-    def fit(transform: Similarity) -> float:
-        cloud, cameras = corner_scene.reconstruction.cloud, corner_scene.reconstruction.cameras
-        return pose_plan_order_fit(corner_scene.elements, cloud.points, cameras, transform)
+def corner_scene_fit(corner_scene, transform: Similarity) -> float:
+    cloud, cameras = corner_scene.reconstruction.cloud, corner_scene.reconstruction.cameras
+    return pose_plan_order_fit(corner_scene.elements, cloud.points, cameras, transform)
 
-    assert fit(corner_scene.true) > fit(corner_scene.turned)
+
+def test_the_turned_pose_leaves_holes_in_the_plan_order(corner_scene):
+    assert corner_scene_fit(corner_scene, corner_scene.true) > corner_scene_fit(corner_scene, corner_scene.turned)
+
+
+@pytest.mark.parametrize("first", ["true", "turned"])
+def test_the_chosen_poses_plan_order_fit_is_recorded_with_it(corner_scene, cmu_corner_ifc, first):
+    # The symmetry check that follows the choice compares turns against it, rather than computing it again.
+    other = "turned" if first == "true" else "true"
+    offered = alignment_offering(corner_scene, cmu_corner_ifc, getattr(corner_scene, first),
+                                 getattr(corner_scene, other))
+    chosen = choose_by_plan_order(corner_scene.reconstruction, cmu_corner_ifc, offered)
+    assert chosen.plan_order_fit == pytest.approx(corner_scene_fit(corner_scene, corner_scene.true))
+    assert chosen.to_dict()["plan_order_fit"] == chosen.plan_order_fit
 
 
 def shifted(transform: Similarity, offset) -> Similarity:

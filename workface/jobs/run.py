@@ -211,7 +211,7 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
                 candidates[best], fits[best] = restarted, restarted_fit
     report(progress, 1.0, "alignment: plan order compared")
     if candidates[best] is alignment:
-        return replace(alignment, alternatives=())
+        return replace(alignment, alternatives=(), plan_order_fit=fits[best])
     if candidates[0] is alignment:
         note = (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
                 f"{fits[0]:.2f} for the best geometric fit)")
@@ -223,7 +223,7 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
         note = (f"chose an alternative pose: the best geometric fit to the whole plan failed the quality gate "
                 f"(fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm); this one's detections "
                 f"follow the plan order best (fit {fits[best]:.2f})")
-    return replace(candidates[best], warnings=(*alignment.warnings, note), alternatives=())
+    return replace(candidates[best], warnings=(*alignment.warnings, note), alternatives=(), plan_order_fit=fits[best])
 
 
 def _restarted(reconstruction, vertices: np.ndarray, faces: np.ndarray, chosen: AlignmentResult,
@@ -277,7 +277,8 @@ def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, element
     (in its frame), its board must also follow the plan order nearly as well
     (:data:`SYMMETRIC_FIT_SHORTFALL`): with most of a plan built, a pose turned onto it lies on most
     of the built elements too, but its board reads holes and unbuilt blocks, as a true symmetry's
-    does not. Repeats closer than ``voxel_size`` count once.
+    does not (the chosen pose's own fit is taken from ``alignment.plan_order_fit`` when the plan
+    order chose it). Repeats closer than ``voxel_size`` count once.
     """
     from workface.core.pose_symmetry import symmetric_poses
 
@@ -287,7 +288,7 @@ def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, element
         def fit(transform: Similarity) -> float:
             return pose_plan_order_fit(elements, points, cameras, transform, parameters)
 
-        least_fit = fit(alignment.transform)
+        least_fit = alignment.plan_order_fit if alignment.plan_order_fit is not None else fit(alignment.transform)
         least_fit -= SYMMETRIC_FIT_SHORTFALL * abs(least_fit)
         turns = [turn for turn in turns if fit(turn) >= least_fit]
     if not turns:
