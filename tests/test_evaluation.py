@@ -277,6 +277,29 @@ def test_quick_grid_detects_every_step_and_writes_the_results_file(tmp_path):
     assert widths == [640, 1024]
 
 
+def test_a_report_rewritten_from_reused_records_keeps_the_failure_cases_board(foundation, tmp_path):
+    case = next(case for case in grid.occluded_cases("test") if case.built_through == 23 and not case.occlusion_aware)
+    materials = {element.id: element.material for element in foundation}
+    score = score_failed([e.id for e in foundation], [e.step for e in foundation], materials, case.built_through)
+    records = tmp_path / "evaluation-cases.json"
+    records.write_text(json.dumps([{"case": case.to_dict(), "key": case.key, "report_dir": f"cases/{case.key}/report",
+                                    "seconds": {"render": 1.0, "reconstruct": 2.0}, "score": score.to_dict()}]))
+    work, output = tmp_path / "work", tmp_path / "docs"
+    board = work / "cases" / case.key / "report" / "board.png"
+    board.parent.mkdir(parents=True)
+    board.write_bytes(b"the step-23 board")
+
+    def evaluate(work_dir):
+        return main(["evaluate", "--grid", "occluded", "--preset", "test", "--reuse", str(records), "--new", "0",
+                     "--work", str(work_dir), "-o", str(output)])
+
+    assert evaluate(work) == 0
+    assert "evaluation-occluded-step23-board.png" in (output / "evaluation.md").read_text()
+    assert evaluate(tmp_path / "fresh-work") == 0
+    assert "evaluation-occluded-step23-board.png" in (output / "evaluation.md").read_text()
+    assert (output / "evaluation-occluded-step23-board.png").read_bytes() == b"the step-23 board"
+
+
 def test_a_report_folder_that_is_a_file_is_refused_before_any_case_runs(tmp_path, capsys):
     (tmp_path / "docs").write_text("notes")
     status = main(["evaluate", "--quick", "--work", str(tmp_path / "work"), "-o", str(tmp_path / "docs")])

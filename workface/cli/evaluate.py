@@ -135,13 +135,18 @@ def _read_records(path: Path) -> list[dict]:
 
 
 def _copy_failure_board(results, work: Path, output: Path) -> str | None:
-    """Copy the progress board of the paper's failure case (step 23 occluded), if it ran."""
+    """Copy the progress board of the paper's failure case (step 23 occluded), if it ran.
+
+    A report rewritten from reused records, in a fresh work folder, has no board to copy: it keeps
+    the one an earlier run of those records left in ``output``.
+    """
     for result in results:
         case = result["case"]
         if case["occluders"] and case["built_through"] == 23 and not case.get("occlusion_aware"):
             board = Path(work) / result["report_dir"] / "board.png"
+            target = output / "evaluation-occluded-step23-board.png"
             if board.exists():
-                target = output / "evaluation-occluded-step23-board.png"
                 shutil.copyfile(board, target)
+            if target.exists():
                 return target.name
     return None
