@@ -44,19 +44,34 @@ def test_a_subset_keeps_that_many_cases_of_each_setting_including_its_last(per_s
         assert kept_of_setting[-1] == of_setting[-1]
 
 
-def test_a_run_of_new_cases_adds_that_many_unfinished_ones_spread_over_the_grid_beside_the_finished(tmp_path):
+def _finish(work_dir, cases):
+    for case in cases:
+        result_path(work_dir, case).parent.mkdir(parents=True, exist_ok=True)
+        result_path(work_dir, case).write_text("{}")
+
+
+def test_a_run_of_new_cases_adds_that_many_unfinished_ones_in_the_widest_gaps_beside_the_finished(tmp_path):
     cases = grid.physical_cases()
     finished = cases[:3] + cases[20:22]
-    for case in finished:
-        result_path(tmp_path, case).parent.mkdir(parents=True, exist_ok=True)
-        result_path(tmp_path, case).write_text("{}")
+    _finish(tmp_path, finished)
     chosen = finished_and_next(cases, tmp_path, 3)
     new = [case for case in chosen if case not in finished]
-    assert len(new) == 3
-    assert new[0] == cases[3] and new[-1] == cases[-1]
+    assert new == [cases[11], cases[27], cases[33]]
     assert [case for case in chosen if case in finished] == finished
     assert chosen == [case for case in cases if case in chosen]
     assert finished_and_next(cases, tmp_path, 0) == finished
+
+
+def test_new_cases_between_the_finished_ends_of_a_grid_start_in_its_middle(tmp_path):
+    cases = grid.simulation_cases("test")
+    _finish(tmp_path, [cases[0], cases[-1]])
+    new = [case.built_through for case in finished_and_next(cases, tmp_path, 2)][1:-1]
+    assert new == [15, 29]
+
+
+def test_new_cases_on_an_unstarted_grid_are_spread_over_it_to_its_last(tmp_path):
+    cases = grid.simulation_cases("test")
+    assert [case.built_through for case in finished_and_next(cases, tmp_path, 3)] == [1, 29, 57]
 
 
 def test_material_names_fall_into_the_papers_columns():

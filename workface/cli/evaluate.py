@@ -26,9 +26,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--subset", type=int, metavar="N",
                         help="run at most N cases of each setting, spread over its steps (the full grid takes hours)")
     parser.add_argument("--new", type=int, metavar="N",
-                        help="run only N of the unfinished cases, spread over the grid (0: none, to report on what is "
-                             "finished); the report holds these and the cases already finished (in --work or taken "
-                             "with --reuse)")
+                        help="run only N of the unfinished cases, in the widest gaps between finished ones "
+                             "(0: none, to report on what is finished); the report holds these and the cases "
+                             "already finished (in --work or taken with --reuse)")
     parser.add_argument("--work", type=Path, default=Path("evaluation-work"),
                         help="folder for photos, reports and per-case results; a re-run resumes from it")
     parser.add_argument("--reuse", type=Path, metavar="CASES_JSON",

@@ -156,15 +156,32 @@ def reuse_records(records: Sequence[dict], cases: Sequence[EvaluationCase], work
 
 
 def finished_and_next(cases: Sequence[EvaluationCase], work_dir: Path, count: int) -> list[EvaluationCase]:
-    """The ``cases`` finished in ``work_dir`` and ``count`` unfinished ones spread over the rest, in grid order.
+    """The ``cases`` finished in ``work_dir`` and ``count`` unfinished ones, in grid order.
 
-    A grid too long for one sitting then grows by a few cases a run, spread rather than front
-    first, and each run's report holds every case finished so far.
+    A grid too long for one sitting then grows by a few cases a run, and each run's report holds
+    every case finished so far. The new cases fill the widest gaps between finished ones (in grid
+    order), so that every run leaves the grid as evenly covered as it can; with none finished they
+    are spread over the grid.
     """
-    finished = {case for case in cases if result_path(work_dir, case).exists()}
-    pending = [case for case in cases if case not in finished]
-    chosen = {pending[index - 1] for index in spread_steps(count, len(pending))} if pending and count else set()
-    return [case for case in cases if case in chosen or case in finished]
+    finished = {index for index, case in enumerate(cases) if result_path(work_dir, case).exists()}
+    pending = [index for index in range(len(cases)) if index not in finished]
+    if finished:
+        chosen = _farthest_from(sorted(finished), pending, count)
+    else:
+        chosen = [pending[step - 1] for step in spread_steps(count, len(pending))]
+    taken = finished | set(chosen)
+    return [case for index, case in enumerate(cases) if index in taken]
+
+
+def _farthest_from(taken: Sequence[int], candidates: Sequence[int], count: int) -> list[int]:
+    """Up to ``count`` of ``candidates``, each in turn the farthest from every index taken so far (first on ties)."""
+    taken, left, chosen = list(taken), list(candidates), []
+    for _ in range(min(count, len(left))):
+        best = max(left, key=lambda index: min(abs(index - other) for other in taken))
+        left.remove(best)
+        taken.append(best)
+        chosen.append(best)
+    return chosen
 
 
 def with_included(results: list[dict], included: list[dict]) -> list[dict]:
