@@ -175,11 +175,12 @@ def finished_and_next(cases: Sequence[EvaluationCase], work_dir: Path, count: in
 
 def _farthest_from(taken: Sequence[int], candidates: Sequence[int], count: int) -> list[int]:
     """Up to ``count`` of ``candidates``, each in turn the farthest from every index taken so far (first on ties)."""
-    taken, left, chosen = list(taken), list(candidates), []
-    for _ in range(min(count, len(left))):
-        best = max(left, key=lambda index: min(abs(index - other) for other in taken))
-        left.remove(best)
-        taken.append(best)
+    distance = {index: min(abs(index - other) for other in taken) for index in candidates}
+    chosen = []
+    for _ in range(min(count, len(distance))):
+        best = max(distance, key=distance.get)
+        del distance[best]
+        distance = {index: min(gap, abs(index - best)) for index, gap in distance.items()}
         chosen.append(best)
     return chosen
 
