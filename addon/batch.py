@@ -106,7 +106,7 @@ def render_workbench(scene, path: Path) -> Path:
     shading.show_shadows = False
     scene.render.image_settings.file_format = "PNG"
     scene.render.film_transparent = False
-    from workface.core.atomic_files import staged_path
+    from workface.core.io.atomic_files import staged_path
 
     with staged_path(path) as staged:
         scene.render.filepath = str(staged)
@@ -124,7 +124,7 @@ def save_blend(path: Path) -> Path:
     """Save the open file as ``path`` atomically (a copy: the session keeps its own file name)."""
     import bpy
 
-    from workface.core.atomic_files import staged_path
+    from workface.core.io.atomic_files import staged_path
 
     with staged_path(path) as staged:
         bpy.ops.wm.save_as_mainfile(filepath=str(staged), copy=True, compress=True)

@@ -9,7 +9,7 @@ import math
 
 import bpy
 
-from workface.core.report import RAMP_COLORS
+from workface.core.io.report import RAMP_COLORS
 
 NOT_VISIBLE = (0.5, 0.5, 0.5, 1.0)
 UNTAGGED = (1.0, 0.0, 1.0, 1.0)

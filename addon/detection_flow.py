@@ -13,17 +13,21 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import bpy
 import numpy as np
 from mathutils import Vector
 
-from workface.core.camera import Camera
+from workface.core.cameras.camera import Camera
 from workface.core.progress import ProgressCallback, subrange
 from workface.errors import WorkfaceError
 from workface.ifc_tools import model_io, progress_pset
 
 from . import coloring, model_session, photos, results
+
+if TYPE_CHECKING:
+    from workface.core.detection.pipeline import DetectionParameters
 
 RECONSTRUCTION_SHARE = 0.6
 #: Metres added around the model's box to bound the stereo search: keeps the ground far off
@@ -43,14 +47,14 @@ class DetectionInputs:
     photos_dir: Path
     cameras: tuple[Camera, ...]
     out_dir: Path
-    parameters: "workface.core.detection.DetectionParameters"
+    parameters: "DetectionParameters"
     region: np.ndarray
 
 
 def parameters_from(props):
     """The method's ``DetectionParameters`` from the Detect panel's ``WorkfaceDetectionProperties``."""
     # Imported on use, like the jobs below, to keep enabling the add-on quick.
-    from workface.core.detection import DetectionParameters
+    from workface.core.detection.pipeline import DetectionParameters
 
     return DetectionParameters(
         voxel_size=props.voxel_size, density=props.density, threshold=props.threshold, max_distance=props.max_distance,

@@ -5,7 +5,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from workface.core import blender_frames
+from workface.core.cameras import blender_frames
 from workface.errors import WorkfaceError
 
 from . import background_job, model_session, photos
@@ -56,7 +56,7 @@ def simulation_cameras(context, use_selected: bool, rig_name: str, preset: str) 
         if not selected:
             raise WorkfaceError("select one or more camera objects, or render from a rig preset")
         return [blender_frames.camera_from_blender(blender_camera_of(o, scene), f"{o.name}.png") for o in selected]
-    from workface.core.rigs import rig_preset
+    from workface.core.cameras.rigs import rig_preset
 
     elements = model_session.element_objects(scene)
     if not elements:

@@ -2,8 +2,8 @@
 
 So the planner sees where each photo was taken, and, looking through a camera, the photo over
 the model. The poses come from a COLMAP model or a Workface cameras JSON
-(``workface.core.camera_io.read_cameras``); the conversion to Blender's camera frame is
-``workface.core.blender_frames``.
+(``workface.core.io.camera_files.read_cameras``); the conversion to Blender's camera frame is
+``workface.core.cameras.blender_frames``.
 """
 
 import dataclasses
@@ -14,8 +14,8 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from workface.core import blender_frames
-from workface.core.camera import Camera
+from workface.core.cameras import blender_frames
+from workface.core.cameras.camera import Camera
 from workface.errors import WorkfaceError
 
 PHOTOS_COLLECTION = "Workface photos"
@@ -40,7 +40,7 @@ def find_cameras(photos_dir: Path, cameras_path: Path | None) -> Path:
 def load_photo_cameras(photos_dir: str | os.PathLike, cameras_path: str | os.PathLike | None = None) -> tuple[list[Camera], Path]:
     """The cameras of the photos in ``photos_dir`` whose image files exist; WorkfaceError if none do."""
     # Imported on use: camera_io loads pycolmap, a second or more at add-on start-up otherwise.
-    from workface.core.camera_io import read_cameras
+    from workface.core.io.camera_files import read_cameras
 
     photos_dir = Path(photos_dir)
     if not photos_dir.is_dir():

@@ -5,21 +5,21 @@ Plain functions of the board (no bpy), shared by the Detect panel and ``batch.py
 
 import numpy as np
 
-from workface.core.report import evaluated_step
+from workface.core.io.report import evaluated_step
 from workface.ifc_tools.progress_pset import ElementProgress
 
 
 def element_progress(board) -> list[ElementProgress]:
     """Each element's probability at the step the report evaluates, or at its own step if later.
 
-    The report (``workface.core.report``) evaluates the plan at the current step (the last step
+    The report (``workface.core.io.report``) evaluates the plan at the current step (the last step
     once construction is complete); elements placed by then get their probability there, so the
     model shows the same numbers as report.json. Later elements are not in that voxel set; they
     get the probability at the step that places them, which tells whether they are there early.
 
     Parameters
     ----------
-    board : workface.core.detection.ProgressBoard
+    board : workface.core.detection.pipeline.ProgressBoard
         ``probability`` and ``detected`` are (E, K); ``element_steps`` (E,); ``steps`` (K,).
     """
     step = evaluated_step(board)
@@ -36,7 +36,7 @@ def element_progress(board) -> list[ElementProgress]:
 
 
 def delivery_lines(delivery) -> list[tuple[str, int]]:
-    """(material, count) pairs of a ``workface.core.delivery.Delivery``, in its order."""
+    """(material, count) pairs of a ``workface.core.detection.delivery.Delivery``, in its order."""
     return [(material.material, material.count) for material in delivery.materials]
 
 

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from workface.core.auto_alignment import align_automatically
-from workface.core.camera_io import read_cameras
-from workface.core.cloud_io import read_cloud
+from workface.core.io.camera_files import read_cameras
+from workface.core.io.cloud_files import read_cloud
+from workface.core.registration.automatic import align_automatically
 from workface.evaluation.scoring import centre_error
 from workface.jobs.run import plan_surface
 from workface.sample_models import SAMPLE_FILES

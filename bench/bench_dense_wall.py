@@ -60,8 +60,8 @@ def write_wall(path: Path, joints: str) -> Path:
 def render_wall(model: Path, out_dir: Path, samples: int) -> Path:
     """The wall seen by the ``group4`` rig at 1024 x 768 (cached with the test renders)."""
     from workface.addon.simulator import render_site
-    from workface.core.camera import Camera
-    from workface.core.rigs import rig_preset
+    from workface.core.cameras.camera import Camera
+    from workface.core.cameras.rigs import rig_preset
     from workface.ifc_tools.elements import load_elements
 
     elements = load_elements(model)

@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from workface.core.camera import camera_preset, cam_from_world_look_at
-from workface.core.detection import DetectionParameters, detect_progress
+from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
+from workface.core.detection.pipeline import DetectionParameters, detect_progress
+from workface.core.detection.surface_sampling import sample_meshes
 from workface.core.planned import PlannedElement
-from workface.core.surface_sampling import sample_meshes
 from workface.sample_models.foundation import foundation_units
 
 REPO = Path(__file__).resolve().parents[1]
@@ -68,8 +68,8 @@ def ifc_foundation() -> list[PlannedElement] | None:
     """The shipped ``foundation.ifc`` as planned elements, or None when it or ifc_tools is missing."""
     path = REPO / "sample_models" / "foundation.ifc"
     try:
-        from workface.jobs.detect import planned_elements
         from workface.ifc_tools.elements import load_elements
+        from workface.jobs.detect import planned_elements
     except ImportError:
         return None
     if not path.exists():

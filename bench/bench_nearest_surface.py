@@ -17,9 +17,9 @@ Run ``.venv/bin/python bench/bench_nearest_surface.py`` (``--help`` for options)
 import argparse
 
 import numpy as np
-
 from bench_occlusion import as_built, scenes, timed
-from workface.core.detection import DetectionParameters
+
+from workface.core.detection.pipeline import DetectionParameters
 from workface.ifc_tools.elements import load_elements
 from workface.jobs.detect import planned_elements
 from workface.sample_models import SAMPLE_FILES

@@ -2,7 +2,7 @@
 
 Workload: the shipped ``foundation.ifc`` (447 elements, 57 steps), the evaluation's 4-camera
 group aimed at the work face (``workface.evaluation.capture.case_cameras``), and synthetic
-as-built clouds (``workface.core.synthetic_cloud``, noise 2 mm, 1 % outliers) of three kinds:
+as-built clouds (``workface.core.synthetic.cloud``, noise 2 mm, 1 % outliers) of three kinds:
 
 * ``spotlight``: steps 12, 23 (the paper's failure case, bricks on face F4), 35 and 48 built,
   with a spotlight on its leg just in front of that step's course;
@@ -23,10 +23,10 @@ import time
 
 import numpy as np
 
-from workface.core.detection import DetectionParameters, detect_progress
-from workface.core.occlusion import PlannedSurface, views_seeing
+from workface.core.detection.occlusion import PlannedSurface, views_seeing
+from workface.core.detection.pipeline import DetectionParameters, detect_progress
 from workface.core.planned import PlannedElement
-from workface.core.synthetic_cloud import CloudOptions, box_mesh, synthesize_cloud
+from workface.core.synthetic.cloud import CloudOptions, box_mesh, synthesize_cloud
 from workface.evaluation.capture import case_cameras
 from workface.evaluation.grid import OCCLUDED_STEPS, EvaluationCase
 from workface.ifc_tools.elements import load_elements

@@ -42,8 +42,8 @@ def render_photos(out_dir: Path, samples: int) -> Path:
 
 def halved(photos: Path, out_dir: Path) -> Path:
     """The photos and cameras at half resolution."""
-    from workface.core.camera import Camera
-    from workface.core.camera_io import read_cameras, write_cameras_json
+    from workface.core.cameras.camera import Camera
+    from workface.core.io.camera_files import read_cameras, write_cameras_json
 
     out_dir.mkdir(parents=True, exist_ok=True)
     cameras = []

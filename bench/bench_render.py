@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from workface.addon.simulator import render_site
-from workface.core.rigs import rig_preset, workface_bbox
+from workface.core.cameras.rigs import rig_preset, workface_bbox
 from workface.ifc_tools.elements import load_elements
 
 MODEL = Path(__file__).resolve().parents[1] / "sample_models" / "cmu_corner.ifc"

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import ifcopenshell
 
-from workface.core.atomic_files import write_text_atomic
+from workface.core.io.atomic_files import write_text_atomic
 from workface.errors import WorkfaceError
 from workface.ifc_tools.elements import physical_elements
 from workface.ifc_tools.materials import material_name

@@ -1,7 +1,7 @@
 """The plan of a model that has no 4D data, derived from its element meshes.
 
 The numeric work (support graph, courses, straight runs, steps) is
-:func:`workface.core.support_graph.plan_steps`; this module feeds it the elements that have
+:func:`workface.core.planning.support_graph.plan_steps`; this module feeds it the elements that have
 geometry and reports what it could not plan.
 """
 
@@ -9,8 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from workface.core.planning.support_graph import DEFAULT_TOLERANCE, STEP_SIZES, SupportPlan, plan_steps
 from workface.core.progress import ProgressCallback
-from workface.core.support_graph import DEFAULT_TOLERANCE, STEP_SIZES, SupportPlan, plan_steps
 from workface.errors import WorkfaceError
 from workface.ifc_tools.elements import Element, ElementSet
 

@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from workface.core.camera import Camera, cam_from_world_look_at
-from workface.core.detection import DetectionParameters
+from workface.core.cameras.camera import Camera, cam_from_world_look_at
+from workface.core.detection.pipeline import DetectionParameters
+from workface.core.detection.surface_sampling import sample_meshes
 from workface.core.planned import PlannedElement
-from workface.core.surface_sampling import sample_meshes
 
 BOX_FACES = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
                       [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]], dtype=np.int64)

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workface.core.point_attribution import SURFACE_TOLERANCE
-from workface.core.surface_sampling import sample_surface
-from workface.core.visibility import ImageView
+from workface.core.detection.point_attribution import SURFACE_TOLERANCE
+from workface.core.detection.surface_sampling import sample_surface
+from workface.core.detection.visibility import ImageView
 
 FACES = ((-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), (0, 0, -1), (0, 0, 1))
 

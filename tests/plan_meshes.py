@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from workface.core.synthetic_cloud import box_mesh
+from workface.core.synthetic.cloud import box_mesh
 
 
 def boxes_mesh(*boxes) -> tuple[np.ndarray, np.ndarray]:

@@ -25,7 +25,7 @@ def photos_without_cameras(photos: Path, folder: Path) -> list:
     """Copy the rendered images of ``photos`` into ``folder`` without their cameras file; return the true cameras."""
     import shutil
 
-    from workface.core.camera_io import read_cameras
+    from workface.core.io.camera_files import read_cameras
 
     truth = read_cameras(photos / "cameras.json")
     for camera in truth:
@@ -40,8 +40,8 @@ def render_rig_photos(model: Path, built_through: int, out_dir: Path, cache_dir:
     A stereo rig's photos get its ``rig_config.json``.
     """
     from workface.addon.simulator import render_site
-    from workface.core.rigs import rig_preset, workface_bbox
-    from workface.core.sensor_rig import RIG_CONFIG_NAME, write_rig_config
+    from workface.core.cameras.rigs import rig_preset, workface_bbox
+    from workface.core.cameras.sensor_rig import RIG_CONFIG_NAME, write_rig_config
     from workface.ifc_tools.elements import load_elements
 
     elements = load_elements(model)

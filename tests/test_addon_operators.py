@@ -9,9 +9,9 @@ import pytest
 
 import workface.addon
 from workface.addon import coloring, model_session, photos
-from workface.core import blender_frames
-from workface.core.camera import cam_from_world_look_at, camera_preset
-from workface.core.camera_io import write_cameras_json
+from workface.core.cameras import blender_frames
+from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
+from workface.core.io.camera_files import write_cameras_json
 from workface.ifc_tools import model_io, tags
 from workface.ifc_tools.materials import material_name
 
@@ -203,9 +203,9 @@ def test_importing_photos_without_cameras_reports_what_is_missing(scene, tmp_pat
 @pytest.fixture(scope="module")
 def detection_built_through_4(tmp_path_factory, sample_dir):
     """Detection on cmu_corner from a synthetic cloud of steps 1..4 seen by the group4 rig (no rendering)."""
-    from workface.core.cloud_io import PointCloud
-    from workface.core.rigs import rig_preset
-    from workface.core.synthetic_cloud import synthesize_cloud
+    from workface.core.cameras.rigs import rig_preset
+    from workface.core.io.cloud_files import PointCloud
+    from workface.core.synthetic.cloud import synthesize_cloud
     from workface.jobs.detect import load_planned_elements, run_detection
 
     model_path = sample_dir / "cmu_corner.ifc"
@@ -304,7 +304,7 @@ def test_detect_operator_on_rendered_photos_finds_the_built_step(scene, cmu_corn
 def test_render_photos_from_a_selected_camera_renders_and_imports_it(scene, tmp_path):
     from mathutils import Matrix
 
-    from workface.core.camera_io import read_cameras
+    from workface.core.io.camera_files import read_cameras
 
     rotation, translation = cam_from_world_look_at(np.array([2.5, -2.0, 1.6]), np.array([0.6, 0.6, 0.2]))
     planned = camera_preset("test", "viewer.png", rotation, translation)

@@ -9,7 +9,13 @@ import pytest
 from workface.errors import WorkfaceError
 from workface.ifc_tools import model_io
 from workface.ifc_tools.elements import physical_elements
-from workface.ifc_tools.progress_pset import PROGRESS_PSET, ElementProgress, read_progress, read_progress_date, write_progress
+from workface.ifc_tools.progress_pset import (
+    PROGRESS_PSET,
+    ElementProgress,
+    read_progress,
+    read_progress_date,
+    write_progress,
+)
 
 
 @pytest.fixture()

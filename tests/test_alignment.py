@@ -7,11 +7,17 @@ import pytest
 from plan_meshes import boxes_mesh, corner_site
 from scipy.spatial.transform import Rotation
 
-from workface.core.alignment import (Similarity, read_transform, require_quality,
-                                     similarity_umeyama, surface_samples, verify_alignment)
-from workface.core.auto_alignment import align_automatically, ambiguity_warnings, restarted_refinement
-from workface.core.camera import Camera, cam_from_world_look_at
-from workface.core.cloud_io import read_cloud
+from workface.core.cameras.camera import Camera, cam_from_world_look_at
+from workface.core.io.cloud_files import read_cloud
+from workface.core.registration.alignment import (
+    Similarity,
+    read_transform,
+    require_quality,
+    similarity_umeyama,
+    surface_samples,
+    verify_alignment,
+)
+from workface.core.registration.automatic import align_automatically, ambiguity_warnings, restarted_refinement
 from workface.errors import WorkfaceError
 from workface.evaluation.scoring import centre_error
 
@@ -111,7 +117,7 @@ def test_the_two_best_levelled_poses_are_restarted_not_only_the_winner(data_dir,
     # 19 cm off, settled along a wall and lost to a half-turned one, and only the winner was restarted: the
     # registration lay 3.2 m from the truth; restarted too, it stood 7 mm away. Thinned as kept here the
     # right hypothesis wins either way, so the test holds the registration and that both are restarted.
-    from workface.core.camera_io import read_cameras
+    from workface.core.io.camera_files import read_cameras
     from workface.jobs.run import plan_surface
 
     cloud = read_cloud(data_dir / "cmu_corner_zed_k10_cloud.ply").points

@@ -3,9 +3,14 @@
 import numpy as np
 import pytest
 
-from workface.core.blender_frames import (BlenderCamera, blender_from_camera, camera_from_blender,
-                                          cam_from_world_from_matrix_world, matrix_world_from_cam_from_world)
-from workface.core.camera import Camera, cam_from_world_look_at, camera_preset
+from workface.core.cameras.blender_frames import (
+    BlenderCamera,
+    blender_from_camera,
+    cam_from_world_from_matrix_world,
+    camera_from_blender,
+    matrix_world_from_cam_from_world,
+)
+from workface.core.cameras.camera import Camera, cam_from_world_look_at, camera_preset
 from workface.errors import WorkfaceError
 
 
@@ -75,8 +80,8 @@ def test_distorted_or_non_square_cameras_are_refused():
 def test_projection_matches_blender_world_to_camera_view():
     """A world point lands on the pixel Blender's own projection (world_to_camera_view) gives."""
     bpy = pytest.importorskip("bpy")
-    from bpy_extras.object_utils import world_to_camera_view
     import mathutils
+    from bpy_extras.object_utils import world_to_camera_view
 
     camera = _camera("zed2i")
     settings = blender_from_camera(camera)

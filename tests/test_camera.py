@@ -6,8 +6,8 @@ import numpy as np
 import pycolmap
 import pytest
 
-from workface.core.camera import Camera, camera_preset, cam_from_world_look_at
-from workface.core.camera_io import read_cameras, write_cameras_json, write_colmap_model
+from workface.core.cameras.camera import Camera, cam_from_world_look_at, camera_preset
+from workface.core.io.camera_files import read_cameras, write_cameras_json, write_colmap_model
 from workface.errors import WorkfaceError
 
 MODELS = {

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from workface.cli import main
-from workface.core.camera import cam_from_world_look_at, camera_preset
-from workface.core.camera_io import read_cameras, write_cameras_json, write_colmap_model
-from workface.core.rigs import around
-from workface.core.cloud_io import PointCloud, read_cloud, write_cloud
+from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
+from workface.core.cameras.rigs import around
+from workface.core.io.camera_files import read_cameras, write_cameras_json, write_colmap_model
+from workface.core.io.cloud_files import PointCloud, read_cloud, write_cloud
 from workface.ifc_tools import tags
 from workface.ifc_tools.elements import load_elements
 from workface.ifc_tools.model_io import open_ifc, save_ifc_atomic

@@ -5,7 +5,7 @@ import numpy as np
 import open3d as o3d
 import pytest
 
-from workface.core.cloud_io import PointCloud, read_cloud, write_cloud
+from workface.core.io.cloud_files import PointCloud, read_cloud, write_cloud
 from workface.errors import WorkfaceError
 
 

@@ -4,13 +4,13 @@ import json
 
 import numpy as np
 import pytest
-
 from render_fixtures import photos_without_cameras
+
 from workface.cli import main
-from workface.core import sfm
-from workface.core.alignment import mesh_distances
-from workface.core.control_points import read_control_points
-from workface.core.camera_io import read_cameras
+from workface.core.io.camera_files import read_cameras
+from workface.core.reconstruction import sfm
+from workface.core.reconstruction.control_points import read_control_points
+from workface.core.registration.alignment import mesh_distances
 from workface.errors import WorkfaceError
 from workface.jobs.reconstruct import run_reconstruction
 
@@ -74,9 +74,8 @@ def test_control_points_bring_the_sfm_cameras_onto_the_true_centres(reconstructe
 
 def test_control_points_bring_the_sfm_cloud_onto_the_true_elements(reconstructed_by_control_points,
                                                                   cmu_corner_photos, cmu_corner_ifc):
+    from workface.core.io.cloud_files import read_cloud
     from workface.evaluation.dense_quality import placed_meshes
-
-    from workface.core.cloud_io import read_cloud
 
     _, out, _ = reconstructed_by_control_points
     vertices, faces = placed_meshes(cmu_corner_photos, cmu_corner_ifc)

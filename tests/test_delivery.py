@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from workface.core.delivery import plan_delivery
+from workface.core.detection.delivery import plan_delivery
 from workface.core.planned import PlannedElement
 
 UNIT_BOX = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])

@@ -10,14 +10,24 @@ import cv2
 import numpy as np
 import pytest
 
-from workface.core.camera import Camera, cam_from_world_look_at
-from workface.core.camera_io import read_cameras
-from workface.core.dense_sgbm import (PairCloud, disparity_to_world, merge_sgbm_modes, select_pairs,
-                                     two_pass_sgbm)
-from workface.core.depth_fusion import (MIN_EPIPOLAR_TEXTURE, MIN_KEPT_TEXTURE, fuse_pair_clouds, isolated_points,
-                                        voxel_average)
-from workface.core.rectification import rectify_pair
-from workface.evaluation.dense_quality import VOXEL, dense_quality, placed_meshes
+from workface.core.cameras.camera import Camera, cam_from_world_look_at
+from workface.core.io.camera_files import read_cameras
+from workface.core.reconstruction.fusion import (
+    MIN_EPIPOLAR_TEXTURE,
+    MIN_KEPT_TEXTURE,
+    fuse_pair_clouds,
+    isolated_points,
+    voxel_average,
+)
+from workface.core.reconstruction.rectification import rectify_pair
+from workface.core.reconstruction.sgbm import (
+    PairCloud,
+    disparity_to_world,
+    merge_sgbm_modes,
+    select_pairs,
+    two_pass_sgbm,
+)
+from workface.evaluation.dense_quality import dense_quality, placed_meshes
 
 
 @pytest.fixture(scope="session")
@@ -317,41 +327,3 @@ def test_known_cameras_round_trip_through_the_written_sparse_model(cmu_known_pos
     for written, given in zip(cameras, cmu_known_poses.cameras):
         np.testing.assert_allclose(written.center_world, given.center_world, atol=1e-6)
     assert read_cameras(paths["cameras"])[0].image_name == cameras[0].image_name
-
-
-def wall_depth_frames(noise_at_2m: float, count: int, seed: int = 0):
-    """Depth frames of the wall plane y = 0 from ``count`` posed 160 x 120 cameras, with depth-squared noise."""
-    from workface.core.rgbd import RgbdFrame
-
-    rng = np.random.default_rng(seed)
-    frames = []
-    for index in range(count):
-        eye = np.array([-0.6 + 1.2 * index / max(count - 1, 1), -2.0, 1.0])
-        camera = Camera(f"d{index}.png", "PINHOLE", 160, 120, [120, 120, 80, 60],
-                        *cam_from_world_look_at(eye, np.array([0.0, 0.0, 1.0])))
-        rows, cols = np.mgrid[0:120, 0:160]
-        rays = camera.rays_world(np.column_stack([cols.ravel() + 0.5, rows.ravel() + 0.5]))
-        distance = -eye[1] / rays[:, 1]
-        depth = distance * (rays @ camera.viewing_direction_world)
-        depth = depth + rng.normal(0, noise_at_2m * (depth / 2.0) ** 2)
-        frames.append(RgbdFrame(camera, depth.reshape(120, 160)))
-    return frames
-
-
-def phantom_share(points: np.ndarray) -> float:
-    """Share of occupied 1-inch voxels off the wall's own layer (the wall y = 0 is mid-layer)."""
-    near = points[np.abs(points[:, 0]) < 0.5]
-    cells = np.unique(np.floor((near + [0.0, 0.5 * VOXEL, 0.0]) / VOXEL).astype(np.int64), axis=0)
-    return float(np.mean(cells[:, 1] != 0))
-
-
-def test_rgbd_fusion_filters_the_phantom_voxels_of_depth_noise():
-    from workface.core.rgbd import fuse_rgbd_frames, frame_points
-
-    frames = wall_depth_frames(noise_at_2m=0.012, count=5)
-    raw = np.concatenate([frame_points(frame)[0] for frame in frames])
-    fused, _ = fuse_rgbd_frames(frames, min_agreeing=2)
-    print(f"phantom voxels: raw {phantom_share(raw):.3f}, fused {phantom_share(fused):.3f}")
-    assert phantom_share(raw) > 0.15
-    assert phantom_share(fused) < 0.5 * phantom_share(raw)
-    assert len(fused) > 0.5 * len(raw)

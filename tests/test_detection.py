@@ -2,14 +2,14 @@
 
 import numpy as np
 import pytest
-
 from detection_scenes import box, random_scene, wall_courses
 from paper_transcription import transcribe_board
-from workface.core.camera import Camera, cam_from_world_look_at
-from workface.core.detection import BLOCKED, EMPTY, NOT_IN_GRID, OCCUPIED, DetectionParameters, detect_progress
-from workface.core.plan_traversal import complete_columns, plan_order_fit, traverse_plan
+
+from workface.core.cameras.camera import Camera, cam_from_world_look_at
+from workface.core.detection.pipeline import BLOCKED, EMPTY, NOT_IN_GRID, OCCUPIED, DetectionParameters, detect_progress
+from workface.core.detection.plan_traversal import complete_columns, plan_order_fit, traverse_plan
+from workface.core.detection.surface_sampling import sample_meshes
 from workface.core.planned import PlannedElement
-from workface.core.surface_sampling import sample_meshes
 from workface.errors import WorkfaceError
 
 

@@ -7,8 +7,8 @@ import pytest
 from terminated_runs import assert_ended_as_terminated, terminated_once_rendering
 
 from workface.cli import main
-from workface.core.detection import detect_progress
-from workface.core.synthetic_cloud import synthesize_cloud
+from workface.core.detection.pipeline import detect_progress
+from workface.core.synthetic.cloud import synthesize_cloud
 from workface.evaluation import grid
 from workface.evaluation.capture import case_cameras, work_face
 from workface.evaluation.runner import finished_and_next, result_path, with_included
@@ -126,7 +126,7 @@ def test_a_cloud_the_detection_refuses_is_recorded_as_failed_and_the_grid_goes_o
     # input check refused its registered cloud, and the error left the case without a record.
     from types import SimpleNamespace
 
-    from workface.core.cloud_io import PointCloud
+    from workface.core.io.cloud_files import PointCloud
     from workface.evaluation.runner import detection_record
 
     built_through = 23

@@ -3,9 +3,14 @@
 import numpy as np
 import pytest
 
-from workface.core.camera import cam_from_world_look_at, camera_preset
-from workface.core.input_checks import (check_cameras_see_model, check_cloud_alignment, check_cloud_points,
-                                        check_plan, model_surface_samples)
+from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
+from workface.core.detection.input_checks import (
+    check_cameras_see_model,
+    check_cloud_alignment,
+    check_cloud_points,
+    check_plan,
+    model_surface_samples,
+)
 from workface.core.planned import PlannedElement
 from workface.errors import WorkfaceError
 

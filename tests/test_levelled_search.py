@@ -4,10 +4,15 @@ import numpy as np
 from plan_meshes import corner_site
 from scipy.spatial.transform import Rotation
 
-from workface.core.alignment import Similarity, surface_samples
-from workface.core.auto_alignment import feature_voxel_size
-from workface.core.levelled_search import (YAW_STEP_DEG, ground_level, ground_plane, ground_tilt_deg,
-                                             levelled_hypotheses)
+from workface.core.registration.alignment import Similarity, surface_samples
+from workface.core.registration.automatic import feature_voxel_size
+from workface.core.registration.levelled_search import (
+    YAW_STEP_DEG,
+    ground_level,
+    ground_plane,
+    ground_tilt_deg,
+    levelled_hypotheses,
+)
 
 
 def site_cloud(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

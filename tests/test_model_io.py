@@ -6,7 +6,6 @@ import subprocess
 import sys
 import textwrap
 
-import ifcopenshell
 import pytest
 
 from workface.errors import WorkfaceError

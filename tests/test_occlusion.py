@@ -3,13 +3,18 @@
 import numpy as np
 import pytest
 
-from workface.core.camera import cam_from_world_look_at, camera_preset
-from workface.core.detection import DetectionParameters, detect_progress, voxelize_elements
-from workface.core.occlusion import (PlannedSurface, covered_pixel_ids, sampled_shape, unplanned_occlusion_masks,
-                                     views_seeing)
+from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
+from workface.core.detection.occlusion import (
+    PlannedSurface,
+    covered_pixel_ids,
+    sampled_shape,
+    unplanned_occlusion_masks,
+    views_seeing,
+)
+from workface.core.detection.pipeline import DetectionParameters, detect_progress, voxelize_elements
+from workface.core.detection.visibility import ImageView, visible_until
 from workface.core.planned import PlannedElement
-from workface.core.synthetic_cloud import OCCLUDER, CloudOptions, box_mesh, synthesize_cloud
-from workface.core.visibility import ImageView, visible_until
+from workface.core.synthetic.cloud import OCCLUDER, CloudOptions, box_mesh, synthesize_cloud
 from workface.errors import WorkfaceError
 from workface.evaluation.capture import case_cameras
 from workface.evaluation.grid import EvaluationCase

@@ -2,7 +2,7 @@
 
 import pytest
 
-from workface.core.output_folders import check_output_folder
+from workface.core.io.output_folders import check_output_folder
 from workface.errors import WorkfaceError
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from workface.core.support_graph import courses, plan_steps, support_edges
+from workface.core.planning.support_graph import courses, plan_steps, support_edges
 from workface.errors import WorkfaceError
 from workface.ifc_tools.elements import load_elements
 from workface.ifc_tools.plan_from_geometry import derive_geometry_plan, parse_step_size

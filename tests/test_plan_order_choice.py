@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from workface.core.alignment import MAX_RMSE, Similarity, verify_alignment
-from workface.core.camera_io import read_cameras
-from workface.core.cloud_io import PointCloud, read_cloud
-from workface.core.rigs import rig_preset, workface_bbox
-from workface.core.synthetic_cloud import synthesize_cloud
+from workface.core.cameras.rigs import rig_preset, workface_bbox
+from workface.core.io.camera_files import read_cameras
+from workface.core.io.cloud_files import PointCloud, read_cloud
+from workface.core.registration.alignment import MAX_RMSE, Similarity, verify_alignment
+from workface.core.synthetic.cloud import synthesize_cloud
 from workface.errors import WorkfaceError
 from workface.evaluation.scoring import centre_error
 from workface.jobs.detect import load_planned_elements

@@ -3,13 +3,13 @@
 import datetime
 
 import ifcopenshell
-import ifcopenshell.guid
 import ifcopenshell.api.aggregate
 import ifcopenshell.api.context
 import ifcopenshell.api.project
 import ifcopenshell.api.root
 import ifcopenshell.api.sequence
 import ifcopenshell.api.unit
+import ifcopenshell.guid
 import pytest
 
 from workface.errors import WorkfaceError

@@ -4,13 +4,14 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from detection_scenes import box, random_scene
 from paper_transcription import transcribe_board
-from workface.core.camera import Camera, cam_from_world_look_at
-from workface.core.detection import EMPTY, OCCUPIED, DetectionParameters, detect_progress
-from workface.core.point_attribution import SURFACE_TOLERANCE, supported_intervals
-from workface.core.surface_sampling import sample_meshes
+
+from workface.core.cameras.camera import Camera, cam_from_world_look_at
+from workface.core.detection.pipeline import EMPTY, OCCUPIED, DetectionParameters, detect_progress
+from workface.core.detection.point_attribution import SURFACE_TOLERANCE, supported_intervals
+from workface.core.detection.surface_sampling import sample_meshes
+
 
 @pytest.mark.parametrize("seed", range(3))
 def test_nearest_surface_board_equals_its_per_step_transcription(seed):

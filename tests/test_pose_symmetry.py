@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from workface.core.alignment import Similarity
-from workface.core.pose_symmetry import covered_elements, symmetric_poses
-from workface.core.rigs import rig_preset, workface_bbox
-from workface.core.synthetic_cloud import synthesize_cloud
+from workface.core.cameras.rigs import rig_preset, workface_bbox
+from workface.core.registration.alignment import Similarity
+from workface.core.registration.symmetry import covered_elements, symmetric_poses
+from workface.core.synthetic.cloud import synthesize_cloud
 from workface.jobs.detect import load_planned_elements
 
 IDENTITY = Similarity(1.0, np.eye(3), np.zeros(3))
@@ -74,8 +74,8 @@ def test_small_turns_and_rescaled_poses_are_not_turns_of_a_symmetry(corner_eleme
 
 
 def test_the_alignment_report_records_each_turn_once_with_a_warning(corner_elements, cmu_corner_ifc):
-    from workface.core.alignment import verify_alignment
-    from workface.core.auto_alignment import feature_voxel_size
+    from workface.core.registration.alignment import verify_alignment
+    from workface.core.registration.automatic import feature_voxel_size
     from workface.jobs.run import plan_surface, with_symmetric_poses
 
     cloud = _cloud(corner_elements, 3)
@@ -99,11 +99,11 @@ def test_a_turn_onto_the_same_elements_whose_board_breaks_the_plan_order_is_not_
     # them at full density; that is the one kept. Thinned as kept here it lies on half of them, so the
     # geometric bar is lowered to let it through; its board follows the plan order far worse than the
     # chosen pose's (fit 1.56 against 4.26).
-    from workface.core import pose_symmetry
-    from workface.core.alignment import verify_alignment
-    from workface.core.auto_alignment import feature_voxel_size
-    from workface.core.camera_io import read_cameras
-    from workface.core.cloud_io import read_cloud
+    from workface.core.io.camera_files import read_cameras
+    from workface.core.io.cloud_files import read_cloud
+    from workface.core.registration import symmetry as pose_symmetry
+    from workface.core.registration.alignment import verify_alignment
+    from workface.core.registration.automatic import feature_voxel_size
     from workface.jobs.run import plan_surface, with_symmetric_poses
 
     monkeypatch.setattr(pose_symmetry, "MIN_SAME_ELEMENTS", 0.5)

@@ -1,6 +1,6 @@
 """Registration to the plan as built through each step: which prefixes are tried."""
 
-from workface.core.prefix_registration import prefix_steps
+from workface.core.registration.prefixes import prefix_steps
 
 
 def test_every_step_but_the_last_is_a_prefix_of_a_short_plan():

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from workface.cli import main
-from workface.core.camera_io import read_cameras, write_cameras_json
-from workface.core.cloud_io import PointCloud, read_cloud, write_cloud
+from workface.core.io.camera_files import read_cameras, write_cameras_json
+from workface.core.io.cloud_files import PointCloud, read_cloud, write_cloud
 
 
 @pytest.fixture(scope="module")
@@ -43,8 +43,8 @@ def test_align_verifies_the_identity_of_a_known_pose_cloud(reconstructed, cmu_co
 
 
 def test_align_with_a_cloudcompare_matrix_moves_the_cloud(tmp_path, cmu_corner_ifc):
+    from workface.core.registration.alignment import surface_samples
     from workface.jobs.run import plan_surface
-    from workface.core.alignment import surface_samples
 
     vertices, faces = plan_surface(cmu_corner_ifc)
     points = surface_samples(vertices, faces, spacing=0.02)
@@ -56,8 +56,8 @@ def test_align_with_a_cloudcompare_matrix_moves_the_cloud(tmp_path, cmu_corner_i
 
 
 def test_a_failed_alignment_exits_2_and_writes_nothing(tmp_path, cmu_corner_ifc, capsys):
+    from workface.core.registration.alignment import surface_samples
     from workface.jobs.run import plan_surface
-    from workface.core.alignment import surface_samples
 
     vertices, faces = plan_surface(cmu_corner_ifc)
     write_cloud(tmp_path / "off.ply", PointCloud(surface_samples(vertices, faces, spacing=0.02) + [3.0, 0, 0]))

@@ -10,11 +10,11 @@ import json
 import numpy as np
 import pytest
 
-from workface.core.cloud_io import read_cloud
-from workface.core.delivery import plan_delivery
-from workface.core.detection import DetectionParameters, ProgressBoard
+from workface.core.detection.delivery import plan_delivery
+from workface.core.detection.pipeline import DetectionParameters, ProgressBoard
+from workface.core.io.cloud_files import read_cloud
+from workface.core.io.report import NOT_PLACED_COLOR, RAMP_COLORS, board_figure, write_board_csv, write_report
 from workface.core.planned import PlannedElement
-from workface.core.report import (NOT_PLACED_COLOR, RAMP_COLORS, board_figure, write_board_csv, write_report)
 from workface.errors import WorkfaceError
 
 NAN = np.nan

@@ -5,9 +5,18 @@ import json
 import numpy as np
 import pytest
 
-from workface.core.camera_io import read_cameras, write_cameras_json
-from workface.core.rigs import (VISIBILITY_DISTANCE, around, group, read_rig, rig_preset, tripod, validate_rig,
-                                workface_bbox, write_rig)
+from workface.core.cameras.rigs import (
+    VISIBILITY_DISTANCE,
+    around,
+    group,
+    read_rig,
+    rig_preset,
+    tripod,
+    validate_rig,
+    workface_bbox,
+    write_rig,
+)
+from workface.core.io.camera_files import read_cameras, write_cameras_json
 from workface.errors import WorkfaceError
 
 WALL_BBOX = np.array([[0.0, 0.0, 0.0], [6.0, 0.2, 2.4]])  # a wall running along x

@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from workface.core.camera import camera_preset
-from workface.core.rigs import group, read_rig, tripod, write_rig
-from workface.core.sensor_rig import images_by_sensor, read_rig_config, stereo_rig_config, write_rig_config
+from workface.core.cameras.camera import camera_preset
+from workface.core.cameras.rigs import group, read_rig, tripod, write_rig
+from workface.core.cameras.sensor_rig import images_by_sensor, read_rig_config, stereo_rig_config, write_rig_config
 from workface.errors import WorkfaceError
 
 

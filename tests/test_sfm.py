@@ -6,10 +6,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-
 from render_fixtures import photos_without_cameras
-from workface.core import sfm
-from workface.core.camera_io import read_cameras, write_cameras_json
+
+from workface.core.io.camera_files import read_cameras, write_cameras_json
+from workface.core.reconstruction import sfm
 from workface.errors import WorkfaceError
 from workface.jobs.reconstruct import run_reconstruction
 
@@ -52,7 +52,7 @@ def test_unknown_pose_cloud_lies_within_a_centimetre_of_the_true_elements(cmu_un
                                                                          cmu_corner_ifc):
     from test_dense import placed_meshes
 
-    from workface.core.alignment import mesh_distances
+    from workface.core.registration.alignment import mesh_distances
 
     result, _ = cmu_unknown_poses
     vertices, faces = placed_meshes(cmu_corner_photos, cmu_corner_ifc)

@@ -4,12 +4,12 @@ import json
 
 import numpy as np
 import pytest
-
 from render_fixtures import photos_without_cameras
+
 from workface.cli import main
-from workface.core.alignment import Similarity, mesh_distances
-from workface.core.camera_io import read_cameras
-from workface.core.cloud_io import read_cloud
+from workface.core.io.camera_files import read_cameras
+from workface.core.io.cloud_files import read_cloud
+from workface.core.registration.alignment import Similarity, mesh_distances
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ from workface.addon.simulator import render_site
 from workface.addon.simulator.lighting import LATITUDE_DEGREES, lighting_preset, solar_position
 from workface.addon.simulator.scene_spec import OCCLUDER_INDEX_BASE, build_scene_spec
 from workface.addon.simulator.truth import read_depth, read_mask, read_truth
-from workface.core.camera_io import read_cameras
+from workface.core.io.camera_files import read_cameras
 from workface.ifc_tools.elements import load_elements
 
 pytestmark = pytest.mark.slow

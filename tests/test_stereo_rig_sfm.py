@@ -6,14 +6,14 @@ import shutil
 
 import numpy as np
 import pytest
-
 from render_fixtures import CMU_CORNER_BUILT_THROUGH, photos_without_cameras
+
 from workface.cli import main
-from workface.core.alignment import Similarity, similarity_umeyama
-from workface.core.camera_io import read_cameras
-from workface.core.cloud_io import read_cloud
+from workface.core.cameras.sensor_rig import RIG_CONFIG_NAME, read_rig_config
+from workface.core.io.camera_files import read_cameras
+from workface.core.io.cloud_files import read_cloud
+from workface.core.registration.alignment import Similarity, similarity_umeyama
 from workface.ifc_tools.elements import load_elements
-from workface.core.sensor_rig import RIG_CONFIG_NAME, read_rig_config
 
 
 def run_without_poses(stereo_photos, model, tmp_path_factory):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from workface.core.surface_sampling import lattice_spacing, sample_meshes, sample_surface
+from workface.core.detection.surface_sampling import lattice_spacing, sample_meshes, sample_surface
 from workface.errors import WorkfaceError
 
 SQUARE = np.array([[0.0, 0.0, 0.3], [1.0, 0.0, 0.3], [1.0, 1.0, 0.3], [0.0, 1.0, 0.3]])

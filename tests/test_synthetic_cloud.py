@@ -3,10 +3,9 @@
 import numpy as np
 import pytest
 
-from workface.core.camera import cam_from_world_look_at, camera_preset
+from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
 from workface.core.planned import PlannedElement
-from workface.core.synthetic_cloud import (GROUND, OCCLUDER, OUTLIER, CloudOptions, box_mesh, hole_mask,
-                                           synthesize_cloud)
+from workface.core.synthetic.cloud import GROUND, OCCLUDER, OUTLIER, CloudOptions, box_mesh, hole_mask, synthesize_cloud
 from workface.errors import WorkfaceError
 
 

@@ -5,7 +5,15 @@ import datetime
 import pytest
 
 from workface.errors import WorkfaceError
-from workface.ifc_tools.task_graph import Link, Task, TaskSchedule, derived_starts, leaf_task_graph, natural_key, order_tasks
+from workface.ifc_tools.task_graph import (
+    Link,
+    Task,
+    TaskSchedule,
+    derived_starts,
+    leaf_task_graph,
+    natural_key,
+    order_tasks,
+)
 
 DAY = datetime.timedelta(days=1)
 MONDAY = datetime.datetime(2024, 1, 1, 8)

@@ -6,9 +6,9 @@ import trimesh
 from matplotlib.path import Path
 from scipy.spatial import ConvexHull
 
-import workface.core.visibility as visibility
-from workface.core.camera import Camera, cam_from_world_look_at
-from workface.core.visibility import ImageView, NearbyVoxels, shielded_from, visible_until
+import workface.core.detection.visibility as visibility
+from workface.core.cameras.camera import Camera, cam_from_world_look_at
+from workface.core.detection.visibility import ImageView, NearbyVoxels, shielded_from, visible_until
 
 SIZE = 0.05
 

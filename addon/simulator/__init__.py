@@ -26,22 +26,27 @@ from pathlib import Path
 
 import numpy as np
 
-from workface.addon.simulator.cache import (DEPTH_FILE, OBJECTS_FILE, RenderCache, default_cache_dir, file_sha256,
-                                            render_key)
+from workface.addon.simulator.cache import (
+    DEPTH_FILE,
+    OBJECTS_FILE,
+    RenderCache,
+    default_cache_dir,
+    file_sha256,
+    render_key,
+)
 from workface.addon.simulator.lighting import lighting_preset
 from workface.addon.simulator.occluders import place_occluders
 from workface.addon.simulator.render import render_preset
 from workface.addon.simulator.scene_spec import build_scene_spec, save_scene_spec
 from workface.addon.simulator.truth import depth_path, write_mask, write_truth
-from workface.addon.simulator.workers import (MAX_WORKERS, default_runtime, run_jobs, runtime_name,
-                                              threads_per_worker)
-from workface.core.atomic_files import staged_path
-from workface.core.blender_frames import blender_from_camera
-from workface.core.camera import Camera
-from workface.core.camera_io import cameras_to_json, write_cameras_json
-from workface.core.output_folders import check_output_folder
+from workface.addon.simulator.workers import MAX_WORKERS, default_runtime, run_jobs, runtime_name, threads_per_worker
+from workface.core.cameras.blender_frames import blender_from_camera
+from workface.core.cameras.camera import Camera
+from workface.core.cameras.rigs import validate_rig
+from workface.core.io.atomic_files import staged_path
+from workface.core.io.camera_files import cameras_to_json, write_cameras_json
+from workface.core.io.output_folders import check_output_folder
 from workface.core.progress import ProgressCallback, report
-from workface.core.rigs import validate_rig
 from workface.errors import WorkfaceError
 
 

@@ -19,7 +19,7 @@ class RenderSettings:
     Attributes
     ----------
     camera_preset : str
-        Intrinsics preset (:data:`workface.core.camera.CAMERA_PRESETS`).
+        Intrinsics preset (:data:`workface.core.cameras.camera.CAMERA_PRESETS`).
     samples : int
         Cycles samples per pixel.
     denoise : bool

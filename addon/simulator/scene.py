@@ -9,7 +9,7 @@ import numpy as np
 from workface.addon.mesh_objects import mesh_object
 from workface.addon.simulator.materials import site_material
 from workface.addon.simulator.scene_spec import SceneSpec
-from workface.core.blender_frames import BlenderCamera
+from workface.core.cameras.blender_frames import BlenderCamera
 
 #: Angular diameter of the sun disc (degrees), softening shadows a little as the real sun does.
 SUN_ANGLE_DEGREES = 1.0

@@ -21,7 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from workface.core.atomic_files import staged_path, write_json_atomic
+from workface.core.io.atomic_files import staged_path, write_json_atomic
 
 TRUTH_FILE = "truth.json"
 TRUTH_FOLDER = "truth"

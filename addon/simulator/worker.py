@@ -33,7 +33,7 @@ def render_job(job: dict) -> None:
     from workface.addon.simulator.render import RenderSettings, configure_cycles
     from workface.addon.simulator.scene import add_camera, build_scene
     from workface.addon.simulator.scene_spec import load_scene_spec
-    from workface.core.blender_frames import BlenderCamera
+    from workface.core.cameras.blender_frames import BlenderCamera
 
     spec = load_scene_spec(Path(job["scene"]))
     camera = BlenderCamera(**job["camera"])
@@ -86,7 +86,7 @@ def _denoiser_available() -> bool:
 
 
 def _save_render(result, scene, path: Path) -> None:
-    from workface.core.atomic_files import staged_path
+    from workface.core.io.atomic_files import staged_path
 
     with staged_path(path) as staged:
         result.save_render(str(staged), scene=scene)
@@ -95,7 +95,7 @@ def _save_render(result, scene, path: Path) -> None:
 def _save_npy(array, path: Path) -> None:
     import numpy as np
 
-    from workface.core.atomic_files import staged_path
+    from workface.core.io.atomic_files import staged_path
 
     with staged_path(path) as staged:
         np.save(staged, array)

@@ -37,9 +37,9 @@ def run(args) -> int:
     import numpy as np
 
     from workface.cli._progress import ProgressBar
-    from workface.core.atomic_files import staged_path
-    from workface.core.camera_io import read_cameras
-    from workface.core.cloud_io import read_cloud, write_cloud
+    from workface.core.io.atomic_files import staged_path
+    from workface.core.io.camera_files import read_cameras
+    from workface.core.io.cloud_files import read_cloud, write_cloud
     from workface.errors import WorkfaceError
     from workface.jobs.run import align_to_model
 

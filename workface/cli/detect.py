@@ -54,7 +54,7 @@ def parameters_from_args(args: argparse.Namespace):
 
     import numpy as np
 
-    from workface.core.detection import DetectionParameters
+    from workface.core.detection.pipeline import DetectionParameters
 
     overrides = {name: value for name, value in (
         ("voxel_size", args.voxel), ("density", args.density), ("threshold", args.threshold),

@@ -77,8 +77,8 @@ def run(args) -> int:
     import time
 
     from workface.cli._progress import ProgressBar
-    from workface.core.detection import DetectionParameters
-    from workface.core.output_folders import check_output_folder
+    from workface.core.detection.pipeline import DetectionParameters
+    from workface.core.io.output_folders import check_output_folder
     from workface.evaluation import table
     from workface.evaluation.runner import finished_and_next, reuse_records, run_grid, with_included
 

@@ -150,8 +150,8 @@ def run_derive(args) -> int:
 
 
 def run_tasks(args) -> int:
+    from workface.core.io.atomic_files import write_text_atomic
     from workface.ifc_tools.model_io import open_ifc
-    from workface.core.atomic_files import write_text_atomic
     from workface.ifc_tools.plan_from_schedule import ordered_tasks
 
     if (args.model is None) == (args.msp is None):

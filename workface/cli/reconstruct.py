@@ -38,8 +38,8 @@ def run(args) -> int:
     import sys
 
     from workface.cli._progress import ProgressBar
-    from workface.core.camera_io import read_cameras
-    from workface.core.output_folders import check_output_folder
+    from workface.core.io.camera_files import read_cameras
+    from workface.core.io.output_folders import check_output_folder
     from workface.errors import WorkfaceError
     from workface.jobs.reconstruct import quiet_colmap_logging, run_reconstruction, write_reconstruction
     from workface.jobs.run import model_box

@@ -26,8 +26,8 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     from workface.cli._progress import ProgressBar
     from workface.cli.detect import parameters_from_args
-    from workface.jobs.run import run_pipeline
     from workface.jobs.reconstruct import quiet_colmap_logging
+    from workface.jobs.run import run_pipeline
 
     quiet_colmap_logging()
     with ProgressBar("run") as progress:

@@ -47,8 +47,8 @@ def run(args) -> int:
 
     from workface.addon.simulator import render_site
     from workface.cli._progress import ProgressBar
-    from workface.core.rigs import read_rig, rig_preset, workface_bbox, write_rig
-    from workface.core.sensor_rig import RIG_CONFIG_NAME, write_rig_config
+    from workface.core.cameras.rigs import read_rig, rig_preset, workface_bbox, write_rig
+    from workface.core.cameras.sensor_rig import RIG_CONFIG_NAME, write_rig_config
     from workface.errors import WorkfaceError
     from workface.ifc_tools.elements import load_elements
 

@@ -39,9 +39,9 @@ def run(args: argparse.Namespace) -> int:
     import warnings
 
     from workface.cli._progress import ProgressBar
-    from workface.core.camera_io import read_cameras
-    from workface.core.cloud_io import PointCloud, write_cloud
-    from workface.core.synthetic_cloud import CloudOptions, synthesize_cloud
+    from workface.core.io.camera_files import read_cameras
+    from workface.core.io.cloud_files import PointCloud, write_cloud
+    from workface.core.synthetic.cloud import CloudOptions, synthesize_cloud
     from workface.jobs.detect import DetectionWarning, load_planned_elements
 
     options = CloudOptions(density=args.density, noise=args.noise, outliers=args.outliers, holes=args.holes,

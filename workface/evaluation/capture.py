@@ -11,8 +11,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from workface.core import rigs
-from workface.core.camera import Camera
+from workface.core.cameras import rigs
+from workface.core.cameras.camera import Camera
 from workface.core.planned import PlannedElement
 from workface.evaluation.grid import EvaluationCase
 

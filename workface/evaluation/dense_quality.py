@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from workface.core.camera import Camera
-from workface.core.voxel_grid import pack_cells, unpack_keys
+from workface.core.cameras.camera import Camera
+from workface.core.detection.voxel_grid import pack_cells, unpack_keys
 
 VOXEL = 0.0254
 #: A voxel counts as seen by a camera when at least this many of its pixels land in it.
@@ -74,7 +74,7 @@ def dense_quality(points: np.ndarray, photos: Path, cameras: list[Camera], verti
         (min, max) corners of a box: only the visible voxels whose centres lie in it count for the
         coverages (a wall's front face, say, without the joints behind it).
     """
-    from workface.core.alignment import mesh_distances
+    from workface.core.registration.alignment import mesh_distances
 
     box = np.stack([vertices.min(axis=0) - VOXEL, vertices.max(axis=0) + VOXEL])
     # Half a voxel off the element corners: block faces sit on whole inches, not on voxel walls.

@@ -44,9 +44,9 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     ``camera_error_m``, the median distance of the registered cameras from the rendered ones.
     """
     from workface.addon.simulator import render_site
-    from workface.core.sensor_rig import RIG_CONFIG_NAME, write_rig_config
+    from workface.core.cameras.sensor_rig import RIG_CONFIG_NAME, write_rig_config
+    from workface.core.io.camera_files import read_cameras
     from workface.evaluation.capture import case_rig
-    from workface.core.camera_io import read_cameras
     from workface.evaluation.scoring import camera_error, score_failed
     from workface.ifc_tools.elements import load_elements
     from workface.jobs.detect import planned_elements
@@ -103,7 +103,7 @@ def detection_record(case: EvaluationCase, reconstruction, model_path: Path, rep
 
     ``materials``: each planned element's material, by element id.
     """
-    from workface.core.detection import DetectionParameters
+    from workface.core.detection.pipeline import DetectionParameters
     from workface.evaluation.scoring import score_case
     from workface.jobs.detect import run_detection
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from workface.core.detection import ProgressBoard
+from workface.core.detection.pipeline import ProgressBoard
 
 #: Keywords that put a material name into one of the paper's two material columns.
 MATERIAL_CLASS_KEYWORDS = {"brick": ("brick",), "cmu": ("cmu", "block", "concrete masonry")}

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from workface.core.atomic_files import write_json_atomic
-from workface.core.camera import CAMERA_PRESETS
+from workface.core.cameras.camera import CAMERA_PRESETS
+from workface.core.io.atomic_files import write_json_atomic
 
 #: The paper's Table 2: reconstructions, min / avg / max P, mistaken steps, bricks and CMUs
 #: not selected.

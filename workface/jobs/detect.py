@@ -2,34 +2,38 @@
 
 This is the ifc_tools -> core path: the model is read with ``workface.ifc_tools``, turned
 into :class:`~workface.core.planned.PlannedElement` arrays, checked, and handed to
-:func:`workface.core.detection.detect_progress`; the board becomes the report folder
-(:mod:`workface.core.report`). The CLI, the add-on and the evaluation all call
+:func:`workface.core.detection.pipeline.detect_progress`; the board becomes the report folder
+(:mod:`workface.core.io.report`). The CLI, the add-on and the evaluation all call
 :func:`run_detection`.
 
 Problems that do not stop detection (untagged elements, cameras that see nothing) are
 issued as :class:`DetectionWarning` through :mod:`warnings` and listed in report.json.
 """
 
-from collections.abc import Sequence
-from dataclasses import dataclass
 import os
-from pathlib import Path
 import time
 import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from workface.core.camera import Camera
-from workface.core.camera_io import read_cameras
-from workface.core.cloud_io import PointCloud, read_cloud
-from workface.core.delivery import Delivery, plan_delivery
-from workface.core.detection import DetectionParameters, ProgressBoard, detect_progress
-from workface.core.input_checks import (check_cameras_see_model, check_cloud_alignment, check_cloud_points,
-                                        check_plan)
-from workface.core.output_folders import check_output_folder
+from workface.core.cameras.camera import Camera
+from workface.core.detection.delivery import Delivery, plan_delivery
+from workface.core.detection.input_checks import (
+    check_cameras_see_model,
+    check_cloud_alignment,
+    check_cloud_points,
+    check_plan,
+)
+from workface.core.detection.pipeline import DetectionParameters, ProgressBoard, detect_progress
+from workface.core.io.camera_files import read_cameras
+from workface.core.io.cloud_files import PointCloud, read_cloud
+from workface.core.io.output_folders import check_output_folder
+from workface.core.io.report import n_steps, write_report
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report, subrange
-from workface.core.report import n_steps, write_report
 
 #: Material of elements whose model gives none; they are still delivered, under this name.
 UNKNOWN_MATERIAL = "unknown material"

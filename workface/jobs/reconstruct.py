@@ -3,7 +3,7 @@
 With known cameras (poses in the BIM frame) the cloud comes out in the BIM frame. Without,
 the poses come from incremental SfM and the cloud is in the SfM model's frame, unless camera
 centres or control points in the BIM frame are given; otherwise align it afterwards
-(:mod:`workface.core.alignment`, ``workface align --auto``).
+(:mod:`workface.core.registration.alignment`, ``workface align --auto``).
 
 :func:`write_reconstruction` writes the cloud and, next to it, the sparse model and the cameras,
 so that ``workface detect`` can use them.
@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from workface.core.alignment import Similarity
-from workface.core.camera import Camera
-from workface.core.atomic_files import staged_path
-from workface.core.cloud_io import PointCloud, write_cloud
+from workface.core.cameras.camera import Camera
+from workface.core.io.atomic_files import staged_path
+from workface.core.io.cloud_files import PointCloud, write_cloud
 from workface.core.progress import ProgressCallback, report, subrange
+from workface.core.registration.alignment import Similarity
 from workface.errors import WorkfaceError
 
 DENSE_METHODS = ("sgbm", "patchmatch", "none")
@@ -43,7 +43,7 @@ class ReconstructionResult:
         Dense (or sparse, with ``dense="none"``) cloud with colours and normals.
     cameras : list[Camera]
         Registered cameras, in the cloud's frame.
-    sparse : workface.core.sfm.SparseModel
+    sparse : workface.core.reconstruction.sfm.SparseModel
         The sparse model, in the cloud's frame.
     frame : str
         ``"bim"`` when the cloud is in the BIM frame, ``"sfm"`` when it still needs aligning.
@@ -112,11 +112,11 @@ def run_reconstruction(photo_dir: str | os.PathLike,
     camera_centres : mapping of image name to (3,) float64, optional
         Unknown poses only: BIM-frame camera centres to bring the model into the BIM frame.
     control_points : path-like, optional
-        Unknown poses only: control points JSON (see :func:`workface.core.control_points.read_control_points`);
+        Unknown poses only: control points JSON (see :func:`workface.core.reconstruction.control_points.read_control_points`);
         the file is checked before any work.
     rig_config : path-like, optional
         Unknown poses only: COLMAP rig config of the camera rig that took the photos (a stereo
-        camera's baseline, :mod:`workface.core.sensor_rig`); the model then comes out in metres.
+        camera's baseline, :mod:`workface.core.cameras.sensor_rig`); the model then comes out in metres.
     work_dir : path-like, optional
         Folder for COLMAP's database and models; a temporary folder by default.
     """
@@ -125,7 +125,7 @@ def run_reconstruction(photo_dir: str | os.PathLike,
     if quality not in QUALITIES:
         raise WorkfaceError(f"unknown quality {quality!r}; choose from {', '.join(QUALITIES)}")
     if dense == "patchmatch":
-        from workface.core.patchmatch import patchmatch_available
+        from workface.core.reconstruction.patchmatch import patchmatch_available
 
         if not patchmatch_available():
             raise WorkfaceError("--dense patchmatch needs a pycolmap built with CUDA, and this one has none; "
@@ -142,8 +142,8 @@ def run_reconstruction(photo_dir: str | os.PathLike,
 
 def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_centres, control_points,
                  rig_config, work: Path) -> ReconstructionResult:
-    from workface.core import sfm
-    from workface.core.camera_io import read_cameras
+    from workface.core.io.camera_files import read_cameras
+    from workface.core.reconstruction import sfm
 
     timings = {}
     started = time.perf_counter()
@@ -191,14 +191,14 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
                                                model.points if bounded else None, quality, known is not None,
                                                dense_progress)
     elif dense == "patchmatch":
-        from workface.core.patchmatch import patchmatch_dense
+        from workface.core.reconstruction.patchmatch import patchmatch_dense
 
         sparse_dir = work / "sparse_for_dense"
         sparse_dir.mkdir(exist_ok=True)
         model.reconstruction.write_binary(str(sparse_dir))
         points, colors, normals = patchmatch_dense(sparse_dir, photo_dir, work / "dense", quality, dense_progress)
     else:
-        from workface.core.depth_fusion import oriented_normals_from_cameras
+        from workface.core.reconstruction.fusion import oriented_normals_from_cameras
 
         points, colors = model.points, model.colors
         normals = oriented_normals_from_cameras(points, model.cameras)
@@ -213,7 +213,7 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
 
 def _check_frame_options(known, camera_centres, control_points, image_names: list[str]):
     """Read the control points (if any) before the long work, so a bad file fails at once; returns them."""
-    from workface.core.control_points import read_control_points
+    from workface.core.reconstruction.control_points import read_control_points
 
     if known is not None and (camera_centres is not None or control_points is not None):
         raise WorkfaceError("camera centres and control points are for unknown poses; the cameras given have poses")
@@ -231,7 +231,7 @@ def _check_frame_options(known, camera_centres, control_points, image_names: lis
 
 def _read_rig_config(known, rig_config, image_names: list[str]):
     """The rig configs, read and matched to the images before the long work; None without a rig."""
-    from workface.core.sensor_rig import images_by_sensor, read_rig_config
+    from workface.core.cameras.sensor_rig import images_by_sensor, read_rig_config
 
     if rig_config is None:
         return None
@@ -243,7 +243,7 @@ def _read_rig_config(known, rig_config, image_names: list[str]):
 
 
 def _to_bim_frame(model, camera_centres, control_points):
-    from workface.core import sfm
+    from workface.core.reconstruction import sfm
 
     if camera_centres is not None:
         return model.transformed(sfm.align_to_camera_centres(model, dict(camera_centres))), "bim"
@@ -274,19 +274,19 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
     through by as many pairs as confirm them, only with known poses: SfM's poses err per image,
     and a second pair is what catches a pair's pose error. With estimated poses the extra points
     moved the unknown-scale registration of tests/test_sfm_alignment.py by 4 cm in two of four runs.
-    The two-pass refinement of the disparities (:func:`~workface.core.dense_sgbm.sgbm_disparity`)
+    The two-pass refinement of the disparities (:func:`~workface.core.reconstruction.sgbm.sgbm_disparity`)
     is for known poses too: with estimated ones it moved that registration by 4.5 cm in both runs.
-    So are the canvases' upsampled rows (:data:`~workface.core.dense_sgbm.ROW_UPSAMPLING`) and the
-    drop of isolated points (:func:`~workface.core.depth_fusion.isolated_points`): they were
+    So are the canvases' upsampled rows (:data:`~workface.core.reconstruction.sgbm.ROW_UPSAMPLING`) and the
+    drop of isolated points (:func:`~workface.core.reconstruction.fusion.isolated_points`): they were
     measured with known poses only, and the physical analogue's tripod sets were evaluated without.
     """
-    from workface.core import dense_sgbm, depth_fusion
-    from workface.core.sfm import read_image
+    from workface.core.reconstruction import fusion, sgbm
+    from workface.core.reconstruction.sfm import read_image
 
-    pairs = dense_sgbm.select_pairs(cameras, points_of_interest)
+    pairs = sgbm.select_pairs(cameras, points_of_interest)
     if not pairs:
         raise WorkfaceError("no image pair suits dense stereo (too little overlap, or baselines too short or too wide)")
-    row_scale = dense_sgbm.ROW_UPSAMPLING if known_poses else 1.0
+    row_scale = sgbm.ROW_UPSAMPLING if known_poses else 1.0
     images: dict[int, np.ndarray] = {}
     clouds = []
     for number, (i, j) in enumerate(pairs):
@@ -295,11 +295,11 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
         for index in (i, j):
             if index not in images:
                 images[index] = read_image(photo_dir / cameras[index].image_name)
-        rectified = dense_sgbm.rectify_for_stereo(cameras[i], cameras[j], points_of_interest, SGBM_MAX_SIDE[quality],
+        rectified = sgbm.rectify_for_stereo(cameras[i], cameras[j], points_of_interest, SGBM_MAX_SIDE[quality],
                                                   scene_points, row_scale=row_scale)
-        clouds.append(dense_sgbm.match_pair(rectified, images[i], images[j], i, j, two_pass=known_poses))
-    min_texture = depth_fusion.MIN_EPIPOLAR_TEXTURE if known_poses else np.inf
-    points, colors, normals = depth_fusion.fuse_pair_clouds(clouds, cameras, min_texture=min_texture,
+        clouds.append(sgbm.match_pair(rectified, images[i], images[j], i, j, two_pass=known_poses))
+    min_texture = fusion.MIN_EPIPOLAR_TEXTURE if known_poses else np.inf
+    points, colors, normals = fusion.fuse_pair_clouds(clouds, cameras, min_texture=min_texture,
                                                             outvoting=known_poses, drop_isolated=known_poses,
                                                             progress=subrange(progress, 0.75, 1.0))
     return points, colors, normals, [(cameras[i].image_name, cameras[j].image_name) for i, j in pairs]
@@ -312,7 +312,7 @@ def write_reconstruction(result: ReconstructionResult, output: str | os.PathLike
     and ``ASBUILT_reconstruction.json``. The cloud is written last, each file atomically, so an
     interrupted run leaves no cloud that looks complete.
     """
-    from workface.core.camera_io import write_cameras_json
+    from workface.core.io.camera_files import write_cameras_json
 
     output = Path(output)
     if output.suffix.lower() != ".ply":

@@ -5,17 +5,27 @@
 
 import os
 from dataclasses import dataclass, replace
-from pathlib import Path
 
 import numpy as np
 
-from workface.core.alignment import AlignmentResult, Similarity, meets_quality, require_quality, verify_alignment
-from workface.core.auto_alignment import align_automatically, distinct_poses, feature_voxel_size, restarted_refinement
-from workface.core.cloud_io import PointCloud
-from workface.core.levelled_search import ground_level, ground_plane, ground_tilt_deg
-from workface.core.output_folders import check_output_folder
+from workface.core.io.cloud_files import PointCloud
+from workface.core.io.output_folders import check_output_folder
 from workface.core.planned import merged_surface
 from workface.core.progress import ProgressCallback, report, subrange
+from workface.core.registration.alignment import (
+    AlignmentResult,
+    Similarity,
+    meets_quality,
+    require_quality,
+    verify_alignment,
+)
+from workface.core.registration.automatic import (
+    align_automatically,
+    distinct_poses,
+    feature_voxel_size,
+    restarted_refinement,
+)
+from workface.core.registration.levelled_search import ground_level, ground_plane, ground_tilt_deg
 from workface.errors import WorkfaceError
 
 #: A pose that stands the cloud's ground (its dominant plane) further than this from level is not
@@ -71,11 +81,11 @@ def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Simi
         With ``automatic``: the cloud's scale is unknown (an SfM model without metric poses).
     camera_centres : (k, 3) float64, optional
         With ``automatic`` and a metric cloud: where its cameras stood, which bounds the
-        registration to what they could see (:func:`~workface.core.auto_alignment.align_automatically`).
+        registration to what they could see (:func:`~workface.core.registration.automatic.align_automatically`).
     element_set : ifc_tools.elements.ElementSet, optional
         The model's elements when they have been read already.
     """
-    from workface.core.alignment import MAX_RMSE, MIN_FITNESS, read_transform
+    from workface.core.registration.alignment import MAX_RMSE, MIN_FITNESS, read_transform
     from workface.ifc_tools.elements import load_elements
 
     if transform is not None and automatic:
@@ -103,7 +113,7 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
     In the plan's frame already (known cameras), the alignment is the verified identity; otherwise it
     is automatic (rigid when the cloud is metric), and the cameras follow the cloud. When the model
     carries plan steps, the cloud is also registered to the plan as built through each step
-    (:func:`~workface.core.prefix_registration.register_to_prefixes`), and of all the poses found the
+    (:func:`~workface.core.registration.prefixes.register_to_prefixes`), and of all the poses found the
     one :func:`choose_by_plan_order` picks is taken; those of the others that are turns of a
     symmetric built part are recorded with it (:func:`with_symmetric_poses`). The quality gate,
     applied to the pose taken, raises WorkfaceError.
@@ -113,7 +123,7 @@ def register_to_plan(reconstruction, model, parameters=None, progress: ProgressC
     parameters : DetectionParameters, optional
         For the detections that compare alternative poses.
     """
-    from workface.core.prefix_registration import register_to_prefixes
+    from workface.core.registration.prefixes import register_to_prefixes
     from workface.ifc_tools.elements import load_elements
     from workface.jobs.reconstruct import apply_similarity
 
@@ -154,7 +164,7 @@ def choose_by_plan_order(reconstruction, model, alignment: AlignmentResult, para
     (the geometric best included: registered to the whole plan, a few placed blocks can fail it
     where their own built prefix fits them well) moves the cloud and the cameras onto the plan, the
     progress board is computed, and the pose whose board a built prefix of the plan explains best
-    (:meth:`~workface.core.detection.ProgressBoard.plan_order_fit`) wins; ties go to the earlier
+    (:meth:`~workface.core.detection.pipeline.ProgressBoard.plan_order_fit`) wins; ties go to the earlier
     pose (the geometric ranking first, then the prefixes' poses). A partly built plan often fits
     turned or shifted as well as in place (a row of equal blocks, an L seen from inside, a pallet
     of blocks laid onto unbuilt courses), but only in place are its detections the first steps of
@@ -232,7 +242,7 @@ def _restarted(reconstruction, vertices: np.ndarray, faces: np.ndarray, chosen: 
     where it was or the refined pose fails the quality gate.
 
     The whole plan's registration restarts its best poses
-    (:func:`~workface.core.auto_alignment.restarted_refinement`), but a built prefix's are not restarted,
+    (:func:`~workface.core.registration.automatic.restarted_refinement`), but a built prefix's are not restarted,
     and a prefix fits a cloud shifted along a wall nearly as well: on a ZED 2i tripod set of cmu_corner
     built through step 10 (before the whole plan's second-best pose was restarted too), the pose chosen
     stood 19.6 cm along a wall and step 9 was read for 11, while a restart from it reached the
@@ -252,7 +262,7 @@ def _restarted(reconstruction, vertices: np.ndarray, faces: np.ndarray, chosen: 
 
 def _registration_centres(reconstruction) -> np.ndarray | None:
     """The ``(k, 3)`` camera centres that bound a metric cloud's registration to what they see
-    (``camera_centres`` of :func:`~workface.core.auto_alignment.align_automatically`); None for an SfM
+    (``camera_centres`` of :func:`~workface.core.registration.automatic.align_automatically`); None for an SfM
     cloud of unknown scale."""
     return np.array([camera.center_world for camera in reconstruction.cameras]) if reconstruction.metric else None
 
@@ -260,8 +270,8 @@ def _registration_centres(reconstruction) -> np.ndarray | None:
 def pose_plan_order_fit(elements, points: np.ndarray, cameras, bim_from_cloud: Similarity, parameters=None) -> float:
     """How well a built prefix of the plan explains the progress board of the ``(n, 3)`` cloud and its
     cameras (both in the cloud's own frame) moved onto the plan by ``bim_from_cloud``
-    (:meth:`~workface.core.detection.ProgressBoard.plan_order_fit`)."""
-    from workface.core.detection import DetectionParameters, detect_progress
+    (:meth:`~workface.core.detection.pipeline.ProgressBoard.plan_order_fit`)."""
+    from workface.core.detection.pipeline import DetectionParameters, detect_progress
 
     board = detect_progress(elements, [bim_from_cloud.apply_to_camera(c) for c in cameras],
                             bim_from_cloud.apply(points), parameters or DetectionParameters())
@@ -273,14 +283,14 @@ def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, element
     """``alignment`` with those of ``poses`` that are turns of a symmetric built part recorded, and a warning.
 
     A turn lays the ``(n, 3)`` cloud (in its own frame) on the same ``elements`` as the chosen pose
-    (:func:`~workface.core.pose_symmetry.symmetric_poses`). With the ``cameras`` that took the cloud
+    (:func:`~workface.core.registration.symmetry.symmetric_poses`). With the ``cameras`` that took the cloud
     (in its frame), its board must also follow the plan order nearly as well
     (:data:`SYMMETRIC_FIT_SHORTFALL`): with most of a plan built, a pose turned onto it lies on most
     of the built elements too, but its board reads holes and unbuilt blocks, as a true symmetry's
     does not (the chosen pose's own fit is taken from ``alignment.plan_order_fit`` when the plan
     order chose it). Repeats closer than ``voxel_size`` count once.
     """
-    from workface.core.pose_symmetry import symmetric_poses
+    from workface.core.registration.symmetry import symmetric_poses
 
     turns = distinct_poses(list(symmetric_poses(points, elements, alignment.transform, poses)), points,
                            voxel_size) if elements else []
@@ -325,11 +335,11 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     """
     import json
 
-    from workface.core.atomic_files import staged_path
-    from workface.core.detection import DetectionParameters
+    from workface.core.detection.pipeline import DetectionParameters
+    from workface.core.io.atomic_files import staged_path
+    from workface.ifc_tools.model_io import open_ifc
     from workface.jobs.detect import run_detection
     from workface.jobs.reconstruct import run_reconstruction, write_reconstruction
-    from workface.ifc_tools.model_io import open_ifc
 
     out_dir = check_output_folder(out_dir)
     model = open_ifc(model_path)

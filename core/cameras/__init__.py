@@ -1,0 +1,1 @@
+"""Cameras in COLMAP's conventions, the rigs that place them, and their Blender frames."""

@@ -1,0 +1,131 @@
+"""Compiled rasterisation of voxel footprints, and the traversal-order pass over them.
+
+The footprint of a voxel (:mod:`workface.core.detection.visibility`) is the set of sampled pixels whose
+viewing ray meets its cube. A full-resolution board touches about 16 million (pixel, voxel)
+pairs per 2048 x 1536 image, and the numpy formulation of the pass (expand every pair, sort
+by pixel, running minima) spent about 120 ns on each. Here one compiled loop visits each
+pixel of each footprint once, in traversal order, with no pair arrays at all: a few ns per pair.
+
+Two ways of finding a footprint, chosen by the caller:
+
+Hull rows (no lens distortion)
+    Each pixel row crosses the convex hull of the 8 projected corners in one interval, whose
+    ends are the extreme crossings of the row with the 12 projected cube edges.
+Ray test (distortion)
+    Each candidate pixel's ray, through the undistorted pixel centre, is slab-tested against
+    the cube.
+
+The kernels release the GIL, so images can be processed on several threads. They are
+compiled on first use and cached next to this file (numba's ``cache=True``).
+"""
+
+import numpy as np
+from numba import njit
+
+#: The 12 edges of a cube, as corner indices (corner = 4x + 2y + z of the unit cube).
+EDGE_START = np.array([corner for corner in range(8) for bit in (4, 2, 1) if not corner & bit], dtype=np.int64)
+EDGE_END = np.array([corner | bit for corner in range(8) for bit in (4, 2, 1) if not corner & bit], dtype=np.int64)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _hull_row(corners, voxel, row, stride, column_low, column_high):
+    """First and last sampled column of a pixel row inside the hull of ``corners[voxel]`` (last < first: none)."""
+    y = row + 0.5
+    x_low, x_high = np.inf, -np.inf
+    for edge in range(12):
+        start, end = EDGE_START[edge], EDGE_END[edge]
+        start_y = corners[voxel, start, 1]
+        fraction = (y - start_y) * (1.0 / (corners[voxel, end, 1] - start_y))
+        if fraction >= 0.0 and fraction <= 1.0:
+            start_x = corners[voxel, start, 0]
+            x = start_x + fraction * (corners[voxel, end, 0] - start_x)
+            x_low = min(x_low, x)
+            x_high = max(x_high, x)
+    if not np.isfinite(x_low):
+        return 0, -1
+    first = max(np.int64(np.ceil(x_low - 0.5)), column_low)
+    last = min(np.int64(np.floor(x_high - 0.5)), column_high)
+    offset = stride // 2
+    return first + (offset - first) % stride, last - (last - offset) % stride
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _ray_meets_cube(low, voxel, inverse_rays, pixel, voxel_size):
+    """Slab test of pixel ``pixel``'s ray (component-wise inverse direction) against cube ``low[voxel]``.
+
+    ``low`` holds the cubes' minimum corners relative to the camera centre.
+    """
+    t_near, t_far = -np.inf, np.inf
+    for axis in range(3):
+        inverse = inverse_rays[pixel, axis]
+        t_low = low[voxel, axis] * inverse
+        t_high = (low[voxel, axis] + voxel_size) * inverse
+        # fmin / fmax ignore the NaN of 0 * inf (a ray parallel to a face, on its plane).
+        t_near = np.fmax(t_near, np.fmin(t_low, t_high))
+        t_far = np.fmin(t_far, np.fmax(t_low, t_high))
+    return t_near <= t_far and t_far >= 0.0
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def raster_footprints(corners, low, boxes, inverse_rays, width, stride, voxel_size,
+                      birth, nearest_birth, until, pixel_out, voxel_out):
+    """Visit every pixel of every footprint, voxels in the given order.
+
+    With ``pixel_out`` empty this is the traversal pass: for each voxel, ``until`` receives the
+    largest ``nearest_birth`` over its pixels (0 when it has none), and then each of its pixels'
+    ``nearest_birth`` is lowered to the voxel's birth. Otherwise the (pixel, voxel) pairs are
+    written to ``pixel_out`` and ``voxel_out``.
+
+    Parameters
+    ----------
+    corners : (n, 8, 2) float64
+        Projected cube corners (hull rows), or shape (0, 8, 2) to use the ray test.
+    low : (n, 3) float64
+        Cube minimum corners minus the camera centre (ray test), else unused.
+    boxes : (n, 4) int64
+        Inclusive sampled pixel ranges ``(col_low, row_low, col_high, row_high)`` to search.
+    inverse_rays : (height * width, 3) float64
+        Component-wise inverse of each pixel's world ray (ray test), else unused.
+    width, stride : int
+    voxel_size : float
+    birth : (n,) int32
+    nearest_birth : (height * width,) int32
+        Per pixel, the earliest birth among the voxels already visited on its ray; updated.
+    until : (n,) int32
+        Output of the traversal pass.
+    pixel_out, voxel_out : (capacity,) int64
+        Pair outputs, capacity at least the total area of ``boxes``; empty for the pass.
+
+    Returns
+    -------
+    int
+        Number of pairs visited.
+    """
+    by_rays = corners.shape[0] == 0
+    emit = pixel_out.shape[0] > 0
+    count = 0
+    for voxel in range(boxes.shape[0]):
+        column_low, row_low, column_high, row_high = boxes[voxel, 0], boxes[voxel, 1], boxes[voxel, 2], boxes[voxel, 3]
+        latest = 0
+        own_birth = birth[voxel]
+        for row in range(row_low, row_high + 1, stride):
+            if by_rays:
+                first, last = column_low, column_high
+            else:
+                first, last = _hull_row(corners, voxel, row, stride, column_low, column_high)
+            for column in range(first, last + 1, stride):
+                pixel = row * width + column
+                if by_rays and not _ray_meets_cube(low, voxel, inverse_rays, pixel, voxel_size):
+                    continue
+                if emit:
+                    pixel_out[count] = pixel
+                    voxel_out[count] = voxel
+                else:
+                    earliest = nearest_birth[pixel]
+                    latest = max(latest, earliest)
+                    if own_birth < earliest:
+                        nearest_birth[pixel] = own_birth
+                count += 1
+        if not emit:
+            until[voxel] = latest
+    return count

@@ -1,0 +1,158 @@
+"""Checks that turn likely user mistakes into one clear message before progress detection runs.
+
+Detection on bad input does not fail: it quietly reports "nothing built" or "not visible".
+So the inputs are checked first: an empty plan, an empty cloud, NaN or inf points, a cloud
+that lies mostly away from the model (it was not aligned to the model's frame), and cameras
+that see none of the model (wrong frame, or all farther than the distance threshold).
+A problem that makes detection meaningless raises :class:`WorkfaceError`; a problem with
+only some cameras is returned as warning text for the caller to show.
+"""
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from workface.core.cameras.camera import Camera, within_reach
+from workface.core.planned import PlannedElement
+from workface.errors import WorkfaceError
+
+#: A cloud with fewer than this fraction of its points near the model is taken as misaligned.
+MIN_FRACTION_NEAR_MODEL = 0.1
+#: Points of each triangle's barycentric grid used to test what the cameras see.
+_SUBDIVISIONS = 4
+#: At most about this many model points are projected per camera.
+_MAX_VISIBILITY_SAMPLES = 200_000
+
+
+def check_plan(elements: Sequence[PlannedElement]) -> None:
+    """Raise if the plan has no elements to detect."""
+    if len(elements) == 0:
+        raise WorkfaceError("the plan has no elements with a step and geometry: tag elements with plan steps first")
+
+
+def check_cloud_points(points: np.ndarray) -> None:
+    """Raise if the ``(n, 3)`` cloud is empty or holds NaN or infinite coordinates."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) == 0:
+        raise WorkfaceError("the as-built point cloud is empty")
+    bad = ~np.all(np.isfinite(points), axis=1)
+    if bad.any():
+        raise WorkfaceError(f"the as-built point cloud has {int(bad.sum())} of {len(points)} points "
+                            "with NaN or infinite coordinates")
+
+
+def near_model_margin(bounds: np.ndarray) -> float:
+    """Metres the model box is grown by before asking whether the cloud lies near it.
+
+    Reconstructions also cover the surroundings (ground, neighbouring objects), so the margin
+    is generous: a quarter of the box diagonal, at least half a metre.
+    """
+    bounds = np.asarray(bounds, dtype=np.float64)
+    return max(0.5, 0.25 * float(np.linalg.norm(bounds[1] - bounds[0])))
+
+
+def check_cloud_alignment(points: np.ndarray, bounds: np.ndarray, camera_centres: np.ndarray | None = None,
+                          reach: float = np.inf) -> float:
+    """Raise if the cloud lies mostly outside the model's bounds; returns the fraction near the model.
+
+    With ``camera_centres``, only the points within ``reach`` of a camera are counted: those are
+    the points detection uses. A reconstruction also holds the far surroundings the photos show
+    (a street, the next building), and from a tripod close to a small model they can outnumber
+    the points on it many times over without the cloud being misaligned.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        World-frame cloud, non-empty.
+    bounds : (2, 3) float64
+        Model (or detection) bounds, minimum and maximum corners.
+    camera_centres : (k, 3) float64, optional
+        Centres of the cameras in the cloud's frame; none or empty counts every point.
+    reach : float
+        Metres from a camera within which points are counted (detection's ``max_distance``).
+
+    Returns
+    -------
+    float
+        Fraction of the counted points within :func:`near_model_margin` of ``bounds``.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    bounds = np.asarray(bounds, dtype=np.float64)
+    counted, counted_what = points, "the cloud's points"
+    if camera_centres is not None and len(camera_centres) and np.isfinite(reach):
+        counted = points[within_reach(points, camera_centres, reach)]
+        counted_what = f"the cloud's points within {reach:g} m of a camera"
+        if len(counted) == 0:
+            raise WorkfaceError(f"none of the cloud's {len(points)} points lies within {reach:g} m of a camera: "
+                                "is the cloud aligned to the model, in the cameras' frame?")
+    margin = near_model_margin(bounds)
+    near = np.all((counted >= bounds[0] - margin) & (counted <= bounds[1] + margin), axis=1)
+    fraction = float(near.mean())
+    if fraction < MIN_FRACTION_NEAR_MODEL:
+        centre = np.median(counted, axis=0)
+        raise WorkfaceError(
+            f"only {100 * fraction:.1f}% of {counted_what} lie within {margin:.2f} m of the model "
+            f"(model spans {_format_box(bounds)}, those points centred at {_format_point(centre)}): "
+            "is the cloud aligned to the model?")
+    return fraction
+
+
+def check_cameras_see_model(cameras: Sequence[Camera], elements: Sequence[PlannedElement],
+                            max_distance: float, min_distance: float = 0.0) -> list[str]:
+    """Raise if no camera sees any part of the model within the distance limits.
+
+    Returns one warning per camera that sees none of the model, so the caller can tell the
+    user which images are wasted.
+    """
+    if len(cameras) == 0:
+        raise WorkfaceError("no cameras with a pose: detection needs the cameras of the as-built images")
+    samples = model_surface_samples(elements)
+    warnings, nearest = [], np.inf
+    for camera in cameras:
+        pixels, depth = camera.project(samples)
+        in_view = camera.in_image(pixels) & (depth > 0)
+        distance = np.linalg.norm(samples - camera.center_world, axis=1)
+        in_range = in_view & (distance >= min_distance) & (distance <= max_distance)
+        if in_range.any():
+            continue
+        if in_view.any():
+            camera_nearest = float(distance[in_view].min())
+            nearest = min(nearest, camera_nearest)
+            warnings.append(f"camera {camera.image_name} sees the model only outside the distance limits "
+                            f"[{min_distance:g}, {max_distance:g}] m (nearest {camera_nearest:.2f} m)")
+        else:
+            warnings.append(f"camera {camera.image_name} sees none of the model")
+    if len(warnings) == len(cameras):
+        hint = (f"the nearest part in view is {nearest:.2f} m away, outside the distance limits "
+                f"[{min_distance:g}, {max_distance:g}] m (--max-distance)"
+                if np.isfinite(nearest) else "are the cameras in the model's frame?")
+        raise WorkfaceError(f"none of the {len(cameras)} cameras sees the model: {hint}")
+    return warnings
+
+
+def model_surface_samples(elements: Sequence[PlannedElement]) -> np.ndarray:
+    """``(n, 3) float64`` points on the elements' triangles: a small barycentric grid on each.
+
+    Vertices alone miss a large wall seen from close by; a few interior points per triangle do not.
+    """
+    steps = np.arange(_SUBDIVISIONS + 1)
+    a, b = np.meshgrid(steps, steps, indexing="ij")
+    keep = a + b <= _SUBDIVISIONS
+    weights = np.column_stack([a[keep], b[keep], _SUBDIVISIONS - a[keep] - b[keep]]) / _SUBDIVISIONS
+    triangles = [element.vertices[element.faces] for element in elements if len(element.faces)]
+    if not triangles:
+        raise WorkfaceError("the plan's elements have no triangles to detect")
+    triangles = np.concatenate(triangles)
+    most_triangles = _MAX_VISIBILITY_SAMPLES // len(weights)
+    if len(triangles) > most_triangles:
+        # Large models: a fixed random subset of triangles keeps memory and time bounded.
+        triangles = triangles[np.random.default_rng(0).choice(len(triangles), most_triangles, replace=False)]
+    return np.einsum("wc,tcd->twd", weights, triangles).reshape(-1, 3)
+
+
+def _format_point(point: np.ndarray) -> str:
+    return "(" + ", ".join(f"{value:.2f}" for value in point) + ")"
+
+
+def _format_box(bounds: np.ndarray) -> str:
+    return f"{_format_point(bounds[0])} to {_format_point(bounds[1])}"

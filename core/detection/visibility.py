@@ -1,0 +1,402 @@
+"""Blocked voxels, per image, for every step at once (paper §3.4.1).
+
+The paper traverses the voxels of ``V_k`` by increasing distance ``d_ij`` from the camera
+centre of image i (eq. 2) and labels a voxel blocked when the pixels it reprojects to are
+already taken by nearer voxels, when it is farther than the distance threshold, and (as for
+the ZED set-up) when it is too near. Definitions used here, by the fast path and by the
+per-step transcription in the tests alike:
+
+Footprint
+    The footprint ``F_i(v)`` of voxel v in image i is the set of image pixels whose viewing
+    ray (through the pixel centre, lens distortion removed as COLMAP does) meets the closed
+    cube of v. For a camera without distortion this is exactly the set of pixel centres inside
+    the convex hull of the 8 projected cube corners, i.e. the reference implementation's
+    convex-hull fill. Pixels are searched in the bounding box of the projected corners, grown
+    by one pixel when the camera has distortion (distortion bends the cube's edges). A voxel
+    with a corner at or behind the camera plane has no footprint (it is behind the camera).
+Covered
+    v is covered in image i at step k if every pixel of ``F_i(v)`` is in the footprint of a
+    voxel u of ``V_k`` that comes earlier in the traversal (``d_iu < d_iv``, equal distances
+    ordered by voxel index). Equivalently: v is the first voxel of ``V_k`` along none of its
+    pixel rays (for the disjoint equal cubes of one grid, a ray meets them in the order of
+    their centre distances). A voxel with an empty footprint (outside the image, or behind the
+    camera) is covered. With ``pixel_stride`` s > 1 only the pixels whose column and row are
+    ``s // 2`` modulo s take part.
+Blocked
+    v is blocked in image i at step k if it is covered, or ``d_iv > max_distance``, or
+    ``d_iv < min_distance``. Voxels blocked by distance still hide what lies behind them.
+    A voxel is visible at step k if it is not blocked in at least one image.
+
+The fast path. ``V_k`` only grows with k, so a voxel, once covered, stays covered: it is
+visible in image i exactly for the step columns ``birth(v) <= j < c_i(v)``. One distance-
+ordered pass finds every ``c_i(v)``: visiting the voxels nearest first, each pixel keeps the
+earliest birth among the voxels met so far on its ray; that tells from which column the voxel
+stops being first on that ray, and ``c_i(v)`` is the latest such column over the voxel's pixels
+(a compiled loop, :mod:`workface.core.detection.footprint_raster`). Exact shortcuts keep the work down:
+voxels beyond ``max_distance``, behind the camera or outside the image cannot hide the others
+and are skipped, and a voxel that every ray reaches only through nearer voxels born no later
+than itself (found by a sweep over the grid cells, :func:`shielded_from`) is covered from birth
+and is not rasterised.
+"""
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from workface.core.cameras.camera import Camera
+from workface.core.detection.footprint_raster import raster_footprints
+from workface.core.detection.voxel_grid import pack_cells, unpack_keys
+
+
+@lru_cache(maxsize=2)
+def _pixel_rays_cam(model: str, width: int, height: int, params: tuple[float, ...]) -> np.ndarray:
+    """``(height * width, 3) float64`` unit rays in the camera frame through every pixel centre (row-major)."""
+    camera = Camera(image_name="", model=model, width=width, height=height, params=np.array(params),
+                    rotation=np.eye(3), translation=np.zeros(3))
+    columns, rows = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    rays = camera.rays_world(np.column_stack([columns.ravel(), rows.ravel()]))
+    rays.flags.writeable = False
+    return rays
+
+
+class ImageView:
+    """One image's camera, ready for footprint tests.
+
+    Attributes
+    ----------
+    camera : Camera
+    center : (3,) float64
+        Camera centre in world coordinates.
+    margin : int
+        Pixels added around the projected corners' bounding box (1 with distortion, else 0).
+    stride : int
+        Footprints use the pixels whose column and row are ``stride // 2`` modulo ``stride``
+        (1: every pixel, the paper's reprojection).
+    """
+
+    def __init__(self, camera: Camera, stride: int = 1):
+        self.camera = camera
+        self.center = camera.center_world
+        self.margin = 1 if np.any(camera.distortion) else 0
+        self.stride = int(stride)
+        self._inverse_rays = None
+
+    @classmethod
+    def of(cls, camera: Camera, stride: int = 1) -> "ImageView":
+        """The view of ``camera``, footprints on every ``stride``-th pixel."""
+        return cls(camera, stride)
+
+    @property
+    def inverse_rays(self) -> np.ndarray:
+        """``(height * width, 3) float64`` component-wise inverse of each pixel's world ray (row-major).
+
+        Pixel rays are cached per set of intrinsics; only the ray test needs them.
+        """
+        if self._inverse_rays is None:
+            camera = self.camera
+            rays_cam = _pixel_rays_cam(camera.model, camera.width, camera.height, tuple(camera.params.tolist()))
+            with np.errstate(divide="ignore"):
+                self._inverse_rays = 1.0 / (rays_cam @ camera.rotation)
+        return self._inverse_rays
+
+    def in_front(self, box_min: np.ndarray, voxel_size: float) -> np.ndarray:
+        """``(n,) bool``: cubes ``[box_min, box_min + voxel_size]`` with every corner in front of the camera."""
+        axis = self.camera.rotation[2]
+        center_depth = self.camera.cam_from_world(box_min + 0.5 * voxel_size)[:, 2]
+        return center_depth - 0.5 * voxel_size * np.abs(axis).sum() > 0
+
+    def projected_corners(self, box_min: np.ndarray, voxel_size: float) -> np.ndarray:
+        """``(n, 8, 2) float64`` pixel coordinates (with distortion) of the cubes' corners."""
+        corners = (box_min[:, None, :] + voxel_size * _UNIT_CORNERS[None]).reshape(-1, 3)
+        return self.camera.project(corners)[0].reshape(-1, 8, 2)
+
+    def raster_input(self, box_min: np.ndarray, voxel_size: float) -> "RasterInput":
+        """What :func:`~workface.core.detection.footprint_raster.raster_footprints` needs for cubes in front of the camera."""
+        box_min = np.asarray(box_min, dtype=np.float64).reshape(-1, 3)
+        pixels = self.projected_corners(box_min, voxel_size)
+        boxes = _pixel_ranges(pixels, self.margin, self.camera.width, self.camera.height, self.stride)
+        if self.margin == 0:
+            return RasterInput(pixels, np.zeros((len(box_min), 3)), boxes, np.zeros((0, 3)))
+        return RasterInput(np.zeros((0, 8, 2)), box_min - self.center, boxes, self.inverse_rays)
+
+    def footprints(self, box_min: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
+        """All (pixel, cube) pairs of the cubes' footprints.
+
+        Without distortion the footprint is filled row by row from the convex hull of the
+        projected corners (every pixel centre inside it is a hit, no per-pixel test); with
+        distortion each candidate pixel's ray is tested against the cube (slab test).
+
+        Parameters
+        ----------
+        box_min : (n, 3) float64
+            Minimum corners of the cubes.
+        voxel_size : float
+
+        Returns
+        -------
+        pixel : (p,) int64
+            Row-major pixel id ``row * width + col``.
+        cube : (p,) int64
+            Index into ``box_min``; pairs come grouped by cube, cubes in increasing order.
+        """
+        box_min = np.asarray(box_min, dtype=np.float64).reshape(-1, 3)
+        front = np.flatnonzero(self.in_front(box_min, voxel_size))
+        raster = self.raster_input(box_min[front], voxel_size)
+        # At least 1: empty pair outputs would select the kernel's traversal pass instead.
+        capacity = max(int(_samples(raster.boxes, self.stride).sum()), 1)
+        pixel, cube = np.empty(capacity, dtype=np.int64), np.empty(capacity, dtype=np.int64)
+        none = np.zeros(len(front), dtype=np.int32)
+        count = raster_footprints(raster.corners, raster.low, raster.boxes, raster.inverse_rays, self.camera.width,
+                                  self.stride, voxel_size, none, np.zeros(0, dtype=np.int32), none, pixel, cube)
+        return pixel[:count], front[cube[:count]]
+
+
+@dataclass(frozen=True)
+class RasterInput:
+    """Cubes ready for :func:`~workface.core.detection.footprint_raster.raster_footprints` (m cubes in front of a camera).
+
+    Attributes
+    ----------
+    corners : (m, 8, 2) float64
+        Projected corners without distortion; shape (0, 8, 2) with distortion, where the ray test is used.
+    low : (m, 3) float64
+        Minimum corners relative to the camera centre (used by the ray test).
+    boxes : (m, 4) int64
+        Sampled pixel ranges to search (:func:`_pixel_ranges`).
+    inverse_rays : (height * width, 3) float64
+        Component-wise inverse pixel rays for the ray test; shape (0, 3) without distortion.
+    """
+
+    corners: np.ndarray
+    low: np.ndarray
+    boxes: np.ndarray
+    inverse_rays: np.ndarray
+
+    def take(self, index: np.ndarray) -> "RasterInput":
+        """The cubes ``index``, in that order."""
+        corners = self.corners[index] if len(self.corners) else self.corners
+        return RasterInput(corners, self.low[index], self.boxes[index], self.inverse_rays)
+
+
+def _pixel_ranges(pixels: np.ndarray, margin: int, width: int, height: int, stride: int = 1) -> np.ndarray:
+    """``(n, 4) int64`` inclusive ``(col_low, row_low, col_high, row_high)`` of the sampled pixel centres
+    within ``margin`` pixels of the bounding box of ``(n, 8, 2)`` projected corners, clipped to the image.
+
+    Sampled pixels are those whose column and row are ``stride // 2`` modulo ``stride``; the
+    ranges start and end on them.
+    """
+    low = np.ceil(pixels.min(axis=1) - 0.5 - margin)
+    high = np.floor(pixels.max(axis=1) - 0.5 + margin)
+    size = np.array([width - 1, height - 1])
+    low = np.clip(low, 0, size + 1).astype(np.int64)
+    high = np.clip(high, -1, size).astype(np.int64)
+    return np.column_stack([_snap_up(low, stride), _snap_down(high, stride)])
+
+
+def _snap_up(value: np.ndarray, stride: int) -> np.ndarray:
+    """Smallest sampled index ``>= value`` (sampled: ``stride // 2`` modulo ``stride``)."""
+    return value + (stride // 2 - value) % stride
+
+
+def _snap_down(value: np.ndarray, stride: int) -> np.ndarray:
+    """Largest sampled index ``<= value``."""
+    return value - (value - stride // 2) % stride
+
+
+def _samples(boxes: np.ndarray, stride: int) -> np.ndarray:
+    """``(n,) int64`` number of sampled pixels in each inclusive range of :func:`_pixel_ranges`."""
+    columns = np.maximum((boxes[:, 2] - boxes[:, 0]) // stride + 1, 0)
+    rows = np.maximum((boxes[:, 3] - boxes[:, 1]) // stride + 1, 0)
+    return np.where((boxes[:, 2] >= boxes[:, 0]) & (boxes[:, 3] >= boxes[:, 1]), columns * rows, 0)
+
+
+#: Corners of the unit cube; corner index = 4x + 2y + z.
+_UNIT_CORNERS = np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
+class NearbyVoxels:
+    """Voxels grouped into cubic chunks, to find those near a camera without touching the others.
+
+    On a large site most voxels are beyond an image's distance threshold; they can neither be
+    seen nor hide anything that could be (whatever they hide is farther still), so each image's
+    pass needs only the voxels of the chunks that reach within the threshold.
+
+    Parameters
+    ----------
+    centers : (V, 3) float64
+        Voxel centres.
+    chunk_size : float
+        Chunk edge in metres.
+    """
+
+    def __init__(self, centers: np.ndarray, chunk_size: float):
+        chunk_keys = pack_cells(np.floor(np.asarray(centers, dtype=np.float64) / chunk_size).astype(np.int64))
+        self._order = np.argsort(chunk_keys, kind="stable")
+        sorted_keys = chunk_keys[self._order]
+        self._starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1], True])
+        self._chunk_centers = (unpack_keys(sorted_keys[self._starts[:-1]]) + 0.5) * chunk_size
+        self._chunk_radius = 0.5 * np.sqrt(3.0) * chunk_size
+
+    def within(self, point: np.ndarray, distance: float) -> np.ndarray:
+        """``(m,) int64`` ascending indices of the voxels whose centres may lie within ``distance`` of ``point``.
+
+        Every voxel within ``distance`` is included; some a little farther may be too.
+        """
+        reach = np.linalg.norm(self._chunk_centers - point, axis=1) - self._chunk_radius <= distance
+        parts = [self._order[start:stop] for start, stop in zip(self._starts[:-1][reach], self._starts[1:][reach])]
+        return np.sort(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
+
+
+def distances(centers: np.ndarray, camera: Camera) -> np.ndarray:
+    """``(V,) float64`` eq. 2: distance of each voxel centre from the camera centre."""
+    return np.linalg.norm(centers - camera.center_world, axis=1)
+
+
+def shielded_from(cells: np.ndarray, voxel_size: float, origin: np.ndarray, center: np.ndarray,
+                  birth: np.ndarray, occluder: np.ndarray, n_columns: int) -> np.ndarray:
+    """An upper bound, per voxel, on the first column from which the voxel is covered.
+
+    A ray entering a cell crosses one of the cell's camera-facing faces, coming from the face
+    neighbour on that side, which is nearer to the camera. So the earliest column at which every
+    ray into cell x has already met a voxel satisfies, over x's camera-facing neighbours y,
+
+        G(x) <= max_y min(birth(y) if y is an occluding voxel else K, G(y)),
+
+    computed as a sweep over the cells of the voxels' bounding block in order of their index
+    distance from the camera's cell (cells outside the block count as open air, G = K). A voxel
+    with ``G <= birth`` is covered at every step it exists.
+
+    Parameters
+    ----------
+    cells : (V, 3) int64
+    voxel_size : float
+    origin : (3,) float64
+    center : (3,) float64
+        Camera centre.
+    birth : (V,) int64
+    occluder : (V,) bool
+        Voxels that hide what lies behind them (in front of the camera).
+    n_columns : int
+
+    Returns
+    -------
+    (V,) int64
+        G of each voxel (``n_columns`` where nothing is known).
+    """
+    if len(cells) == 0:
+        return np.zeros(0, dtype=np.int64)
+    low = cells.min(axis=0)
+    shape = cells.max(axis=0) - low + 1
+    camera_cell = np.floor((center - origin) / voxel_size).astype(np.int64) - low
+    dense_birth = np.full(int(np.prod(shape)), n_columns, dtype=np.int64)
+    local = cells - low
+    flat = np.ravel_multi_index(local.T, shape)
+    dense_birth[flat[occluder]] = birth[occluder]
+    grids = np.meshgrid(*(np.arange(size) for size in shape), indexing="ij")
+    offsets = [grid.ravel() - camera_cell[axis] for axis, grid in enumerate(grids)]
+    wave = np.abs(offsets[0]) + np.abs(offsets[1]) + np.abs(offsets[2])
+    order = np.argsort(wave, kind="stable")
+    wave_sorted = wave[order]
+    bounds = np.flatnonzero(np.r_[True, wave_sorted[1:] != wave_sorted[:-1], True])
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
+    coordinate = [grid.ravel() for grid in grids]
+    shield = np.full(len(dense_birth), n_columns, dtype=np.int64)
+    for start, stop in zip(bounds[:-1], bounds[1:]):
+        index = order[start:stop]
+        value = np.full(len(index), -1, dtype=np.int64)
+        any_face = np.zeros(len(index), dtype=bool)
+        for axis in range(3):
+            step = -np.sign(offsets[axis][index])
+            facing = step != 0
+            neighbour_coordinate = coordinate[axis][index] + step
+            inside = facing & (neighbour_coordinate >= 0) & (neighbour_coordinate < shape[axis])
+            neighbour = np.where(inside, index + step * strides[axis], 0)
+            through = np.where(inside, np.minimum(dense_birth[neighbour], shield[neighbour]), n_columns)
+            value = np.where(facing, np.maximum(value, through), value)
+            any_face |= facing
+        shield[index] = np.where(any_face, value, n_columns)
+    return shield[flat]
+
+
+def visible_until(view: ImageView, origin: np.ndarray, box_min: np.ndarray, voxel_size: float,
+                  birth: np.ndarray, n_columns: int, max_distance: float, min_distance: float,
+                  covered_pixels: np.ndarray | None = None) -> np.ndarray:
+    """For one image, the column from which each voxel is blocked.
+
+    Parameters
+    ----------
+    view : ImageView
+    origin : (3,) float64
+        Grid origin.
+    box_min : (V, 3) float64
+        Minimum corners of the voxels.
+    voxel_size : float
+    birth : (V,) int64
+        First step column of each voxel in ``V_k``.
+    n_columns : int
+        Number of step columns K.
+    max_distance, min_distance : float
+    covered_pixels : (p,) int64, optional
+        Row-major ids of pixels already covered at every step, by something that is not in the
+        plan (:mod:`workface.core.detection.occlusion`); no voxel is first along their rays.
+
+    Returns
+    -------
+    (V,) int64
+        ``c``: the voxel is not blocked in this image exactly for columns ``birth <= j < c``
+        (``c == birth`` means always blocked).
+    """
+    distance = distances(box_min + 0.5 * voxel_size, view.camera)
+    front = view.in_front(box_min, voxel_size)
+    near_enough = distance <= max_distance
+    # Only voxels in front, within range and with pixels in the image can be seen or hide others.
+    candidate = np.flatnonzero(front & near_enough)
+    raster = view.raster_input(box_min[candidate], voxel_size)
+    in_image = _samples(raster.boxes, view.stride) > 0
+    candidate, raster = candidate[in_image], raster.take(np.flatnonzero(in_image))
+    cells = np.rint((box_min[candidate] - origin) / voxel_size).astype(np.int64)
+    shield = shielded_from(cells, voxel_size, origin, view.center, birth[candidate],
+                           np.ones(len(candidate), dtype=bool), n_columns)
+    drawn = np.flatnonzero(shield > birth[candidate])
+    drawn = drawn[np.lexsort((candidate[drawn], distance[candidate[drawn]]))]
+    drawn_index = candidate[drawn]
+    until = birth.copy()
+    until[drawn_index] = np.maximum(birth[drawn_index], _columns_first_on_ray(
+        view, raster.take(drawn), voxel_size, birth[drawn_index], n_columns, covered_pixels))
+    too_near = distance < min_distance
+    until[too_near] = birth[too_near]
+    return until
+
+
+def _columns_first_on_ray(view: ImageView, raster: RasterInput, voxel_size: float, birth: np.ndarray,
+                          n_columns: int, covered_pixels: np.ndarray | None = None) -> np.ndarray:
+    """Per voxel (given in traversal order), the column until which it is first along one of its pixel rays.
+
+    One compiled pass visits the voxels nearest first; ``nearest_birth`` holds, per pixel, the
+    earliest birth among the voxels visited so far on that pixel's ray.
+
+    Parameters
+    ----------
+    view : ImageView
+    raster : RasterInput
+        The n voxels, nearest first.
+    voxel_size : float
+    birth : (n,) int64
+    n_columns : int
+    covered_pixels : (p,) int64, optional
+        Pixels taken at every step before any voxel (see :func:`visible_until`).
+
+    Returns
+    -------
+    (n,) int64
+        For each voxel, the maximum over its pixels of the earliest birth among the nearer
+        voxels on that pixel (``n_columns`` if none is nearer); 0 for voxels without pixels.
+    """
+    nearest_birth = np.full(view.camera.width * view.camera.height, n_columns, dtype=np.int32)
+    if covered_pixels is not None:
+        # As if a voxel present from the first column stood nearest on these rays.
+        nearest_birth[covered_pixels] = 0
+    until = np.zeros(len(birth), dtype=np.int32)
+    no_pairs = np.zeros(0, dtype=np.int64)
+    raster_footprints(raster.corners, raster.low, raster.boxes, raster.inverse_rays, view.camera.width, view.stride,
+                      voxel_size, birth.astype(np.int32), nearest_birth, until, no_pairs, no_pairs)
+    return until.astype(np.int64)

@@ -1,0 +1,1 @@
+"""Files in and out: clouds, cameras, the report folder, written atomically."""

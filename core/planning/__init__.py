@@ -1,0 +1,1 @@
+"""Construction orders from geometry: what rests on what."""

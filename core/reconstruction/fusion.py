@@ -1,0 +1,324 @@
+"""Fusing the point sets of several stereo pairs with a multi-view consistency check.
+
+Every pair's points are rendered into depth maps of the pair's two cameras (a z-buffer on a
+grid ``DEPTH_MAP_STRIDE`` times coarser than the image). A point of pair *a* counts as
+supported by pair *b* when, in one of *b*'s cameras, it projects onto a depth that agrees with
+its own within a relative tolerance, and as seen through by *b* when a camera of *b* looks past
+it at a surface clearly farther away. A point is kept when another pair supports it and at most
+one other pair sees through it, or with known poses no more pairs than support it: this removes
+SGBM's mismatches, which different pairs do not repeat, and its foreground fattening at
+silhouettes. (With exact poses a pair that sees through a point many pairs confirm has most
+likely mismatched there itself; with SfM's poses it may be the confirming pairs' pose error.)
+
+A point no other pair supports is kept when its own match was well-posed: the image changes
+along the epipolar line there (:func:`workface.core.reconstruction.sgbm.epipolar_texture`), and the
+pair's rays meet at the point at an angle wide enough for a depth to need no averaging. For
+such a point only cameras that face its surface are asked whether they see through it: one that
+sees the surface edge-on or from behind puts the point on the surface's silhouette, where a
+pixel of rounding lands on the background. This keeps the faces only two cameras see (a wall's
+end face, which no other pair can confirm) and still drops the phantoms that made a rule
+without the texture test unusable: on the foundation renders a pair matches the horizon, at the
+cameras' height and so parallel to the baseline, at any depth within the search range, and
+those points lifted unbuilt units of the upper courses to P 0.9. Exempting supported points
+from the see-through test of cameras behind them too kept half as many points again on a
+stereo tripod set, and its registration missed the 2 cm RMSE gate. Where the image is flat along
+the epipolar line (a clear sky) no point is kept at all, since the pairs' fill-ins there agree.
+
+Each kept point moves to the mean of its own and its supporters' estimates along the supporting
+camera's ray (pairs with different baselines err differently, so the mean is closer to the
+surface), and the kept points are averaged per small voxel. With known poses a merged point that
+has few others within a few pixels of it is dropped (:func:`isolated_points`): what the rules
+above let through beside a surface is a point or two where the surface has dozens.
+
+``pycolmap.stereo_fusion`` would need COLMAP's dense workspace (undistorted images, depth *and*
+normal maps per image, patch-match configuration) and does not average across pairs; it is used
+on the CUDA path, where patch-match writes that workspace.
+"""
+
+import numpy as np
+
+from workface.core.cameras.camera import Camera
+from workface.core.progress import ProgressCallback, report
+from workface.core.reconstruction.sgbm import PairCloud
+
+#: Depth maps for the consistency check are this many times coarser than the images.
+DEPTH_MAP_STRIDE = 1
+#: Depth agreement between pairs, as a fraction of the depth. Loose on purpose: each pair's SGBM
+#: depths carry their own bias of a few millimetres (a few tenths of a pixel of disparity) and
+#: err by pixels at grazing angles, and averaging a point with the other pairs' estimates cancels
+#: part of that; mismatches (background matched as foreground) miss by far more. 2 % keeps the
+#: unbuilt units of the foundation renders below P 0.11 where 4 % let some reach 0.19.
+RELATIVE_TOLERANCE = 0.02
+#: Below this cosine between a point's normal and the ray to a camera (73 degrees off the normal)
+#: the camera sees the point's surface edge-on or from behind and cannot see through it.
+MIN_FACING = 0.3
+#: Epipolar texture, (grey levels per pixel)^2, above which a point no other pair agrees with is
+#: kept on its own pair's match. The horizon of the foundation renders lies below it, and so does
+#: sensor noise of sigma = 3 grey levels (0.19 sigma^2 = 1.7 after the Sobel filter). At 4, the
+#: dense coverage of tests/test_dense.py fell to 0.894-0.905.
+MIN_EPIPOLAR_TEXTURE = 2.0
+#: Narrowest angle (degrees) between a pair's two rays at a point that is kept without support.
+MIN_UNSUPPORTED_ANGLE = 6.0
+#: Epipolar texture below which no point is kept, confirmed or not: the image is flat along the
+#: epipolar line there (a clear sky, a clipped highlight), and SGBM's smoothness fills it with the
+#: disparities of its edges, alike in every pair, so the pairs confirm each other. On the
+#: foundation's step-2 render such points hung in the air before the upper courses (38 % of the
+#: confirmed points there are below it) and lifted an unbuilt unit to P 0.43; of the confirmed
+#: points within 1 cm of a placed unit none was below it, there or on cmu_corner. Sensor noise
+#: alone (sigma = 3 grey levels) gives 1.7. The flat points still take part in the consistency
+#: check: dropped before it, they took three voxels of cmu_corner's coverage with them.
+MIN_KEPT_TEXTURE = 0.1
+#: Default merge voxel as a fraction of the median depth.
+MERGE_VOXEL_PER_DEPTH = 0.0013
+#: A merged point with fewer other points than this within :data:`ISOLATION_RADIUS_PX` pixel
+#: footprints of it is dropped, where the fusion is asked to (known poses). On the bench's flush wall
+#: a merged point has a median of 60 others within that radius (a quarter of them fewer than 46;
+#: rows upsampled 1.5 times, merged per 4 mm at 3 m); the false occupied voxels beside the bench wall's ends and above its top held one
+#: or two points each. On the flush wall false occupied went from 1.75 to 0.81 % (0.993 -> 0.991
+#: coverage), on cmu_corner's test renders stray voxels from 0.020 to 0.006 (0.924 -> 0.913). A
+#: radius fixed in metres suits one image size only: at cmu_corner's 640 x 480 a pixel is 6 mm
+#: wide at 3 m, and 8 mm took its coverage to 0.877.
+ISOLATION_NEIGHBOURS = 12
+ISOLATION_RADIUS_PX = 4.0
+
+
+def depth_map(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MAP_STRIDE,
+              relative_tolerance: float = RELATIVE_TOLERANCE) -> np.ndarray:
+    """Depth of ``(n, 3)`` points per cell of a ``stride``-coarse pixel grid of ``camera``.
+
+    A cell holds the mean depth of its points, or, where they spread over more than the
+    tolerance (a depth edge), the nearest one: the minimum alone would bias every depth towards
+    the camera.
+
+    Returns
+    -------
+    (ceil(height / stride), ceil(width / stride)) float64, +inf where no point falls.
+    """
+    _, rows, cols, depth = _projection(camera, points_world, stride)
+    shape = (-(-camera.height // stride), -(-camera.width // stride))
+    cells = rows * shape[1] + cols
+    size = shape[0] * shape[1]
+    counts = np.bincount(cells, minlength=size)
+    mean = np.bincount(cells, weights=depth, minlength=size) / np.maximum(counts, 1)
+    nearest = np.full(size, np.inf)
+    farthest = np.full(size, -np.inf)
+    np.minimum.at(nearest, cells, depth)
+    np.maximum.at(farthest, cells, depth)
+    edge = farthest - nearest > relative_tolerance * nearest
+    grid = np.where(edge, nearest, mean)
+    grid[counts == 0] = np.inf
+    return grid.reshape(shape)
+
+
+def _projection(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MAP_STRIDE):
+    """Which ``(n,) bool`` points fall in the image, and their grid cells (rows, cols) and depths."""
+    pixels, depth = camera.project(points_world)
+    inside = (depth > 0) & camera.in_image(pixels)
+    rows = (pixels[inside, 1] // stride).astype(np.int64)
+    cols = (pixels[inside, 0] // stride).astype(np.int64)
+    return inside, rows, cols, depth[inside]
+
+
+def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_tolerance: float = RELATIVE_TOLERANCE,
+                      stride: int = DEPTH_MAP_STRIDE, progress: ProgressCallback | None = None
+                      ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """Check every pair cloud against the others.
+
+    Returns
+    -------
+    For each cloud: ``support (n,) int`` (how many *other* pairs agree with each point within
+    ``relative_tolerance`` of its depth), ``violations (n,) int`` (how many other pairs see
+    *through* it: a camera of theirs looks past the point at a surface clearly farther away,
+    which a real surface would have hidden), ``facing_violations (n,) int`` (the same, counting
+    only cameras that face the point's surface), ``refined (n, 3) float64`` (each point averaged
+    with the agreeing estimates).
+    """
+    maps = {}
+    for index, cloud in enumerate(clouds):
+        for camera_index in (cloud.left_index, cloud.right_index):
+            maps[index, camera_index] = depth_map(cameras[camera_index], cloud.points, stride, relative_tolerance)
+    results = []
+    for index, cloud in enumerate(clouds):
+        report(progress, index / len(clouds), f"fusion: consistency of pair {index + 1} of {len(clouds)}")
+        support = np.zeros(len(cloud.points), dtype=np.int64)
+        violations = np.zeros(len(cloud.points), dtype=np.int64)
+        facing_violations = np.zeros(len(cloud.points), dtype=np.int64)
+        position_sum = cloud.points.copy()
+        estimates = np.ones(len(cloud.points))
+        projections, facing = {}, {}
+        for other_index, other in enumerate(clouds):
+            if other_index == index:
+                continue
+            agrees = np.zeros(len(cloud.points), dtype=bool)
+            sees_through = np.zeros(len(cloud.points), dtype=bool)
+            faced_through = np.zeros(len(cloud.points), dtype=bool)
+            for camera_index in (other.left_index, other.right_index):
+                if camera_index not in projections:
+                    projections[camera_index] = _projection(cameras[camera_index], cloud.points, stride)
+                    facing[camera_index] = faces_camera(cloud.points, cloud.normals, cameras[camera_index])
+                inside, rows, cols, depth = projections[camera_index]
+                reference = maps[other_index, camera_index][rows, cols]
+                close = np.abs(reference - depth) <= relative_tolerance * depth
+                where = np.flatnonzero(inside)[close]
+                centre = cameras[camera_index].center_world
+                # The other pair's estimate: the same ray from this camera, at the other pair's depth.
+                position_sum[where] += centre + (cloud.points[where] - centre) * (reference[close] / depth[close])[:, None]
+                estimates[where] += 1
+                agrees[where] = True
+                beyond = np.flatnonzero(inside)[np.isfinite(reference) & (reference > (1.0 + relative_tolerance) * depth)]
+                sees_through[beyond] = True
+                faced_through[beyond[facing[camera_index][beyond]]] = True
+            support += agrees
+            violations += sees_through & ~agrees
+            facing_violations += faced_through & ~agrees
+        results.append((support, violations, facing_violations, position_sum / estimates[:, None]))
+    report(progress, 1.0, "fusion: consistency done")
+    return results
+
+
+def faces_camera(points: np.ndarray, normals: np.ndarray, camera: Camera, min_facing: float = MIN_FACING) -> np.ndarray:
+    """``(n,) bool``: the surface at ``(n, 3)`` points with ``(n, 3)`` unit normals faces ``camera``."""
+    to_camera = camera.center_world - points
+    cosine = np.einsum("ij,ij->i", normals, to_camera) / np.maximum(np.linalg.norm(to_camera, axis=1), 1e-12)
+    return cosine >= min_facing
+
+
+def triangulation_angle(cloud: PairCloud, cameras: list[Camera]) -> np.ndarray:
+    """``(n,) float64`` angle (radians) between the rays of the pair's two cameras at each point."""
+    to_left = cameras[cloud.left_index].center_world - cloud.points
+    to_right = cameras[cloud.right_index].center_world - cloud.points
+    cosine = np.einsum("ij,ij->i", to_left, to_right) / np.maximum(
+        np.linalg.norm(to_left, axis=1) * np.linalg.norm(to_right, axis=1), 1e-12)
+    return np.arccos(np.clip(cosine, -1.0, 1.0))
+
+
+def fuse_pair_clouds(clouds: list[PairCloud], cameras: list[Camera], min_support: int = 1, max_violations: int = 1,
+                     min_texture: float = MIN_EPIPOLAR_TEXTURE, min_kept_texture: float = MIN_KEPT_TEXTURE,
+                     outvoting: bool = True,
+                     relative_tolerance: float = RELATIVE_TOLERANCE, stride: int = DEPTH_MAP_STRIDE,
+                     merge_voxel: float | None = None, drop_isolated: bool = False,
+                     progress: ProgressCallback | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Keep the points other pairs agree with or whose match was well-posed; refine and merge them per voxel.
+
+    Parameters
+    ----------
+    clouds : list[PairCloud]
+    cameras : list[Camera]
+        The cameras the clouds' indices refer to.
+    min_support : int
+        Other pairs that must agree; lowered to what is possible when there are few pairs.
+    max_violations : int
+        Other pairs that may see through a point (SGBM's foreground fattening at silhouettes
+        puts points where other views see the background); for a point kept without support,
+        through a camera facing its surface.
+    min_texture : float
+        Epipolar texture (:attr:`PairCloud.epipolar_texture`) above which a point is kept
+        without support (where its pair's rays meet at :data:`MIN_UNSUPPORTED_ANGLE` or more).
+    min_kept_texture : float
+        Epipolar texture below which no point is kept (:data:`MIN_KEPT_TEXTURE`).
+    outvoting : bool
+        A supported point may be seen through by as many other pairs as support it, when that is
+        more than ``max_violations`` (for known poses).
+    relative_tolerance : float
+        Depth agreement, as a fraction of the depth.
+    stride : int
+        Depth maps for the check are this many times coarser than the images.
+    merge_voxel : float, optional
+        Points within one voxel of this size are averaged into one; default 0.0013 times the
+        median depth (4 mm at 3 m), so that it also suits SfM models of unknown scale.
+    drop_isolated : bool
+        Drop the merged points :func:`isolated_points` finds.
+
+    Returns
+    -------
+    points : (n, 3) float64
+    colors : (n, 3) float64
+    normals : (n, 3) float64
+        Unit normals facing the cameras.
+    """
+    min_support = min(min_support, len(clouds) - 1)
+    checked = consistent_points(clouds, cameras, relative_tolerance, stride, progress)
+    points, colors, normals = [], [], []
+    for cloud, (support, violations, facing_violations, refined) in zip(clouds, checked):
+        well_posed = ((cloud.epipolar_texture >= min_texture)
+                      & (triangulation_angle(cloud, cameras) >= np.radians(MIN_UNSUPPORTED_ANGLE)))
+        supported = support >= min_support
+        allowed = np.maximum(support, max_violations) if outvoting else max_violations
+        keep = (((supported & (violations <= allowed))
+                 | (~supported & well_posed & (facing_violations <= max_violations)))
+                & (cloud.epipolar_texture >= min_kept_texture))
+        points.append(refined[keep])
+        colors.append(cloud.colors[keep])
+        normals.append(cloud.normals[keep])
+    if not points:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3))
+    points = np.concatenate(points)
+    if merge_voxel is None:
+        merge_voxel = MERGE_VOXEL_PER_DEPTH * _median_depth(clouds, cameras)
+    points, colors, normals = voxel_average(points, merge_voxel,
+                                            np.concatenate(colors), np.concatenate(normals))
+    if drop_isolated:
+        kept = ~isolated_points(points, cameras)
+        points, colors, normals = points[kept], colors[kept], normals[kept]
+    lengths = np.linalg.norm(normals, axis=1, keepdims=True)
+    return points, colors, normals / np.where(lengths > 0, lengths, 1.0)
+
+
+def isolated_points(points: np.ndarray, cameras: list[Camera], radius_px: float = ISOLATION_RADIUS_PX,
+                    min_neighbours: int = ISOLATION_NEIGHBOURS) -> np.ndarray:
+    """``(n,) bool``: the ``(n, 3)`` points with fewer than ``min_neighbours`` others within ``radius_px`` pixels.
+
+    A point's pixel is its footprint in the nearest camera at the sharpest focal length (its
+    distance from that camera's centre over the focal length), so the radius suits every image
+    size and depth.
+    """
+    from scipy.spatial import cKDTree
+
+    if len(points) == 0:
+        return np.zeros(0, dtype=bool)
+    distance = np.full(len(points), np.inf)
+    for camera in cameras:
+        distance = np.minimum(distance, np.linalg.norm(points - camera.center_world, axis=1))
+    focal = max(max(camera.focal_lengths) for camera in cameras)
+    # The counts include the point itself.
+    counts = cKDTree(points).query_ball_point(points, radius_px * distance / focal, return_length=True, workers=-1)
+    return counts <= min_neighbours
+
+
+def _median_depth(clouds: list[PairCloud], cameras: list[Camera]) -> float:
+    depths = [cameras[c.left_index].project(c.points[::97])[1] for c in clouds if len(c.points)]
+    return float(np.median(np.concatenate(depths))) if depths else 1.0
+
+
+def voxel_average(points: np.ndarray, voxel: float, *attributes: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Average ``(n, 3)`` points (and each ``(n, k)`` attribute) over the cells of a grid of size ``voxel``."""
+    if len(points) == 0:
+        return (points, *attributes)
+    cells = np.floor(points / voxel).astype(np.int64)
+    cells -= cells.min(axis=0)
+    extent = cells.max(axis=0) + 1
+    # One integer key per cell: sorting a 1-D array is far faster than np.unique(axis=0).
+    keys = (cells[:, 0] * extent[1] + cells[:, 1]) * extent[2] + cells[:, 2]
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+
+    def mean(values: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.bincount(inverse, weights=column, minlength=len(counts))
+                                for column in values.T]) / counts[:, None]
+
+    return (mean(points), *(mean(a) for a in attributes))
+
+
+def oriented_normals_from_cameras(points: np.ndarray, cameras: list[Camera], neighbours: int = 12) -> np.ndarray:
+    """``(n, 3)`` unit normals of a sparse cloud from its nearest neighbours, facing the nearest camera."""
+    import open3d as o3d
+
+    if len(points) == 0:
+        return np.zeros((0, 3))
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(neighbours))
+    normals = np.asarray(cloud.normals).copy()
+    centres = np.array([camera.center_world for camera in cameras])
+    nearest = centres[np.argmin(((points[:, None, :] - centres[None]) ** 2).sum(axis=2), axis=1)]
+    flip = np.einsum("ij,ij->i", normals, nearest - points) < 0
+    normals[flip] *= -1
+    return normals

@@ -1,0 +1,410 @@
+"""Structure from motion with pycolmap on the CPU: features, matches, then a sparse model.
+
+Two ways to a sparse model:
+
+* known poses (the simulator, a robot that knows where it is): a ``pycolmap.Reconstruction``
+  holding the given cameras is triangulated with ``pycolmap.triangulate_points``. Two-view
+  tracks are kept, because with four images COLMAP's default throws most tracks away;
+* unknown poses: ``pycolmap.incremental_mapping``, after which the model is in an arbitrary
+  frame and scale (metric when the photos come from a calibrated rig, :mod:`workface.core.cameras.sensor_rig`).
+  :func:`align_to_camera_centres` and :func:`align_to_control_points` bring it into the BIM
+  frame; automatic registration of the dense cloud is in :mod:`workface.core.registration.alignment`.
+
+The COLMAP database and models live in a work folder the caller owns.
+"""
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pycolmap
+
+from workface.core.cameras.camera import Camera
+from workface.core.io.camera_files import cameras_from_reconstruction
+from workface.core.progress import ProgressCallback, report
+from workface.core.registration.alignment import Similarity, similarity_umeyama
+from workface.errors import WorkfaceError
+
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+#: Above this many images, exhaustive matching gives way to sequential matching.
+MAX_EXHAUSTIVE_IMAGES = 60
+#: Longest image side fed to SIFT, per quality.
+MAX_IMAGE_SIZE = {"low": 1600, "high": 4096}
+MAX_FEATURES = {"low": 8192, "high": 16384}
+
+
+@dataclass(frozen=True)
+class SfmStats:
+    """What the sparse model is worth.
+
+    Attributes
+    ----------
+    num_images : int
+        Images given.
+    registered_images : list[str]
+        Names of the images with a pose in the model.
+    num_points : int
+    mean_reprojection_error : float
+        Pixels.
+    mean_track_length : float
+    track_length_histogram : dict[int, int]
+        Number of points per track length.
+    """
+
+    num_images: int
+    registered_images: list[str]
+    num_points: int
+    mean_reprojection_error: float
+    mean_track_length: float
+    track_length_histogram: dict[int, int] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"num_images": self.num_images, "registered_images": self.registered_images,
+                "num_registered": len(self.registered_images), "num_points": self.num_points,
+                "mean_reprojection_error_px": self.mean_reprojection_error,
+                "mean_track_length": self.mean_track_length,
+                "track_length_histogram": {str(k): v for k, v in sorted(self.track_length_histogram.items())}}
+
+
+@dataclass(frozen=True)
+class SparseModel:
+    """A sparse SfM model.
+
+    Attributes
+    ----------
+    reconstruction : pycolmap.Reconstruction
+    cameras : list[Camera]
+        The registered images, sorted by name, in the model's frame.
+    points : (n, 3) float64
+        3D points in the model's frame.
+    colors : (n, 3) float64
+        RGB in [0, 1].
+    track_lengths : (n,) int64
+    stats : SfmStats
+    """
+
+    reconstruction: pycolmap.Reconstruction
+    cameras: list[Camera]
+    points: np.ndarray
+    colors: np.ndarray
+    track_lengths: np.ndarray
+    stats: SfmStats
+
+    def transformed(self, transform: Similarity) -> "SparseModel":
+        """The same model in another frame (the pycolmap reconstruction is transformed in place)."""
+        self.reconstruction.transform(pycolmap.Sim3d(transform.scale, pycolmap.Rotation3d(transform.rotation),
+                                                     transform.translation))
+        return SparseModel(self.reconstruction, [transform.apply_to_camera(c) for c in self.cameras],
+                           transform.apply(self.points), self.colors, self.track_lengths, self.stats)
+
+
+def list_images(photo_dir: str | os.PathLike) -> list[str]:
+    """Names of the image files in ``photo_dir`` (not recursive), sorted."""
+    photo_dir = Path(photo_dir)
+    if not photo_dir.is_dir():
+        raise WorkfaceError(f"photo folder not found: {photo_dir}")
+    names = sorted(p.name for p in photo_dir.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_EXTENSIONS)
+    if not names:
+        raise WorkfaceError(f"no images ({', '.join(IMAGE_EXTENSIONS)}) in {photo_dir}")
+    return names
+
+
+def read_image(path: Path) -> np.ndarray:
+    """``(H, W, 3) uint8`` RGB image; WorkfaceError when missing or unreadable."""
+    if not path.is_file():
+        raise WorkfaceError(f"image not found: {path}")
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise WorkfaceError(f"cannot read image {path} (corrupt or not an image)")
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+
+
+def check_images(photo_dir: Path, image_names: list[str], cameras: list[Camera] | None) -> dict[str, tuple[int, int]]:
+    """Check every image decodes and its size fits its camera; returns ``{name: (width, height)}``.
+
+    Without cameras, all images go under one camera and so must share one size.
+    """
+    sizes = {}
+    for name in image_names:
+        height, width = read_image(photo_dir / name).shape[:2]
+        sizes[name] = (width, height)
+    if cameras is None:
+        distinct = sorted(set(sizes.values()))
+        if len(distinct) > 1:
+            examples = ", ".join(f"{next(n for n, s in sizes.items() if s == size)} is {size[0]}x{size[1]}"
+                                 for size in distinct[:3])
+            raise WorkfaceError(f"images of different sizes under one camera ({examples}); "
+                                f"give a cameras file with one camera per size")
+        return sizes
+    for camera in cameras:
+        if sizes[camera.image_name] != (camera.width, camera.height):
+            width, height = sizes[camera.image_name]
+            raise WorkfaceError(f"{camera.image_name} is {width}x{height} but its camera says "
+                                f"{camera.width}x{camera.height}")
+    return sizes
+
+
+def match_cameras_to_images(cameras: list[Camera], image_names: list[str]) -> list[Camera]:
+    """The cameras, checked against the photo folder: each must name an image that is there."""
+    missing = sorted({c.image_name for c in cameras} - set(image_names))
+    if missing:
+        shown = ", ".join(missing[:5]) + (" ..." if len(missing) > 5 else "")
+        raise WorkfaceError(f"the cameras file names {len(missing)} image(s) not in the photo folder: {shown}")
+    return sorted(cameras, key=lambda c: c.image_name)
+
+
+def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Path,
+                      cameras: list[Camera] | None = None, quality: str = "low",
+                      progress: ProgressCallback | None = None,
+                      rig_configs: list[pycolmap.RigConfig] | None = None) -> None:
+    """SIFT features and verified matches for ``image_names`` into a new COLMAP database.
+
+    With known ``cameras`` their intrinsics are given to COLMAP (one COLMAP camera per distinct intrinsics);
+    without, all images share one SIMPLE_RADIAL camera whose focal length is estimated. With
+    ``rig_configs`` (:func:`workface.core.cameras.sensor_rig.read_rig_config`) each sensor is its own
+    camera, with the config's intrinsics where it gives them, and the images are grouped into the
+    rig's shots.
+    """
+    if quality not in MAX_IMAGE_SIZE:
+        raise WorkfaceError(f"unknown quality {quality!r}; choose low or high")
+    database_path.unlink(missing_ok=True)
+    extraction = pycolmap.FeatureExtractionOptions()
+    extraction.max_image_size = MAX_IMAGE_SIZE[quality]
+    extraction.sift.max_num_features = MAX_FEATURES[quality]
+    extraction.num_threads = 2
+    groups = _extraction_groups(cameras, image_names, rig_configs)
+    for index, (reader, names) in enumerate(groups):
+        report(progress, 0.5 * index / len(groups), f"features: SIFT, camera {index + 1} of {len(groups)}")
+        pycolmap.extract_features(database_path, photo_dir, image_names=names,
+                                  camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
+                                  extraction_options=extraction, device=pycolmap.Device.cpu)
+    report(progress, 0.5, "features: matching")
+    matching = pycolmap.FeatureMatchingOptions()
+    matching.num_threads = 2
+    if len(image_names) <= MAX_EXHAUSTIVE_IMAGES:
+        pycolmap.match_exhaustive(database_path, matching_options=matching, device=pycolmap.Device.cpu)
+    else:
+        pycolmap.match_sequential(database_path, matching_options=matching, device=pycolmap.Device.cpu)
+    with pycolmap.Database.open(database_path) as database:
+        if database.num_keypoints() == 0:
+            raise WorkfaceError("no features found in the images (blank or textureless photos?)")
+        if database.num_verified_image_pairs() == 0:
+            raise WorkfaceError("no two images overlap: feature matching found no verified image pair")
+        if rig_configs:
+            pycolmap.apply_rig_config(_without_intrinsics(rig_configs), database)
+    report(progress, 1.0, "features: done")
+
+
+def _extraction_groups(cameras: list[Camera] | None, image_names: list[str],
+                       rig_configs: list[pycolmap.RigConfig] | None
+                       ) -> list[tuple[pycolmap.ImageReaderOptions, list[str]]]:
+    """The image groups that each become one COLMAP camera, with the reader options that set it up."""
+    if cameras is not None:
+        return [(_reader(camera.model, camera.params), names)
+                for camera, names in _images_by_intrinsics(cameras, image_names)]
+    if not rig_configs:
+        return [(pycolmap.ImageReaderOptions(), list(image_names))]
+    from workface.core.cameras.sensor_rig import images_by_sensor
+
+    sensors = [camera for config in rig_configs for camera in config.cameras]
+    groups = []
+    for index, names in enumerate(images_by_sensor(rig_configs, image_names)):
+        intrinsics = sensors[index].camera if index < len(sensors) else None
+        reader = (pycolmap.ImageReaderOptions() if intrinsics is None
+                  else _reader(intrinsics.model.name, intrinsics.params))
+        groups.append((reader, names))
+    return groups
+
+
+def _reader(model: str, params) -> pycolmap.ImageReaderOptions:
+    reader = pycolmap.ImageReaderOptions()
+    reader.camera_model = model
+    reader.camera_params = ",".join(f"{float(p)!r}" for p in params)
+    return reader
+
+
+def _without_intrinsics(rig_configs: list[pycolmap.RigConfig]) -> list[pycolmap.RigConfig]:
+    """The configs with their intrinsics dropped: those already set up the cameras, with the image sizes
+    the config lacks, and COLMAP would replace the cameras by the config's size-less ones."""
+    stripped = []
+    for config in rig_configs:
+        cameras = []
+        for camera in config.cameras:
+            copy = pycolmap.RigConfigCamera(ref_sensor=camera.ref_sensor, image_prefix=camera.image_prefix)
+            copy.cam_from_rig = camera.cam_from_rig
+            cameras.append(copy)
+        stripped.append(pycolmap.RigConfig(cameras=cameras))
+    return stripped
+
+
+def _images_by_intrinsics(cameras: list[Camera], image_names: list[str]) -> list[tuple[Camera, list[str]]]:
+    """Images grouped by identical intrinsics, so each group becomes one COLMAP camera."""
+    by_name = {c.image_name: c for c in cameras}
+    groups: dict[tuple, tuple[Camera, list[str]]] = {}
+    for name in image_names:
+        camera = by_name[name]
+        key = (camera.model, camera.width, camera.height, tuple(camera.params))
+        groups.setdefault(key, (camera, []))[1].append(name)
+    return list(groups.values())
+
+
+def mapping_options(num_images: int) -> pycolmap.IncrementalPipelineOptions:
+    """COLMAP's incremental options, keeping two-view tracks (most tracks with a handful of images)."""
+    options = pycolmap.IncrementalPipelineOptions()
+    options.triangulation.ignore_two_view_tracks = False
+    options.num_threads = 2
+    options.random_seed = 0
+    if num_images < 10:
+        options.mapper.init_min_num_inliers = 50
+    return options
+
+
+def triangulate_known_poses(cameras: list[Camera], photo_dir: Path, database_path: Path, model_dir: Path,
+                            progress: ProgressCallback | None = None) -> SparseModel:
+    """Triangulate the matches with the given, fixed poses."""
+    report(progress, 0.0, "sparse: triangulating with known poses")
+    with pycolmap.Database.open(database_path) as database:
+        reconstruction = _posed_reconstruction(database, cameras)
+    model_dir.mkdir(parents=True, exist_ok=True)
+    reconstruction = pycolmap.triangulate_points(reconstruction, database_path, photo_dir, model_dir,
+                                                 options=mapping_options(len(cameras)))
+    report(progress, 1.0, "sparse: done")
+    return sparse_model(reconstruction, len(cameras), cameras)
+
+
+def _posed_reconstruction(database: pycolmap.Database, cameras: list[Camera]) -> pycolmap.Reconstruction:
+    """The database's rigs, cameras, frames and images, posed with the known ``cam_from_world``.
+
+    Built from the database, not from the cameras alone, so that the ids COLMAP assigned during
+    feature extraction (cameras, rigs, frames, images) are the ones the triangulator finds.
+    """
+    by_name = {c.image_name: c for c in cameras}
+    reconstruction = pycolmap.Reconstruction()
+    for intrinsics in database.read_all_cameras():
+        reconstruction.add_camera(intrinsics)
+    for rig in database.read_all_rigs():
+        reconstruction.add_rig(rig)
+    for image in database.read_all_images():
+        camera = by_name[image.name]
+        frame = database.read_frame(image.frame_id)
+        # Each rig is trivial (one camera, its reference sensor), so rig_from_world is cam_from_world.
+        frame.rig_from_world = pycolmap.Rigid3d(np.column_stack([camera.rotation, camera.translation]))
+        reconstruction.add_frame(frame)
+        reconstruction.add_image(image)
+    return reconstruction
+
+
+def map_unknown_poses(num_images: int, photo_dir: Path, database_path: Path, model_dir: Path,
+                      progress: ProgressCallback | None = None,
+                      rig_configs: list[pycolmap.RigConfig] | None = None) -> SparseModel:
+    """Incremental SfM; keeps the largest model and fails clearly when fewer than 2 images register.
+
+    With the ``rig_configs`` the database was set up with, the rig's calibration is held fixed
+    (and the intrinsics, where the config gives them for every sensor), so the model is metric.
+    """
+    options = mapping_options(num_images)
+    if rig_configs:
+        options.ba_refine_sensor_from_rig = False
+        if all(camera.camera is not None for config in rig_configs for camera in config.cameras):
+            options.ba_refine_focal_length = False
+            options.ba_refine_extra_params = False
+    report(progress, 0.0, "sparse: incremental mapping")
+    model_dir.mkdir(parents=True, exist_ok=True)
+    registered = [0]
+
+    def next_image() -> None:
+        registered[0] += 1
+        report(progress, min(registered[0] / max(num_images, 1), 0.95), f"sparse: registered {registered[0] + 1} images")
+
+    models = pycolmap.incremental_mapping(database_path, photo_dir, model_dir, options=options,
+                                          next_image_callback=next_image)
+    if not models:
+        raise WorkfaceError("structure from motion failed: fewer than 2 images could be registered "
+                            "(too little overlap or texture between the photos)")
+    reconstruction = max(models.values(), key=lambda r: r.num_reg_images())
+    if reconstruction.num_reg_images() < 2:
+        raise WorkfaceError(f"structure from motion registered only {reconstruction.num_reg_images()} image(s); need 2")
+    report(progress, 1.0, "sparse: done")
+    return sparse_model(reconstruction, num_images)
+
+
+def sparse_model(reconstruction: pycolmap.Reconstruction, num_images: int,
+                 cameras: list[Camera] | None = None) -> SparseModel:
+    """Gather the points, cameras and statistics of a reconstruction.
+
+    ``cameras`` (the known ones) are kept as given instead of being read back from the model.
+    """
+    point_ids = sorted(reconstruction.points3D)
+    points = np.array([reconstruction.points3D[i].xyz for i in point_ids], dtype=np.float64).reshape(-1, 3)
+    colors = np.array([reconstruction.points3D[i].color for i in point_ids], dtype=np.float64).reshape(-1, 3) / 255
+    track_lengths = np.array([reconstruction.points3D[i].track.length() for i in point_ids], dtype=np.int64)
+    registered = sorted(reconstruction.images[i].name for i in reconstruction.reg_image_ids())
+    lengths, counts = np.unique(track_lengths, return_counts=True)
+    stats = SfmStats(
+        num_images=num_images,
+        registered_images=registered,
+        num_points=len(point_ids),
+        mean_reprojection_error=float(reconstruction.compute_mean_reprojection_error()) if point_ids else float("nan"),
+        mean_track_length=float(track_lengths.mean()) if point_ids else 0.0,
+        track_length_histogram={int(k): int(v) for k, v in zip(lengths, counts)},
+    )
+    return SparseModel(reconstruction, cameras or cameras_from_reconstruction(reconstruction),
+                       points, colors, track_lengths, stats)
+
+
+def align_to_camera_centres(model: SparseModel, centres_world: dict[str, np.ndarray],
+                            max_error: float = 0.05) -> Similarity:
+    """Similarity from the model frame to the BIM frame from known camera centres.
+
+    Parameters
+    ----------
+    centres_world : dict of image name -> (3,) float64
+        Camera centres in the BIM frame, for at least 3 registered images.
+    max_error : float
+        RANSAC inlier threshold on the centres, metres.
+    """
+    names = [name for name in model.stats.registered_images if name in centres_world]
+    if len(names) < 3:
+        raise WorkfaceError(f"aligning by camera centres needs 3 registered images with known centres, have {len(names)}")
+    ransac = pycolmap.RANSACOptions()
+    ransac.max_error = max_error
+    sim = pycolmap.align_reconstruction_to_locations(
+        model.reconstruction, names, np.array([centres_world[n] for n in names], dtype=np.float64), 3, ransac)
+    if sim is None:
+        raise WorkfaceError("the camera centres do not fit the SfM model (no similarity within "
+                            f"{max_error * 100:.0f} cm)")
+    return Similarity(float(sim.scale), np.array(sim.rotation.matrix()), np.array(sim.translation, dtype=np.float64))
+
+
+def align_to_control_points(model: SparseModel,
+                            control_points: list[tuple[np.ndarray, dict[str, np.ndarray]]]) -> Similarity:
+    """Similarity from the model frame to the BIM frame from control points seen in the images.
+
+    Each control point's image observations are triangulated with the model's cameras, then the
+    triangulated points are fitted to the BIM coordinates.
+    """
+    cameras = {c.image_name: c for c in model.cameras}
+    model_points, world_points = [], []
+    for world, observations in control_points:
+        seen = {name: uv for name, uv in observations.items() if name in cameras}
+        if len(seen) >= 2:
+            model_points.append(triangulate_observations([cameras[n] for n in seen], np.array(list(seen.values()))))
+            world_points.append(world)
+    if len(model_points) < 3:
+        raise WorkfaceError(f"aligning by control points needs 3 points seen in 2 registered images, have {len(model_points)}")
+    return similarity_umeyama(np.array(model_points), np.array(world_points))
+
+
+def triangulate_observations(cameras: list[Camera], pixels: np.ndarray) -> np.ndarray:
+    """Linear (DLT) triangulation of one point seen at ``(k, 2)`` pixels by ``k`` cameras; returns (3,)."""
+    rows = []
+    for camera, (u, v) in zip(cameras, pixels):
+        direction = camera.rays_world(np.array([[u, v]]))[0]
+        # Two planes through the ray: the point lies where all of them meet.
+        basis = np.linalg.svd(direction[None, :])[2][1:]
+        for normal in basis:
+            rows.append(np.append(normal, -normal @ camera.center_world))
+    _, _, vt = np.linalg.svd(np.array(rows))
+    return vt[-1, :3] / vt[-1, 3]

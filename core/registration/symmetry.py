@@ -1,0 +1,116 @@
+"""Turns of a symmetric built part: poses that lay the cloud on the same plan elements as the chosen one.
+
+A straight row of equal blocks fits turned half way round as well as in place, and nothing in
+its surface says which is right: on the four photos of cmu_corner built through step 3 the turned
+pose scored 0.75 of the true one in six local COLMAP runs and won in one CI run. The turn puts the cameras
+metres from where they stood, but the cloud still lies on the same elements, so what is detected
+as built holds. Such poses are told apart from misplacements (the cloud laid onto the plan's
+unbuilt parts) by the elements the cloud covers (:func:`covered_elements`), and reported.
+"""
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from workface.core.detection.surface_sampling import sample_meshes
+from workface.core.planned import PlannedElement, plan_bbox
+from workface.core.registration.alignment import Similarity
+from workface.core.registration.automatic import DISTINCT_ANGLE_DEG, faces_not_facing_down
+
+#: A surface sample is covered by a point this close (metres): an aligned SfM cloud of cmu_corner
+#: lies within 5 mm RMS of the plan, and the 9-10 mm joints keep neighbours' faces apart.
+COVER_RADIUS = 0.01
+#: An element is covered when points lie on this share of its faces that do not face down.
+#: A built block seen from the front only shows a quarter of them; an unbuilt block against a
+#: built one gets the points of the face across the joint, an eighth of its faces.
+MIN_COVERED_SHARE = 0.15
+#: Two poses cover the same elements when their sets overlap this much (intersection over union):
+#: elements near the threshold may fall either side, a misplaced pose covers other elements.
+MIN_SAME_ELEMENTS = 0.7
+#: A turn of a symmetric part keeps the scale: at most this factor apart.
+MAX_SCALE_RATIO = 1.02
+#: Surface samples per square metre (a 1 cm lattice) and the most points looked at.
+SAMPLE_DENSITY = 10_000.0
+MAX_POINTS = 100_000
+
+
+class _ElementSurfaces(NamedTuple):
+    """The elements' faces that do not face down, sampled once for every pose compared."""
+
+    box: np.ndarray
+    samples: np.ndarray
+    element_of_sample: np.ndarray
+    samples_per_element: np.ndarray
+
+    @classmethod
+    def of(cls, elements: Sequence[PlannedElement]) -> "_ElementSurfaces":
+        meshes = [(element.vertices, faces_not_facing_down(element.vertices, element.faces)) for element in elements]
+        samples, element_of_sample = sample_meshes(meshes, SAMPLE_DENSITY)
+        return cls(plan_bbox(elements), samples, element_of_sample,
+                   np.bincount(element_of_sample, minlength=len(elements)))
+
+
+def covered_elements(points: np.ndarray, elements: Sequence[PlannedElement]) -> frozenset[int]:
+    """Indices into ``elements`` of those whose surface the aligned cloud covers.
+
+    Faces turned down are left out: an SfM cloud's ground lies on the bottom face of every
+    element of the lowest course, built or not.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        As-built cloud in the BIM frame; of those in the plan's box, a random :data:`MAX_POINTS`
+        are used (a photographed site reaches far beyond the plan).
+    elements : sequence of PlannedElement
+    """
+    return _covered(points, _ElementSurfaces.of(elements))
+
+
+def _covered(points: np.ndarray, surfaces: _ElementSurfaces) -> frozenset[int]:
+    """:func:`covered_elements` against surfaces sampled already."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    low, high = surfaces.box[0] - COVER_RADIUS, surfaces.box[1] + COVER_RADIUS
+    points = points[np.all((points >= low) & (points <= high), axis=1)]
+    if len(points) > MAX_POINTS:
+        points = points[np.random.default_rng(0).choice(len(points), MAX_POINTS, replace=False)]
+    if len(surfaces.samples) == 0 or len(points) == 0:
+        return frozenset()
+    distance, _ = cKDTree(points).query(surfaces.samples, distance_upper_bound=COVER_RADIUS)
+    covered = np.bincount(surfaces.element_of_sample[np.isfinite(distance)],
+                          minlength=len(surfaces.samples_per_element))
+    enough = covered >= MIN_COVERED_SHARE * np.maximum(surfaces.samples_per_element, 1)
+    return frozenset(np.flatnonzero(enough).tolist())
+
+
+def symmetric_poses(points: np.ndarray, elements: Sequence[PlannedElement], chosen: Similarity,
+                    candidates: Sequence[Similarity]) -> tuple[Similarity, ...]:
+    """The ``candidates`` that turn the cloud from ``chosen`` by more than
+    :data:`~workface.core.registration.automatic.DISTINCT_ANGLE_DEG`, at its scale (:data:`MAX_SCALE_RATIO`),
+    yet lay it on the same elements (:data:`MIN_SAME_ELEMENTS`).
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        As-built cloud in its own frame (the poses map it into the BIM frame).
+    elements : sequence of PlannedElement
+    chosen : Similarity
+    candidates : sequence of Similarity
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    surfaces = _ElementSurfaces.of(elements)
+    covered = _covered(chosen.apply(points), surfaces)
+    if not covered:
+        return ()
+    turns = []
+    for candidate in candidates:
+        relative = candidate.compose(chosen.inverse())
+        turned = relative.rotation_angle_deg() > DISTINCT_ANGLE_DEG
+        if not turned or abs(np.log(relative.scale)) > np.log(MAX_SCALE_RATIO):
+            continue
+        other = _covered(candidate.apply(points), surfaces)
+        if len(covered & other) >= MIN_SAME_ELEMENTS * len(covered | other):
+            turns.append(candidate)
+    return tuple(turns)
+
