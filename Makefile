@@ -1,7 +1,9 @@
 # Two commands for a fresh Debian machine with Python 3.11:
 #   make demo   runs the main job on the shipped sample
 #   make test   runs the test suite
-# Both create or update the virtual environment in .venv/ first.
+# Both create or update the virtual environment in .venv/ first, as do the targets for working on the code:
+#   make test-fast   the tests not marked slow (under 2 minutes)
+#   make lint        the import contracts and ruff
 
 PYTHON ?= python3.11
 VENV := .venv
@@ -10,7 +12,7 @@ STAMP := $(VENV)/.installed
 APT_PACKAGES := blender libusb-1.0-0 xvfb xauth python3.11-venv
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup system-packages demo test bench addon
+.PHONY: setup system-packages demo test test-fast lint bench addon
 
 setup: system-packages $(STAMP)
 
@@ -36,6 +38,13 @@ demo: setup
 
 test: setup
 	$(VPY) -m pytest
+
+# Leaves out what renders, reconstructs, runs blender or takes over 2 s (tests/conftest.py marks those slow).
+test-fast: setup
+	$(VPY) -m pytest -m "not slow"
+
+lint: setup
+	$(VPY) -m pytest -q tests/test_layering.py
 
 bench: setup
 	$(VPY) bench/run_all.py

@@ -1,9 +1,14 @@
 """Workface's Blender add-on: the only package that imports bpy.
 
-It stays thin, the way Bonsai keeps its core apart from its operators: operators gather input
-from the UI, call plain functions of ``workface.ifc_tools``, ``workface.core`` and
-``workface.jobs`` (tested without Blender), and show the result. Runs as a legacy add-on on
-Blender 3.4+ (``bl_info``) and as an extension on 4.2+ (``blender_manifest.toml``).
+It is shaped like Bonsai: operators (``operators_*.py``), panels (``panels.py``) and
+properties (``properties.py``) are thin. Operators gather input from the UI, call a plain
+function of a module named for what it does (``tagging``, ``step_view``, ``coloring``,
+``plan_derivation``, ``photos``, ``simulated_photos``, ``detection_flow``), and report. Those
+functions take the IFC model as a small interface (``ifc_model.IfcModel``, like Bonsai's
+``tool.Ifc``): the add-on's own model or Bonsai's, chosen in ``model_session`` alone; they are
+tested with the bpy module and no UI, and call ``workface.ifc_tools``, ``workface.core`` and
+``workface.jobs`` for the work itself. Runs as a legacy add-on on Blender 3.4+ (``bl_info``) and
+as an extension on 4.2+ (``blender_manifest.toml``).
 
 Importing the package does not import bpy, so ``workface.addon.simulator`` and the batch script
 can be found without it; ``register`` pulls in the Blender modules.

@@ -46,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="workface-batch", description=__doc__.split("\n\n")[0])
     parser.add_argument("model", type=Path, help="IFC model with plan steps (Workface_Plan pset)")
     parser.add_argument("--photos", type=Path, required=True, help="folder of site photos")
-    parser.add_argument("--cameras", type=Path, help="COLMAP model folder or cameras JSON (default: found in the photos folder)")
+    parser.add_argument("--cameras", type=Path,
+                        help="COLMAP model folder or cameras JSON (default: found in the photos folder)")
     parser.add_argument("--expect-step", type=int, help="exit 1 unless the detected current step is this")
     parser.add_argument("-o", "--out", type=Path, required=True, help="output folder")
     return parser
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     import bpy
 
     import workface.addon
-    from workface.addon import detection_flow, model_session, operators_model, photos, results
+    from workface.addon import detection_flow, model_session, photos, results
     from workface.addon.ui_progress import WindowManagerProgress
     from workface.ifc_tools import model_io
 
@@ -65,15 +66,16 @@ def run(args: argparse.Namespace) -> int:
     try:
         context = bpy.context
         scene = context.scene
-        count, _ = operators_model.open_model(context, str(args.model))
+        ifc = model_session.current()
+        count, _ = ifc.load(context, str(args.model))
         print(f"workface: {count} elements imported from {args.model}", flush=True)
         cameras = photos.import_photos(scene, args.photos, args.cameras)
         print(f"workface: {len(cameras)} photos imported", flush=True)
-        inputs = detection_flow.prepare(scene, args.photos, args.cameras, args.out)
+        inputs = detection_flow.prepare(ifc, scene, args.photos, args.cameras, args.out)
         with WindowManagerProgress(context.window_manager, echo=True) as progress:
             result = detection_flow.run(inputs, progress)
-        deliveries = detection_flow.apply(scene, result)
-        model_io.save_ifc_atomic(model_session.require_model(scene), args.out / "model.ifc", backup=False)
+        deliveries = detection_flow.apply(ifc, scene, result)
+        model_io.save_ifc_atomic(ifc.require(scene), args.out / "model.ifc", backup=False)
         render_workbench(scene, args.out / "coloured.png")
         save_blend(args.out / "model.blend")
         props = scene.workface

@@ -65,8 +65,8 @@ def build_workface_wheel(wheels_dir: Path, build_dir: Path) -> Path:
     """
     config = build_dir / "setuptools-build.cfg"
     config.write_text(f"[build]\nbuild_base = {build_dir / 'setuptools'}\n")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(wheels_dir), str(REPO_ROOT)],
-                   check=True, env=dict(os.environ, DIST_EXTRA_CONFIG=str(config)))
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(wheels_dir),
+                    str(REPO_ROOT)], check=True, env=dict(os.environ, DIST_EXTRA_CONFIG=str(config)))
     return max(wheels_dir.glob("workface-*.whl"), key=lambda p: p.stat().st_mtime)
 
 
@@ -129,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         print(build(args.build_dir, output, args.workface_only))
     except subprocess.CalledProcessError as error:
-        print(f"build_extension: failed: {' '.join(map(str, error.cmd[:4]))} ... (exit {error.returncode})", file=sys.stderr)
+        command = " ".join(map(str, error.cmd[:4]))
+        print(f"build_extension: failed: {command} ... (exit {error.returncode})", file=sys.stderr)
         return 1
     return 0
 

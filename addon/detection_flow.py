@@ -7,6 +7,9 @@ Split in three so that the middle part can run off the main thread:
 2. ``run`` (any thread, no bpy) calls ``workface.jobs.reconstruct`` and ``workface.jobs.detect``;
 3. ``apply`` (main thread) writes the verdicts onto the objects, colours them, writes the
    ``Workface_Progress`` pset into the IFC and loads the progress board image.
+
+``start`` runs the three from the panel's inputs as a ``background_job``. The functions that
+touch the model take the session's :class:`~workface.addon.ifc_model.IfcModel` as ``ifc``.
 """
 
 import math
@@ -24,7 +27,7 @@ from workface.core.progress import ProgressCallback, subrange
 from workface.errors import WorkfaceError
 from workface.ifc_tools import model_io, progress_pset
 
-from . import coloring, model_session, photos, results
+from . import background_job, coloring, photos, results, tag_sync
 
 if TYPE_CHECKING:
     from workface.core.detection.pipeline import DetectionParameters
@@ -51,6 +54,13 @@ class DetectionInputs:
     region: np.ndarray
 
 
+def default_report_dir(ifc, scene) -> str:
+    """``<ifc stem>_workface`` next to the IFC (or the photos folder), when the user chose no report folder."""
+    path = ifc.get_path(scene)
+    source = Path(path) if path else Path(bpy.path.abspath(scene.workface.photos_dir))
+    return str(source.parent / f"{source.stem}_workface")
+
+
 def parameters_from(props):
     """The method's ``DetectionParameters`` from the Detect panel's ``WorkfaceDetectionProperties``."""
     # Imported on use, like the jobs below, to keep enabling the add-on quick.
@@ -62,11 +72,12 @@ def parameters_from(props):
     )
 
 
-def prepare(scene, photos_dir: str | os.PathLike, cameras_path: str | os.PathLike | None, out_dir: str | os.PathLike) -> DetectionInputs:
+def prepare(ifc, scene, photos_dir: str | os.PathLike, cameras_path: str | os.PathLike | None,
+            out_dir: str | os.PathLike) -> DetectionInputs:
     """Check the inputs and snapshot the tagged model as ``out_dir/model.ifc``."""
-    model = model_session.require_model(scene)
-    model_session.sync_model_from_objects(scene)
-    if not any(o.workface.step for o in model_session.element_objects(scene)):
+    model = ifc.require(scene)
+    tag_sync.sync_model_from_objects(ifc, scene)
+    if not any(o.workface.step for o in ifc.element_objects(scene)):
         raise WorkfaceError("no element has a plan step: tag them or derive the plan first")
     cameras, _ = photos.load_photo_cameras(photos_dir, cameras_path)
     out_dir = Path(out_dir)
@@ -78,7 +89,7 @@ def prepare(scene, photos_dir: str | os.PathLike, cameras_path: str | os.PathLik
         cameras=tuple(cameras),
         out_dir=out_dir,
         parameters=parameters_from(scene.workface.detection),
-        region=model_region(model_session.element_objects(scene), REGION_MARGIN),
+        region=model_region(ifc.element_objects(scene), REGION_MARGIN),
     )
 
 
@@ -103,11 +114,11 @@ def run(inputs: DetectionInputs, progress: ProgressCallback | None = None):
     )
 
 
-def apply(scene, result) -> list[tuple[str, int]]:
+def apply(ifc, scene, result) -> list[tuple[str, int]]:
     """Show ``result`` in the scene and the IFC; return the deliveries for the current step."""
     board = result.board
     verdicts = results.element_progress(board)
-    objects = model_session.objects_by_global_id(scene)
+    objects = ifc.objects_by_global_id(scene)
     for verdict in verdicts:
         obj = objects.get(verdict.global_id)
         if obj is None:
@@ -117,7 +128,7 @@ def apply(scene, result) -> list[tuple[str, int]]:
         obj.workface.evaluated_step = verdict.evaluated_step
     coloring.color_by_probability(objects.values())
     coloring.use_object_colors(scene)
-    progress_pset.write_progress(model_session.require_model(scene), verdicts)
+    progress_pset.write_progress(ifc.require(scene), verdicts)
 
     props = scene.workface
     props.has_result = True
@@ -131,6 +142,46 @@ def apply(scene, result) -> list[tuple[str, int]]:
         item.material, item.count = material, count
     props.board_image = _load_board_image(Path(result.out_dir) / "board.png")
     return deliveries
+
+
+def start(ifc, scene, echo: bool = False) -> None:
+    """Check the Detect panel's inputs, then reconstruct and detect as the background job.
+
+    When the job ends, its result is applied to the scene (``apply``), or its error is shown as
+    the panel's stage. ``echo`` prints each stage (headless runs). In background mode (``blender
+    -b``) the job has ended when this returns.
+    """
+    props = scene.workface
+    if not props.photos_dir:
+        raise WorkfaceError("import photos first (Photos panel)")
+    if not props.report_dir:
+        props.report_dir = default_report_dir(ifc, scene)
+    cameras_path = bpy.path.abspath(props.cameras_path) if props.cameras_path else None
+    inputs = prepare(ifc, scene, bpy.path.abspath(props.photos_dir), cameras_path, bpy.path.abspath(props.report_dir))
+    props.has_result = False
+    props.stage = "starting"
+    background_job.start(
+        lambda progress: run(inputs, progress),
+        on_done=lambda result: _show_result(ifc, scene, result),
+        on_error=lambda message: _show_error(scene, message),
+        echo=echo,
+    )
+
+
+def _show_result(ifc, scene, result) -> None:
+    props = scene.workface
+    try:
+        apply(ifc, scene, result)
+    except WorkfaceError as error:
+        props.stage = f"error: {error}"
+        return
+    props.stage = results.describe_current_step(props.current_step, props.step_count)
+
+
+def _show_error(scene, message: str) -> None:
+    props = scene.workface
+    props.has_result = False
+    props.stage = f"error: {message}"
 
 
 def _load_board_image(path: Path) -> str:

@@ -1,36 +1,16 @@
-"""Model panel operators: open or import an IFC, save it back atomically."""
+"""Model panel operators: open an IFC (or read the tags of Bonsai's), save it back atomically.
+
+What opening and saving do is the session model's (``model_session.current()``): the add-on's
+own file and objects, or Bonsai's.
+"""
 
 import bpy
 from bpy.props import BoolProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from workface.errors import WorkfaceError
-from workface.ifc_tools import elements as ifc_elements
-from workface.ifc_tools import model_io
 
-from . import bonsai_bridge, model_session, scene_import
-from .ui_progress import WindowManagerProgress
-
-
-def open_model(context, path: str) -> tuple[int, int]:
-    """Open ``path`` and make its element objects (or, with Bonsai, read tags onto Bonsai's objects).
-
-    Returns (objects, elements without geometry).
-    """
-    scene = context.scene
-    if bonsai_bridge.is_bonsai_enabled():
-        model = bonsai_bridge.bonsai_model()
-        if model is None:
-            raise WorkfaceError("Bonsai is enabled but has no IFC loaded: load it in Bonsai first")
-        return model_session.read_tags_into_objects(scene, model), 0
-    with WindowManagerProgress(context.window_manager) as progress:
-        model = model_io.open_ifc(path)
-        element_set = ifc_elements.load_elements(model, progress=progress)
-        scene_import.remove_imported(scene)
-        objects = scene_import.import_elements(scene, element_set, progress=progress)
-    scene.workface.ifc_path = path
-    model_session.set_model(model, bpy.path.abspath(path))
-    return len(objects), len(element_set.without_geometry)
+from . import model_session
 
 
 class WORKFACE_OT_open_ifc(bpy.types.Operator, ImportHelper):
@@ -44,13 +24,13 @@ class WORKFACE_OT_open_ifc(bpy.types.Operator, ImportHelper):
     filter_glob: StringProperty(default="*.ifc", options={"HIDDEN"})
 
     def invoke(self, context, event):
-        if bonsai_bridge.is_bonsai_enabled():
+        if not model_session.current().owns_objects:  # the file is already open in Bonsai
             return self.execute(context)
         return ImportHelper.invoke(self, context, event)
 
     def execute(self, context):
         try:
-            count, without_geometry = open_model(context, self.filepath)
+            count, without_geometry = model_session.current().load(context, self.filepath)
         except WorkfaceError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
@@ -72,35 +52,22 @@ class WORKFACE_OT_save_ifc(bpy.types.Operator, ExportHelper):
     keep_backup: BoolProperty(name="Keep .bak", default=True, description="Keep the previous file as <name>.ifc.bak")
 
     def invoke(self, context, event):
-        if context.scene.workface.ifc_path and not self.filepath:
-            self.filepath = bpy.path.abspath(context.scene.workface.ifc_path)
+        path = model_session.current().get_path(context.scene)
+        if path and not self.filepath:
+            self.filepath = path
         return ExportHelper.invoke(self, context, event)
 
     def execute(self, context):
-        scene = context.scene
-        path = self.filepath or bpy.path.abspath(scene.workface.ifc_path)
+        ifc = model_session.current()
+        # Without any path save_ifc_atomic is given "" and says what is wrong with it.
+        path = self.filepath or ifc.get_path(context.scene) or ""
         try:
-            model = model_session.require_model(scene)
-            model_session.sync_model_from_objects(scene)
-            model_io.save_ifc_atomic(model, path, backup=self.keep_backup)
+            ifc.save(context.scene, path, keep_backup=self.keep_backup)
         except (WorkfaceError, OSError) as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        if not bonsai_bridge.is_bonsai_enabled():
-            scene.workface.ifc_path = path
-            model_session.set_model(model, bpy.path.abspath(path))
         self.report({"INFO"}, f"saved {path}")
         return {"FINISHED"}
 
 
 CLASSES = (WORKFACE_OT_open_ifc, WORKFACE_OT_save_ifc)
-
-
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)

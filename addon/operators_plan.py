@@ -1,21 +1,20 @@
-"""Plan panel operators: tag selected elements, select a step, colour, derive and write the plan."""
+"""Plan panel operators: tag selected elements, select a step, colour, derive and write the plan.
+
+Each gathers its input from the panel and calls ``tagging``, ``step_view``, ``coloring`` or
+``plan_derivation`` with the session's model (``model_session.current()``).
+"""
 
 import bpy
 from bpy.props import EnumProperty, IntProperty
 
 from workface.errors import WorkfaceError
 
-from . import coloring, model_session, plan_derivation, tagging
+from . import coloring, model_session, plan_derivation, step_view, tagging
 from .properties import PLAN_SOURCES
 
 
 def _path_or_none(path: str) -> str | None:
     return bpy.path.abspath(path) if path else None
-
-
-def _selected_elements(context) -> list:
-    elements = set(model_session.element_objects(context.scene))
-    return [obj for obj in context.selected_objects if obj in elements]
 
 
 class WORKFACE_OT_set_step(bpy.types.Operator):
@@ -28,13 +27,13 @@ class WORKFACE_OT_set_step(bpy.types.Operator):
     def execute(self, context):
         props = context.scene.workface
         try:
-            objects = _selected_elements(context)
-            step = tagging.next_step(model_session.element_objects(context.scene)) if props.use_next_step else props.step_value
-            tagging.set_step(context.scene, objects, step)
+            count, step = tagging.tag_selected_with_step(model_session.current(), context.scene,
+                                                         context.selected_objects,
+                                                         None if props.use_next_step else props.step_value)
         except WorkfaceError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        self.report({"INFO"}, f"{len(objects)} elements tagged with step {step}")
+        self.report({"INFO"}, f"{count} elements tagged with step {step}")
         return {"FINISHED"}
 
 
@@ -49,13 +48,13 @@ class WORKFACE_OT_set_material(bpy.types.Operator):
         props = context.scene.workface
         name = props.new_material.strip() or props.material_choice
         try:
-            objects = _selected_elements(context)
-            tagging.set_material(context.scene, objects, name)
+            count = tagging.tag_selected_with_material(model_session.current(), context.scene,
+                                                       context.selected_objects, name)
         except WorkfaceError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         props.new_material = ""
-        self.report({"INFO"}, f"{len(objects)} elements are now {name}")
+        self.report({"INFO"}, f"{count} elements are now {name}")
         return {"FINISHED"}
 
 
@@ -69,12 +68,8 @@ class WORKFACE_OT_select_step(bpy.types.Operator):
     step: IntProperty(name="Step", min=0, description="0 selects the untagged elements")
 
     def execute(self, context):
-        members = set(tagging.objects_of_step(context.scene, self.step))
-        for obj in context.view_layer.objects:
-            obj.select_set(obj in members)
-        if members:
-            context.view_layer.objects.active = next(iter(members))
-        self.report({"INFO"}, f"{len(members)} elements in step {self.step}")
+        count = step_view.select_step(model_session.current(), context.scene, context.view_layer, self.step)
+        self.report({"INFO"}, f"{count} elements in step {self.step}")
         return {"FINISHED"}
 
 
@@ -86,7 +81,7 @@ class WORKFACE_OT_color_by_step(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        untagged = coloring.color_by_step(model_session.element_objects(context.scene))
+        untagged = coloring.color_by_step(model_session.current().element_objects(context.scene))
         coloring.use_object_colors(context.scene)
         if untagged:
             self.report({"WARNING"}, f"{untagged} elements have no step (magenta)")
@@ -101,7 +96,7 @@ class WORKFACE_OT_highlight_untagged(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        untagged = coloring.highlight_untagged(model_session.element_objects(context.scene))
+        untagged = coloring.highlight_untagged(model_session.current().element_objects(context.scene))
         coloring.use_object_colors(context.scene)
         self.report({"INFO"}, f"{untagged} untagged elements")
         return {"FINISHED"}
@@ -125,7 +120,8 @@ class WORKFACE_OT_derive_plan(bpy.types.Operator):
         try:
             props = scene.workface
             tagged, step_count = plan_derivation.derive_plan(
-                scene, self.source, _path_or_none(props.msproject_path), _path_or_none(props.msproject_map_path)
+                model_session.current(), scene, self.source, _path_or_none(props.msproject_path),
+                _path_or_none(props.msproject_map_path),
             )
         except WorkfaceError as error:
             self.report({"ERROR"}, str(error))
@@ -142,7 +138,7 @@ class WORKFACE_OT_write_work_schedule(bpy.types.Operator):
 
     def execute(self, context):
         try:
-            step_count = plan_derivation.write_schedule(context.scene)
+            step_count = plan_derivation.write_schedule(model_session.current(), context.scene)
         except WorkfaceError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}

@@ -1,8 +1,12 @@
-"""The Workface tab of the 3D View sidebar: Model, Plan, Photos, Detect (with its parameters)."""
+"""The Workface tab of the 3D View sidebar: Model, Plan, Photos, Detect (with its parameters).
+
+The panels only draw: the counts come from ``tagging.summarize``, the element objects from the
+session's model (``model_session.current()``), the job's stage from ``background_job``.
+"""
 
 import bpy
 
-from . import background_job, bonsai_bridge, model_session, results, tagging
+from . import background_job, model_session, results, tagging
 
 CATEGORY = "Workface"
 MAX_LISTED_STEPS = 30
@@ -28,10 +32,6 @@ def _draw_job_status(layout, props) -> bool:
     return False
 
 
-def _counts_line(counter) -> str:
-    return ", ".join(f"{name} {count}" for name, count in sorted(counter.items()))
-
-
 class WORKFACE_PT_model(_WorkfacePanel, bpy.types.Panel):
     bl_label = "Model"
     bl_idname = "WORKFACE_PT_model"
@@ -39,13 +39,14 @@ class WORKFACE_PT_model(_WorkfacePanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         props = context.scene.workface
-        if bonsai_bridge.is_bonsai_enabled():
-            layout.label(text="Working on Bonsai's IFC", icon="LINKED")
-            layout.operator("workface.open_ifc", text="Read Tags from Bonsai", icon="FILE_REFRESH")
-        else:
+        ifc = model_session.current()
+        if ifc.owns_objects:
             layout.prop(props, "ifc_path")
             layout.operator("workface.open_ifc", icon="IMPORT")
-        objects = model_session.element_objects(context.scene)
+        else:
+            layout.label(text="Working on Bonsai's IFC", icon="LINKED")
+            layout.operator("workface.open_ifc", text="Read Tags from Bonsai", icon="FILE_REFRESH")
+        objects = ifc.element_objects(context.scene)
         if not objects:
             layout.label(text="No IFC elements in the scene")
             return
@@ -66,7 +67,7 @@ class WORKFACE_PT_plan(_WorkfacePanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         props = context.scene.workface
-        objects = model_session.element_objects(context.scene)
+        objects = model_session.current().element_objects(context.scene)
 
         col = layout.column(align=True)
         col.label(text="Tag selected elements")
@@ -86,7 +87,7 @@ class WORKFACE_PT_plan(_WorkfacePanel, bpy.types.Panel):
         box.label(text="Steps")
         for step in sorted(summary.by_step)[:MAX_LISTED_STEPS]:
             row = box.row()
-            row.label(text=f"{step}: {summary.by_step[step]}  ({_counts_line(summary.materials_by_step[step])})")
+            row.label(text=f"{step}: {summary.by_step[step]}  ({summary.materials_line(step)})")
             row.operator("workface.select_step", text="", icon="RESTRICT_SELECT_OFF").step = step
         if len(summary.by_step) > MAX_LISTED_STEPS:
             box.label(text=f"... {len(summary.by_step) - MAX_LISTED_STEPS} more steps")

@@ -37,7 +37,8 @@ def find_cameras(photos_dir: Path, cameras_path: Path | None) -> Path:
     raise WorkfaceError(f"{photos_dir}: no cameras.json or COLMAP model (sparse/0) found: choose the cameras file")
 
 
-def load_photo_cameras(photos_dir: str | os.PathLike, cameras_path: str | os.PathLike | None = None) -> tuple[list[Camera], Path]:
+def load_photo_cameras(photos_dir: str | os.PathLike,
+                       cameras_path: str | os.PathLike | None = None) -> tuple[list[Camera], Path]:
     """The cameras of the photos in ``photos_dir`` whose image files exist; WorkfaceError if none do."""
     # Imported on use: camera_io loads pycolmap, a second or more at add-on start-up otherwise.
     from workface.core.io.camera_files import read_cameras
@@ -103,6 +104,15 @@ def import_photos(scene, photos_dir: str | os.PathLike, cameras_path: str | os.P
     objects = [camera_object(camera, photos_dir, collection) for camera in sorted(cameras, key=lambda c: c.image_name)]
     use_camera(scene, objects[0])
     return objects
+
+
+def import_chosen_photos(scene) -> list:
+    """:func:`import_photos` from the Photos panel's folder and cameras file (found in the folder if not chosen)."""
+    props = scene.workface
+    if not props.photos_dir:
+        raise WorkfaceError("choose the photos folder first")
+    cameras_path = bpy.path.abspath(props.cameras_path) if props.cameras_path else None
+    return import_photos(scene, bpy.path.abspath(props.photos_dir), cameras_path)
 
 
 def use_camera(scene, obj) -> None:

@@ -11,7 +11,7 @@ from bpy.props import (
     StringProperty,
 )
 
-from . import model_session, step_view
+from . import model_session, step_view, tagging
 
 PLAN_SOURCES = (
     ("WORK_SCHEDULE", "Work schedule", "Steps from the IFC's IfcWorkSchedule (task outputs in sequence)"),
@@ -37,7 +37,7 @@ _material_items: list[tuple[str, str, str]] = []
 
 
 def _ifc_material_items(self, context):
-    names = model_session.material_names(context.scene)
+    names = tagging.material_names(model_session.current(), context.scene)
     _material_items[:] = [(name, name, f"IFC material {name}") for name in names] or [
         ("", "(no materials)", "The IFC has no materials yet: type a new name")
     ]
@@ -45,7 +45,8 @@ def _ifc_material_items(self, context):
 
 
 def _update_built_through(self, context):
-    step_view.show_built_through(context.scene, self.built_through if self.use_built_through else None)
+    step = self.built_through if self.use_built_through else None
+    step_view.show_built_through(model_session.current(), context.scene, step)
 
 
 class WorkfaceObjectProperties(bpy.types.PropertyGroup):
@@ -56,7 +57,8 @@ class WorkfaceObjectProperties(bpy.types.PropertyGroup):
     step: IntProperty(name="Step", description="Plan step that places this element; 0 = untagged", min=0)
     material: StringProperty(name="Material", description="Name of the element's IfcMaterial")
     probability: FloatProperty(
-        name="Probability", description="Detected P(observed) at the evaluated step; negative = not visible", default=-1.0
+        name="Probability", description="Detected P(observed) at the evaluated step; negative = not visible",
+        default=-1.0,
     )
     detected: BoolProperty(name="Detected")
     evaluated_step: IntProperty(name="Evaluated step", description="Plan step whose probability is shown; 0 = none")
@@ -104,7 +106,9 @@ class WorkfaceSceneProperties(bpy.types.PropertyGroup):
     ifc_path: StringProperty(name="IFC file", subtype="FILE_PATH")
 
     material_choice: EnumProperty(name="Material", items=_ifc_material_items, description="A material of the IFC")
-    new_material: StringProperty(name="New material", description="Name of a material to add (leave empty to use the chosen one)")
+    new_material: StringProperty(
+        name="New material", description="Name of a material to add (leave empty to use the chosen one)"
+    )
     step_value: IntProperty(name="Step", default=1, min=1)
     use_next_step: BoolProperty(name="Next step", description="Tag with the step after the highest step in use")
 
@@ -114,17 +118,21 @@ class WorkfaceSceneProperties(bpy.types.PropertyGroup):
     plan_source: EnumProperty(name="Source", items=PLAN_SOURCES, default="GEOMETRY")
     msproject_path: StringProperty(name="MS Project XML", subtype="FILE_PATH")
     msproject_map_path: StringProperty(
-        name="Task mapping", subtype="FILE_PATH", description="CSV with a GlobalId column and a task UID or task name column"
+        name="Task mapping", subtype="FILE_PATH",
+        description="CSV with a GlobalId column and a task UID or task name column",
     )
 
     photos_dir: StringProperty(name="Photos", subtype="DIR_PATH")
     cameras_path: StringProperty(
-        name="Cameras", subtype="FILE_PATH", description="COLMAP model folder or Workface cameras JSON; empty = look in the photos folder"
+        name="Cameras", subtype="FILE_PATH",
+        description="COLMAP model folder or Workface cameras JSON; empty = look in the photos folder",
     )
     simulate_step: IntProperty(name="Built through", min=0, default=1)
     rig_preset: EnumProperty(name="Rig", items=RIG_PRESETS, default="group4")
     render_preset: EnumProperty(name="Camera", items=RENDER_PRESETS, default="test")
-    use_selected_cameras: BoolProperty(name="From selected cameras", description="Render from the selected camera objects instead of a rig")
+    use_selected_cameras: BoolProperty(
+        name="From selected cameras", description="Render from the selected camera objects instead of a rig"
+    )
     simulate_dir: StringProperty(name="Output", subtype="DIR_PATH")
 
     detection: PointerProperty(type=WorkfaceDetectionProperties)

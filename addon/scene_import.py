@@ -76,7 +76,8 @@ def import_elements(scene, elements, progress=None) -> list:
     with_geometry = [e for e in elements if e.has_geometry]
     objects = []
     for index, element in enumerate(with_geometry):
-        obj = mesh_object(element.name or element.global_id, element.vertices, element.faces, global_id=element.global_id)
+        obj = mesh_object(element.name or element.global_id, element.vertices, element.faces,
+                          global_id=element.global_id)
         if element.material:
             obj.data.materials.append(blender_material(elements.model, element.material))
         obj.workface.global_id = element.global_id

@@ -1,4 +1,7 @@
-"""Tag element objects with a step and a material, keeping the IFC in step with them."""
+"""Tag element objects with a step and a material, keeping the IFC in step with them.
+
+The functions take the session's :class:`~workface.addon.ifc_model.IfcModel` as ``ifc``.
+"""
 
 from collections import Counter
 from dataclasses import dataclass, field
@@ -6,7 +9,7 @@ from dataclasses import dataclass, field
 from workface.errors import WorkfaceError
 from workface.ifc_tools import tags
 
-from . import model_session, scene_import
+from . import scene_import
 
 
 @dataclass
@@ -17,6 +20,10 @@ class TagSummary:
     by_step: Counter = field(default_factory=Counter)
     materials_by_step: dict = field(default_factory=dict)
     untagged: int = 0
+
+    def materials_line(self, step: int) -> str:
+        """``"Brick 1, CMU 3"``: the materials of ``step`` with their counts, by name."""
+        return ", ".join(f"{name} {count}" for name, count in sorted(self.materials_by_step[step].items()))
 
 
 def summarize(objects) -> TagSummary:
@@ -38,31 +45,64 @@ def next_step(objects) -> int:
     return max((o.workface.step for o in objects), default=0) + 1
 
 
-def _entities(scene, objects):
-    model = model_session.require_model(scene)
+def material_names(ifc, scene) -> list[str]:
+    """The names of the IFC's materials, sorted; empty when no IFC is open."""
+    model = ifc.get(scene)
+    if model is None:
+        return []
+    return sorted({m.Name for m in model.by_type("IfcMaterial") if m.Name})
+
+
+def selected_elements(ifc, scene, selected) -> list:
+    """The element objects among ``selected`` (other selected objects, e.g. cameras, are left out)."""
+    elements = set(ifc.element_objects(scene))
+    return [obj for obj in selected if obj in elements]
+
+
+def tag_selected_with_step(ifc, scene, selected, step: int | None = None) -> tuple[int, int]:
+    """Tag the element objects among ``selected`` with ``step``, or with the next step when None.
+
+    Returns (objects tagged, step).
+    """
+    objects = selected_elements(ifc, scene, selected)
+    if step is None:
+        step = next_step(ifc.element_objects(scene))
+    set_step(ifc, scene, objects, step)
+    return len(objects), step
+
+
+def tag_selected_with_material(ifc, scene, selected, name: str) -> int:
+    """Associate the element objects among ``selected`` with IFC material ``name``; return how many."""
+    objects = selected_elements(ifc, scene, selected)
+    set_material(ifc, scene, objects, name)
+    return len(objects)
+
+
+def _entities(ifc, scene, objects):
+    model = ifc.require(scene)
     entities = []
     for obj in objects:
-        entity = model_session.entity_of(obj, model)
+        entity = ifc.get_entity(obj)
         if entity is None:
             raise WorkfaceError(f"object {obj.name!r} is not an element of the open IFC")
         entities.append(entity)
     return model, entities
 
 
-def set_step(scene, objects, step: int) -> None:
+def set_step(ifc, scene, objects, step: int) -> None:
     """Tag ``objects`` with plan step ``step`` (>= 1), on the objects and in the IFC."""
     if step < 1:
         raise WorkfaceError(f"steps start at 1, got {step}")
     objects = list(objects)
     if not objects:
         raise WorkfaceError("select the elements to tag first")
-    model, entities = _entities(scene, objects)
+    model, entities = _entities(ifc, scene, objects)
     tags.set_step(model, entities, step)
     for obj in objects:
         obj.workface.step = step
 
 
-def set_material(scene, objects, name: str) -> None:
+def set_material(ifc, scene, objects, name: str) -> None:
     """Associate ``objects`` with the IFC material ``name`` (made if new), on the objects and in the IFC."""
     name = name.strip()
     if not name:
@@ -70,7 +110,7 @@ def set_material(scene, objects, name: str) -> None:
     objects = list(objects)
     if not objects:
         raise WorkfaceError("select the elements to tag first")
-    model, entities = _entities(scene, objects)
+    model, entities = _entities(ifc, scene, objects)
     tags.set_material(model, entities, name)
     material = scene_import.blender_material(model, name)
     for obj in objects:
@@ -80,5 +120,6 @@ def set_material(scene, objects, name: str) -> None:
             obj.data.materials.append(material)
 
 
-def objects_of_step(scene, step: int) -> list:
-    return [o for o in model_session.element_objects(scene) if o.workface.step == step]
+def objects_of_step(ifc, scene, step: int) -> list:
+    """The element objects tagged with ``step`` (0: the untagged ones)."""
+    return [o for o in ifc.element_objects(scene) if o.workface.step == step]

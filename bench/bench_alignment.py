@@ -3,7 +3,7 @@
 Workload: ``tests/data``'s thinned clouds of cmu_corner built through step 10 (a 640 x 480 tripod
 set and a ZED 2i one at 2208 x 1242, each 12 images registered by SfM in its own metric frame),
 registered to ``sample_models/cmu_corner.ifc`` by ``align_automatically`` with 0, 1 (the winner
-only, the earlier default) and 2 (the default) of the best levelled poses restarted from shifted
+only) and 2 (the default) of the best levelled poses restarted from shifted
 starts. For each the table gives the median wall and CPU time of ``--repeat`` runs, the ratio to
 one restart, and the median distance of the registered cameras from the rendered ones.
 
@@ -36,7 +36,7 @@ def tripod_sets() -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
     return [("test 640x480", read_cloud(DATA_DIR / "cmu_corner_tripod_k10_cloud.ply").points,
              np.array(test["camera_centres"]), np.array(test["true_camera_centres"])),
             ("zed2i 2208x1242", read_cloud(DATA_DIR / "cmu_corner_zed_k10_cloud.ply").points,
-             np.array([camera.center_world for camera in zed_cameras]), np.array(zed["true_camera_centres"]))]
+             np.array([camera.centre_world for camera in zed_cameras]), np.array(zed["true_camera_centres"]))]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
 
     vertices, faces = plan_surface(SAMPLE_FILES["cmu-corner"])
     print(f"cmu_corner.ifc, median of {args.repeat} runs")
-    header = f"{'set':<16} {'points':>7} {'restarts':>8} {'wall s':>7} {'cpu s':>6} {'ratio':>5} {'camera error mm':>15}"
+    header = (f"{'set':<16} {'points':>7} {'restarts':>8} {'wall s':>7} {'cpu s':>6} {'ratio':>5} "
+              f"{'camera error mm':>15}")
     print(header)
     print("-" * len(header))
     for name, cloud, centres, true_centres in tripod_sets():
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
                                              restarts=restarts)
                 wall.append(time.perf_counter() - started)
                 cpu.append(time.process_time() - started_cpu)
-            error = centre_error(result.transform.apply(centres), true_centres)
+            error = centre_error(result.bim_from_cloud.apply(centres), true_centres)
             rows[restarts] = (float(np.median(wall)), float(np.median(cpu)), error)
         for restarts, (wall, cpu, error) in rows.items():
             print(f"{name:<16} {len(cloud):>7} {restarts:>8} {wall:>7.1f} {cpu:>6.1f} {wall / rows[1][0]:>5.2f} "

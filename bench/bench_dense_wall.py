@@ -1,14 +1,14 @@
-"""Benchmark of dense quality on the issue's probe scene: a rendered 42-brick wall, 4 cameras at 1024 x 768, known poses.
+"""Benchmark of dense quality on the reference probe's scene: a rendered 42-brick wall, 4 cameras at 1024 x 768.
 
 The wall is a running-bond brick wall of 8 modules and 5 courses (42 units with the half bricks
 at its ends), written to IFC by the sample-model writer and rendered by the simulator with the
 ``group4`` rig facing it, at the paper camera's field of view halved to 1024 x 768, with the
 depth and object-index passes. It is reconstructed with its known poses ``--repeats`` times
-(pose-rectified SGBM + fusion, ``quality low``) and measured as the issue's probe was
+(pose-rectified SGBM + fusion, ``quality low``) and measured as the reference probe measures it
 (``workface.evaluation.dense_quality``: 1-inch voxels of the bricks that two cameras see), over
-all of them and over the front face's layer alone. The stereo canvases (their crop and disparity range)
-come from the sparse points, as ``workface reconstruct`` sizes them, and from the wall's box, as
-``workface run`` does with the model at hand (the issue's "BIM's depth range").
+all of them and over the front face's layer alone. The stereo canvases (their crop and disparity
+range) come from the sparse points, as ``workface reconstruct`` sizes them, and from the wall's box,
+as ``workface run`` does with the model at hand (the BIM's depth range).
 
 The wall is built twice. With ``open`` joints it is laid as the sample models are, bricks 3/8 in
 apart and no mortar, so the cameras see into the joints and those voxels count in the first
@@ -32,7 +32,7 @@ from workface.sample_models.units import UnitSpec
 
 REPO = Path(__file__).resolve().parents[1]
 MODULES, COURSES = 8, 5
-#: The issue's probe: coverage of the voxels two cameras see, median error (m), false occupied, seconds.
+#: The reference probe's figures: coverage of the voxels two cameras see, median error (m), false occupied, seconds.
 PROBE = {"coverage": 0.99, "median_error": 0.0009, "false_occupied": 0.008, "seconds": 10.0}
 MEASURES = ("coverage", "coverage_seen_by_3", "median_error", "false_occupied", "stray_occupied")
 
@@ -59,14 +59,14 @@ def write_wall(path: Path, joints: str) -> Path:
 
 def render_wall(model: Path, out_dir: Path, samples: int) -> Path:
     """The wall seen by the ``group4`` rig at 1024 x 768 (cached with the test renders)."""
-    from workface.addon.simulator import render_site
+    from workface.addon.simulator.site import render_site
     from workface.core.cameras.camera import Camera
     from workface.core.cameras.rigs import rig_preset
     from workface.ifc_tools.elements import load_elements
 
     elements = load_elements(model)
-    cameras = [Camera(c.image_name, "PINHOLE", c.width // 2, c.height // 2, np.asarray(c.params) / 2, c.rotation,
-                      c.translation) for c in rig_preset("group4", elements.bbox).cameras("sim-2048")]
+    cameras = [Camera(c.image_name, "PINHOLE", c.width // 2, c.height // 2, np.asarray(c.params) / 2,
+                      c.cam_from_world) for c in rig_preset("group4", elements.bbox).cameras("sim-2048")]
     cache = REPO / ".pytest_cache" / "d" / "workface-renders"
     cache.mkdir(parents=True, exist_ok=True)
     return render_site(model, COURSES, cameras, out_dir, preset="sim-2048", samples=samples, depth=True,
@@ -115,7 +115,7 @@ def print_table(joints: str, repeats: int, rows: dict[str, dict]) -> None:
         print(f"{name:>24} {row['coverage']:>9.3f} {row['front_coverage']:>6.3f} {row['coverage_seen_by_3']:>9.3f} "
               f"{row['median_error'] * 1000:>9.2f} {row['false_occupied']:>10.3f} {row['stray_occupied']:>7.3f} "
               f"{int(row['points']):>9d} {row['seconds']:>8.1f} {row['dense_seconds']:>8.1f}")
-    print(f"{'issue probe':>24} {PROBE['coverage']:>9.3f} {'':>6} {'':>9} {PROBE['median_error'] * 1000:>9.2f} "
+    print(f"{'reference probe':>24} {PROBE['coverage']:>9.3f} {'':>6} {'':>9} {PROBE['median_error'] * 1000:>9.2f} "
           f"{PROBE['false_occupied']:>10.3f} {'':>7} {'':>9} {'':>8} {PROBE['seconds']:>8.1f}")
 
 

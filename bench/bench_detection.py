@@ -27,23 +27,13 @@ from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
 from workface.core.detection.pipeline import DetectionParameters, detect_progress
 from workface.core.detection.surface_sampling import sample_meshes
 from workface.core.planned import PlannedElement
+from workface.core.synthetic.shapes import box_mesh
 from workface.sample_models.foundation import foundation_units
 
 REPO = Path(__file__).resolve().parents[1]
 BUILT_THROUGH = 23
 #: Spacing of foundation copies on the site grid (the foundation is 1.63 m wide).
 COPY_PITCH = 3.2
-_BOX_FACES = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
-                       [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]], dtype=np.int64)
-
-
-def box_mesh(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(8, 3) vertices and (12, 3) outward triangles of the axis-aligned box [low, high]."""
-    x0, y0, z0 = low
-    x1, y1, z1 = high
-    vertices = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
-                         [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]])
-    return vertices, _BOX_FACES
 
 
 def masonry_site(n_elements: int) -> list[PlannedElement]:
@@ -79,17 +69,17 @@ def ifc_foundation() -> list[PlannedElement] | None:
 
 def site_cameras(elements: list[PlannedElement], n_images: int, preset: str = "sim-2048") -> list:
     """Groups of 4 cameras around the foundation copies, 2.5 m from each copy's centre, 1.6 m high."""
-    centers = {}
+    centres = {}
     for element in elements:
-        centers.setdefault(element.id.split("-")[0], []).append(element.centroid)
-    copy_centers = [np.mean(points, axis=0) for points in centers.values()]
+        centres.setdefault(element.id.split("-")[0], []).append(element.centroid)
+    copy_centres = [np.mean(points, axis=0) for points in centres.values()]
     cameras = []
     for index in range(n_images):
-        center = copy_centers[(index // 4) % len(copy_centers)]
-        angle = np.pi / 4 + (index % 4) * np.pi / 2 + 0.3 * (index // (4 * len(copy_centers)))
-        eye = center + np.array([2.5 * np.cos(angle), 2.5 * np.sin(angle), 1.6 - center[2]])
-        rotation, translation = cam_from_world_look_at(eye, center)
-        cameras.append(camera_preset(preset, f"image{index:03d}.png", rotation, translation))
+        centre = copy_centres[(index // 4) % len(copy_centres)]
+        angle = np.pi / 4 + (index % 4) * np.pi / 2 + 0.3 * (index // (4 * len(copy_centres)))
+        eye = centre + np.array([2.5 * np.cos(angle), 2.5 * np.sin(angle), 1.6 - centre[2]])
+        cam_from_world = cam_from_world_look_at(eye, centre)
+        cameras.append(camera_preset(preset, f"image{index:03d}.png", cam_from_world))
     return cameras
 
 
@@ -121,7 +111,7 @@ def measure_in_subprocess(name: str, n_elements: int, n_images: int, stride: int
     code = (f"import sys, resource; sys.path.insert(0, {str(REPO / 'bench')!r}); import bench_detection as b; "
             f"e, c, p = b.workload({name!r}, {n_elements}, {n_images}); "
             f"w, t, board = b.run_once(e, c, p, b.DetectionParameters(pixel_stride={stride})); "
-            "print(w, t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, len(board.voxel_centers))")
+            "print(w, t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, len(board.voxel_centres))")
     output = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     wall, cpu, peak_kb, voxels = output.split()[-4:]
     return float(wall), float(cpu), int(peak_kb) / 1024 ** 2, int(voxels)
@@ -166,7 +156,7 @@ def paper_workloads(repeats: int, strides: list[int], transcription: bool, names
                 same = "yes" if literal.equals(board) else "NO"
                 print(f"{label}: transcription {seconds_cpu:.1f} CPU-s vs engine {cpu:.2f} CPU-s "
                       f"(CPU ratio {seconds_cpu / cpu:.0f})", flush=True)
-            print(row(label, len(elements), len(board.steps), len(cameras), stride, len(board.voxel_centers),
+            print(row(label, len(elements), len(board.steps), len(cameras), stride, len(board.voxel_centres),
                       wall, cpu, float("nan"), seconds, same), flush=True)
 
 
@@ -198,13 +188,13 @@ def main(argv=None) -> int:
 
 def site_cameras_ifc(elements: list[PlannedElement], n_images: int) -> list:
     """The 4-camera group around a single model's centre."""
-    center = np.mean([element.centroid for element in elements], axis=0)
+    centre = np.mean([element.centroid for element in elements], axis=0)
     cameras = []
     for index in range(n_images):
         angle = np.pi / 4 + index * np.pi / 2
-        eye = center + np.array([2.5 * np.cos(angle), 2.5 * np.sin(angle), 1.6 - center[2]])
-        rotation, translation = cam_from_world_look_at(eye, center)
-        cameras.append(camera_preset("sim-2048", f"image{index:03d}.png", rotation, translation))
+        eye = centre + np.array([2.5 * np.cos(angle), 2.5 * np.sin(angle), 1.6 - centre[2]])
+        cam_from_world = cam_from_world_look_at(eye, centre)
+        cameras.append(camera_preset("sim-2048", f"image{index:03d}.png", cam_from_world))
     return cameras
 
 

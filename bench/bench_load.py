@@ -57,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
         paths = [REPO / "tests" / "data" / name for name in SHIPPED] + [generated]
         load_before = os.getloadavg()[0]
         rows = [measure(path, args.runs) for path in paths]
-    print(f"IFC load times (wall-clock s unless CPU), medians of {args.runs} runs, {worker_threads()} iterator threads, "
+    print(f"IFC load times (wall-clock s unless CPU), medians of {args.runs} runs, "
+          f"{worker_threads()} iterator threads, "
           f"ifcopenshell {ifcopenshell.version}; 1-min load average {load_before:.1f} before, "
           f"{os.getloadavg()[0]:.1f} after ({os.cpu_count()} cores)\n")
     print(format_table(rows))
@@ -98,7 +99,8 @@ def format_table(rows: list[dict]) -> str:
         lines.append(
             f"| {row['model']} | {row['megabytes']:.2f} | {row['elements']} "
             f"| {m[FAST_LIBRARY]} / {m[FALLBACK_LIBRARY]} / {m['load_elements']} "
-            f"| {s[FAST_LIBRARY]:.3f} | {s[FALLBACK_LIBRARY]:.3f} | {s['load_elements']:.3f} | {s['load_elements cpu']:.3f} "
+            f"| {s[FAST_LIBRARY]:.3f} | {s[FALLBACK_LIBRARY]:.3f} | {s['load_elements']:.3f} "
+            f"| {s['load_elements cpu']:.3f} "
             f"| {s[FALLBACK_LIBRARY] / s[FAST_LIBRARY]:.1f}x | {s[FALLBACK_LIBRARY] / s['load_elements']:.1f}x |"
         )
     return "\n".join(lines)
@@ -152,12 +154,14 @@ def _wall(model, body, level: int, slot: int, with_opening: bool):
     row, column = divmod(slot, 20)
     wall = ifcopenshell.api.root.create_entity(model, ifc_class="IfcWall", name=f"W{level}-{slot}")
     wall.ObjectPlacement = _placement(model, None, (column * 4.5, row * 3.0, level * 3.0))
-    shape = ifcopenshell.api.geometry.add_wall_representation(model, context=body, length=4.0, height=2.8, thickness=0.2)
+    shape = ifcopenshell.api.geometry.add_wall_representation(model, context=body, length=4.0, height=2.8,
+                                                              thickness=0.2)
     ifcopenshell.api.geometry.assign_representation(model, product=wall, representation=shape)
     if with_opening:
         opening = ifcopenshell.api.root.create_entity(model, ifc_class="IfcOpeningElement", name="window")
         opening.ObjectPlacement = _placement(model, wall.ObjectPlacement, (1.5, -0.1, 0.9))
-        hole = ifcopenshell.api.geometry.add_wall_representation(model, context=body, length=1.0, height=1.2, thickness=0.4)
+        hole = ifcopenshell.api.geometry.add_wall_representation(model, context=body, length=1.0, height=1.2,
+                                                                 thickness=0.4)
         ifcopenshell.api.geometry.assign_representation(model, product=opening, representation=hole)
         ifcopenshell.api.feature.add_feature(model, feature=opening, element=wall)
     return wall

@@ -26,7 +26,8 @@ import numpy as np
 from workface.core.detection.occlusion import PlannedSurface, views_seeing
 from workface.core.detection.pipeline import DetectionParameters, detect_progress
 from workface.core.planned import PlannedElement
-from workface.core.synthetic.cloud import CloudOptions, box_mesh, synthesize_cloud
+from workface.core.synthetic.cloud import CloudOptions, synthesize_cloud
+from workface.core.synthetic.shapes import box_mesh
 from workface.evaluation.capture import case_cameras
 from workface.evaluation.grid import OCCLUDED_STEPS, EvaluationCase
 from workface.ifc_tools.elements import load_elements
@@ -39,7 +40,7 @@ SEEN_TOLERANCE = 0.01
 
 def stand_part(name: str, low, high) -> PlannedElement:
     """A box 'placed' at step 0, so the synthesizer builds it although the plan does not have it."""
-    vertices, faces = box_mesh(np.array([low, high], dtype=np.float64))
+    vertices, faces = box_mesh(low, high)
     return PlannedElement(id=name, name=name, material="steel", step=0, vertices=vertices, faces=faces)
 
 

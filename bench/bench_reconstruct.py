@@ -53,7 +53,7 @@ def halved(photos: Path, out_dir: Path) -> Path:
                                                                   interpolation=cv2.INTER_AREA))
         fx, fy, cx, cy = camera.params
         cameras.append(Camera(camera.image_name, "PINHOLE", camera.width // 2, camera.height // 2,
-                              np.array([fx, fy, cx, cy]) / 2, camera.rotation, camera.translation))
+                              np.array([fx, fy, cx, cy]) / 2, camera.cam_from_world))
     write_cameras_json(cameras, out_dir / "cameras.json")
     return out_dir
 

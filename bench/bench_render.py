@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from workface.addon.simulator import render_site
+from workface.addon.simulator.site import render_site
 from workface.core.cameras.rigs import rig_preset, workface_bbox
 from workface.ifc_tools.elements import load_elements
 

@@ -28,7 +28,8 @@ def time_once(kind: str, elements: int | None, folder: Path) -> dict[str, float]
     built = time.perf_counter()
     save_ifc_atomic(model, folder / f"{kind}.ifc", backup=False)
     saved = time.perf_counter()
-    return {"units": len(units), "layout": laid_out - start, "build": built - laid_out, "save": saved - built, "total": saved - start}
+    return {"units": len(units), "layout": laid_out - start, "build": built - laid_out, "save": saved - built,
+            "total": saved - start}
 
 
 def median_times(kind: str, elements: int | None, runs: int, folder: Path) -> dict[str, float]:
@@ -48,7 +49,8 @@ def main() -> None:
         rows.append((f"site --elements {args.elements}", median_times("site", args.elements, args.runs, Path(folder))))
     baseline = rows[0][1]["total"] / rows[0][1]["units"]
     print(f"median of {args.runs} runs, wall seconds")
-    print(f"{'workload':<26}{'units':>8}{'layout':>9}{'build':>9}{'save':>8}{'total':>9}{'s/1000 units':>14}{'ratio':>7}")
+    print(f"{'workload':<26}{'units':>8}{'layout':>9}{'build':>9}{'save':>8}{'total':>9}{'s/1000 units':>14}"
+          f"{'ratio':>7}")
     for name, times in rows:
         per_unit = times["total"] / times["units"]
         print(

@@ -82,7 +82,8 @@ class ElementSet(Sequence[Element]):
 
     @property
     def without_geometry(self) -> list[Element]:
-        """Elements with no body mesh, except assemblies whose parts carry the geometry (e.g. walls split into parts)."""
+        """Elements with no body mesh, except assemblies whose parts carry the geometry (e.g. walls split into
+        parts)."""
         return [e for e in self._elements if not e.has_geometry and e.global_id not in self._carried_by_parts]
 
     @property

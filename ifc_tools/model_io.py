@@ -49,7 +49,8 @@ def open_ifc(path: str | os.PathLike) -> ifcopenshell.file:
 
 
 def read_schema_identifier(path: Path) -> str:
-    """The schema named in the file's header, e.g. ``"IFC4X3_ADD2"``; WorkfaceError if it is no complete IFC-SPF file."""
+    """The schema named in the file's header, e.g. ``"IFC4X3_ADD2"``; WorkfaceError if it is no complete IFC-SPF
+    file."""
     with open(path, "rb") as stream:
         head = stream.read(_HEADER_BYTES)
         stream.seek(0, os.SEEK_END)

@@ -75,7 +75,8 @@ def read_msproject(path: str | os.PathLike) -> TaskSchedule:
 
     keys = {task.key for task in tasks}
     links = [
-        _link(text(link, "PredecessorUID"), successor, text(link, "Type"), text(link, "LinkLag"), text(link, "LagFormat"))
+        _link(text(link, "PredecessorUID"), successor, text(link, "Type"), text(link, "LinkLag"),
+              text(link, "LagFormat"))
         for successor, link in pending_links
         if text(link, "PredecessorUID") in keys
     ]
@@ -98,10 +99,12 @@ class TaskMapping:
     def report_lines(self) -> list[str]:
         lines = []
         if self.unknown_tasks:
-            lines.append(f"{len(self.unknown_tasks)} task references in the mapping match no task: " + ", ".join(self.unknown_tasks[:10]))
+            lines.append(f"{len(self.unknown_tasks)} task references in the mapping match no task: "
+                         + ", ".join(self.unknown_tasks[:10]))
         if self.ambiguous_names:
             lines.append(
-                f"{len(self.ambiguous_names)} task names in the mapping belong to several tasks (elements go to the first in the order): "
+                f"{len(self.ambiguous_names)} task names in the mapping belong to several tasks "
+                "(elements go to the first in the order): "
                 + ", ".join(repr(name) for name in list(self.ambiguous_names)[:10])
             )
         return lines

@@ -35,7 +35,8 @@ class PlanRow:
 
 
 def model_plan(model: ifcopenshell.file) -> tuple[list[PlanRow], list[ifcopenshell.entity_instance]]:
-    """The plan tagged in ``model``: rows of the tagged elements by step (then file order), and the untagged elements."""
+    """The plan tagged in ``model``: rows of the tagged elements by step (then file order), and the untagged
+    elements."""
     rows, untagged = [], []
     for element in physical_elements(model):
         step = get_step(element)
@@ -88,7 +89,8 @@ def read_plan_csv(path: str | os.PathLike) -> dict[str, int]:
             header = [name.strip() for name in next(reader, [])]
             missing = [column for column in REQUIRED_COLUMNS if column not in header]
             if missing:
-                raise WorkfaceError(f"{path}: the plan needs the columns {','.join(REQUIRED_COLUMNS)}; missing {', '.join(missing)}")
+                raise WorkfaceError(f"{path}: the plan needs the columns {','.join(REQUIRED_COLUMNS)}; "
+                                    f"missing {', '.join(missing)}")
             id_index, step_index = header.index("ID"), header.index("Step")
             steps: dict[str, int] = {}
             for row in reader:

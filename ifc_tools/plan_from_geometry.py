@@ -40,7 +40,8 @@ class GeometryPlan:
             f"{len(self.supports)} support contacts"
         ]
         if self.without_geometry:
-            lines.append(f"{len(self.without_geometry)} elements without geometry are left untagged: " + _names(self.without_geometry))
+            lines.append(f"{len(self.without_geometry)} elements without geometry are left untagged: "
+                         + _names(self.without_geometry))
         if self.unsupported:
             lines.append(
                 f"{len(self.unsupported)} elements above the lowest course rest on no other element "
@@ -76,7 +77,8 @@ def derive_geometry_plan(
     planned = [element for element in elements if element.has_geometry]
     if not planned:
         raise WorkfaceError("no element of the model has geometry; a plan cannot be derived from it")
-    result = plan_steps([(element.vertices, element.faces) for element in planned], step_size, tolerance, progress=progress)
+    result = plan_steps([(element.vertices, element.faces) for element in planned], step_size, tolerance,
+                        progress=progress)
     return GeometryPlan(
         steps={element.global_id: int(step) for element, step in zip(planned, result.step)},
         supports=[(planned[a].global_id, planned[b].global_id) for a, b in result.supports],

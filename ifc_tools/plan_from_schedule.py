@@ -52,7 +52,8 @@ class SchedulePlan:
 
         lines = [f"{len(self.steps)} elements in {self.step_count} steps from {len(self.task_steps)} tasks"]
         if self.tasks_without_products:
-            lines.append(f"{len(self.tasks_without_products)} tasks without products, skipped: " + _listing(map(describe, self.tasks_without_products)))
+            lines.append(f"{len(self.tasks_without_products)} tasks without products, skipped: "
+                         + _listing(map(describe, self.tasks_without_products)))
         if self.tasks_without_new_elements:
             lines.append(
                 f"{len(self.tasks_without_new_elements)} tasks only output elements of earlier tasks, skipped: "
@@ -61,11 +62,13 @@ class SchedulePlan:
         if self.shared_products:
             lines.append(
                 f"{len(self.shared_products)} elements are output by several tasks and take the first task's step: "
-                + _listing(f"{element(gid)} in {', '.join(map(describe, tasks))}" for gid, tasks in self.shared_products.items())
+                + _listing(f"{element(gid)} in {', '.join(map(describe, tasks))}"
+                           for gid, tasks in self.shared_products.items())
             )
         if self.unscheduled:
             where = f"placed in the last step {self.unscheduled_step}" if self.unscheduled_step else "left untagged"
-            lines.append(f"{len(self.unscheduled)} elements are in no task, {where}: " + _listing(map(element, self.unscheduled)))
+            lines.append(f"{len(self.unscheduled)} elements are in no task, {where}: "
+                         + _listing(map(element, self.unscheduled)))
         return lines
 
 
@@ -110,7 +113,8 @@ def parts_of_assemblies(elements: Sequence[ifcopenshell.entity_instance]) -> dic
     known = {element.GlobalId for element in elements}
     parts = {}
     for element in elements:
-        below = [part.GlobalId for part in ifcopenshell.util.element.get_decomposition(element) if part.GlobalId in known]
+        below = [part.GlobalId for part in ifcopenshell.util.element.get_decomposition(element)
+                 if part.GlobalId in known]
         if below:
             parts[element.GlobalId] = below
     return parts
@@ -119,7 +123,8 @@ def parts_of_assemblies(elements: Sequence[ifcopenshell.entity_instance]) -> dic
 def with_parts(tasks: Sequence[Task], parts: dict[str, list[str]]) -> list[Task]:
     """``tasks`` with the parts of every assembly they output added after the assembly."""
     return [
-        replace(task, products=tuple(dict.fromkeys(p for product in task.products for p in [product, *parts.get(product, [])])))
+        replace(task, products=tuple(dict.fromkeys(p for product in task.products
+                                                   for p in [product, *parts.get(product, [])])))
         for task in tasks
     ]
 

@@ -34,7 +34,8 @@ class ElementProgress:
     evaluated_step: int
 
 
-def write_progress(model: ifcopenshell.file, results: Iterable[ElementProgress], date: datetime.date | None = None) -> int:
+def write_progress(model: ifcopenshell.file, results: Iterable[ElementProgress],
+                   date: datetime.date | None = None) -> int:
     """Write (or overwrite) the ``Workface_Progress`` pset of each element in ``results``.
 
     Returns the number of elements written. Raises WorkfaceError when a GlobalId is not in ``model``.

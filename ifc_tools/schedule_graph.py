@@ -47,7 +47,8 @@ def read_ifc_schedule(model: ifcopenshell.file, schedule_name: str | None = None
     """
     schedules = work_schedules(model, schedule_name)
     if schedules:
-        roots = [obj for schedule in schedules for rel in schedule.Controls or [] for obj in rel.RelatedObjects if obj.is_a("IfcTask")]
+        roots = [obj for schedule in schedules for rel in schedule.Controls or [] for obj in rel.RelatedObjects
+                 if obj.is_a("IfcTask")]
     else:
         roots = [task for task in model.by_type("IfcTask") if not _parent_task(task)]
     entities = _with_nested_tasks(roots)
@@ -84,7 +85,8 @@ def _with_nested_tasks(roots: list[ifcopenshell.entity_instance]) -> list[ifcope
 
 
 def _nested_tasks(task: ifcopenshell.entity_instance) -> list[ifcopenshell.entity_instance]:
-    return [obj for rel in _nesting(task, "IsNestedBy", "IsDecomposedBy") for obj in rel.RelatedObjects if obj.is_a("IfcTask")]
+    return [obj for rel in _nesting(task, "IsNestedBy", "IsDecomposedBy") for obj in rel.RelatedObjects
+            if obj.is_a("IfcTask")]
 
 
 def _parent_task(task: ifcopenshell.entity_instance) -> ifcopenshell.entity_instance | None:
@@ -94,7 +96,8 @@ def _parent_task(task: ifcopenshell.entity_instance) -> ifcopenshell.entity_inst
     return None
 
 
-def _nesting(task: ifcopenshell.entity_instance, inverse: str, ifc2x3_inverse: str) -> list[ifcopenshell.entity_instance]:
+def _nesting(task: ifcopenshell.entity_instance, inverse: str,
+             ifc2x3_inverse: str) -> list[ifcopenshell.entity_instance]:
     """IfcRelNests of a task; IFC2X3 files reach them through the decomposition inverses."""
     if hasattr(task, inverse):
         return list(getattr(task, inverse) or [])

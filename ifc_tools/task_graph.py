@@ -171,7 +171,8 @@ def describe(task: Task) -> str:
 
 def natural_key(text: str) -> tuple:
     """Sort key that puts 'T2' before 'T10'."""
-    return tuple((0, int(part), "") if part.isdigit() else (1, 0, part) for part in re.split(r"(\d+)", text or "") if part)
+    return tuple((0, int(part), "") if part.isdigit() else (1, 0, part)
+                 for part in re.split(r"(\d+)", text or "") if part)
 
 
 def _earliest_start(predecessor_start, predecessor: Task, successor: Task, edge: Mapping) -> datetime.datetime:

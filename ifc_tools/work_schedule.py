@@ -52,13 +52,15 @@ def write_work_schedule(
         For an IFC2X3 model, whose 4D entities (no IfcTaskTime, no IfcWorkCalendar) Bonsai does not use.
     """
     if model.schema == "IFC2X3":
-        raise WorkfaceError("writing a work schedule needs an IFC4 or IFC4X3 model; this one is IFC2X3 (upgrade it first)")
+        raise WorkfaceError("writing a work schedule needs an IFC4 or IFC4X3 model; "
+                            "this one is IFC2X3 (upgrade it first)")
     remove_work_schedules(model, name)
     step_numbers = sorted(steps)
     days = working_days(start or datetime.date.today(), len(step_numbers))
 
     schedule = ifcopenshell.api.sequence.add_work_schedule(
-        model, name=name, predefined_type="PLANNED", start_time=datetime.datetime.combine(days[0], datetime.time(9)) if days else None
+        model, name=name, predefined_type="PLANNED",
+        start_time=datetime.datetime.combine(days[0], datetime.time(9)) if days else None,
     )
     calendar = _add_working_week(model, _calendar_name(name))
 

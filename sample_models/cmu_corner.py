@@ -25,8 +25,10 @@ def cmu_corner_units(bond: str = "running") -> list[UnitPlacement]:
         z = course_index * course_height(CMU)
         face_1_through = bond == "stack" or course_index == 0
         if face_1_through:
-            course = lay_run([CMU] * 3, (0.0, 0.0, z), "x", 1, course_index + 1) + lay_run([CMU] * 2, (0.0, thickness, z), "y", 2, course_index + 1)
+            course = (lay_run([CMU] * 3, (0.0, 0.0, z), "x", 1, course_index + 1)
+                      + lay_run([CMU] * 2, (0.0, thickness, z), "y", 2, course_index + 1))
         else:
-            course = lay_run([CMU] * 3, (0.0, 0.0, z), "y", 2, course_index + 1) + lay_run([CMU] * 2, (thickness, 0.0, z), "x", 1, course_index + 1)
+            course = (lay_run([CMU] * 3, (0.0, 0.0, z), "y", 2, course_index + 1)
+                      + lay_run([CMU] * 2, (thickness, 0.0, z), "x", 1, course_index + 1))
         courses += course
     return [replace(unit, step=step) for step, unit in enumerate(courses, start=1)]

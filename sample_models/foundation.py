@@ -33,7 +33,8 @@ def foundation_units(
     placements: list[UnitPlacement] = []
     step = first_step
     for course_index in range(CMU_COURSES):
-        faces = ring_course(CMU, (x0, y0, course_index * course_height(CMU)), RING_MODULES, RING_MODULES, course_index, course_index + 1, bond, group)
+        faces = ring_course(CMU, (x0, y0, course_index * course_height(CMU)), RING_MODULES, RING_MODULES,
+                            course_index, course_index + 1, bond, group)
         placements += [replace(unit, step=step) for face in sorted(faces) for unit in faces[face]]
         step += 1
     brick_base = CMU_COURSES * course_height(CMU)

@@ -4,7 +4,8 @@ The file looks like what a masonry detailing tool exports:
 
 - project, site, building and one storey (``Ground floor``), lengths in metres;
 - every unit is an ``IfcBuildingElementPart`` with ObjectType ``Brick`` or ``CMU``, contained in
-  the storey; its type has PredefinedType USERDEFINED and ElementType ``Brick`` or ``CMU``, with a readable Name such as ``Brick F2-C5-03``;
+  the storey; its type has PredefinedType USERDEFINED and ElementType ``Brick`` or ``CMU``, with a readable
+  Name such as ``Brick F2-C5-03``;
 - every kind of unit is an ``IfcBuildingElementPartType`` whose body is an
   ``IfcRepresentationMap`` holding the cadquery tessellation as an ``IfcPolygonalFaceSet``
   (CMU cores kept); occurrences reference it through ``IfcMappedItem``, so the geometry is
@@ -80,7 +81,8 @@ def build_model(
     elements = []
     by_type = defaultdict(list)
     for placement in units:
-        element = ifcopenshell.api.root.create_entity(model, ifc_class=ELEMENT_CLASS, predefined_type="USERDEFINED", name=placement.name)
+        element = ifcopenshell.api.root.create_entity(model, ifc_class=ELEMENT_CLASS, predefined_type="USERDEFINED",
+                                                      name=placement.name)
         elements.append(element)
         by_type[placement.unit.key].append(element)
     # Containment first: assign_container re-localises existing placements, which would double the work.
@@ -140,13 +142,15 @@ def _unit_types(model: ifcopenshell.file, body, units: Sequence[UnitSpec]) -> di
     styles = {key: _surface_style(model, look) for key, look in MATERIALS.items()}
     types = {}
     for unit in units:
-        unit_type = ifcopenshell.api.root.create_entity(model, ifc_class=TYPE_CLASS, predefined_type="USERDEFINED", name=unit.type_name)
+        unit_type = ifcopenshell.api.root.create_entity(model, ifc_class=TYPE_CLASS, predefined_type="USERDEFINED",
+                                                        name=unit.type_name)
         unit_type.ElementType = UNIT_LABELS[unit.material]
         vertices, faces = unit_mesh(unit)
         representation = ifcopenshell.api.geometry.add_mesh_representation(
             model, context=body, vertices=[vertices.tolist()], faces=[faces.tolist()]
         )
-        ifcopenshell.api.style.assign_representation_styles(model, shape_representation=representation, styles=[styles[unit.material]])
+        ifcopenshell.api.style.assign_representation_styles(model, shape_representation=representation,
+                                                            styles=[styles[unit.material]])
         ifcopenshell.api.geometry.assign_representation(model, product=unit_type, representation=representation)
         types[unit.key] = unit_type
     for key, look in MATERIALS.items():

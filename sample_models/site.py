@@ -49,11 +49,14 @@ def site_units(elements: int, seed: int = 0, bond: str = "running") -> list[Unit
     return placements
 
 
-def _wall(rng: np.random.Generator, origin: tuple[float, float], first_step: int, bond: str, group: str) -> list[UnitPlacement]:
+def _wall(rng: np.random.Generator, origin: tuple[float, float], first_step: int, bond: str,
+          group: str) -> list[UnitPlacement]:
     """A random straight wall at ``origin``, one step per course."""
-    full, half, (low_modules, high_modules), (low_courses, high_courses) = WALL_KINDS[int(rng.integers(len(WALL_KINDS)))]
+    kind = WALL_KINDS[int(rng.integers(len(WALL_KINDS)))]
+    full, half, (low_modules, high_modules), (low_courses, high_courses) = kind
     modules = int(rng.integers(low_modules, high_modules + 1))
     courses = int(rng.integers(low_courses, high_courses + 1))
     axis = "x" if rng.random() < 0.5 else "y"
     wall = straight_wall(full, half, origin, axis, modules, courses, bond, face=1, group=group)
-    return [replace(unit, step=first_step + course_index) for course_index, course in enumerate(wall) for unit in course]
+    return [replace(unit, step=first_step + course_index)
+            for course_index, course in enumerate(wall) for unit in course]

@@ -74,12 +74,14 @@ def _cmu_cores(length: float, width: float, count: int) -> tuple[tuple[float, fl
     )
 
 
-BRICK = UnitSpec("brick", "brick", "Modular brick 7-5/8 x 3-5/8 x 2-1/4 in", (7.625 * INCH, 3.625 * INCH, 2.25 * INCH))
-HALF_BRICK = UnitSpec("brick-half", "brick", "Half brick 3-5/8 x 3-5/8 x 2-1/4 in", (3.625 * INCH, 3.625 * INCH, 2.25 * INCH))
+BRICK = UnitSpec("brick", "brick", "Modular brick 7-5/8 x 3-5/8 x 2-1/4 in",
+                 (7.625 * INCH, 3.625 * INCH, 2.25 * INCH))
+HALF_BRICK = UnitSpec("brick-half", "brick", "Half brick 3-5/8 x 3-5/8 x 2-1/4 in",
+                      (3.625 * INCH, 3.625 * INCH, 2.25 * INCH))
 CMU = UnitSpec("cmu", "cmu", "CMU 15-5/8 x 7-5/8 x 7-5/8 in, two cores", (15.625 * INCH, 7.625 * INCH, 7.625 * INCH),
                _cmu_cores(15.625 * INCH, 7.625 * INCH, 2))
-HALF_CMU = UnitSpec("cmu-half", "cmu", "Half CMU 7-5/8 x 7-5/8 x 7-5/8 in, one core", (7.625 * INCH, 7.625 * INCH, 7.625 * INCH),
-                    _cmu_cores(7.625 * INCH, 7.625 * INCH, 1))
+HALF_CMU = UnitSpec("cmu-half", "cmu", "Half CMU 7-5/8 x 7-5/8 x 7-5/8 in, one core",
+                    (7.625 * INCH, 7.625 * INCH, 7.625 * INCH), _cmu_cores(7.625 * INCH, 7.625 * INCH, 1))
 
 UNITS = {unit.key: unit for unit in (BRICK, HALF_BRICK, CMU, HALF_CMU)}
 
@@ -115,7 +117,8 @@ def unit_mesh(unit: UnitSpec) -> tuple[np.ndarray, np.ndarray]:
     rounded = np.round(raw, 7)
     vertices, inverse = np.unique(rounded, axis=0, return_inverse=True)
     faces = inverse.reshape(-1)[np.asarray(triangles, dtype=np.int64)]
-    faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])].astype(np.int64)
+    distinct = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    faces = faces[distinct].astype(np.int64)
     vertices.setflags(write=False)
     faces.setflags(write=False)
     return vertices, faces

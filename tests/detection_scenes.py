@@ -6,17 +6,13 @@ from workface.core.cameras.camera import Camera, cam_from_world_look_at
 from workface.core.detection.pipeline import DetectionParameters
 from workface.core.detection.surface_sampling import sample_meshes
 from workface.core.planned import PlannedElement
-
-BOX_FACES = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
-                      [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]], dtype=np.int64)
+from workface.core.synthetic.shapes import box_mesh
 
 
 def box(element_id, low, high, step, material="brick"):
-    (x0, y0, z0), (x1, y1, z1) = low, high
-    vertices = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
-                         [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], dtype=np.float64)
+    vertices, faces = box_mesh(low, high)
     return PlannedElement(id=element_id, name=element_id, material=material, step=step,
-                          vertices=vertices, faces=BOX_FACES)
+                          vertices=vertices, faces=faces)
 
 
 def wall_courses(origin, length, courses, unit=(0.2, 0.1, 0.06), joint=0.01, first_step=1, prefix="w"):
@@ -51,10 +47,10 @@ def random_scene(seed):
         angle = rng.uniform(-2.6, -0.5)
         distance = rng.uniform(0.9, 3.4)
         eye = np.array([0.4 + distance * np.cos(angle), distance * np.sin(angle), rng.uniform(0.3, 1.2)])
-        rotation, translation = cam_from_world_look_at(eye, rng.uniform([0.2, 0.0, 0.0], [0.6, 0.4, 0.2]))
+        cam_from_world = cam_from_world_look_at(eye, rng.uniform([0.2, 0.0, 0.0], [0.6, 0.4, 0.2]))
         model, params = ("PINHOLE", [70.0, 72.0, 48.0, 36.0]) if index != 1 else (
             "OPENCV", [70.0, 70.0, 47.5, 36.5, -0.08, 0.01, 0.001, -0.002])
-        cameras.append(Camera(f"i{index}", model, 96, 72, np.array(params), rotation, translation))
+        cameras.append(Camera(f"i{index}", model, 96, 72, np.array(params), cam_from_world))
     built = int(rng.integers(1, 6))
     points, _ = sample_meshes([(e.vertices, e.faces) for e in elements if e.step <= built], 6000.0)
     # Noise plus a small misalignment, so points also land in face-adjacent cells outside V_k.

@@ -36,7 +36,7 @@ class LiteralBoard:
     probability: np.ndarray
     detected: np.ndarray
     labels: dict
-    voxel_centers: np.ndarray
+    voxel_centres: np.ndarray
     last_completed_step: int | None
     current_step: int | None
 
@@ -47,7 +47,7 @@ class LiteralBoard:
             problems.append("element ids")
         if not np.array_equal(board.steps, self.steps):
             problems.append("steps")
-        if not np.array_equal(board.voxel_centers, self.voxel_centers):
+        if not np.array_equal(board.voxel_centres, self.voxel_centres):
             return problems + ["voxel centres"]
         for name in ("occupied", "empty", "detected"):
             if not np.array_equal(getattr(board, name)[:, self.columns], getattr(self, name)[:, self.columns]):
@@ -93,7 +93,7 @@ def transcribe_board(elements, cameras, cloud, parameters, columns=None) -> Lite
     cells = sorted(voxel_points)
     index_of = {cell: index for index, cell in enumerate(cells)}
     box_min = origin + np.array(cells, dtype=np.float64).reshape(-1, 3) * size
-    centers = box_min + 0.5 * size
+    centres = box_min + 0.5 * size
     # Figure 2: each voxel's elements, most points first (ties: input order).
     ordered = [sorted(voxel_points[cell], key=lambda row, cell=cell: (-voxel_points[cell][row], row)) for cell in cells]
     steps = np.unique([element.step for element in kept])
@@ -124,7 +124,7 @@ def transcribe_board(elements, cameras, cloud, parameters, columns=None) -> Lite
         # §3.4.1: blocked per image, traversing V_k by increasing distance (eq. 2).
         visible = set()
         for view, cache in zip(views, footprint_cache):
-            distance = {index: float(np.linalg.norm(centers[index] - view.center)) for index in owner}
+            distance = {index: float(np.linalg.norm(centres[index] - view.centre)) for index in owner}
             taken = np.zeros(view.camera.width * view.camera.height, dtype=bool)
             for index in sorted(owner, key=lambda index: (distance[index], index)):
                 if index not in cache:
@@ -191,5 +191,5 @@ def transcribe_board(elements, cameras, cloud, parameters, columns=None) -> Lite
                 break
     return LiteralBoard(element_ids=[element.id for element in kept], steps=steps, columns=columns,
                         occupied=occupied, empty=empty, probability=probability, detected=detected, labels=labels,
-                        voxel_centers=origin + (np.array(cells, dtype=np.float64).reshape(-1, 3) + 0.5) * size,
+                        voxel_centres=origin + (np.array(cells, dtype=np.float64).reshape(-1, 3) + 0.5) * size,
                         last_completed_step=last_completed, current_step=current)

@@ -2,12 +2,12 @@
 
 import numpy as np
 
-from workface.core.synthetic.cloud import box_mesh
+from workface.core.synthetic.shapes import box_mesh
 
 
 def boxes_mesh(*boxes) -> tuple[np.ndarray, np.ndarray]:
     """One triangle mesh of axis-aligned boxes, each given as its ``(low, high)`` corners."""
-    meshes = [box_mesh(np.array(box, dtype=np.float64)) for box in boxes]
+    meshes = [box_mesh(low, high) for low, high in boxes]
     offsets = np.cumsum([0] + [len(vertices) for vertices, _ in meshes])[:-1]
     return (np.concatenate([vertices for vertices, _ in meshes]),
             np.concatenate([faces + offset for (_, faces), offset in zip(meshes, offsets)]))

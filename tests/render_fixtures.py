@@ -20,6 +20,11 @@ import pytest
 SAMPLE_MODELS = Path(__file__).resolve().parents[1] / "sample_models"
 CMU_CORNER_BUILT_THROUGH = 3
 
+#: The fixtures here that render (the cache's users render on a cold cache). conftest.py marks ``slow``
+#: every test that requests one, directly or through another fixture, so the fast tier never renders.
+SLOW_FIXTURES = frozenset({"render_cache_dir", "cmu_corner_photos", "cmu_corner_stereo_photos",
+                           "cmu_corner_lone_block_stereo_photos"})
+
 
 def photos_without_cameras(photos: Path, folder: Path) -> list:
     """Copy the rendered images of ``photos`` into ``folder`` without their cameras file; return the true cameras."""
@@ -39,7 +44,7 @@ def render_rig_photos(model: Path, built_through: int, out_dir: Path, cache_dir:
 
     A stereo rig's photos get its ``rig_config.json``.
     """
-    from workface.addon.simulator import render_site
+    from workface.addon.simulator.site import render_site
     from workface.core.cameras.rigs import rig_preset, workface_bbox
     from workface.core.cameras.sensor_rig import RIG_CONFIG_NAME, write_rig_config
     from workface.ifc_tools.elements import load_elements

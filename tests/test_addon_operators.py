@@ -8,21 +8,12 @@ import numpy as np
 import pytest
 
 import workface.addon
-from workface.addon import coloring, model_session, photos
+from workface.addon import coloring, model_session, photos, tag_sync, tagging
 from workface.core.cameras import blender_frames
 from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
 from workface.core.io.camera_files import write_cameras_json
 from workface.ifc_tools import model_io, tags
 from workface.ifc_tools.materials import material_name
-
-
-@pytest.fixture(scope="module")
-def addon():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    workface.addon.register()
-    yield
-    workface.addon.unregister()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
 
 
 @pytest.fixture()
@@ -36,7 +27,7 @@ def scene(addon, tmp_path, sample_dir):
 
 
 def elements(scene):
-    return sorted(model_session.element_objects(scene), key=lambda o: o.workface.step)
+    return sorted(model_session.current().element_objects(scene), key=lambda o: o.workface.step)
 
 
 def select(scene, objects):
@@ -75,7 +66,7 @@ def test_set_step_tags_all_selected_objects_and_the_ifc(scene):
     scene.workface.use_next_step = False
     scene.workface.step_value = 7
     assert bpy.ops.workface.set_step() == {"FINISHED"}
-    model = model_session.current_model(scene)
+    model = model_session.current().get(scene)
     for obj in chosen:
         assert obj.workface.step == 7
         assert tags.get_step(model.by_guid(obj.workface.global_id)) == 7
@@ -93,9 +84,9 @@ def test_set_material_with_a_new_name_adds_an_ifc_material(scene):
     select(scene, chosen)
     scene.workface.new_material = "Brick"
     assert bpy.ops.workface.set_material() == {"FINISHED"}
-    model = model_session.current_model(scene)
+    model = model_session.current().get(scene)
     assert [material_name(model.by_guid(o.workface.global_id)) for o in chosen] == ["Brick", "Brick"]
-    assert "Brick" in model_session.material_names(scene)
+    assert "Brick" in tagging.material_names(model_session.current(), scene)
     assert chosen[0].data.materials[0].name == "Brick"
 
 
@@ -133,10 +124,10 @@ def test_colour_by_step_runs_blue_to_red_and_marks_untagged_magenta(scene):
 
 def test_undo_restores_the_ifc_from_the_object_tags(scene):
     obj = elements(scene)[0]
-    model = model_session.current_model(scene)
+    model = model_session.current().get(scene)
     tags.set_step(model, [model.by_guid(obj.workface.global_id)], 9)
     # What the undo_post handler does after Blender restored the object properties.
-    model_session.sync_model_from_objects(scene)
+    tag_sync.sync_model_from_objects(model_session.current(), scene)
     assert tags.get_step(model.by_guid(obj.workface.global_id)) == 1
 
 
@@ -172,8 +163,8 @@ def test_imported_photos_are_cameras_at_their_poses_with_the_photo_behind(scene,
 
     cameras = []
     for index, eye in enumerate(([3.0, -2.0, 1.5], [-2.0, 3.0, 1.2])):
-        rotation, translation = cam_from_world_look_at(np.array(eye), np.array([0.5, 0.5, 0.2]))
-        cameras.append(camera_preset("test", f"photo_{index}.png", rotation, translation))
+        cam_from_world = cam_from_world_look_at(np.array(eye), np.array([0.5, 0.5, 0.2]))
+        cameras.append(camera_preset("test", f"photo_{index}.png", cam_from_world))
         Image.new("RGB", (640, 480), (200, 100, 50)).save(tmp_path / f"photo_{index}.png")
     write_cameras_json(cameras, tmp_path / "cameras.json")
     scene.workface.photos_dir = str(tmp_path)
@@ -183,12 +174,12 @@ def test_imported_photos_are_cameras_at_their_poses_with_the_photo_behind(scene,
     assert [o["workface_photo"] for o in objects] == ["photo_0.png", "photo_1.png"]
     assert scene.camera == objects[0]
     for obj, camera in zip(objects, cameras):
-        from workface.addon.operators_photos import blender_camera_of
+        from workface.addon.simulated_photos import blender_camera_of
 
         photos.use_camera(scene, obj)
         back = blender_frames.camera_from_blender(blender_camera_of(obj, scene), camera.image_name)
-        np.testing.assert_allclose(back.rotation, camera.rotation, atol=1e-6)
-        np.testing.assert_allclose(back.translation, camera.translation, atol=1e-5)
+        np.testing.assert_allclose(back.cam_from_world.rotation, camera.cam_from_world.rotation, atol=1e-6)
+        np.testing.assert_allclose(back.cam_from_world.translation, camera.cam_from_world.translation, atol=1e-5)
         np.testing.assert_allclose(back.params, camera.params, rtol=1e-5)
         background = obj.data.background_images[0]
         assert background.image.filepath.endswith(camera.image_name)
@@ -232,11 +223,11 @@ def test_detection_colours_each_element_by_its_report_probability(scene, detecti
     from workface.addon import detection_flow
 
     result = detection_built_through_4
-    deliveries = detection_flow.apply(scene, result)
+    deliveries = detection_flow.apply(model_session.current(), scene, result)
     assert scene.workface.current_step == 5
     assert deliveries == [("CMU", 1)]
     assert [(item.material, item.count) for item in scene.workface.deliveries] == [("CMU", 1)]
-    objects = model_session.objects_by_global_id(scene)
+    objects = model_session.current().objects_by_global_id(scene)
     report_rows = result.report["elements"]
     assert len(report_rows) == 5
     for row in report_rows:
@@ -252,7 +243,7 @@ def test_saved_ifc_carries_the_progress_pset(scene, detection_built_through_4, t
     from workface.ifc_tools.progress_pset import read_progress
 
     result = detection_built_through_4
-    detection_flow.apply(scene, result)
+    detection_flow.apply(model_session.current(), scene, result)
     path = tmp_path / "with_progress.ifc"
     assert bpy.ops.workface.save_ifc(filepath=str(path)) == {"FINISHED"}
     reloaded = model_io.open_ifc(path)
@@ -294,7 +285,7 @@ def test_detect_operator_on_rendered_photos_finds_the_built_step(scene, cmu_corn
     assert scene.workface.current_step == truth["built_through"] + 1
     report = json.loads((tmp_path / "report" / "report.json").read_text())
     assert report["current_step"] == scene.workface.current_step
-    objects = model_session.objects_by_global_id(scene)
+    objects = model_session.current().objects_by_global_id(scene)
     for row in report["elements"]:
         probability = float("nan") if row["probability"] is None else row["probability"]
         assert_colour(objects[row["id"]], coloring.probability_color(probability))
@@ -306,8 +297,8 @@ def test_render_photos_from_a_selected_camera_renders_and_imports_it(scene, tmp_
 
     from workface.core.io.camera_files import read_cameras
 
-    rotation, translation = cam_from_world_look_at(np.array([2.5, -2.0, 1.6]), np.array([0.6, 0.6, 0.2]))
-    planned = camera_preset("test", "viewer.png", rotation, translation)
+    cam_from_world = cam_from_world_look_at(np.array([2.5, -2.0, 1.6]), np.array([0.6, 0.6, 0.2]))
+    planned = camera_preset("test", "viewer.png", cam_from_world)
     settings = blender_frames.blender_from_camera(planned)
     data = bpy.data.cameras.new("viewer")
     data.lens, data.sensor_width, data.sensor_fit = settings.lens, settings.sensor_width, settings.sensor_fit
@@ -324,7 +315,7 @@ def test_render_photos_from_a_selected_camera_renders_and_imports_it(scene, tmp_
 
     rendered = read_cameras(tmp_path / "rendered" / "cameras.json")
     assert [c.image_name for c in rendered] == ["viewer.png"]
-    np.testing.assert_allclose(rendered[0].rotation, planned.rotation, atol=1e-6)
+    np.testing.assert_allclose(rendered[0].cam_from_world.rotation, planned.cam_from_world.rotation, atol=1e-6)
     np.testing.assert_allclose(rendered[0].params, planned.params, rtol=1e-5)
     assert (tmp_path / "rendered" / "viewer.png").is_file()
     assert [o["workface_photo"] for o in photos.photo_objects(scene)] == ["viewer.png"]
@@ -348,7 +339,7 @@ def test_derive_plan_from_ms_project_tags_each_task_as_a_step(scene, tmp_path):
     scene.workface.msproject_map_path = str(mapping)
     assert bpy.ops.workface.derive_plan(source="MS_PROJECT") == {"FINISHED"}
     assert [o.workface.step for o in elements(scene)] == [1] * 5 + [2] * 5
-    model = model_session.current_model(scene)
+    model = model_session.current().get(scene)
     assert {tags.get_step(model.by_guid(o.workface.global_id)) for o in objects[:5]} == {1}
 
 

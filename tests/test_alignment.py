@@ -10,7 +10,6 @@ from scipy.spatial.transform import Rotation
 from workface.core.cameras.camera import Camera, cam_from_world_look_at
 from workface.core.io.cloud_files import read_cloud
 from workface.core.registration.alignment import (
-    Similarity,
     read_transform,
     require_quality,
     similarity_umeyama,
@@ -18,6 +17,7 @@ from workface.core.registration.alignment import (
     verify_alignment,
 )
 from workface.core.registration.automatic import align_automatically, ambiguity_warnings, restarted_refinement
+from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
 from workface.evaluation.scoring import centre_error
 
@@ -40,11 +40,12 @@ def random_similarity(rng: np.random.Generator) -> Similarity:
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.slow
 def test_automatic_alignment_recovers_a_perturbed_cloud(site, seed):
     vertices, faces, cloud = site
     perturbation = random_similarity(np.random.default_rng(seed))
     result = align_automatically(perturbation.apply(cloud), vertices, faces, estimate_scale=True, seed=seed)
-    recovered = result.transform.compose(perturbation)
+    recovered = result.bim_from_cloud @ perturbation
     moved = np.linalg.norm(recovered.apply(cloud) - cloud, axis=1)
     assert moved.max() < 0.01
     assert recovered.rotation_angle_deg() < 0.5
@@ -87,10 +88,11 @@ def test_the_ground_at_a_lone_blocks_feet_is_not_judged():
     assert result.fitness > 0.99 and result.rmse < 0.004
 
 
+@pytest.mark.slow
 def test_a_registration_settled_in_the_next_basin_is_restarted_into_the_true_one(data_dir, sample_dir):
     # A 12-image tripod set of cmu_corner built through step 10 (the evaluation's physical morning set at
-    # position 0): one of its registrations settled 16 cm along a wall and 4 cm down, inside the quality gate,
-    # and the detection reported step 9. No slide reaches that far; a restart two feature voxels away does.
+    # position 0): the registration kept with it lies 16 cm along a wall and 4 cm down, inside the quality gate,
+    # and detection through it reports step 9. No slide reaches that far; a restart two feature voxels away does.
     from workface.jobs.run import plan_surface
 
     cloud = read_cloud(data_dir / "cmu_corner_tripod_k10_cloud.ply").points
@@ -111,24 +113,25 @@ def test_a_registration_settled_in_the_next_basin_is_restarted_into_the_true_one
                                              camera_centres=centres)) < 0.02
 
 
+@pytest.mark.slow
 def test_the_two_best_levelled_poses_are_restarted_not_only_the_winner(data_dir, sample_dir):
     # A ZED 2i tripod set of cmu_corner built through step 10 (the evaluation's physical noon set at position
     # 0): at full density (1.9 million points near the cameras) its levelled hypothesis with the right yaw,
-    # 19 cm off, settled along a wall and lost to a half-turned one, and only the winner was restarted: the
-    # registration lay 3.2 m from the truth; restarted too, it stood 7 mm away. Thinned as kept here the
+    # 19 cm off, settles along a wall and loses to a half-turned one. With only the winner restarted the
+    # registration lies 3.2 m from the truth; with that hypothesis restarted too, 7 mm. Thinned as kept here the
     # right hypothesis wins either way, so the test holds the registration and that both are restarted.
     from workface.core.io.camera_files import read_cameras
     from workface.jobs.run import plan_surface
 
     cloud = read_cloud(data_dir / "cmu_corner_zed_k10_cloud.ply").points
-    centres = np.array([camera.center_world for camera in read_cameras(data_dir / "cmu_corner_zed_k10_cameras.json")])
+    centres = np.array([camera.centre_world for camera in read_cameras(data_dir / "cmu_corner_zed_k10_cameras.json")])
     true_centres = np.array(json.loads((data_dir / "cmu_corner_zed_k10_registration.json").read_text())
                             ["true_camera_centres"])
     vertices, faces = plan_surface(sample_dir / "cmu_corner.ifc")
     stages = []
     result = align_automatically(cloud, vertices, faces, estimate_scale=False, camera_centres=centres,
                                  progress=lambda fraction, stage: stages.append(stage))
-    assert centre_error(result.transform.apply(centres), true_centres) < 0.02
+    assert centre_error(result.bim_from_cloud.apply(centres), true_centres) < 0.02
     assert "alignment: restarting pose 2 of 2 from shifted starts" in stages
 
 
@@ -173,13 +176,14 @@ def test_similarity_moves_cameras_with_the_scene():
     rng = np.random.default_rng(8)
     transform = random_similarity(rng)
     camera = Camera("a.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
-                    *cam_from_world_look_at(np.array([1.0, -3.0, 1.5]), np.zeros(3)))
+                    cam_from_world_look_at(np.array([1.0, -3.0, 1.5]), np.zeros(3)))
     points = rng.uniform(-0.5, 0.5, size=(10, 3))
-    moved = transform.apply_to_camera(camera)
+    moved = camera.in_frame(transform)
     np.testing.assert_allclose(moved.project(transform.apply(points))[0], camera.project(points)[0], atol=1e-8)
-    np.testing.assert_allclose(moved.center_world, transform.apply(camera.center_world[None])[0], atol=1e-9)
+    np.testing.assert_allclose(moved.centre_world, transform.apply(camera.centre_world[None])[0], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_a_metric_cloud_reaching_the_horizon_is_registered_on_what_its_cameras_saw():
     vertices, faces = corner_site()
     rng = np.random.default_rng(3)
@@ -198,7 +202,7 @@ def test_a_metric_cloud_reaching_the_horizon_is_registered_on_what_its_cameras_s
                               seed_rng.normal(size=3) * 0.5)
     result = align_automatically(perturbation.apply(cloud), vertices, faces, estimate_scale=False, seed=2,
                                  camera_centres=perturbation.apply(camera_centres))
-    recovered = result.transform.compose(perturbation)
+    recovered = result.bim_from_cloud @ perturbation
     assert recovered.scale == pytest.approx(1.0, abs=1e-9)
     assert np.linalg.norm(recovered.apply(site_points) - site_points, axis=1).max() < 0.01
     assert recovered.rotation_angle_deg() < 0.5

@@ -11,38 +11,39 @@ from workface.core.cameras.blender_frames import (
     matrix_world_from_cam_from_world,
 )
 from workface.core.cameras.camera import Camera, cam_from_world_look_at, camera_preset
+from workface.core.transforms import Rigid3
 from workface.errors import WorkfaceError
 
 
 def _camera(preset="sim-2048", eye=(3.0, -4.0, 1.7), target=(0.5, 0.2, 0.6)):
-    rotation, translation = cam_from_world_look_at(np.array(eye), np.array(target))
-    return camera_preset(preset, "a.png", rotation, translation)
+    cam_from_world = cam_from_world_look_at(np.array(eye), np.array(target))
+    return camera_preset(preset, "a.png", cam_from_world)
 
 
 def test_blender_camera_looks_down_minus_z_with_y_up():
     camera = _camera()
-    matrix_world = matrix_world_from_cam_from_world(camera.rotation, camera.translation)
+    matrix_world = matrix_world_from_cam_from_world(camera.cam_from_world)
     np.testing.assert_allclose(-matrix_world[:3, 2], camera.viewing_direction_world, atol=1e-12)
     # Blender's +Y (image up) is COLMAP's -Y (image down).
-    np.testing.assert_allclose(matrix_world[:3, 1], -camera.rotation[1], atol=1e-12)
-    np.testing.assert_allclose(matrix_world[:3, 3], camera.center_world, atol=1e-12)
+    np.testing.assert_allclose(matrix_world[:3, 1], -camera.cam_from_world.rotation[1], atol=1e-12)
+    np.testing.assert_allclose(matrix_world[:3, 3], camera.centre_world, atol=1e-12)
 
 
-def test_formula_of_the_issue_holds():
+def test_cam_from_world_is_matrix_world_inverted_with_y_and_z_flipped():
     camera = _camera()
-    matrix_world = matrix_world_from_cam_from_world(camera.rotation, camera.translation)
+    matrix_world = matrix_world_from_cam_from_world(camera.cam_from_world)
     expected_rotation = np.diag([1.0, -1.0, -1.0]) @ matrix_world[:3, :3].T
-    np.testing.assert_allclose(camera.rotation, expected_rotation, atol=1e-12)
-    np.testing.assert_allclose(camera.translation, -expected_rotation @ matrix_world[:3, 3], atol=1e-12)
+    np.testing.assert_allclose(camera.cam_from_world.rotation, expected_rotation, atol=1e-12)
+    np.testing.assert_allclose(camera.cam_from_world.translation, -expected_rotation @ matrix_world[:3, 3], atol=1e-12)
 
 
 def test_scale_in_matrix_world_is_ignored():
     camera = _camera()
-    matrix_world = matrix_world_from_cam_from_world(camera.rotation, camera.translation)
+    matrix_world = matrix_world_from_cam_from_world(camera.cam_from_world)
     matrix_world[:3, :3] *= 2.5
-    rotation, translation = cam_from_world_from_matrix_world(matrix_world)
-    np.testing.assert_allclose(rotation, camera.rotation, atol=1e-12)
-    np.testing.assert_allclose(translation, camera.translation, atol=1e-12)
+    cam_from_world = cam_from_world_from_matrix_world(matrix_world)
+    np.testing.assert_allclose(cam_from_world.rotation, camera.cam_from_world.rotation, atol=1e-12)
+    np.testing.assert_allclose(cam_from_world.translation, camera.cam_from_world.translation, atol=1e-12)
 
 
 @pytest.mark.parametrize("preset", ["sim-2048", "sim-1024", "zed2i", "test"])
@@ -50,8 +51,8 @@ def test_round_trip_keeps_intrinsics_and_pose(preset):
     camera = _camera(preset)
     back = camera_from_blender(blender_from_camera(camera), camera.image_name)
     np.testing.assert_allclose(back.params, camera.params, atol=1e-9)
-    np.testing.assert_allclose(back.rotation, camera.rotation, atol=1e-12)
-    np.testing.assert_allclose(back.translation, camera.translation, atol=1e-12)
+    np.testing.assert_allclose(back.cam_from_world.rotation, camera.cam_from_world.rotation, atol=1e-12)
+    np.testing.assert_allclose(back.cam_from_world.translation, camera.cam_from_world.translation, atol=1e-12)
 
 
 def test_zed2i_off_centre_principal_point_becomes_lens_shift():
@@ -62,17 +63,17 @@ def test_zed2i_off_centre_principal_point_becomes_lens_shift():
 
 
 def test_portrait_image_fits_the_sensor_vertically():
-    camera = Camera("p.png", "PINHOLE", 480, 640, [500.0, 500.0, 240.0, 320.0], np.eye(3), np.zeros(3))
+    camera = Camera("p.png", "PINHOLE", 480, 640, [500.0, 500.0, 240.0, 320.0], Rigid3.identity())
     blender_camera = blender_from_camera(camera)
     assert blender_camera.sensor_fit == "VERTICAL"
     np.testing.assert_allclose(camera_from_blender(blender_camera, "p.png").params, camera.params)
 
 
 def test_distorted_or_non_square_cameras_are_refused():
-    distorted = Camera("d.png", "SIMPLE_RADIAL", 640, 480, [500.0, 320.0, 240.0, 0.1], np.eye(3), np.zeros(3))
+    distorted = Camera("d.png", "SIMPLE_RADIAL", 640, 480, [500.0, 320.0, 240.0, 0.1], Rigid3.identity())
     with pytest.raises(WorkfaceError, match="distortion"):
         blender_from_camera(distorted)
-    stretched = Camera("s.png", "PINHOLE", 640, 480, [500.0, 520.0, 320.0, 240.0], np.eye(3), np.zeros(3))
+    stretched = Camera("s.png", "PINHOLE", 640, 480, [500.0, 520.0, 320.0, 240.0], Rigid3.identity())
     with pytest.raises(WorkfaceError, match="square"):
         blender_from_camera(stretched)
 

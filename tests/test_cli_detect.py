@@ -127,6 +127,7 @@ def test_an_element_without_material_is_delivered_as_unknown_material(data_dir, 
     assert [(element.id, element.material) for element in planned] == [(wall.GlobalId, UNKNOWN_MATERIAL)]
 
 
+@pytest.mark.slow
 def test_parameter_options_override_the_paper_defaults(tagged_house, tmp_path):
     bbox = load_elements(tagged_house).bbox
     cameras = write_cameras_json(ring_of_cameras(bbox.mean(axis=0), 8.0, 4.0), tmp_path / "cameras.json")
@@ -204,8 +205,8 @@ def test_cameras_that_see_none_of_the_model_are_refused(run_detect, tmp_path):
     looking_up = []
     for index in range(3):
         eye = np.array([index, -2.0, 1.0])
-        rotation, translation = cam_from_world_look_at(eye, eye + [0, 0, 5], up=(0, 1, 0))
-        looking_up.append(camera_preset("test", f"up_{index}.png", rotation, translation))
+        cam_from_world = cam_from_world_look_at(eye, eye + [0, 0, 5], up=(0, 1, 0))
+        looking_up.append(camera_preset("test", f"up_{index}.png", cam_from_world))
     cameras = write_cameras_json(looking_up, tmp_path / "up.json")
     assert_refused(run_detect(on_model_points(), cameras=cameras), "none of the 3 cameras sees the model")
 

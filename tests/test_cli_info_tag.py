@@ -107,6 +107,7 @@ def _bad_files(tmp_path, data_dir):
 
 
 @pytest.mark.parametrize("command", [["info"], ["tag", "--step", "1", "--ids", SLAB_ID]])
+@pytest.mark.slow
 def test_bad_files_give_one_error_line_and_exit_code_2(tmp_path, data_dir, command):
     for kind, path in _bad_files(tmp_path, data_dir).items():
         argv = [command[0], str(path), *command[1:]]

@@ -31,7 +31,8 @@ def test_derive_from_schedule_prints_the_plan(sample, capsys):
 def test_derive_write_tags_a_copy_and_leaves_the_original(sample, tmp_path, capsys):
     original = sample.read_bytes()
     out_ifc, plan_csv = tmp_path / "tagged.ifc", tmp_path / "plan.csv"
-    assert main(["plan", "derive", str(sample), "--from", "schedule", "-o", str(plan_csv), "--write", "-o", str(out_ifc)]) == 0
+    assert main(["plan", "derive", str(sample), "--from", "schedule", "-o", str(plan_csv),
+                 "--write", "-o", str(out_ifc)]) == 0
     assert sample.read_bytes() == original
     capsys.readouterr()
     assert main(["plan", "export", str(out_ifc)]) == 0
@@ -108,7 +109,8 @@ def test_derive_from_geometry_by_course(data_dir, tmp_path, capsys):
     ],
 )
 def test_user_mistakes_are_one_line_errors(sample, data_dir, tmp_path, capsys, arguments, message):
-    values = {"model": str(sample), "msp": str(data_dir / "schedules" / "schependomlaan-msproject.xml"), "tmp": str(tmp_path)}
+    values = {"model": str(sample), "msp": str(data_dir / "schedules" / "schependomlaan-msproject.xml"),
+              "tmp": str(tmp_path)}
     assert main(["plan", *(argument.format(**values) for argument in arguments)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("workface: error: ") and message in err

@@ -107,7 +107,8 @@ def test_e57_colours_are_dropped_when_a_scan_has_none(tmp_path):
     rng = np.random.default_rng(5)
     local = rng.uniform(-2, 2, (50, 3))
     identity = np.array([1.0, 0.0, 0.0, 0.0])
-    write_e57_scans(tmp_path / "mixed.e57", [(local, rng.integers(0, 256, (50, 3)).astype(np.uint8), identity, np.zeros(3)),
+    colours = rng.integers(0, 256, (50, 3)).astype(np.uint8)
+    write_e57_scans(tmp_path / "mixed.e57", [(local, colours, identity, np.zeros(3)),
                                              (local, None, identity, np.array([0.0, 0.0, 1.0]))])
     back = read_cloud(tmp_path / "mixed.e57")
     assert back.colors is None

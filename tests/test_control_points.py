@@ -68,7 +68,7 @@ def test_control_points_bring_the_sfm_cameras_onto_the_true_centres(reconstructe
     by_name = {c.image_name: c for c in truth}
     cameras = read_cameras(out.parent / "asbuilt_cameras.json")
     assert len(cameras) == 4
-    errors = [np.linalg.norm(c.center_world - by_name[c.image_name].center_world) for c in cameras]
+    errors = [np.linalg.norm(c.centre_world - by_name[c.image_name].centre_world) for c in cameras]
     assert max(errors) < 0.01
 
 
@@ -89,7 +89,7 @@ def test_the_sparse_model_written_is_in_the_bim_frame_too(reconstructed_by_contr
     _, out, truth = reconstructed_by_control_points
     by_name = {c.image_name: c for c in truth}
     for camera in read_cameras(out.parent / "asbuilt_sparse"):
-        assert np.linalg.norm(camera.center_world - by_name[camera.image_name].center_world) < 0.01
+        assert np.linalg.norm(camera.centre_world - by_name[camera.image_name].centre_world) < 0.01
 
 
 def _write(tmp_path, document) -> str:

@@ -1,6 +1,6 @@
 """Dense CPU stereo (pose-rectified SGBM + consistency fusion) on simulator renders of cmu_corner.
 
-Measured the way the issue's probe measured it (``workface.evaluation.dense_quality``): 1-inch
+Measured as the reference probe of a brick wall measures it (``workface.evaluation.dense_quality``): 1-inch
 voxels of the placed elements that two cameras see, the fraction of them the dense cloud
 occupies, the cloud's median distance to the true element meshes, and the share of occupied
 voxels that hold no true surface (or none within a voxel).
@@ -49,30 +49,24 @@ def cmu_dense_quality(cmu_known_poses, cmu_corner_photos, cmu_corner_ifc) -> dic
 
 
 def test_known_pose_dense_cloud_lies_within_5_mm_of_the_placed_elements(cmu_dense_quality):
-    # Measured 1.9 mm (2.06-2.07 before the canvases' rows were upsampled, 2.1 before the two-pass disparity was
-    # taken up to 3 px farther).
+    # Measured 1.9 mm.
     assert cmu_dense_quality["median_error"] < 0.005
-    # Measured 0.25-0.26 (0.19-0.21 before the well-posed points without support were kept): mostly voxels next to
-    # true ones, since the blocks' 7.625-inch tops sit 3 mm from a voxel wall and SGBM's depths on the tops run
-    # 1-5 mm low, differently per pair.
+    # Measured 0.25-0.26: mostly voxels next to true ones, since the blocks' 7.625-inch tops sit 3 mm from a voxel
+    # wall and SGBM's depths on the tops run 1-5 mm low, differently per pair.
     assert cmu_dense_quality["false_occupied"] < 0.27
-    # Measured 0.000-0.006 (0.013-0.018 before isolated points were dropped; 0 before the well-posed points without
-    # support were kept): occupied voxels with no true surface in them or in any of their 26 neighbours.
+    # Measured 0.000-0.006: occupied voxels with no true surface in them or in any of their 26 neighbours.
     assert cmu_dense_quality["stray_occupied"] < 0.015
 
 
 def test_known_pose_dense_cloud_covers_most_visible_voxels(cmu_dense_quality):
-    # Issue 7 asks for 90 %. Measured 0.913-0.920 on the 640 x 480 test renders (0.898-0.910 before the canvases'
-    # rows were upsampled; 0.86-0.87 while points no other pair agreed with were dropped; 0.82 before border pixels
-    # were kept and the depth tolerance went from 0.4 % to 2 %). COLMAP's run-to-run differences move it by about a
-    # voxel in a hundred.
+    # The target is 90 %. Measured 0.913-0.920 on the 640 x 480 test renders; COLMAP's run-to-run differences move
+    # it by about a voxel in a hundred.
     assert cmu_dense_quality["coverage"] >= 0.90
 
 
 def test_known_pose_dense_cloud_covers_the_voxels_three_cameras_see(cmu_dense_quality):
-    # Measured 0.958-0.965 (0.955-0.956 before the canvases' rows were upsampled). Most of the misses are voxels only
-    # two cameras see: a wall's end face, 17 pixels per voxel in one view and 5 in the other, which SGBM's
-    # fronto-parallel blocks match only in part.
+    # Measured 0.958-0.965. Most of the misses are voxels only two cameras see: a wall's end face, 17 pixels per
+    # voxel in one view and 5 in the other, which SGBM's fronto-parallel blocks match only in part.
     assert cmu_dense_quality["coverage_seen_by_3"] >= 0.95
 
 
@@ -87,7 +81,7 @@ def test_dense_cloud_has_colours_and_normals_facing_the_cameras(cmu_known_poses)
     cloud = cmu_known_poses.cloud
     assert cloud.colors is not None and cloud.normals is not None
     assert np.allclose(np.linalg.norm(cloud.normals, axis=1), 1.0, atol=1e-6)
-    centre = np.mean([c.center_world for c in cmu_known_poses.cameras], axis=0)
+    centre = np.mean([c.centre_world for c in cmu_known_poses.cameras], axis=0)
     facing = np.einsum("ij,ij->i", cloud.normals, centre - cloud.points) > 0
     assert facing.mean() > 0.95
     assert 0.05 < cloud.colors.mean() < 0.95
@@ -96,17 +90,17 @@ def test_dense_cloud_has_colours_and_normals_facing_the_cameras(cmu_known_poses)
 def test_rectified_pair_puts_a_point_on_the_same_row_in_both_views():
     target = np.array([0.0, 0.0, 1.0])
     cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
-                      *cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.6, 0.8))]
+                      cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.6, 0.8))]
     scene = np.random.default_rng(1).uniform([-1, -0.5, 0], [1, 0.5, 2], size=(200, 3))
     pair = rectify_pair(cameras[0], cameras[1], scene)
     rows = []
     for side, camera in (("left", cameras[0]), ("right", cameras[1])):
-        rect = (scene - camera.center_world) @ pair.rect_from_world.T
+        rect = (scene - camera.centre_world) @ pair.rect_from_world.T
         K = pair.K_rect(side)
         rows.append(K[1, 1] * rect[:, 1] / rect[:, 2] + K[1, 2])
     np.testing.assert_allclose(rows[0], rows[1], atol=1e-9)
     assert pair.num_disparities % 16 == 0 and 0 < pair.width <= 1280 and 0 < pair.height <= 960
-    depth_left = ((scene - cameras[0].center_world) @ pair.rect_from_world.T)[:, 2]
+    depth_left = ((scene - cameras[0].centre_world) @ pair.rect_from_world.T)[:, 2]
     disparity = pair.focal * pair.baseline / depth_left + pair.cx_left - pair.cx_right
     np.testing.assert_allclose(pair.depth_rect_from_disparity(disparity), depth_left, rtol=1e-12)
     assert pair.min_disparity <= disparity.min() and disparity.max() <= pair.min_disparity + pair.num_disparities
@@ -115,7 +109,7 @@ def test_rectified_pair_puts_a_point_on_the_same_row_in_both_views():
 def test_upsampled_rows_keep_the_disparity_range_and_the_surface_in_place():
     target = np.array([0.0, 0.0, 1.0])
     cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
-                      *cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.3, 0.3))]
+                      cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.3, 0.3))]
     scene = np.random.default_rng(1).uniform([-1, -0.5, 0], [1, 0.5, 2], size=(200, 3))
     plain = rectify_pair(cameras[0], cameras[1], scene)
     upsampled = rectify_pair(cameras[0], cameras[1], scene, row_scale=1.5)
@@ -124,14 +118,14 @@ def test_upsampled_rows_keep_the_disparity_range_and_the_surface_in_place():
     # A point lands on one row of both views, and one disparity map gives the same plane either way.
     rows = []
     for side, camera in (("left", cameras[0]), ("right", cameras[1])):
-        rect = (scene - camera.center_world) @ upsampled.rect_from_world.T
+        rect = (scene - camera.centre_world) @ upsampled.rect_from_world.T
         rows.append(upsampled.K_rect(side)[1] @ (rect / rect[:, 2:3]).T)
     np.testing.assert_allclose(rows[0], rows[1], atol=1e-9)
     extents = []
     for pair in (plain, upsampled):
         disparity = np.full((pair.height, pair.width), pair.num_disparities / 2, dtype=np.float32)
         points, _, _ = disparity_to_world(pair, disparity)
-        rect = (points - cameras[0].center_world) @ pair.rect_from_world.T
+        rect = (points - cameras[0].centre_world) @ pair.rect_from_world.T
         extents.append([rect[:, 1].min(), rect[:, 1].max(), len(points)])
     (top, bottom, count), (top_up, bottom_up, count_up) = extents
     pixel = 4.0 / 500  # a pixel's footprint 4 m away
@@ -144,13 +138,13 @@ def test_the_scene_seen_past_a_region_of_interest_widens_its_disparity_search():
     # not forced into the wall's; what lies off the canvas must not widen the search.
     target = np.array([0.0, 0.0, 1.0])
     cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
-                      *cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.3, 0.3))]
+                      cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.3, 0.3))]
     wall = np.random.default_rng(4).uniform([-1.2, -0.05, 0.2], [1.2, 0.05, 1.8], size=(100, 3))
     behind = np.array([[0.0, 6.0, 1.0]])
     off_canvas = np.array([[0.0, -3.0, 1.0]])
 
     def disparity(pair, point):
-        return pair.focal * pair.baseline / ((point - cameras[0].center_world) @ pair.rect_from_world[2]) \
+        return pair.focal * pair.baseline / ((point - cameras[0].centre_world) @ pair.rect_from_world[2]) \
             + pair.cx_left - pair.cx_right
 
     alone = rectify_pair(cameras[0], cameras[1], wall)
@@ -166,7 +160,7 @@ def test_the_scene_seen_past_a_region_of_interest_widens_its_disparity_search():
 def test_a_disparity_patch_keeps_its_border_pixels():
     target = np.array([0.0, 0.0, 1.0])
     cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
-                      *cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.3, 0.3))]
+                      cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.3, 0.3))]
     pair = rectify_pair(cameras[0], cameras[1], np.random.default_rng(2).uniform(-1, 1, size=(100, 3)) + target)
     disparity = np.full((pair.height, pair.width), np.nan, dtype=np.float32)
     row, col = pair.height // 2, pair.width // 2
@@ -180,7 +174,7 @@ def test_a_disparity_patch_keeps_its_border_pixels():
 def test_a_canvas_matched_in_strips_gets_the_disparities_of_one_pass():
     target = np.array([0.0, 0.0, 1.0])
     cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
-                      *cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.3, 0.3))]
+                      cam_from_world_look_at(np.array([x, -4.0, 1.5]), target)) for i, x in enumerate((-0.3, 0.3))]
     pair = rectify_pair(cameras[0], cameras[1], np.random.default_rng(2).uniform(-1, 1, size=(100, 3)) + target)
     # Bands of rows at three depths, so that a strip put back at the wrong rows shows.
     shifts = pair.num_disparities // 4 + 8 * ((np.arange(pair.height) // 24) % 3)
@@ -211,7 +205,7 @@ def test_the_two_pass_disparity_replaces_a_lagging_one_but_not_one_carried_neare
 def test_pairs_skip_cameras_looking_apart():
     target = np.zeros(3)
     eyes = [np.array([0.0, -4.0, 1.5]), np.array([0.7, -4.0, 1.5]), np.array([4.0, 0.0, 1.5])]
-    cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240], *cam_from_world_look_at(e, target))
+    cameras = [Camera(f"{i}.png", "PINHOLE", 640, 480, [500, 500, 320, 240], cam_from_world_look_at(e, target))
                for i, e in enumerate(eyes)]
     scene = np.random.default_rng(0).uniform(-0.5, 0.5, size=(300, 3))
     pairs = select_pairs(cameras, scene)
@@ -222,7 +216,7 @@ def test_pairs_skip_cameras_looking_apart():
 def wall_camera(name: str, eye_x: float, eye_y: float) -> Camera:
     """A 640 x 480 camera at (eye_x, eye_y, 1) looking at the wall's centre (0, 0, 1)."""
     return Camera(name, "PINHOLE", 640, 480, [500, 500, 320, 240],
-                  *cam_from_world_look_at(np.array([eye_x, eye_y, 1.0]), np.array([0.0, 0.0, 1.0])))
+                  cam_from_world_look_at(np.array([eye_x, eye_y, 1.0]), np.array([0.0, 0.0, 1.0])))
 
 
 def plane_pair_cloud(left_index: int, right_index: int, y: float, x_range: tuple[float, float], normal_y: float,
@@ -303,7 +297,7 @@ def test_voxel_average_merges_points_of_one_cell():
 
 def test_a_stray_point_is_isolated_but_a_surface_is_not_even_at_its_corners():
     camera = Camera("0.png", "PINHOLE", 640, 480, [500, 500, 320, 240],
-                    *cam_from_world_look_at(np.array([0.0, -3.0, 0.5]), np.array([0.0, 0.0, 0.5])))
+                    cam_from_world_look_at(np.array([0.0, -3.0, 0.5]), np.array([0.0, 0.0, 0.5])))
     # A face 3 m away sampled every 3 mm, half a pixel there; a point 5 cm in front of it; a
     # few points 2 cm apart, as a pair's mismatches leave them.
     u, v = np.meshgrid(np.arange(-0.3, 0.3, 0.003), np.arange(0.2, 0.8, 0.003))
@@ -314,7 +308,7 @@ def test_a_stray_point_is_isolated_but_a_surface_is_not_even_at_its_corners():
     assert not isolated[:len(face)].any()
     assert isolated[len(face):].all()
     # The radius is in pixels: through a lens ten times longer the face's samples are 5 pixels apart.
-    sharp = Camera("1.png", "PINHOLE", 640, 480, [5000, 5000, 320, 240], camera.rotation, camera.translation)
+    sharp = Camera("1.png", "PINHOLE", 640, 480, [5000, 5000, 320, 240], camera.cam_from_world)
     assert isolated_points(face, [sharp]).all()
 
 
@@ -325,5 +319,5 @@ def test_known_cameras_round_trip_through_the_written_sparse_model(cmu_known_pos
     cameras = read_cameras(paths["sparse"])
     assert [c.image_name for c in cameras] == [c.image_name for c in cmu_known_poses.cameras]
     for written, given in zip(cameras, cmu_known_poses.cameras):
-        np.testing.assert_allclose(written.center_world, given.center_world, atol=1e-6)
+        np.testing.assert_allclose(written.centre_world, given.centre_world, atol=1e-6)
     assert read_cameras(paths["cameras"])[0].image_name == cameras[0].image_name

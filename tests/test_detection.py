@@ -27,7 +27,7 @@ def test_the_random_scenes_exercise_every_label_and_shared_voxels():
         elements, cameras, cloud, parameters = random_scene(seed)
         board = detect_progress(elements, cameras, cloud, parameters)
         labels |= {int(label) for step in board.steps for label in np.unique(board.labels_at_step(int(step)))}
-        shared += len(board.owner_voxel) - len(board.voxel_centers)
+        shared += len(board.owner_voxel) - len(board.voxel_centres)
     assert labels == {NOT_IN_GRID, EMPTY, BLOCKED, OCCUPIED}
     assert shared > 0
 
@@ -36,12 +36,12 @@ def test_a_point_in_a_face_neighbour_outside_v_k_makes_a_voxel_occupied():
     size = 0.1
     first = box("first", (0.02, 0.02, 0.02), (0.08, 0.08, 0.08), 1)
     second = box("second", (0.12, 0.02, 0.02), (0.18, 0.08, 0.08), 2)
-    rotation, translation = cam_from_world_look_at(np.array([0.1, -1.0, 0.05]), np.array([0.1, 0.05, 0.05]))
-    camera = Camera("i", "PINHOLE", 200, 100, np.array([150.0, 150.0, 100.0, 50.0]), rotation, translation)
+    cam_from_world = cam_from_world_look_at(np.array([0.1, -1.0, 0.05]), np.array([0.1, 0.05, 0.05]))
+    camera = Camera("i", "PINHOLE", 200, 100, np.array([150.0, 150.0, 100.0, 50.0]), cam_from_world)
     cloud = np.array([[0.15, 0.05, 0.05]])  # inside the second element's cell only
     parameters = DetectionParameters(voxel_size=size, density=2000.0, bounds=np.array([[0, 0, 0], [0.3, 0.3, 0.3]]))
     board = detect_progress([first, second], [camera], cloud, parameters)
-    first_voxel = int(np.argmin(np.linalg.norm(board.voxel_centers - [0.05, 0.05, 0.05], axis=1)))
+    first_voxel = int(np.argmin(np.linalg.norm(board.voxel_centres - [0.05, 0.05, 0.05], axis=1)))
     assert board.labels_at_step(1)[first_voxel] == OCCUPIED  # the neighbour is not in V_1
     assert board.labels_at_step(2)[first_voxel] == EMPTY  # now it is part of V_2
     assert board.probability[0].tolist() == [1.0, 0.0]
@@ -69,8 +69,8 @@ def brick_ring_scene(built_through):
     elements = wall_courses((0.0, 0.0, 0.0), 1.0, 6) + wall_courses((0.0, 0.9, 0.0), 1.0, 6, first_step=7, prefix="b")
     cameras = []
     for eye in ((0.5, -1.6, 1.2), (0.5, 2.5, 1.2)):
-        rotation, translation = cam_from_world_look_at(np.array(eye), np.array([0.5, 0.45, 0.15]))
-        cameras.append(Camera("i", "PINHOLE", 160, 120, np.array([120.0, 120.0, 80.0, 60.0]), rotation, translation))
+        cam_from_world = cam_from_world_look_at(np.array(eye), np.array([0.5, 0.45, 0.15]))
+        cameras.append(Camera("i", "PINHOLE", 160, 120, np.array([120.0, 120.0, 80.0, 60.0]), cam_from_world))
     built = [(e.vertices, e.faces) for e in elements if e.step <= built_through]
     cloud = sample_meshes(built, 8000.0)[0] if built else np.zeros((0, 3))
     return elements, cameras, cloud

@@ -122,8 +122,8 @@ def test_a_failed_reconstruction_is_a_mistake_that_delivers_nothing(foundation):
 
 
 def test_a_cloud_the_detection_refuses_is_recorded_as_failed_and_the_grid_goes_on(foundation, sample_dir, tmp_path):
-    # A ZED 2i set of cmu_corner's lone first block stopped a whole evaluation run: the detection's
-    # input check refused its registered cloud, and the error left the case without a record.
+    # The detection's input check refuses some registered clouds (a ZED 2i set of cmu_corner's lone first
+    # block is one): the case is then recorded as failed, and the error does not stop the grid.
     from types import SimpleNamespace
 
     from workface.core.io.cloud_files import PointCloud
@@ -222,7 +222,8 @@ def test_each_detection_method_has_its_own_margins_and_histogram():
     assert list(by_method) == ["the paper's method", "nearest-surface"]
     assert (by_method["the paper's method"]["absent_max_p"], by_method["nearest-surface"]["absent_max_p"]) == (0.4, 0.1)
     text = markdown(aggregate([paper, nearest]), by_method, 1.0, [], "workface evaluate")
-    assert "With the paper's method (1 reconstructions):" in text and "With nearest-surface (1 reconstructions):" in text
+    assert ("With the paper's method (1 reconstructions):" in text
+            and "With nearest-surface (1 reconstructions):" in text)
     assert histogram_name("nearest-surface") == "evaluation-p-histogram-nearest-surface.png"
     assert len(grid.nearest_surface_cases()) == 57 + 34
     assert all(case.nearest_surface and case.key.endswith("-nearest") for case in grid.nearest_surface_cases())

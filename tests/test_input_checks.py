@@ -15,15 +15,16 @@ from workface.core.planned import PlannedElement
 from workface.errors import WorkfaceError
 
 # A 4 m x 0.2 m x 2 m wall as two triangles per face (only the long faces matter here).
-WALL_VERTICES = np.array([[0, 0, 0], [4, 0, 0], [4, 0, 2], [0, 0, 2], [0, 0.2, 0], [4, 0.2, 0], [4, 0.2, 2], [0, 0.2, 2.0]])
+WALL_VERTICES = np.array([[0, 0, 0], [4, 0, 0], [4, 0, 2], [0, 0, 2],
+                          [0, 0.2, 0], [4, 0.2, 0], [4, 0.2, 2], [0, 0.2, 2.0]])
 WALL_FACES = np.array([[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6]])
 WALL = PlannedElement(id="wall", name="Wall", material="CMU", step=1, vertices=WALL_VERTICES, faces=WALL_FACES)
 BOUNDS = np.array([[0, 0, 0], [4, 0.2, 2.0]])
 
 
 def camera(eye, target, name="cam"):
-    rotation, translation = cam_from_world_look_at(np.array(eye, float), np.array(target, float))
-    return camera_preset("test", name, rotation, translation)
+    cam_from_world = cam_from_world_look_at(np.array(eye, float), np.array(target, float))
+    return camera_preset("test", name, cam_from_world)
 
 
 def test_a_plan_without_elements_is_refused():
@@ -74,7 +75,8 @@ def test_far_surroundings_beyond_the_cameras_reach_do_not_make_an_aligned_cloud_
 def test_a_cloud_aligned_but_its_cameras_elsewhere_is_refused_as_a_frame_mix_up():
     rng = np.random.default_rng(0)
     on_wall = rng.uniform(BOUNDS[0], BOUNDS[1], (300, 3))
-    with pytest.raises(WorkfaceError, match="within 4 m of a camera: is the cloud aligned to the model, in the cameras' frame"):
+    with pytest.raises(WorkfaceError,
+                       match="within 4 m of a camera: is the cloud aligned to the model, in the cameras' frame"):
         check_cloud_alignment(on_wall, BOUNDS, np.array([[100.0, 50.0, 3.0]]), reach=4.0)
 
 
@@ -93,7 +95,8 @@ def test_a_close_camera_that_sees_only_the_middle_of_a_large_face_sees_the_model
 
 def test_cameras_that_see_none_of_the_model_are_refused():
     away = camera([2, -3, 1], [2, -6, 1])
-    with pytest.raises(WorkfaceError, match="none of the 1 cameras sees the model: are the cameras in the model's frame"):
+    with pytest.raises(WorkfaceError,
+                       match="none of the 1 cameras sees the model: are the cameras in the model's frame"):
         check_cameras_see_model([away], [WALL], max_distance=4.0)
 
 

@@ -29,7 +29,7 @@ def workface_tree(folder: Path) -> Path:
 
 def test_the_import_contracts_hold(tmp_path):
     workface_tree(tmp_path)
-    result = subprocess.run([_tool("lint-imports"), "--config", str(CONTRACTS), "--no-cache"], cwd=tmp_path,
+    result = subprocess.run([_tool("lint-imports"), "--config", str(CONTRACTS)], cwd=tmp_path,
                             capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(tmp_path)))
     assert result.returncode == 0, result.stdout + result.stderr
     assert "0 broken" in result.stdout

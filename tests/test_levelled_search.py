@@ -1,10 +1,11 @@
 """The levelled search: coarse poses that stand the cloud's ground on a level of the plan."""
 
 import numpy as np
+import pytest
 from plan_meshes import corner_site
 from scipy.spatial.transform import Rotation
 
-from workface.core.registration.alignment import Similarity, surface_samples
+from workface.core.registration.alignment import surface_samples
 from workface.core.registration.automatic import feature_voxel_size
 from workface.core.registration.levelled_search import (
     YAW_STEP_DEG,
@@ -13,6 +14,7 @@ from workface.core.registration.levelled_search import (
     ground_tilt_deg,
     levelled_hypotheses,
 )
+from workface.core.transforms import Similarity
 
 
 def site_cloud(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -32,13 +34,14 @@ def search(cloud: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estimate_
                                feature_voxel_size(vertices, faces), estimate_scale, seed=0, progress=None)
 
 
+@pytest.mark.slow
 def test_a_tilted_scaled_sfm_cloud_is_stood_on_its_slab_within_icps_reach():
     vertices, faces = corner_site()
     cloud = site_cloud(vertices, faces)
     frame = tilted_turned_scaled(0.37)
     hypotheses = search(frame.apply(cloud), vertices, faces, estimate_scale=True)
     best, ground = hypotheses[0]
-    recovered = best.compose(frame)
+    recovered = best @ frame
     assert ground == 0.0
     assert abs(recovered.scale - 1.0) < 0.05
     assert recovered.rotation_angle_deg() < YAW_STEP_DEG
@@ -68,7 +71,7 @@ def test_a_pose_that_stands_the_ground_on_its_edge_is_measured_as_tilted_by_a_ri
     plane = ground_plane(frame.apply(cloud))
     assert ground_tilt_deg(frame.inverse(), plane) < 0.5
     on_edge = Similarity(1.0, Rotation.from_euler("x", 90, degrees=True).as_matrix(), np.zeros(3))
-    assert abs(ground_tilt_deg(on_edge.compose(frame.inverse()), plane) - 90.0) < 0.5
+    assert abs(ground_tilt_deg(on_edge @ frame.inverse(), plane) - 90.0) < 0.5
 
 
 def test_a_cloud_without_a_dominant_plane_has_no_ground():
@@ -82,7 +85,7 @@ def test_a_pose_settled_a_few_centimetres_off_the_slab_has_its_ground_on_the_sla
     plane = ground_plane(frame.apply(cloud))
 
     def lowered(depth: float) -> Similarity:
-        return Similarity(1.0, np.eye(3), np.array([0.3, -0.2, -depth])).compose(frame.inverse())
+        return Similarity(1.0, np.eye(3), np.array([0.3, -0.2, -depth])) @ frame.inverse()
 
     # The slab's top is at 0, its bottom (the plan's) at -0.2.
     assert ground_level(lowered(0.04), plane, vertices, faces) == 0.0

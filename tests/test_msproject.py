@@ -20,11 +20,13 @@ def msp_task(uid, name, level=1, start=None, finish=None, links=()):
         f"<LagFormat>{fmt[0] if fmt else 7}</LagFormat></PredecessorLink>"
         for p, t, lag, *fmt in links
     )
-    return f"<Task><UID>{uid}</UID><ID>{uid}</ID><Name>{name}</Name><OutlineLevel>{level}</OutlineLevel>{dates}{predecessors}</Task>"
+    return (f"<Task><UID>{uid}</UID><ID>{uid}</ID><Name>{name}</Name><OutlineLevel>{level}</OutlineLevel>"
+            f"{dates}{predecessors}</Task>")
 
 
 def write_msp(path, *tasks):
-    path.write_text(f'<?xml version="1.0"?><Project xmlns="{NAMESPACE}"><Name>t</Name><Tasks>{"".join(tasks)}</Tasks></Project>')
+    path.write_text(f'<?xml version="1.0"?><Project xmlns="{NAMESPACE}"><Name>t</Name>'
+                    f'<Tasks>{"".join(tasks)}</Tasks></Project>')
     return path
 
 
@@ -62,7 +64,8 @@ def test_outline_levels_nest_tasks_and_summary_links_reach_the_leaves(tmp_path):
     )
     schedule = read_msproject(path)
     parents = {task.name: task.parent for task in schedule.tasks}
-    assert parents == {"Roof": None, "Rafters": "1", "Tiles": "1", "Walls": None, "Ground floor": "4", "Upper floors": "4", "First floor": "6"}
+    assert parents == {"Roof": None, "Rafters": "1", "Tiles": "1", "Walls": None, "Ground floor": "4",
+                       "Upper floors": "4", "First floor": "6"}
     # The walls are dated earlier, but the link says the whole roof comes first.
     names = [task.name for task in order_tasks(leaf_task_graph(schedule))]
     assert names == ["Rafters", "Tiles", "Ground floor", "First floor"]

@@ -14,7 +14,8 @@ from workface.core.detection.occlusion import (
 from workface.core.detection.pipeline import DetectionParameters, detect_progress, voxelize_elements
 from workface.core.detection.visibility import ImageView, visible_until
 from workface.core.planned import PlannedElement
-from workface.core.synthetic.cloud import OCCLUDER, CloudOptions, box_mesh, synthesize_cloud
+from workface.core.synthetic.cloud import OCCLUDER, CloudOptions, synthesize_cloud
+from workface.core.synthetic.shapes import box_mesh
 from workface.errors import WorkfaceError
 from workface.evaluation.capture import case_cameras
 from workface.evaluation.grid import EvaluationCase
@@ -28,7 +29,7 @@ STEP = 23
 
 def stand_part(name, low, high):
     """A part of a spotlight stand, as an element 'placed' at step 0 so the cloud synthesizer builds it."""
-    vertices, faces = box_mesh(np.array([low, high], dtype=np.float64))
+    vertices, faces = box_mesh(low, high)
     return PlannedElement(id=name, name=name, material="steel", step=0, vertices=vertices, faces=faces)
 
 
@@ -54,14 +55,14 @@ def test_occluder_in_front_of_the_work_face_is_masked(plan, cameras):
     assert [mask.shape for mask in masks] == [(camera.height, camera.width) for camera in cameras]
     surface = PlannedSurface(plan)
     occluder = cloud.points[cloud.source == OCCLUDER]
-    corners = box_mesh(cloud.occluders[0].box)[0]
+    corners = box_mesh(*cloud.occluders[0].box)[0]
     masked_images = 0
     for camera, mask in zip(cameras, masks):
         pixels, depth = camera.project(occluder)
         seen = (depth > 0) & camera.in_image(pixels)
-        offset = occluder[seen] - camera.center_world
+        offset = occluder[seen] - camera.centre_world
         reach = np.linalg.norm(offset, axis=1)
-        plan_reach = surface.first_hit(camera.center_world, offset / reach[:, None])
+        plan_reach = surface.first_hit(camera.centre_world, offset / reach[:, None])
         before_plan = np.isfinite(plan_reach) & (reach < plan_reach - 2 * VOXEL)
         column, row = pixels[seen][before_plan].astype(np.int64).T
         # The occluder's points in front of the plan are masked ...
@@ -113,6 +114,7 @@ def spotlit_cloud(plan, cameras):
     return cloud.points[keep]
 
 
+@pytest.mark.slow
 def test_occlusion_aware_detection_finds_step_23_behind_a_spotlight_leg(plan, cameras, spotlit_cloud):
     faithful = detect_progress(plan, cameras, spotlit_cloud, DetectionParameters(pixel_stride=2))
     aware = detect_progress(plan, cameras, spotlit_cloud, DetectionParameters(pixel_stride=2, occlusion_aware=True))
@@ -128,13 +130,13 @@ def test_occlusion_aware_detection_finds_step_23_behind_a_spotlight_leg(plan, ca
 
 
 def test_covered_pixels_block_the_voxels_behind_them_in_that_image_only():
-    vertices, faces = box_mesh(np.array([[0.0, 0.0, 0.0], [0.2, 0.1, 0.1]]))
+    vertices, faces = box_mesh([0.0, 0.0, 0.0], [0.2, 0.1, 0.1])
     brick = [PlannedElement(id="b", name="b", material="brick", step=1, vertices=vertices, faces=faces)]
     grid, _ = voxelize_elements(brick, DetectionParameters(voxel_size=0.05, density=2000.0))
     box_min = grid.origin + grid.cells * grid.voxel_size
     birth = np.zeros(len(box_min), dtype=np.int64)
-    pose = cam_from_world_look_at(np.array([0.1, -1.0, 0.3]), np.array([0.1, 0.05, 0.05]))
-    camera = camera_preset("test", "front", *pose)
+    cam_from_world = cam_from_world_look_at(np.array([0.1, -1.0, 0.3]), np.array([0.1, 0.05, 0.05]))
+    camera = camera_preset("test", "front", cam_from_world)
     view = ImageView.of(camera)
     free = visible_until(view, grid.origin, box_min, grid.voxel_size, birth, 1, 4.0, 0.0)
     assert free.max() == 1
@@ -142,6 +144,6 @@ def test_covered_pixels_block_the_voxels_behind_them_in_that_image_only():
     columns, rows = np.meshgrid(np.arange(camera.width // 2), np.arange(camera.height))
     left = (rows * camera.width + columns).ravel()
     hidden = visible_until(view, grid.origin, box_min, grid.voxel_size, birth, 1, 4.0, 0.0, covered_pixels=left)
-    centre_column = camera.project(grid.centers)[0][:, 0]
+    centre_column = camera.project(grid.centres)[0][:, 0]
     assert np.all(hidden[centre_column < camera.width / 2 - 20] == 0)
     assert np.array_equal(hidden[centre_column > camera.width / 2 + 20], free[centre_column > camera.width / 2 + 20])

@@ -186,7 +186,8 @@ def frame_building():
     ifcopenshell.api.root.create_entity(model, ifc_class="IfcProject", name="Frame")
     ifcopenshell.api.unit.assign_unit(model)
     model3d = ifcopenshell.api.context.add_context(model, context_type="Model")
-    body = ifcopenshell.api.context.add_context(model, context_type="Model", context_identifier="Body", target_view="MODEL_VIEW", parent=model3d)
+    body = ifcopenshell.api.context.add_context(model, context_type="Model", context_identifier="Body",
+                                                target_view="MODEL_VIEW", parent=model3d)
 
     def element(ifc_class, name, representation, x, y, z, rotation=np.eye(3)):
         product = ifcopenshell.api.root.create_entity(model, ifc_class=ifc_class, name=name)
@@ -197,18 +198,26 @@ def frame_building():
         return product
 
     square = [(0.0, 0.0), (6.0, 0.0), (6.0, 4.0), (0.0, 4.0)]
-    element("IfcSlab", "Ground slab", ifcopenshell.api.geometry.add_slab_representation(model, context=body, depth=0.25, polyline=square), 0, 0, 0)
-    element("IfcWall", "South wall", ifcopenshell.api.geometry.add_wall_representation(model, context=body, length=6.0, height=3.15, thickness=0.2), 0, 0, 0.25)
-    element("IfcWall", "North wall", ifcopenshell.api.geometry.add_wall_representation(model, context=body, length=6.0, height=3.15, thickness=0.2), 0, 3.8, 0.25)
+    geometry = ifcopenshell.api.geometry
+
+    def wall():
+        return geometry.add_wall_representation(model, context=body, length=6.0, height=3.15, thickness=0.2)
+
+    def slab(depth):
+        return geometry.add_slab_representation(model, context=body, depth=depth, polyline=square)
+
+    element("IfcSlab", "Ground slab", slab(0.25), 0, 0, 0)
+    element("IfcWall", "South wall", wall(), 0, 0, 0.25)
+    element("IfcWall", "North wall", wall(), 0, 3.8, 0.25)
     # Profile sizes are in project units (millimetres by default); the geometry API takes metres.
     column_profile = model.create_entity("IfcRectangleProfileDef", ProfileType="AREA", XDim=300.0, YDim=300.0)
-    column = ifcopenshell.api.geometry.add_profile_representation(model, context=body, profile=column_profile, depth=2.75)
+    column = geometry.add_profile_representation(model, context=body, profile=column_profile, depth=2.75)
     element("IfcColumn", "Column", column, 3.0, 2.0, 0.25)
     beam_profile = model.create_entity("IfcRectangleProfileDef", ProfileType="AREA", XDim=300.0, YDim=400.0)
-    beam = ifcopenshell.api.geometry.add_profile_representation(model, context=body, profile=beam_profile, depth=3.6, cardinal_point=2)
+    beam = geometry.add_profile_representation(model, context=body, profile=beam_profile, depth=3.6, cardinal_point=2)
     # Extruded along world -y between the walls, profile bottom down: it sits on the column top.
     element("IfcBeam", "Beam", beam, 3.0, 3.8, 3.0, rotation=np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]))
-    element("IfcSlab", "Roof slab", ifcopenshell.api.geometry.add_slab_representation(model, context=body, depth=0.2, polyline=square), 0, 0, 3.4)
+    element("IfcSlab", "Roof slab", slab(0.2), 0, 0, 3.4)
     return model
 
 

@@ -11,12 +11,14 @@ from scipy.spatial.transform import Rotation
 from workface.core.cameras.rigs import rig_preset, workface_bbox
 from workface.core.io.camera_files import read_cameras
 from workface.core.io.cloud_files import PointCloud, read_cloud
-from workface.core.registration.alignment import MAX_RMSE, Similarity, verify_alignment
+from workface.core.registration.alignment import MAX_RMSE, verify_alignment
+from workface.core.registration.plan_order import choose_by_plan_order, pose_plan_order_fit
 from workface.core.synthetic.cloud import synthesize_cloud
+from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
 from workface.evaluation.scoring import centre_error
 from workface.jobs.detect import load_planned_elements
-from workface.jobs.run import choose_by_plan_order, plan_surface, pose_plan_order_fit
+from workface.jobs.run import plan_surface
 
 BUILT_THROUGH = 6
 
@@ -32,12 +34,12 @@ def corner_scene(cmu_corner_ifc):
     cloud = synthesize_cloud(elements, cameras, BUILT_THROUGH).points
     sfm_from_bim = Similarity(1.0, Rotation.from_rotvec([0.1, -0.2, 0.7]).as_matrix(), np.array([3.0, -1.0, 0.5]))
     reconstruction = SimpleNamespace(cloud=PointCloud(sfm_from_bim.apply(cloud)),
-                                     cameras=[sfm_from_bim.apply_to_camera(c) for c in cameras], metric=True)
+                                     cameras=[c.in_frame(sfm_from_bim) for c in cameras], metric=True)
     centre = model_box.mean(axis=0)
     turn = Rotation.from_euler("z", 180, degrees=True).as_matrix()
     turned_about_centre = Similarity(1.0, turn, centre - turn @ centre)
     return SimpleNamespace(elements=elements, reconstruction=reconstruction, true=sfm_from_bim.inverse(),
-                           turned=turned_about_centre.compose(sfm_from_bim.inverse()))
+                           turned=turned_about_centre @ sfm_from_bim.inverse())
 
 
 def alignment_offering(scene, model, first: Similarity, alternative: Similarity):
@@ -46,18 +48,26 @@ def alignment_offering(scene, model, first: Similarity, alternative: Similarity)
     return replace(result, alternatives=(alternative,))
 
 
+def choose(reconstruction, model, offered, elements):
+    """:func:`choose_by_plan_order` on the reconstruction's cloud and cameras against the model's plan."""
+    vertices, faces = plan_surface(model)
+    return choose_by_plan_order(offered, reconstruction.cloud.points, reconstruction.cameras, reconstruction.metric,
+                                elements, vertices, faces)
+
+
+@pytest.mark.slow
 def test_the_pose_whose_detections_follow_the_plan_wins_over_a_turned_one(corner_scene, cmu_corner_ifc):
     offered = alignment_offering(corner_scene, cmu_corner_ifc, corner_scene.turned, corner_scene.true)
-    chosen = choose_by_plan_order(corner_scene.reconstruction, cmu_corner_ifc, offered)
-    np.testing.assert_allclose(chosen.transform.matrix, corner_scene.true.matrix, atol=1e-9)
+    chosen = choose(corner_scene.reconstruction, cmu_corner_ifc, offered, corner_scene.elements)
+    np.testing.assert_allclose(chosen.bim_from_cloud.matrix, corner_scene.true.matrix, atol=1e-9)
     assert any("plan order" in warning for warning in chosen.warnings)
     assert chosen.alternatives == ()
 
 
 def test_the_geometric_choice_stays_when_it_follows_the_plan(corner_scene, cmu_corner_ifc):
     offered = alignment_offering(corner_scene, cmu_corner_ifc, corner_scene.true, corner_scene.turned)
-    chosen = choose_by_plan_order(corner_scene.reconstruction, cmu_corner_ifc, offered)
-    np.testing.assert_allclose(chosen.transform.matrix, corner_scene.true.matrix, atol=1e-9)
+    chosen = choose(corner_scene.reconstruction, cmu_corner_ifc, offered, corner_scene.elements)
+    np.testing.assert_allclose(chosen.bim_from_cloud.matrix, corner_scene.true.matrix, atol=1e-9)
     assert chosen.warnings == ()
 
 
@@ -71,28 +81,30 @@ def test_the_turned_pose_leaves_holes_in_the_plan_order(corner_scene):
 
 
 @pytest.mark.parametrize("first", ["true", "turned"])
+@pytest.mark.slow
 def test_the_chosen_poses_plan_order_fit_is_recorded_with_it(corner_scene, cmu_corner_ifc, first):
     # The symmetry check that follows the choice compares turns against it, rather than computing it again.
     other = "turned" if first == "true" else "true"
     offered = alignment_offering(corner_scene, cmu_corner_ifc, getattr(corner_scene, first),
                                  getattr(corner_scene, other))
-    chosen = choose_by_plan_order(corner_scene.reconstruction, cmu_corner_ifc, offered)
+    chosen = choose(corner_scene.reconstruction, cmu_corner_ifc, offered, corner_scene.elements)
     assert chosen.plan_order_fit == pytest.approx(corner_scene_fit(corner_scene, corner_scene.true))
     assert chosen.to_dict()["plan_order_fit"] == chosen.plan_order_fit
 
 
 def shifted(transform: Similarity, offset) -> Similarity:
-    return Similarity(1.0, np.eye(3), np.asarray(offset, dtype=np.float64)).compose(transform)
+    return Similarity(1.0, np.eye(3), np.asarray(offset, dtype=np.float64)) @ transform
 
 
+@pytest.mark.slow
 def test_a_prefix_pose_that_passes_the_gate_is_taken_where_the_whole_plans_fails_it(corner_scene, cmu_corner_ifc):
     # Registered to the whole plan a lone block can land a few centimetres off; its own
     # built prefix's pose is then the only one the gate lets through, and it must not be lost.
     offered = alignment_offering(corner_scene, cmu_corner_ifc, shifted(corner_scene.true, [0.05, 0.05, 0.05]),
                                  corner_scene.true)
     assert offered.rmse > MAX_RMSE
-    chosen = choose_by_plan_order(corner_scene.reconstruction, cmu_corner_ifc, offered)
-    np.testing.assert_allclose(chosen.transform.matrix, corner_scene.true.matrix, atol=1e-9)
+    chosen = choose(corner_scene.reconstruction, cmu_corner_ifc, offered, corner_scene.elements)
+    np.testing.assert_allclose(chosen.bim_from_cloud.matrix, corner_scene.true.matrix, atol=1e-9)
     assert any("failed the quality gate" in warning for warning in chosen.warnings)
 
 
@@ -100,17 +112,18 @@ def test_no_pose_through_the_gate_is_refused_with_the_geometric_bests_fit(corner
     off = shifted(corner_scene.true, [0.05, 0.05, 0.05])
     offered = alignment_offering(corner_scene, cmu_corner_ifc, off, shifted(corner_scene.true, [-0.05, 0.05, -0.05]))
     with pytest.raises(WorkfaceError, match=f"RMSE {offered.rmse * 1000:.1f} mm"):
-        choose_by_plan_order(corner_scene.reconstruction, cmu_corner_ifc, offered)
+        choose(corner_scene.reconstruction, cmu_corner_ifc, offered, corner_scene.elements)
 
 
+@pytest.mark.slow
 def test_a_prefix_pose_settled_along_a_wall_is_restarted_into_the_true_one(data_dir, cmu_corner_ifc):
     # A ZED 2i tripod set of cmu_corner built through step 10 (the evaluation's physical noon set at
-    # position 0): registered to the whole plan, the cloud landed 3.2 m off; a built prefix's pose stood
-    # 19.6 cm along a wall, its board followed the plan order best, and step 9 was read for 11.
+    # position 0): its recorded registration to the whole plan lies 3.2 m off; a built prefix's pose stands
+    # 19.6 cm along a wall, its board follows the plan order best, and step 9 is read for 11.
     cloud = read_cloud(data_dir / "cmu_corner_zed_k10_cloud.ply").points
     cameras = read_cameras(data_dir / "cmu_corner_zed_k10_cameras.json")
     registration = json.loads((data_dir / "cmu_corner_zed_k10_registration.json").read_text())
-    centres = np.array([camera.center_world for camera in cameras])
+    centres = np.array([camera.centre_world for camera in cameras])
     true_centres = np.array(registration["true_camera_centres"])
     settled = Similarity.from_matrix(np.array(registration["settled_bim_from_cloud"]))
     vertices, faces = plan_surface(cmu_corner_ifc)
@@ -121,6 +134,7 @@ def test_a_prefix_pose_settled_along_a_wall_is_restarted_into_the_true_one(data_
     def camera_error(transform: Similarity) -> float:
         return centre_error(transform.apply(centres), true_centres)
 
-    assert camera_error(geometric.transform) > 3.0 and camera_error(settled) > 0.15
-    chosen = choose_by_plan_order(reconstruction, cmu_corner_ifc, replace(geometric, alternatives=(settled,)))
-    assert camera_error(chosen.transform) < 0.02
+    assert camera_error(geometric.bim_from_cloud) > 3.0 and camera_error(settled) > 0.15
+    chosen = choose(reconstruction, cmu_corner_ifc, replace(geometric, alternatives=(settled,)),
+                    load_planned_elements(cmu_corner_ifc))
+    assert camera_error(chosen.bim_from_cloud) < 0.02

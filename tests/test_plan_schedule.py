@@ -80,7 +80,8 @@ def test_sample_root_tasks_are_read(data_dir):
 def test_cycle_is_an_error_naming_the_tasks():
     model = new_model()
     schedule = ifcopenshell.api.sequence.add_work_schedule(model, name="S")
-    first, second, third = (add_task(model, schedule, name=name, identification=name[0]) for name in ("Alpha", "Beta", "Gamma"))
+    first, second, third = (add_task(model, schedule, name=name, identification=name[0])
+                            for name in ("Alpha", "Beta", "Gamma"))
     link(model, first, second)
     link(model, second, third)
     link(model, third, first)
@@ -204,7 +205,8 @@ def test_write_work_schedule_one_task_per_step_linked_finish_to_start():
 
     tasks = [obj for rel in schedule.Controls for obj in rel.RelatedObjects if obj.is_a("IfcTask")]
     assert [task.Identification for task in tasks] == ["1", "2", "3"]
-    outputs = [{rel.RelatingProduct for rel in task.HasAssignments if rel.is_a("IfcRelAssignsToProduct")} for task in tasks]
+    outputs = [{rel.RelatingProduct for rel in task.HasAssignments if rel.is_a("IfcRelAssignsToProduct")}
+               for task in tasks]
     assert outputs == [set(walls[:2]), {walls[2]}, {walls[3]}]
     links = [(rel.RelatingProcess, rel.RelatedProcess, rel.SequenceType) for rel in model.by_type("IfcRelSequence")]
     assert sorted(links, key=lambda link: link[0].Identification) == [
@@ -249,7 +251,8 @@ def test_writing_a_schedule_into_ifc2x3_is_a_clear_error():
 def test_task_output_of_an_assembly_builds_its_parts():
     model = new_model()
     wall = ifcopenshell.api.root.create_entity(model, ifc_class="IfcWall", name="Split wall")
-    parts = [ifcopenshell.api.root.create_entity(model, ifc_class="IfcBuildingElementPart", name=f"Block {i}") for i in range(2)]
+    parts = [ifcopenshell.api.root.create_entity(model, ifc_class="IfcBuildingElementPart", name=f"Block {i}")
+             for i in range(2)]
     ifcopenshell.api.aggregate.assign_object(model, products=parts, relating_object=wall)
     schedule = ifcopenshell.api.sequence.add_work_schedule(model, name="S")
     add_task(model, schedule, name="Wall", products=[wall])

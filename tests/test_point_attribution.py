@@ -14,6 +14,7 @@ from workface.core.detection.surface_sampling import sample_meshes
 
 
 @pytest.mark.parametrize("seed", range(3))
+@pytest.mark.slow
 def test_nearest_surface_board_equals_its_per_step_transcription(seed):
     elements, cameras, cloud, parameters = random_scene(seed)
     parameters = dataclasses.replace(parameters, nearest_surface=True)
@@ -39,8 +40,8 @@ def stacked_bricks():
     """
     lower = box("lower", (0.0, 0.0, 0.0), (0.194, 0.092, 0.057), 1)
     upper = box("upper", (0.0, 0.0, 0.067), (0.194, 0.092, 0.124), 2)
-    rotation, translation = cam_from_world_look_at(np.array([0.6, -0.8, 0.6]), np.array([0.1, 0.05, 0.06]))
-    camera = Camera("i", "PINHOLE", 640, 480, np.array([500.0, 500.0, 320.0, 240.0]), rotation, translation)
+    cam_from_world = cam_from_world_look_at(np.array([0.6, -0.8, 0.6]), np.array([0.1, 0.05, 0.06]))
+    camera = Camera("i", "PINHOLE", 640, 480, np.array([500.0, 500.0, 320.0, 240.0]), cam_from_world)
     bounds = np.array([[-0.0254, -0.0254, 0.0555 - 3 * 0.0254], [0.3, 0.2, 0.3]])
     return [lower, upper], [camera], DetectionParameters(bounds=bounds)
 
@@ -71,13 +72,13 @@ def test_a_built_brick_under_a_built_brick_is_still_detected():
 def test_a_point_supports_the_nearest_placed_element_and_the_nearer_one_once_it_joins():
     first = box("first", (0.02, 0.02, 0.02), (0.08, 0.08, 0.08), 1)
     second = box("second", (0.12, 0.02, 0.02), (0.18, 0.08, 0.08), 2)
-    rotation, translation = cam_from_world_look_at(np.array([0.1, -1.0, 0.05]), np.array([0.1, 0.05, 0.05]))
-    camera = Camera("i", "PINHOLE", 200, 100, np.array([150.0, 150.0, 100.0, 50.0]), rotation, translation)
+    cam_from_world = cam_from_world_look_at(np.array([0.1, -1.0, 0.05]), np.array([0.1, 0.05, 0.05]))
+    camera = Camera("i", "PINHOLE", 200, 100, np.array([150.0, 150.0, 100.0, 50.0]), cam_from_world)
     parameters = DetectionParameters(voxel_size=0.1, density=2000.0, bounds=np.array([[0, 0, 0], [0.3, 0.3, 0.3]]),
                                      nearest_surface=True)
     on_second = np.array([[0.121, 0.05, 0.05]])  # 41 mm from the first element, within its 50 mm tolerance
     board = detect_progress([first, second], [camera], on_second, parameters)
-    first_voxel, second_voxel = (int(np.argmin(np.linalg.norm(board.voxel_centers - centre, axis=1)))
+    first_voxel, second_voxel = (int(np.argmin(np.linalg.norm(board.voxel_centres - centre, axis=1)))
                                  for centre in ([0.05, 0.05, 0.05], [0.15, 0.05, 0.05]))
     assert board.labels_at_step(1)[first_voxel] == OCCUPIED
     assert board.labels_at_step(2)[first_voxel] == EMPTY
@@ -86,8 +87,8 @@ def test_a_point_supports_the_nearest_placed_element_and_the_nearer_one_once_it_
 
 def test_points_farther_than_the_tolerance_from_every_surface_are_no_evidence():
     first = box("first", (0.02, 0.02, 0.02), (0.08, 0.08, 0.08), 1)
-    rotation, translation = cam_from_world_look_at(np.array([0.05, -1.0, 0.05]), np.array([0.05, 0.05, 0.05]))
-    camera = Camera("i", "PINHOLE", 200, 100, np.array([150.0, 150.0, 100.0, 50.0]), rotation, translation)
+    cam_from_world = cam_from_world_look_at(np.array([0.05, -1.0, 0.05]), np.array([0.05, 0.05, 0.05]))
+    camera = Camera("i", "PINHOLE", 200, 100, np.array([150.0, 150.0, 100.0, 50.0]), cam_from_world)
     floating = np.array([[0.05, -0.04, 0.05]])  # in the face neighbour outside V_1, 60 mm in front of the face
     paper = DetectionParameters(voxel_size=0.1, density=2000.0, bounds=np.array([[0, -0.1, 0], [0.1, 0.1, 0.1]]))
     assert detect_progress([first], [camera], floating, paper).probability[0, 0] == 1.0

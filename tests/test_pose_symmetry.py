@@ -7,9 +7,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from workface.core.cameras.rigs import rig_preset, workface_bbox
-from workface.core.registration.alignment import Similarity
 from workface.core.registration.symmetry import covered_elements, symmetric_poses
 from workface.core.synthetic.cloud import synthesize_cloud
+from workface.core.transforms import Similarity
 from workface.jobs.detect import load_planned_elements
 
 IDENTITY = Similarity(1.0, np.eye(3), np.zeros(3))
@@ -76,12 +76,13 @@ def test_small_turns_and_rescaled_poses_are_not_turns_of_a_symmetry(corner_eleme
 def test_the_alignment_report_records_each_turn_once_with_a_warning(corner_elements, cmu_corner_ifc):
     from workface.core.registration.alignment import verify_alignment
     from workface.core.registration.automatic import feature_voxel_size
-    from workface.jobs.run import plan_surface, with_symmetric_poses
+    from workface.core.registration.plan_order import with_symmetric_poses
+    from workface.jobs.run import plan_surface
 
     cloud = _cloud(corner_elements, 3)
     vertices, faces = plan_surface(cmu_corner_ifc)
     half_turn = _turn_about(180.0, _built_centre(corner_elements, 3))
-    repeat = Similarity(1.0, np.eye(3), np.array([0.002, 0.0, 0.0])).compose(half_turn)
+    repeat = Similarity(1.0, np.eye(3), np.array([0.002, 0.0, 0.0])) @ half_turn
     alignment = verify_alignment(cloud, vertices, faces, IDENTITY, "automatic", 0.05)
     recorded = with_symmetric_poses(alignment, cloud, corner_elements, (IDENTITY, half_turn, repeat),
                                     feature_voxel_size(vertices, faces), _cameras(corner_elements, 3))
@@ -94,17 +95,17 @@ def test_the_alignment_report_records_each_turn_once_with_a_warning(corner_eleme
 def test_a_turn_onto_the_same_elements_whose_board_breaks_the_plan_order_is_not_a_symmetry(
         data_dir, corner_elements, cmu_corner_ifc, monkeypatch):
     # The evaluation's evening tripod set of cmu_corner built through step 6 (position 2): its cameras
-    # stood 1 cm from the truth, yet a 104-degree turn was reported as a symmetry, for with most of the
-    # L built it lay on the same elements. In a later run the turn was 102 degrees and lay on 0.67 of
-    # them at full density; that is the one kept. Thinned as kept here it lies on half of them, so the
-    # geometric bar is lowered to let it through; its board follows the plan order far worse than the
-    # chosen pose's (fit 1.56 against 4.26).
+    # stand 1 cm from the truth, yet with most of the L built a 102-degree turn lays the cloud on 0.67 of
+    # the same elements at full density, and the geometric test alone reports it as a symmetry. Thinned
+    # as kept here it lies on half of them, so the geometric bar is lowered to let it through; its board
+    # follows the plan order far worse than the chosen pose's (fit 1.56 against 4.26).
     from workface.core.io.camera_files import read_cameras
     from workface.core.io.cloud_files import read_cloud
     from workface.core.registration import symmetry as pose_symmetry
     from workface.core.registration.alignment import verify_alignment
     from workface.core.registration.automatic import feature_voxel_size
-    from workface.jobs.run import plan_surface, with_symmetric_poses
+    from workface.core.registration.plan_order import with_symmetric_poses
+    from workface.jobs.run import plan_surface
 
     monkeypatch.setattr(pose_symmetry, "MIN_SAME_ELEMENTS", 0.5)
     cloud = read_cloud(data_dir / "cmu_corner_tripod_k06_cloud.ply").points

@@ -4,7 +4,7 @@ from workface.core.registration.prefixes import prefix_steps
 
 
 def test_every_step_but_the_last_is_a_prefix_of_a_short_plan():
-    # The whole plan (step 10) is what the registration before the prefixes used.
+    # The whole plan (step 10) is registered before the prefixes, so it is not one of them.
     assert prefix_steps(range(1, 11)) == list(range(1, 10))
 
 

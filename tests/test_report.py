@@ -15,20 +15,21 @@ from workface.core.detection.pipeline import DetectionParameters, ProgressBoard
 from workface.core.io.cloud_files import read_cloud
 from workface.core.io.report import NOT_PLACED_COLOR, RAMP_COLORS, board_figure, write_board_csv, write_report
 from workface.core.planned import PlannedElement
+from workface.core.synthetic.shapes import box_mesh
 from workface.errors import WorkfaceError
 
 NAN = np.nan
-CUBE_VERTICES = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1.0]])
-CUBE_FACES = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
-                       [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
 
 
 def element(element_id: str, step: int, material: str, x: float) -> PlannedElement:
+    """A unit cube from (x, 0, 0)."""
+    vertices, faces = box_mesh([x, 0, 0], [x + 1, 1, 1])
     return PlannedElement(id=element_id, name=f"Block {element_id}", material=material, step=step,
-                          vertices=CUBE_VERTICES + [x, 0, 0], faces=CUBE_FACES, location="Level 1")
+                          vertices=vertices, faces=faces, location="Level 1")
 
 
-ELEMENTS = [element("a", 1, "CMU", 0), element("b", 1, "CMU", 1), element("c", 2, "brick", 2), element("d", 3, "CMU", 3)]
+ELEMENTS = [element("a", 1, "CMU", 0), element("b", 1, "CMU", 1), element("c", 2, "brick", 2),
+            element("d", 3, "CMU", 3)]
 
 
 def board(last_completed: int, probability: np.ndarray) -> ProgressBoard:
@@ -47,7 +48,7 @@ def board(last_completed: int, probability: np.ndarray) -> ProgressBoard:
         empty=counts - np.round(np.nan_to_num(probability) * counts).astype(np.int64),
         detected=np.nan_to_num(probability) > 0.25, last_completed_step=last_completed,
         current_step=last_completed + 1,
-        voxel_centers=np.array([[0.5, 0.5, 0.5], [1.5, 0.5, 0.5], [2.5, 0.5, 0.5], [3.5, 0.5, 0.5]]),
+        voxel_centres=np.array([[0.5, 0.5, 0.5], [1.5, 0.5, 0.5], [2.5, 0.5, 0.5], [3.5, 0.5, 0.5]]),
         voxel_birth=np.array([0, 0, 1, 2]), voxel_visible_until=np.array([3, 0, 3, 3]),
         owner_voxel=np.arange(4), owner_element=np.arange(4), owner_start=np.array([0, 0, 1, 2]),
         owner_end=np.full(4, 3), owner_occupied_until=np.array([3, 3, 0, 3]), parameters=DetectionParameters(),
@@ -70,7 +71,7 @@ def report_dir(tmp_path):
     return tmp_path / "report", content
 
 
-def test_report_json_has_the_issue_keys_and_the_current_step(report_dir):
+def test_report_json_has_the_documented_keys_and_the_current_step(report_dir):
     folder, content = report_dir
     document = json.loads((folder / "report.json").read_text())
     assert document == content
@@ -118,7 +119,7 @@ def test_board_csv_of_a_larger_board_has_one_column_per_step(tmp_path):
     progress = ProgressBoard(
         element_ids=[e.id for e in elements], element_steps=element_steps, steps=steps, probability=probability,
         occupied=np.zeros((10, 5), int), empty=np.zeros((10, 5), int), detected=probability > 0.25,
-        last_completed_step=5, current_step=6, voxel_centers=np.zeros((0, 3)), voxel_birth=np.zeros(0, int),
+        last_completed_step=5, current_step=6, voxel_centres=np.zeros((0, 3)), voxel_birth=np.zeros(0, int),
         voxel_visible_until=np.zeros(0, int), owner_voxel=np.zeros(0, int), owner_element=np.zeros(0, int),
         owner_start=np.zeros(0, int), owner_end=np.zeros(0, int), owner_occupied_until=np.zeros(0, int),
         parameters=DetectionParameters())

@@ -39,9 +39,9 @@ def test_group_spreads_four_cameras_by_the_given_angle_at_the_given_distance():
 
 
 def test_around_places_cameras_at_equal_angles_on_the_circle():
-    center = np.array([3.0, 0.1, 1.0])
-    rig = around(center, radius=4.0, height=1.6, count=8)
-    angles = np.sort(_angles_seen_from(center, rig) % 360.0)
+    centre = np.array([3.0, 0.1, 1.0])
+    rig = around(centre, radius=4.0, height=1.6, count=8)
+    angles = np.sort(_angles_seen_from(centre, rig) % 360.0)
     np.testing.assert_allclose(np.diff(angles), 45.0)
     np.testing.assert_allclose([v.eye[2] for v in rig.viewpoints], 1.6)
 
@@ -113,7 +113,7 @@ def test_rig_cameras_survive_the_cameras_json(tmp_path):
     cameras = rig_preset("group4", WALL_BBOX).cameras("zed2i")
     back = read_cameras(write_cameras_json(cameras, tmp_path / "cameras.json"))
     assert [c.image_name for c in back] == ["cam_00.png", "cam_01.png", "cam_02.png", "cam_03.png"]
-    np.testing.assert_allclose(back[0].rotation, cameras[0].rotation)
+    np.testing.assert_allclose(back[0].cam_from_world.rotation, cameras[0].cam_from_world.rotation)
 
 
 @pytest.mark.parametrize("document, message", [

@@ -53,7 +53,8 @@ def overlapping_pairs(elements, limit=OVERLAP_LIMIT):
     index = rtree.index.Index(interleaved=True, properties=rtree.index.Property(dimension=3))
     for number, element in enumerate(elements):
         index.insert(number, np.concatenate(element.bbox + [[-MORTAR_JOINT] * 3, [MORTAR_JOINT] * 3]).tolist())
-    solids = [manifold3d.Manifold(manifold3d.Mesh(e.vertices.astype(np.float32), e.faces.astype(np.uint32))) for e in elements]
+    solids = [manifold3d.Manifold(manifold3d.Mesh(e.vertices.astype(np.float32), e.faces.astype(np.uint32)))
+              for e in elements]
     overlapping = []
     for number, element in enumerate(elements):
         for other in index.intersection(element.bbox.reshape(-1).tolist()):
@@ -76,7 +77,8 @@ def unsupported_units(elements):
             gap = bottom - other.bbox[1, 2]
             if abs(gap - MORTAR_JOINT) > LEVEL_TOLERANCE:
                 continue
-            overlap = np.minimum(element.bbox[1, :2], other.bbox[1, :2]) - np.maximum(element.bbox[0, :2], other.bbox[0, :2])
+            overlap = (np.minimum(element.bbox[1, :2], other.bbox[1, :2])
+                       - np.maximum(element.bbox[0, :2], other.bbox[0, :2]))
             if np.all(overlap > 0) and overlap.prod() >= CONTACT_AREA:
                 supported = True
                 break
@@ -112,6 +114,7 @@ def test_cmu_corner_has_10_cmus_one_per_step(cmu_corner):
     assert {element.material for element in cmu_corner} == {"CMU"}
 
 
+@pytest.mark.slow
 def test_site_has_the_requested_number_of_units_and_consecutive_steps(site):
     steps = sorted({element.step for element in site})
     assert len(site) == 500
@@ -126,6 +129,7 @@ def test_models_stand_on_the_ground_near_the_origin(foundation, cmu_corner):
 
 
 @pytest.mark.parametrize("model", ["foundation", "cmu_corner", "site"])
+@pytest.mark.slow
 def test_no_two_units_overlap(model, request):
     assert overlapping_pairs(request.getfixturevalue(model)) == []
 
@@ -137,6 +141,7 @@ def test_overlap_check_finds_a_unit_pushed_into_its_neighbour(cmu_corner):
 
 
 @pytest.mark.parametrize("model", ["foundation", "cmu_corner", "site"])
+@pytest.mark.slow
 def test_every_unit_rests_on_the_ground_or_on_units_of_earlier_steps(model, request):
     assert unsupported_units(request.getfixturevalue(model)) == []
 
@@ -190,7 +195,8 @@ def schedule_steps(model: ifcopenshell.file) -> tuple[dict[str, int], list[tuple
             if task.is_a("IfcTask"):
                 outputs[relation.RelatingProduct.GlobalId] = task_step[task.id()]
     links = sorted(
-        (task_step[rel.RelatingProcess.id()], task_step[rel.RelatedProcess.id()], rel.SequenceType) for rel in model.by_type("IfcRelSequence")
+        (task_step[rel.RelatingProcess.id()], task_step[rel.RelatedProcess.id()], rel.SequenceType)
+        for rel in model.by_type("IfcRelSequence")
     )
     return outputs, links
 
@@ -214,7 +220,8 @@ def test_units_share_type_geometry_through_mapped_items_and_carry_styled_materia
         (item,) = representation.Items
         unit_type = ifcopenshell.util.element.get_type(unit)
         assert item.is_a("IfcMappedItem") and item.MappingSource in unit_type.RepresentationMaps
-        assert unit_type.PredefinedType == "USERDEFINED" and unit_type.ElementType == unit.ObjectType in ("Brick", "CMU")
+        assert (unit_type.PredefinedType == "USERDEFINED"
+                and unit_type.ElementType == unit.ObjectType in ("Brick", "CMU"))
     face_sets = model.by_type("IfcPolygonalFaceSet")
     assert len(face_sets) == len(model.by_type("IfcBuildingElementPartType"))
     categories = {material.Name: material.Category for material in model.by_type("IfcMaterial")}
@@ -228,6 +235,7 @@ def test_units_share_type_geometry_through_mapped_items_and_carry_styled_materia
 
 
 @pytest.mark.parametrize("kind", ["foundation", "cmu-corner"])
+@pytest.mark.slow
 def test_regeneration_reproduces_the_committed_file(kind, tmp_path):
     # A fresh process, as a user runs it: entity numbering in ifcopenshell.api depends on
     # what else the process has opened before.
@@ -246,18 +254,21 @@ def test_regeneration_reproduces_the_committed_file(kind, tmp_path):
 
 def test_global_ids_follow_the_seed():
     default = {unit.Name: unit.GlobalId for unit in generate_sample("cmu-corner").by_type("IfcBuildingElementPart")}
-    seeded = {unit.Name: unit.GlobalId for unit in generate_sample("cmu-corner", seed=7).by_type("IfcBuildingElementPart")}
+    seeded = {unit.Name: unit.GlobalId
+              for unit in generate_sample("cmu-corner", seed=7).by_type("IfcBuildingElementPart")}
     assert default.keys() == seeded.keys()
     assert not set(default.values()) & set(seeded.values())
 
 
 @pytest.mark.parametrize("kind", ["foundation", "cmu-corner"])
+@pytest.mark.slow
 def test_committed_files_pass_ifcopenshell_validate(kind):
     logger = ifcopenshell.validate.json_logger()
     ifcopenshell.validate.validate(ifcopenshell.open(str(SAMPLE_FILES[kind])), logger, express_rules=True)
     assert logger.statements == []
 
 
+@pytest.mark.slow
 def test_site_file_passes_ifcopenshell_validate(tmp_path):
     path = tmp_path / "site.ifc"
     assert main(["sample", "site", "--elements", "120", "-o", str(path)]) == 0

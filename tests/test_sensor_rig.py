@@ -8,11 +8,12 @@ import pytest
 from workface.core.cameras.camera import camera_preset
 from workface.core.cameras.rigs import group, read_rig, tripod, write_rig
 from workface.core.cameras.sensor_rig import images_by_sensor, read_rig_config, stereo_rig_config, write_rig_config
+from workface.core.transforms import Rigid3
 from workface.errors import WorkfaceError
 
 
 def test_a_stereo_config_reads_back_with_the_baseline_and_the_intrinsics(tmp_path):
-    camera = camera_preset("zed2i", "left_00.png", np.eye(3), np.zeros(3))
+    camera = camera_preset("zed2i", "left_00.png", Rigid3.identity())
     configs = read_rig_config(write_rig_config(stereo_rig_config(0.12, camera), tmp_path / "rig_config.json"))
     left, right = configs[0].cameras
     assert left.ref_sensor and not right.ref_sensor
@@ -31,7 +32,7 @@ def test_the_tripod_rig_names_its_images_after_the_sensors_and_keeps_its_baselin
     assert configs[0]["cameras"][1]["cam_from_rig_translation"] == [-0.12, 0.0, 0.0]
     # The left camera of a shot sees the right one baseline metres along its +x.
     left, right = rig.cameras("test")[:2]
-    np.testing.assert_allclose(left.rotation @ right.center_world + left.translation, [0.12, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(left.cam_from_world.apply(right.centre_world)[0], [0.12, 0.0, 0.0], atol=1e-12)
 
 
 def test_a_group_of_single_cameras_has_no_rig_config():

@@ -19,7 +19,7 @@ def cmu_unknown_poses(cmu_corner_photos, tmp_path_factory):
     """cmu_corner reconstructed without poses, brought into the BIM frame by the true camera centres."""
     photos = tmp_path_factory.mktemp("cmu_photos_only")
     truth = photos_without_cameras(cmu_corner_photos, photos)
-    result = run_reconstruction(photos, None, camera_centres={c.image_name: c.center_world for c in truth},
+    result = run_reconstruction(photos, None, camera_centres={c.image_name: c.centre_world for c in truth},
                                 work_dir=tmp_path_factory.mktemp("cmu_unknown_sfm"))
     return result, truth
 
@@ -36,7 +36,7 @@ def test_known_poses_triangulate_every_image_with_subpixel_error(cmu_corner_phot
     assert model.stats.track_length_histogram.get(2, 0) > 0
     assert model.track_lengths.min() >= 2
     for kept, given in zip(model.cameras, cameras):
-        np.testing.assert_allclose(kept.rotation, given.rotation)
+        np.testing.assert_allclose(kept.cam_from_world.rotation, given.cam_from_world.rotation)
 
 
 def test_unknown_poses_register_all_images_and_land_on_the_true_cameras(cmu_unknown_poses):
@@ -45,7 +45,7 @@ def test_unknown_poses_register_all_images_and_land_on_the_true_cameras(cmu_unkn
     assert result.frame == "bim"
     by_name = {c.image_name: c for c in truth}
     for camera in result.cameras:
-        assert np.linalg.norm(camera.center_world - by_name[camera.image_name].center_world) < 0.01
+        assert np.linalg.norm(camera.centre_world - by_name[camera.image_name].centre_world) < 0.01
 
 
 def test_unknown_pose_cloud_lies_within_a_centimetre_of_the_true_elements(cmu_unknown_poses, cmu_corner_photos,

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from terminated_runs import assert_ended_as_terminated, terminated_once_rendering
 
-from workface.addon.simulator import render_site
 from workface.addon.simulator.lighting import LATITUDE_DEGREES, lighting_preset, solar_position
 from workface.addon.simulator.scene_spec import OCCLUDER_INDEX_BASE, build_scene_spec
+from workface.addon.simulator.site import render_site
 from workface.addon.simulator.truth import read_depth, read_mask, read_truth
 from workface.core.io.camera_files import read_cameras
 from workface.ifc_tools.elements import load_elements
@@ -110,7 +110,7 @@ def test_depth_pass_is_the_distance_along_the_optical_axis(cmu_corner_photos, co
         pixels = np.column_stack([columns, rows]) + 0.5
         rays = camera.rays_world(pixels)
         along_axis = rays @ camera.viewing_direction_world
-        points = camera.center_world + rays * (depth[rows, columns] / along_axis)[:, None]
+        points = camera.centre_world + rays * (depth[rows, columns] / along_axis)[:, None]
         low, high = boxes[entry["global_id"]]
         assert np.all((points > low - 0.005) & (points < high + 0.005))
 
@@ -237,8 +237,8 @@ def test_occluders_stand_apart_between_the_cameras_and_the_workface():
         occluders = place_occluders(2, seed, cameras, target, ground_z=0.0)
         assert place_occluders(2, seed, cameras, target, ground_z=0.0)[0].vertices.tolist() == \
             occluders[0].vertices.tolist()  # the seed fixes the layout
-        centers = np.array([o.vertices.mean(axis=0) for o in occluders])
-        assert np.all((centers[:, 1] > -2.0) & (centers[:, 1] < 0.0))
+        centres = np.array([o.vertices.mean(axis=0) for o in occluders])
+        assert np.all((centres[:, 1] > -2.0) & (centres[:, 1] < 0.0))
         assert all(o.vertices[:, 2].min() == pytest.approx(0.0, abs=0.01) for o in occluders)
         middles = np.array([(o.vertices.min(axis=0) + o.vertices.max(axis=0))[:2] / 2 for o in occluders])
         assert np.linalg.norm(middles[0] - middles[1]) > 0.6

@@ -12,12 +12,16 @@ from workface.cli import main
 from workface.core.cameras.sensor_rig import RIG_CONFIG_NAME, read_rig_config
 from workface.core.io.camera_files import read_cameras
 from workface.core.io.cloud_files import read_cloud
-from workface.core.registration.alignment import Similarity, similarity_umeyama
+from workface.core.registration.alignment import similarity_umeyama
+from workface.core.transforms import Similarity
 from workface.ifc_tools.elements import load_elements
 
 
 def run_without_poses(stereo_photos, model, tmp_path_factory):
-    """`workface run --rig-config` on a stereo set, its true cameras withheld: (exit code, output folder, true cameras)."""
+    """`workface run --rig-config` on a stereo set, its true cameras withheld.
+
+    Returns (exit code, output folder, true cameras).
+    """
     photos = tmp_path_factory.mktemp("stereo_photos_only")
     truth = photos_without_cameras(stereo_photos, photos)
     shutil.copy(stereo_photos / RIG_CONFIG_NAME, photos / RIG_CONFIG_NAME)
@@ -46,9 +50,9 @@ def test_the_registration_lands_within_a_voxel_of_the_truth_or_of_its_turn_by_th
     # its middle it is the same row, so the geometry fixes the pose only up to that turn, and
     # either pose gives the same progress.
     _, out, truth = stereo_run
-    true_centres = {c.image_name: c.center_world for c in truth}
+    true_centres = {c.image_name: c.centre_world for c in truth}
     cameras = read_cameras(out / "asbuilt_cameras.json")
-    registered = np.array([c.center_world for c in cameras])
+    registered = np.array([c.centre_world for c in cameras])
     true_from_registered = similarity_umeyama(registered, np.array([true_centres[c.image_name] for c in cameras]),
                                               with_scale=False)
     # The SfM cameras keep the rig's shape: one rigid motion takes them onto the true ones.
@@ -101,7 +105,8 @@ def test_a_rig_config_is_refused_beside_known_poses(cmu_corner_stereo_photos, tm
 def test_a_rig_config_whose_sensors_match_no_photo_is_refused_before_the_features(cmu_corner_photos, tmp_path, capsys):
     (tmp_path / "rig_config.json").write_text(json.dumps([{"cameras": [
         {"image_prefix": "left_", "ref_sensor": True},
-        {"image_prefix": "right_", "cam_from_rig_rotation": [1, 0, 0, 0], "cam_from_rig_translation": [-0.12, 0, 0]}]}]))
+        {"image_prefix": "right_", "cam_from_rig_rotation": [1, 0, 0, 0],
+         "cam_from_rig_translation": [-0.12, 0, 0]}]}]))
     photos = tmp_path / "photos"
     photos_without_cameras(cmu_corner_photos, photos.mkdir() or photos)
     out = tmp_path / "asbuilt.ply"

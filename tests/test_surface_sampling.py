@@ -5,18 +5,10 @@ import pytest
 from scipy.spatial import cKDTree
 
 from workface.core.detection.surface_sampling import lattice_spacing, sample_meshes, sample_surface
+from workface.core.synthetic.shapes import box_mesh
 from workface.errors import WorkfaceError
 
 SQUARE = np.array([[0.0, 0.0, 0.3], [1.0, 0.0, 0.3], [1.0, 1.0, 0.3], [0.0, 1.0, 0.3]])
-
-
-def box(low, high):
-    (x0, y0, z0), (x1, y1, z1) = low, high
-    vertices = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
-                         [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], dtype=np.float64)
-    faces = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
-                      [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
-    return vertices, faces
 
 
 def test_a_face_gets_equally_spaced_points_at_the_density():
@@ -43,8 +35,8 @@ def test_the_points_do_not_depend_on_how_a_face_is_triangulated():
 def test_every_element_gets_the_same_density_whatever_its_size_and_orientation():
     angle = 0.4
     rotation = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
-    small = box((0, 0, 0), (0.4, 0.3, 0.2))
-    large = box((1, 0, 0), (2.2, 0.9, 0.6))
+    small = box_mesh((0, 0, 0), (0.4, 0.3, 0.2))
+    large = box_mesh((1, 0, 0), (2.2, 0.9, 0.6))
     turned = (large[0] @ rotation.T, large[1])
     points, mesh = sample_meshes([small, large, turned], 10000.0)
     area = np.array([2 * (0.4 * 0.3 + 0.4 * 0.2 + 0.3 * 0.2), 2 * (1.2 * 0.9 + 1.2 * 0.6 + 0.9 * 0.6)])
@@ -54,7 +46,7 @@ def test_every_element_gets_the_same_density_whatever_its_size_and_orientation()
 
 
 def test_points_lie_on_the_surface_of_their_mesh():
-    vertices, faces = box((0.1, 0.2, 0.3), (0.5, 0.4, 0.9))
+    vertices, faces = box_mesh((0.1, 0.2, 0.3), (0.5, 0.4, 0.9))
     points = sample_surface(vertices, faces, 5000.0)
     low, high = vertices.min(axis=0), vertices.max(axis=0)
     inside = np.all((points >= low - 1e-12) & (points <= high + 1e-12), axis=1)
@@ -63,7 +55,7 @@ def test_points_lie_on_the_surface_of_their_mesh():
 
 
 def test_sampling_is_deterministic():
-    vertices, faces = box((0, 0, 0), (0.3, 0.2, 0.1))
+    vertices, faces = box_mesh((0, 0, 0), (0.3, 0.2, 0.1))
     assert np.array_equal(sample_surface(vertices, faces, 15500.0), sample_surface(vertices, faces, 15500.0))
 
 

@@ -5,12 +5,13 @@ import pytest
 
 from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
 from workface.core.planned import PlannedElement
-from workface.core.synthetic.cloud import GROUND, OCCLUDER, OUTLIER, CloudOptions, box_mesh, hole_mask, synthesize_cloud
+from workface.core.synthetic.cloud import GROUND, OCCLUDER, OUTLIER, CloudOptions, hole_mask, synthesize_cloud
+from workface.core.synthetic.shapes import box_mesh
 from workface.errors import WorkfaceError
 
 
 def box_element(element_id: str, step: int, box) -> PlannedElement:
-    vertices, faces = box_mesh(np.array(box, dtype=np.float64))
+    vertices, faces = box_mesh(*box)
     return PlannedElement(id=element_id, name=element_id, material="CMU", step=step, vertices=vertices, faces=faces)
 
 
@@ -25,8 +26,8 @@ NO_DEGRADATION = CloudOptions(noise=0.0, ground=False)
 
 
 def camera(eye, target, name="cam"):
-    rotation, translation = cam_from_world_look_at(np.array(eye, float), np.array(target, float))
-    return camera_preset("test", name, rotation, translation)
+    cam_from_world = cam_from_world_look_at(np.array(eye, float), np.array(target, float))
+    return camera_preset("test", name, cam_from_world)
 
 
 FRONT_CAMERA = camera([0.5, -2.0, 0.25], [0.5, 0.0, 0.25], "front.png")

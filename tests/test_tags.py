@@ -11,7 +11,8 @@ from workface.ifc_tools.materials import material_name
 from workface.ifc_tools.model_io import open_ifc, save_ifc_atomic
 from workface.ifc_tools.tags import PLAN_PSET, clear_step, find_material, get_step, set_material, set_step
 
-MODELS = ["construction-scheduling-task_IFC4.ifc", "construction-scheduling-task_IFC4X3.ifc", "schependomlaan-YTONG-Kavel-01.ifc"]
+MODELS = ["construction-scheduling-task_IFC4.ifc", "construction-scheduling-task_IFC4X3.ifc",
+          "schependomlaan-YTONG-Kavel-01.ifc"]
 
 
 @pytest.fixture(params=MODELS)

@@ -20,7 +20,8 @@ MONDAY = datetime.datetime(2024, 1, 1, 8)
 
 
 def task(key, parent=None, start=None, duration=None, products=(), name=None):
-    return Task(key=key, identification=key, name=name or key, start=start, duration=duration, parent=parent, products=tuple(products))
+    return Task(key=key, identification=key, name=name or key, start=start, duration=duration, parent=parent,
+                products=tuple(products))
 
 
 def keys(tasks):
@@ -60,7 +61,8 @@ def test_finish_finish_link_starts_the_successor_so_both_end_together():
 
 
 def test_ratio_lag_is_a_fraction_of_the_predecessor_duration():
-    schedule = TaskSchedule([task("a", start=MONDAY, duration=4 * DAY), task("b")], [Link("a", "b", "FINISH_START", 0.5)])
+    schedule = TaskSchedule([task("a", start=MONDAY, duration=4 * DAY), task("b")],
+                            [Link("a", "b", "FINISH_START", 0.5)])
     assert derived_starts(leaf_task_graph(schedule))["b"] == MONDAY + 6 * DAY
 
 

@@ -14,8 +14,8 @@ SIZE = 0.05
 
 
 def camera(model="PINHOLE", params=(90.0, 90.0, 60.0, 45.0), eye=(0.3, -1.2, 0.6), target=(0.1, 0.1, 0.1)):
-    rotation, translation = cam_from_world_look_at(np.array(eye), np.array(target))
-    return Camera("i", model, 120, 90, np.array(params), rotation, translation)
+    cam_from_world = cam_from_world_look_at(np.array(eye), np.array(target))
+    return Camera("i", model, 120, 90, np.array(params), cam_from_world)
 
 
 def random_boxes(seed, count=40):
@@ -52,7 +52,7 @@ def test_footprint_is_the_set_of_pixels_whose_ray_meets_the_voxel(model, params)
     rays = view.camera.rays_world(centres)
     for index, footprint in enumerate(footprint_sets(pixel, cube, len(boxes))):
         mesh = trimesh.creation.box(bounds=[boxes[index], boxes[index] + SIZE])
-        hits = mesh.ray.intersects_any(np.repeat(view.center[None], len(rays), axis=0), rays)
+        hits = mesh.ray.intersects_any(np.repeat(view.centre[None], len(rays), axis=0), rays)
         assert footprint == set(np.flatnonzero(hits).tolist())
 
 
@@ -103,7 +103,7 @@ def test_culling_voxels_shielded_from_birth_changes_no_label():
     birth = rng.integers(0, 6, len(cells))
     view = ImageView.of(camera(eye=(0.9, -0.8, 0.7), target=(0.25, 0.25, 0.25)))
     until = visible_until(view, np.zeros(3), box_min, SIZE, birth, 6, 4.0, 0.0)
-    shield = shielded_from(cells, SIZE, np.zeros(3), view.center, birth, np.ones(len(cells), bool), 6)
+    shield = shielded_from(cells, SIZE, np.zeros(3), view.centre, birth, np.ones(len(cells), bool), 6)
     assert np.sum(shield <= birth) > 100  # the shortcut does cull here
     original = visibility.shielded_from
     try:
@@ -115,10 +115,10 @@ def test_culling_voxels_shielded_from_birth_changes_no_label():
 
 
 def test_nearby_voxels_hold_every_voxel_within_the_distance_and_leave_far_chunks_out():
-    centers = np.random.default_rng(4).uniform(-10.0, 10.0, (20_000, 3))
-    camera_center = np.array([1.0, -2.0, 0.5])
-    near = NearbyVoxels(centers, 0.5).within(camera_center, 4.0)
-    within = np.flatnonzero(np.linalg.norm(centers - camera_center, axis=1) <= 4.0)
+    centres = np.random.default_rng(4).uniform(-10.0, 10.0, (20_000, 3))
+    camera_centre = np.array([1.0, -2.0, 0.5])
+    near = NearbyVoxels(centres, 0.5).within(camera_centre, 4.0)
+    within = np.flatnonzero(np.linalg.norm(centres - camera_centre, axis=1) <= 4.0)
     assert np.all(np.diff(near) > 0)
     assert np.isin(within, near).all()
-    assert len(near) < 0.05 * len(centers)
+    assert len(near) < 0.05 * len(centres)

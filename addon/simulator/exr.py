@@ -72,7 +72,8 @@ def find_channel(channels: dict[str, np.ndarray], suffix: str) -> np.ndarray:
     """The one channel whose name ends with ``suffix`` (e.g. ``"Depth.Z"``)."""
     matches = [name for name in channels if name.endswith(suffix)]
     if len(matches) != 1:
-        raise KeyError(f"expected one EXR channel ending in {suffix!r}, found {matches or 'none'} in {sorted(channels)}")
+        raise KeyError(f"expected one EXR channel ending in {suffix!r}, found {matches or 'none'} "
+                       f"in {sorted(channels)}")
     return channels[matches[0]]
 
 

@@ -9,7 +9,8 @@ Pure numpy, like :mod:`workface.addon.simulator.props`.
 
 import numpy as np
 
-from workface.addon.simulator.props import SiteObject, box_mesh, cylinder_mesh, merge_meshes, pallet
+from workface.addon.simulator.props import SiteObject, cylinder_mesh, merge_meshes, pallet
+from workface.core.synthetic.shapes import box_mesh
 
 OCCLUDER_KINDS = ("spotlight_stand", "pallet", "person")
 #: Distance (m) across the view between neighbouring occluders: more than two pallet half-diagonals.
@@ -35,14 +36,14 @@ def person_box(foot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return box_mesh(foot + [-0.25, -0.15, 0.0], foot + [0.25, 0.15, 1.75])
 
 
-def place_occluders(count: int, seed: int, camera_centers: np.ndarray, target: np.ndarray,
+def place_occluders(count: int, seed: int, camera_centres: np.ndarray, target: np.ndarray,
                     ground_z: float) -> list[SiteObject]:
     """``count`` occluders between the cameras and ``target``, chosen and placed by ``seed``.
 
     Parameters
     ----------
     count, seed : int
-    camera_centers : (c, 3) float64
+    camera_centres : (c, 3) float64
         Centres of the rig's cameras; occluders stand between their mean and the target.
     target : (3,) float64
         The point the rig looks at.
@@ -50,7 +51,7 @@ def place_occluders(count: int, seed: int, camera_centers: np.ndarray, target: n
         Height of the ground the occluders stand on.
     """
     random = np.random.default_rng(seed)
-    origin = np.asarray(camera_centers, float).reshape(-1, 3).mean(axis=0)
+    origin = np.asarray(camera_centres, float).reshape(-1, 3).mean(axis=0)
     target = np.asarray(target, float)
     toward = target[:2] - origin[:2]
     across = np.array([-toward[1], toward[0]]) / max(np.linalg.norm(toward), 1e-9)

@@ -11,10 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-_BOX_FACES = np.array([
-    [0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
-    [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7],
-], dtype=np.int64)
+from workface.core.synthetic.shapes import box_mesh
 
 
 @dataclass(frozen=True)
@@ -36,14 +33,6 @@ class SiteObject:
     faces: np.ndarray
 
 
-def box_mesh(minimum: np.ndarray, maximum: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Axis-aligned box: ``(8, 3) float64`` vertices and ``(12, 3) int64`` outward triangles."""
-    (x0, y0, z0), (x1, y1, z1) = np.asarray(minimum, float), np.asarray(maximum, float)
-    vertices = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
-                         [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]])
-    return vertices, _BOX_FACES.copy()
-
-
 def cylinder_mesh(start: np.ndarray, end: np.ndarray, radius: float,
                   segments: int = 12) -> tuple[np.ndarray, np.ndarray]:
     """Closed cylinder from ``start`` (3,) to ``end`` (3,): vertices ``(2s + 2, 3)``, triangles ``(4s, 3)``."""
@@ -58,11 +47,11 @@ def cylinder_mesh(start: np.ndarray, end: np.ndarray, radius: float,
     vertices = np.vstack([start + ring, end + ring, start, end])
     i = np.arange(segments)
     j = (i + 1) % segments
-    bottom_center, top_center = 2 * segments, 2 * segments + 1
+    bottom_centre, top_centre = 2 * segments, 2 * segments + 1
     faces = np.vstack([
         np.column_stack([i, j, segments + j]), np.column_stack([i, segments + j, segments + i]),
-        np.column_stack([np.full(segments, bottom_center), j, i]),
-        np.column_stack([np.full(segments, top_center), segments + i, segments + j]),
+        np.column_stack([np.full(segments, bottom_centre), j, i]),
+        np.column_stack([np.full(segments, top_centre), segments + i, segments + j]),
     ])
     return vertices, faces.astype(np.int64)
 
@@ -87,10 +76,10 @@ def pallet(corner: np.ndarray, load_height: float = 0.0) -> tuple[np.ndarray, np
     return merge_meshes(parts)
 
 
-def tub(center: np.ndarray, radius: float = 0.3, height: float = 0.35) -> tuple[np.ndarray, np.ndarray]:
-    """A mortar tub standing on the ground at ``center`` (3,)."""
-    center = np.asarray(center, float)
-    return cylinder_mesh(center, center + [0.0, 0.0, height], radius, segments=20)
+def tub(centre: np.ndarray, radius: float = 0.3, height: float = 0.35) -> tuple[np.ndarray, np.ndarray]:
+    """A mortar tub standing on the ground at ``centre`` (3,)."""
+    centre = np.asarray(centre, float)
+    return cylinder_mesh(centre, centre + [0.0, 0.0, height], radius, segments=20)
 
 
 def site_props(model_bbox: np.ndarray) -> list[SiteObject]:

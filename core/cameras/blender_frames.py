@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from workface.core.cameras.camera import Camera
+from workface.core.transforms import Rigid3
 from workface.errors import WorkfaceError
 
 #: COLMAP camera frame expressed in the Blender camera frame (flip Y and Z).
@@ -72,36 +73,35 @@ class BlenderCamera:
         return self.height
 
 
-def cam_from_world_from_matrix_world(matrix_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """COLMAP ``cam_from_world`` (rotation (3, 3), translation (3,)) from a Blender ``matrix_world`` (4, 4).
+def cam_from_world_from_matrix_world(matrix_world: np.ndarray) -> Rigid3:
+    """COLMAP ``cam_from_world`` from a Blender ``matrix_world`` (4, 4).
 
     Scale in ``matrix_world`` is removed (columns normalised) before conversion.
     """
     matrix_world = np.asarray(matrix_world, dtype=np.float64).reshape(4, 4)
     world_from_blender = matrix_world[:3, :3] / np.linalg.norm(matrix_world[:3, :3], axis=0)
     rotation = BLENDER_FROM_COLMAP_CAM @ world_from_blender.T
-    return rotation, -rotation @ matrix_world[:3, 3]
+    return Rigid3(rotation, -rotation @ matrix_world[:3, 3])
 
 
-def matrix_world_from_cam_from_world(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+def matrix_world_from_cam_from_world(cam_from_world: Rigid3) -> np.ndarray:
     """Blender ``matrix_world`` (4, 4) float64 of a camera whose COLMAP pose is ``cam_from_world``."""
-    rotation = np.asarray(rotation, dtype=np.float64).reshape(3, 3)
-    translation = np.asarray(translation, dtype=np.float64).reshape(3)
+    rotation = cam_from_world.rotation
     matrix_world = np.eye(4)
     matrix_world[:3, :3] = rotation.T @ BLENDER_FROM_COLMAP_CAM
-    matrix_world[:3, 3] = -rotation.T @ translation
+    matrix_world[:3, 3] = -rotation.T @ cam_from_world.translation
     return matrix_world
 
 
 def camera_from_blender(blender_camera: BlenderCamera, image_name: str) -> Camera:
     """The PINHOLE :class:`Camera` that renders exactly like ``blender_camera``."""
-    rotation, translation = cam_from_world_from_matrix_world(blender_camera.matrix_world)
     fit = blender_camera.fit_pixels
     focal = blender_camera.lens / blender_camera.sensor_width * fit
     cx = blender_camera.width / 2.0 - blender_camera.shift_x * fit
     cy = blender_camera.height / 2.0 + blender_camera.shift_y * fit
     return Camera(image_name=image_name, model="PINHOLE", width=blender_camera.width, height=blender_camera.height,
-                  params=np.array([focal, focal, cx, cy]), rotation=rotation, translation=translation)
+                  params=np.array([focal, focal, cx, cy]),
+                  cam_from_world=cam_from_world_from_matrix_world(blender_camera.matrix_world))
 
 
 def blender_from_camera(camera: Camera, sensor_width: float = DEFAULT_SENSOR_WIDTH_MM) -> BlenderCamera:
@@ -122,7 +122,7 @@ def blender_from_camera(camera: Camera, sensor_width: float = DEFAULT_SENSOR_WID
     fit_pixels = camera.width if fit == "HORIZONTAL" else camera.height
     cx, cy = camera.principal_point
     return BlenderCamera(
-        matrix_world=matrix_world_from_cam_from_world(camera.rotation, camera.translation),
+        matrix_world=matrix_world_from_cam_from_world(camera.cam_from_world),
         lens=fx * sensor_width / fit_pixels,
         sensor_width=sensor_width,
         sensor_fit=fit,

@@ -1,8 +1,8 @@
 """Pinhole cameras in COLMAP's conventions: intrinsics, distortion and the ``cam_from_world`` pose.
 
 Frames: the world frame is the BIM frame (metres, Z up). The camera frame is COLMAP's: the
-camera looks down +Z, with +X to the right of the image and +Y down. A pose is stored as
-``cam_from_world``: ``x_cam = rotation @ x_world + translation``.
+camera looks down +Z, with +X to the right of the image and +Y down. A pose is stored as the
+:class:`~workface.core.transforms.Rigid3` ``cam_from_world``: ``x_cam = rotation @ x_world + translation``.
 
 Intrinsic parameters follow COLMAP's camera models and parameter order:
 
@@ -23,6 +23,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from workface.core.transforms import Rigid3, Similarity
 from workface.errors import WorkfaceError
 
 #: Number of parameters of each supported COLMAP camera model.
@@ -37,7 +38,7 @@ MODEL_PARAM_COUNT = {
 #: The paper's cameras (Table 1) and a small one for tests: (width, height, f, cx, cy).
 CAMERA_PRESETS = {
     "sim-2048": (2048, 1536, 1525.1, 1024.0, 768.0),
-    # sim-2048 halved: the issue's 1024 x 768 for the end-to-end time.
+    # sim-2048 halved: 1024 x 768, the size the end-to-end time is measured at.
     "sim-1024": (1024, 768, 1525.1 / 2, 512.0, 384.0),
     "zed2i": (2208, 1242, 1063.6, 1107.2, 632.1),
     # Same field of view as sim-2048, at 640 x 480.
@@ -59,10 +60,8 @@ class Camera:
         Image size in pixels.
     params : (k,) float64
         Intrinsic parameters in COLMAP order for ``model``.
-    rotation : (3, 3) float64
-        Rotation of ``cam_from_world``.
-    translation : (3,) float64
-        Translation of ``cam_from_world``.
+    cam_from_world : Rigid3
+        The pose: world points into the camera frame.
     """
 
     image_name: str
@@ -70,8 +69,7 @@ class Camera:
     width: int
     height: int
     params: np.ndarray
-    rotation: np.ndarray
-    translation: np.ndarray
+    cam_from_world: Rigid3
 
     def __post_init__(self):
         if self.model not in MODEL_PARAM_COUNT:
@@ -81,14 +79,12 @@ class Camera:
         if params.size != MODEL_PARAM_COUNT[self.model]:
             raise WorkfaceError(f"camera {self.image_name}: model {self.model} takes "
                                 f"{MODEL_PARAM_COUNT[self.model]} parameters, got {params.size}")
-        rotation = np.asarray(self.rotation, dtype=np.float64).reshape(3, 3)
+        rotation = self.cam_from_world.rotation
         if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6) or np.linalg.det(rotation) <= 0:
             raise WorkfaceError(f"camera {self.image_name}: rotation is not a proper rotation matrix")
         if self.width <= 0 or self.height <= 0:
             raise WorkfaceError(f"camera {self.image_name}: image size must be positive")
         object.__setattr__(self, "params", params)
-        object.__setattr__(self, "rotation", rotation)
-        object.__setattr__(self, "translation", np.asarray(self.translation, dtype=np.float64).reshape(3))
 
     @property
     def focal_lengths(self) -> tuple[float, float]:
@@ -124,19 +120,14 @@ class Camera:
         return coefficients
 
     @property
-    def center_world(self) -> np.ndarray:
+    def centre_world(self) -> np.ndarray:
         """(3,) float64 projection centre in world coordinates."""
-        return -self.rotation.T @ self.translation
+        return -self.cam_from_world.rotation.T @ self.cam_from_world.translation
 
     @property
     def viewing_direction_world(self) -> np.ndarray:
         """(3,) float64 unit vector of the optical axis (+Z of the camera) in world coordinates."""
-        return self.rotation[2].copy()
-
-    def cam_from_world(self, points_world: np.ndarray) -> np.ndarray:
-        """Transform ``(n, 3)`` world points into the camera frame, ``(n, 3) float64``."""
-        points_world = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
-        return points_world @ self.rotation.T + self.translation
+        return self.cam_from_world.rotation[2].copy()
 
     def img_from_cam(self, points_cam: np.ndarray) -> np.ndarray:
         """Project ``(n, 3)`` camera-frame points to ``(n, 2) float64`` pixels, with distortion.
@@ -167,7 +158,7 @@ class Camera:
         depth : (n,) float64
             Z in the camera frame (negative behind the camera).
         """
-        points_cam = self.cam_from_world(points_world)
+        points_cam = self.cam_from_world.apply(points_world)
         return self.img_from_cam(points_cam), points_cam[:, 2].copy()
 
     def in_image(self, pixels: np.ndarray) -> np.ndarray:
@@ -195,11 +186,20 @@ class Camera:
                 v = v + (v_distorted - v_estimate)
         directions_cam = np.column_stack([u, v, np.ones_like(u)])
         directions_cam /= np.linalg.norm(directions_cam, axis=1, keepdims=True)
-        return directions_cam @ self.rotation
+        return directions_cam @ self.cam_from_world.rotation
 
-    def with_pose(self, rotation: np.ndarray, translation: np.ndarray) -> "Camera":
+    def with_pose(self, cam_from_world: Rigid3) -> "Camera":
         """The same intrinsics at another ``cam_from_world`` pose."""
-        return replace(self, rotation=rotation, translation=translation)
+        return replace(self, cam_from_world=cam_from_world)
+
+    def in_frame(self, new_from_world: Similarity) -> "Camera":
+        """The camera posed in the frame ``new_from_world`` takes the world to.
+
+        The camera frame scales with the scene, which projection ignores.
+        """
+        rotation = self.cam_from_world.rotation @ new_from_world.rotation.T
+        translation = new_from_world.scale * self.cam_from_world.translation - rotation @ new_from_world.translation
+        return self.with_pose(Rigid3(rotation, translation))
 
     def _distort(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Apply the model's distortion to normalized image coordinates (COLMAP's formulas)."""
@@ -215,7 +215,7 @@ class Camera:
 
 
 def cam_from_world_look_at(eye: np.ndarray, target: np.ndarray,
-                           up: np.ndarray = (0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+                           up: np.ndarray = (0.0, 0.0, 1.0)) -> Rigid3:
     """The ``cam_from_world`` pose of a camera at ``eye`` looking at ``target``.
 
     Parameters
@@ -227,8 +227,8 @@ def cam_from_world_look_at(eye: np.ndarray, target: np.ndarray,
 
     Returns
     -------
-    rotation : (3, 3) float64
-    translation : (3,) float64
+    Rigid3
+        ``cam_from_world``.
     """
     eye = np.asarray(eye, dtype=np.float64)
     forward = np.asarray(target, dtype=np.float64) - eye
@@ -244,16 +244,16 @@ def cam_from_world_look_at(eye: np.ndarray, target: np.ndarray,
     right /= np.linalg.norm(right)
     down = np.cross(forward, right)
     rotation = np.vstack([right, down, forward])
-    return rotation, -rotation @ eye
+    return Rigid3(rotation, -rotation @ eye)
 
 
-def camera_preset(name: str, image_name: str, rotation: np.ndarray, translation: np.ndarray) -> Camera:
+def camera_preset(name: str, image_name: str, cam_from_world: Rigid3) -> Camera:
     """A PINHOLE camera with the intrinsics of a named preset (see :data:`CAMERA_PRESETS`)."""
     if name not in CAMERA_PRESETS:
         raise WorkfaceError(f"unknown camera preset {name!r}; choose from {', '.join(CAMERA_PRESETS)}")
     width, height, focal, cx, cy = CAMERA_PRESETS[name]
     return Camera(image_name=image_name, model="PINHOLE", width=width, height=height,
-                  params=np.array([focal, focal, cx, cy]), rotation=rotation, translation=translation)
+                  params=np.array([focal, focal, cx, cy]), cam_from_world=cam_from_world)
 
 
 def within_reach(points: np.ndarray, camera_centres: np.ndarray, reach: float) -> np.ndarray:

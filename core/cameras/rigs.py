@@ -79,8 +79,8 @@ class Rig:
         """
         cameras = []
         for viewpoint in self.viewpoints:
-            rotation, translation = cam_from_world_look_at(viewpoint.eye, viewpoint.target, viewpoint.up)
-            cameras.append(camera_preset(preset, viewpoint.name + extension, rotation, translation))
+            cam_from_world = cam_from_world_look_at(viewpoint.eye, viewpoint.target, viewpoint.up)
+            cameras.append(camera_preset(preset, viewpoint.name + extension, cam_from_world))
         return cameras
 
     def sensor_rig_config(self, preset: str = "test") -> list[dict] | None:
@@ -127,28 +127,28 @@ def write_rig(rig: Rig, path: str | os.PathLike) -> Path:
     return write_json_atomic(path, rig.to_json())
 
 
-def around(center: np.ndarray, radius: float, height: float, count: int = 8, target: np.ndarray | None = None,
+def around(centre: np.ndarray, radius: float, height: float, count: int = 8, target: np.ndarray | None = None,
            start_degrees: float = -90.0, name: str = "around") -> Rig:
     """``count`` cameras evenly spaced on a horizontal circle, all aimed at ``target``.
 
     Parameters
     ----------
-    center : (3,) float64
+    centre : (3,) float64
         Centre of the circle (its z is ignored; cameras stand at ``height``).
     radius, height : float
         Circle radius and camera height (world z), metres.
     target : (3,) float64, optional
-        Point every camera looks at; ``center`` by default.
+        Point every camera looks at; ``centre`` by default.
     start_degrees : float
         Azimuth of the first camera, counter-clockwise from +X (-90: on the -Y side).
     """
-    center = np.asarray(center, dtype=np.float64)
-    target = center if target is None else np.asarray(target, dtype=np.float64)
+    centre = np.asarray(centre, dtype=np.float64)
+    target = centre if target is None else np.asarray(target, dtype=np.float64)
     if count < 1 or radius <= 0:
         raise WorkfaceError("an `around` rig needs at least one camera and a positive radius")
     angles = np.radians(start_degrees) + 2.0 * np.pi * np.arange(count) / count
     viewpoints = tuple(
-        Viewpoint(f"cam_{i:02d}", np.array([center[0] + radius * np.cos(a), center[1] + radius * np.sin(a), height]),
+        Viewpoint(f"cam_{i:02d}", np.array([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a), height]),
                   target)
         for i, a in enumerate(angles))
     return Rig(name, viewpoints)
@@ -298,13 +298,13 @@ def validate_rig(cameras: list[Camera], element_bboxes: np.ndarray,
         raise WorkfaceError("the model has no elements with geometry to point cameras at")
     samples = bbox_sample_points(element_bboxes)
     for camera in cameras:
-        center = camera.center_world
-        inside = np.all((element_bboxes[:, 0] < center) & (center < element_bboxes[:, 1]), axis=1)
+        centre = camera.centre_world
+        inside = np.all((element_bboxes[:, 0] < centre) & (centre < element_bboxes[:, 1]), axis=1)
         if np.any(inside):
-            raise WorkfaceError(f"rig camera {camera.image_name} at {np.round(center, 3).tolist()} is inside "
+            raise WorkfaceError(f"rig camera {camera.image_name} at {np.round(centre, 3).tolist()} is inside "
                                 f"element {int(np.argmax(inside))}'s bounding box")
         pixels, depth = camera.project(samples)
-        seen = camera.in_image(pixels) & (depth > 0) & (np.linalg.norm(samples - center, axis=1) < max_distance)
+        seen = camera.in_image(pixels) & (depth > 0) & (np.linalg.norm(samples - centre, axis=1) < max_distance)
         if not np.any(seen):
             raise WorkfaceError(f"rig camera {camera.image_name} sees none of the model "
                                 f"(nothing within {max_distance} m in its image)")
@@ -312,7 +312,7 @@ def validate_rig(cameras: list[Camera], element_bboxes: np.ndarray,
 
 def _around_box(bbox: np.ndarray, clearance: float, count: int, name: str) -> Rig:
     """``count`` cameras at equal azimuth steps, each ``clearance`` beyond where its ray leaves the box."""
-    center = bbox.mean(axis=0)
+    centre = bbox.mean(axis=0)
     half = 0.5 * (bbox[1] - bbox[0])
     height = max(bbox[1, 2] + 0.6, bbox[0, 2] + 1.2)
     viewpoints = []
@@ -322,8 +322,8 @@ def _around_box(bbox: np.ndarray, clearance: float, count: int, name: str) -> Ri
         with np.errstate(divide="ignore"):
             exit_distance = float(np.min(np.where(np.abs(u) > 1e-12, half[:2] / np.abs(u), np.inf)))
         radius = exit_distance + clearance
-        eye = np.array([center[0] + radius * u[0], center[1] + radius * u[1], height])
-        viewpoints.append(Viewpoint(f"cam_{i:02d}", eye, center))
+        eye = np.array([centre[0] + radius * u[0], centre[1] + radius * u[1], height])
+        viewpoints.append(Viewpoint(f"cam_{i:02d}", eye, centre))
     return Rig(name, tuple(viewpoints))
 
 

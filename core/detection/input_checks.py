@@ -111,7 +111,7 @@ def check_cameras_see_model(cameras: Sequence[Camera], elements: Sequence[Planne
     for camera in cameras:
         pixels, depth = camera.project(samples)
         in_view = camera.in_image(pixels) & (depth > 0)
-        distance = np.linalg.norm(samples - camera.center_world, axis=1)
+        distance = np.linalg.norm(samples - camera.centre_world, axis=1)
         in_range = in_view & (distance >= min_distance) & (distance <= max_distance)
         if in_range.any():
             continue

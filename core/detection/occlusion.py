@@ -109,9 +109,9 @@ def in_front_of_plan(camera: Camera, surface: PlannedSurface, points: np.ndarray
     """
     pixels, depth = camera.project(points)
     result = (depth > 0) & camera.in_image(pixels)
-    offset = points[result] - camera.center_world
+    offset = points[result] - camera.centre_world
     reach = np.linalg.norm(offset, axis=1)
-    planned_reach = surface.first_hit(camera.center_world, offset / reach[:, None])
+    planned_reach = surface.first_hit(camera.centre_world, offset / reach[:, None])
     result[result] = np.isfinite(planned_reach) & (reach < planned_reach - margin)
     return result
 
@@ -135,9 +135,9 @@ def views_seeing(cameras: Sequence[Camera], surface: PlannedSurface, points: np.
     for camera in cameras:
         pixels, depth = camera.project(points)
         seen = (depth > 0) & camera.in_image(pixels)
-        offset = points[seen] - camera.center_world
+        offset = points[seen] - camera.centre_world
         reach = np.linalg.norm(offset, axis=1)
-        seen[seen] = surface.first_hit(camera.center_world, offset / reach[:, None]) > reach - tolerance
+        seen[seen] = surface.first_hit(camera.centre_world, offset / reach[:, None]) > reach - tolerance
         count += seen
     return count
 

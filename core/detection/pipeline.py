@@ -22,7 +22,6 @@ Nothing is re-labelled per step: each voxel's labels are intervals of steps, and
 step's counts come from difference arrays over those intervals.
 """
 
-import time
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -53,6 +52,7 @@ from workface.core.detection.voxel_grid import (
 from workface.core.detection.voxel_labels import CellSet, occupied_until
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report
+from workface.core.stage_timer import StageTimer
 from workface.errors import WorkfaceError
 
 #: ``ProgressBoard.labels_at_step`` codes.
@@ -173,7 +173,7 @@ class ProgressBoard:
         The step whose materials are delivered next: the plan step after ``last_completed_step``
         (``steps[0]`` if none is complete; ``steps[-1] + 1`` means construction is complete).
         For a plan numbered 1..N this is ``last_completed_step + 1``.
-    voxel_centers : (V, 3) float64
+    voxel_centres : (V, 3) float64
         Voxel centres in world coordinates.
     voxel_birth, voxel_visible_until : (V,) int64
         Step-index intervals of each voxel's labels: in ``V_k`` from column ``voxel_birth``;
@@ -198,7 +198,7 @@ class ProgressBoard:
     detected: np.ndarray
     last_completed_step: int
     current_step: int
-    voxel_centers: np.ndarray
+    voxel_centres: np.ndarray
     voxel_birth: np.ndarray
     voxel_visible_until: np.ndarray
     owner_voxel: np.ndarray
@@ -273,49 +273,47 @@ def detect_progress(elements: Sequence[PlannedElement], cameras: Sequence[Camera
     -------
     ProgressBoard
     """
-    timings: dict[str, float] = {}
-    clock = time.perf_counter()
-    if len(elements) == 0:
-        raise WorkfaceError("the plan has no elements")
-    cloud = np.asarray(cloud, dtype=np.float64).reshape(-1, 3)
-    if not np.all(np.isfinite(cloud)):
-        raise WorkfaceError("the as-built cloud contains NaN or infinite coordinates")
-    report(progress, 0.0, "sampling element surfaces")
-    grid, rows = voxelize_elements(elements, parameters)
-    kept = [elements[row] for row in rows]
-    if not kept:
-        raise WorkfaceError("no element has surface inside the bounds")
-    element_steps = np.array([element.step for element in kept], dtype=np.int64)
-    steps = np.unique(element_steps)
-    element_column = np.searchsorted(steps, element_steps)
-    owners = ownership(grid, element_column, len(steps))
-    timings["voxelization"] = time.perf_counter() - clock
+    timer = StageTimer()
+    with timer.stage("voxelization"):
+        if len(elements) == 0:
+            raise WorkfaceError("the plan has no elements")
+        cloud = np.asarray(cloud, dtype=np.float64).reshape(-1, 3)
+        if not np.all(np.isfinite(cloud)):
+            raise WorkfaceError("the as-built cloud contains NaN or infinite coordinates")
+        report(progress, 0.0, "sampling element surfaces")
+        grid, rows = voxelize_elements(elements, parameters)
+        kept = [elements[row] for row in rows]
+        if not kept:
+            raise WorkfaceError("no element has surface inside the bounds")
+        element_steps = np.array([element.step for element in kept], dtype=np.int64)
+        steps = np.unique(element_steps)
+        element_column = np.searchsorted(steps, element_steps)
+        owners = ownership(grid, element_column, len(steps))
 
-    clock = time.perf_counter()
     covered = None
     if parameters.occlusion_aware:
-        report(progress, 0.05, "finding unplanned occluders")
-        masks = unplanned_occlusion_masks(elements, cameras, cloud, parameters.voxel_size,
-                                          pixel_stride=parameters.pixel_stride)
-        covered = [covered_pixel_ids(mask, camera, parameters.pixel_stride) for mask, camera in zip(masks, cameras)]
-        timings["occlusion"] = time.perf_counter() - clock
-        clock = time.perf_counter()
-    visible = blocked_columns(grid, owners.birth, cameras, len(steps), parameters, progress, covered)
-    timings["visibility"] = time.perf_counter() - clock
+        with timer.stage("occlusion"):
+            report(progress, 0.05, "finding unplanned occluders")
+            masks = unplanned_occlusion_masks(elements, cameras, cloud, parameters.voxel_size,
+                                              pixel_stride=parameters.pixel_stride)
+            covered = [covered_pixel_ids(mask, camera, parameters.pixel_stride)
+                       for mask, camera in zip(masks, cameras)]
+    with timer.stage("visibility"):
+        visible = blocked_columns(grid, owners.birth, cameras, len(steps), parameters, progress, covered)
 
-    clock = time.perf_counter()
-    report(progress, 0.9, "labelling occupied voxels")
-    if parameters.nearest_surface:
-        samples, sample_element = sample_elements(kept, parameters)
-        segment_until = attributed_occupied_until(grid, owners.birth, owners.voxel, owners.element, cloud, samples,
-                                                  sample_element, element_column, len(steps))
-    else:
-        segment_until = occupied_until(grid, owners.birth, CellSet(cloud, grid), len(steps))[owners.voxel]
-    occupied, empty = board_counts(owners, visible, segment_until, len(kept), len(steps))
-    placed = element_column[:, None] <= np.arange(len(steps))[None, :]
-    probability = element_probability(occupied, empty, placed)
-    last, current = traverse_plan(steps, complete_columns(element_column, probability, parameters.threshold))
-    timings["labels_and_board"] = time.perf_counter() - clock
+    with timer.stage("labels_and_board"):
+        report(progress, 0.9, "labelling occupied voxels")
+        if parameters.nearest_surface:
+            samples, sample_element = sample_elements(kept, parameters)
+            segment_until = attributed_occupied_until(grid, owners.birth, owners.voxel, owners.element, cloud,
+                                                      samples, sample_element, element_column, len(steps))
+        else:
+            segment_until = occupied_until(grid, owners.birth, CellSet(cloud, grid), len(steps))[owners.voxel]
+        occupied, empty = board_counts(owners, visible, segment_until, len(kept), len(steps))
+        placed = element_column[:, None] <= np.arange(len(steps))[None, :]
+        probability = element_probability(occupied, empty, placed)
+        last, current = traverse_plan(steps, complete_columns(element_column, probability, parameters.threshold))
+    timings = timer.timings
     timings["total"] = sum(timings.values())
     report(progress, 1.0, "progress board complete")
     kept_ids = {element.id for element in kept}
@@ -323,7 +321,7 @@ def detect_progress(elements: Sequence[PlannedElement], cameras: Sequence[Camera
         element_ids=[element.id for element in kept], element_steps=element_steps, steps=steps,
         probability=probability, occupied=occupied, empty=empty,
         detected=detected(probability, parameters.threshold), last_completed_step=last, current_step=current,
-        voxel_centers=grid.centers, voxel_birth=owners.birth, voxel_visible_until=visible,
+        voxel_centres=grid.centres, voxel_birth=owners.birth, voxel_visible_until=visible,
         owner_voxel=owners.voxel, owner_element=owners.element, owner_start=owners.start, owner_end=owners.end,
         owner_occupied_until=segment_until, parameters=parameters,
         excluded_ids=[element.id for element in elements if element.id not in kept_ids], timings=timings)
@@ -410,12 +408,12 @@ def blocked_columns(grid: VoxelGrid, birth: np.ndarray, cameras: Sequence[Camera
     image, the ids of pixels hidden by unplanned occluders), not blocked in ``MIN_VIEWS`` images.
     """
     box_min = grid.origin + grid.cells * grid.voxel_size
-    # Centres from box_min: grid.centers would unpack the keys a second time.
+    # Centres from box_min: grid.centres would unpack the keys a second time.
     nearby = NearbyVoxels(box_min + 0.5 * grid.voxel_size, _CHUNK_SIZE)
 
     def image_until(index: int) -> tuple[np.ndarray, np.ndarray]:
         camera = cameras[index]
-        near = nearby.within(camera.center_world, parameters.max_distance)
+        near = nearby.within(camera.centre_world, parameters.max_distance)
         return near, visible_until(ImageView.of(camera, parameters.pixel_stride), grid.origin, box_min[near],
                                    grid.voxel_size, birth[near], n_columns, parameters.max_distance,
                                    parameters.min_distance, None if covered is None else covered[index])

@@ -47,13 +47,14 @@ import numpy as np
 from workface.core.cameras.camera import Camera
 from workface.core.detection.footprint_raster import raster_footprints
 from workface.core.detection.voxel_grid import pack_cells, unpack_keys
+from workface.core.transforms import Rigid3
 
 
 @lru_cache(maxsize=2)
 def _pixel_rays_cam(model: str, width: int, height: int, params: tuple[float, ...]) -> np.ndarray:
     """``(height * width, 3) float64`` unit rays in the camera frame through every pixel centre (row-major)."""
     camera = Camera(image_name="", model=model, width=width, height=height, params=np.array(params),
-                    rotation=np.eye(3), translation=np.zeros(3))
+                    cam_from_world=Rigid3.identity())
     columns, rows = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
     rays = camera.rays_world(np.column_stack([columns.ravel(), rows.ravel()]))
     rays.flags.writeable = False
@@ -66,7 +67,7 @@ class ImageView:
     Attributes
     ----------
     camera : Camera
-    center : (3,) float64
+    centre : (3,) float64
         Camera centre in world coordinates.
     margin : int
         Pixels added around the projected corners' bounding box (1 with distortion, else 0).
@@ -77,7 +78,7 @@ class ImageView:
 
     def __init__(self, camera: Camera, stride: int = 1):
         self.camera = camera
-        self.center = camera.center_world
+        self.centre = camera.centre_world
         self.margin = 1 if np.any(camera.distortion) else 0
         self.stride = int(stride)
         self._inverse_rays = None
@@ -97,14 +98,14 @@ class ImageView:
             camera = self.camera
             rays_cam = _pixel_rays_cam(camera.model, camera.width, camera.height, tuple(camera.params.tolist()))
             with np.errstate(divide="ignore"):
-                self._inverse_rays = 1.0 / (rays_cam @ camera.rotation)
+                self._inverse_rays = 1.0 / (rays_cam @ camera.cam_from_world.rotation)
         return self._inverse_rays
 
     def in_front(self, box_min: np.ndarray, voxel_size: float) -> np.ndarray:
         """``(n,) bool``: cubes ``[box_min, box_min + voxel_size]`` with every corner in front of the camera."""
-        axis = self.camera.rotation[2]
-        center_depth = self.camera.cam_from_world(box_min + 0.5 * voxel_size)[:, 2]
-        return center_depth - 0.5 * voxel_size * np.abs(axis).sum() > 0
+        axis = self.camera.cam_from_world.rotation[2]
+        centre_depth = self.camera.cam_from_world.apply(box_min + 0.5 * voxel_size)[:, 2]
+        return centre_depth - 0.5 * voxel_size * np.abs(axis).sum() > 0
 
     def projected_corners(self, box_min: np.ndarray, voxel_size: float) -> np.ndarray:
         """``(n, 8, 2) float64`` pixel coordinates (with distortion) of the cubes' corners."""
@@ -112,13 +113,14 @@ class ImageView:
         return self.camera.project(corners)[0].reshape(-1, 8, 2)
 
     def raster_input(self, box_min: np.ndarray, voxel_size: float) -> "RasterInput":
-        """What :func:`~workface.core.detection.footprint_raster.raster_footprints` needs for cubes in front of the camera."""
+        """What :func:`~workface.core.detection.footprint_raster.raster_footprints` needs for cubes in front of
+        the camera."""
         box_min = np.asarray(box_min, dtype=np.float64).reshape(-1, 3)
         pixels = self.projected_corners(box_min, voxel_size)
         boxes = _pixel_ranges(pixels, self.margin, self.camera.width, self.camera.height, self.stride)
         if self.margin == 0:
             return RasterInput(pixels, np.zeros((len(box_min), 3)), boxes, np.zeros((0, 3)))
-        return RasterInput(np.zeros((0, 8, 2)), box_min - self.center, boxes, self.inverse_rays)
+        return RasterInput(np.zeros((0, 8, 2)), box_min - self.centre, boxes, self.inverse_rays)
 
     def footprints(self, box_min: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
         """All (pixel, cube) pairs of the cubes' footprints.
@@ -154,7 +156,8 @@ class ImageView:
 
 @dataclass(frozen=True)
 class RasterInput:
-    """Cubes ready for :func:`~workface.core.detection.footprint_raster.raster_footprints` (m cubes in front of a camera).
+    """Cubes ready for :func:`~workface.core.detection.footprint_raster.raster_footprints` (m cubes in front of a
+    camera).
 
     Attributes
     ----------
@@ -222,18 +225,18 @@ class NearbyVoxels:
 
     Parameters
     ----------
-    centers : (V, 3) float64
+    centres : (V, 3) float64
         Voxel centres.
     chunk_size : float
         Chunk edge in metres.
     """
 
-    def __init__(self, centers: np.ndarray, chunk_size: float):
-        chunk_keys = pack_cells(np.floor(np.asarray(centers, dtype=np.float64) / chunk_size).astype(np.int64))
+    def __init__(self, centres: np.ndarray, chunk_size: float):
+        chunk_keys = pack_cells(np.floor(np.asarray(centres, dtype=np.float64) / chunk_size).astype(np.int64))
         self._order = np.argsort(chunk_keys, kind="stable")
         sorted_keys = chunk_keys[self._order]
         self._starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1], True])
-        self._chunk_centers = (unpack_keys(sorted_keys[self._starts[:-1]]) + 0.5) * chunk_size
+        self._chunk_centres = (unpack_keys(sorted_keys[self._starts[:-1]]) + 0.5) * chunk_size
         self._chunk_radius = 0.5 * np.sqrt(3.0) * chunk_size
 
     def within(self, point: np.ndarray, distance: float) -> np.ndarray:
@@ -241,17 +244,17 @@ class NearbyVoxels:
 
         Every voxel within ``distance`` is included; some a little farther may be too.
         """
-        reach = np.linalg.norm(self._chunk_centers - point, axis=1) - self._chunk_radius <= distance
+        reach = np.linalg.norm(self._chunk_centres - point, axis=1) - self._chunk_radius <= distance
         parts = [self._order[start:stop] for start, stop in zip(self._starts[:-1][reach], self._starts[1:][reach])]
         return np.sort(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
 
 
-def distances(centers: np.ndarray, camera: Camera) -> np.ndarray:
+def distances(centres: np.ndarray, camera: Camera) -> np.ndarray:
     """``(V,) float64`` eq. 2: distance of each voxel centre from the camera centre."""
-    return np.linalg.norm(centers - camera.center_world, axis=1)
+    return np.linalg.norm(centres - camera.centre_world, axis=1)
 
 
-def shielded_from(cells: np.ndarray, voxel_size: float, origin: np.ndarray, center: np.ndarray,
+def shielded_from(cells: np.ndarray, voxel_size: float, origin: np.ndarray, centre: np.ndarray,
                   birth: np.ndarray, occluder: np.ndarray, n_columns: int) -> np.ndarray:
     """An upper bound, per voxel, on the first column from which the voxel is covered.
 
@@ -270,7 +273,7 @@ def shielded_from(cells: np.ndarray, voxel_size: float, origin: np.ndarray, cent
     cells : (V, 3) int64
     voxel_size : float
     origin : (3,) float64
-    center : (3,) float64
+    centre : (3,) float64
         Camera centre.
     birth : (V,) int64
     occluder : (V,) bool
@@ -286,7 +289,7 @@ def shielded_from(cells: np.ndarray, voxel_size: float, origin: np.ndarray, cent
         return np.zeros(0, dtype=np.int64)
     low = cells.min(axis=0)
     shape = cells.max(axis=0) - low + 1
-    camera_cell = np.floor((center - origin) / voxel_size).astype(np.int64) - low
+    camera_cell = np.floor((centre - origin) / voxel_size).astype(np.int64) - low
     dense_birth = np.full(int(np.prod(shape)), n_columns, dtype=np.int64)
     local = cells - low
     flat = np.ravel_multi_index(local.T, shape)
@@ -354,7 +357,7 @@ def visible_until(view: ImageView, origin: np.ndarray, box_min: np.ndarray, voxe
     in_image = _samples(raster.boxes, view.stride) > 0
     candidate, raster = candidate[in_image], raster.take(np.flatnonzero(in_image))
     cells = np.rint((box_min[candidate] - origin) / voxel_size).astype(np.int64)
-    shield = shielded_from(cells, voxel_size, origin, view.center, birth[candidate],
+    shield = shielded_from(cells, voxel_size, origin, view.centre, birth[candidate],
                            np.ones(len(candidate), dtype=bool), n_columns)
     drawn = np.flatnonzero(shield > birth[candidate])
     drawn = drawn[np.lexsort((candidate[drawn], distance[candidate[drawn]]))]

@@ -71,7 +71,7 @@ class VoxelGrid:
         return unpack_keys(self.keys)
 
     @property
-    def centers(self) -> np.ndarray:
+    def centres(self) -> np.ndarray:
         """``(V, 3) float64`` voxel centres in world coordinates."""
         return self.origin + (self.cells + 0.5) * self.voxel_size
 

@@ -29,6 +29,7 @@ import pycolmap
 from workface.core.cameras.camera import Camera
 from workface.core.io.atomic_files import write_json_atomic
 from workface.core.io.json_documents import read_document
+from workface.core.transforms import Rigid3
 from workface.errors import WorkfaceError
 
 JSON_FORMAT = "workface-cameras"
@@ -71,8 +72,8 @@ def cameras_from_reconstruction(reconstruction: pycolmap.Reconstruction) -> list
             width=int(intrinsics.width),
             height=int(intrinsics.height),
             params=np.array(intrinsics.params, dtype=np.float64),
-            rotation=np.array(pose.rotation.matrix(), dtype=np.float64),
-            translation=np.array(pose.translation, dtype=np.float64),
+            cam_from_world=Rigid3(np.array(pose.rotation.matrix(), dtype=np.float64),
+                                  np.array(pose.translation, dtype=np.float64)),
         ))
     return sorted(cameras, key=lambda camera: camera.image_name)
 
@@ -92,7 +93,7 @@ def reconstruction_from_cameras(cameras: list[Camera]) -> pycolmap.Reconstructio
                 model=camera.model, width=camera.width, height=camera.height,
                 params=camera.params, camera_id=camera_ids[key]))
         image = pycolmap.Image(name=camera.image_name, camera_id=camera_ids[key], image_id=image_id)
-        cam_from_world = pycolmap.Rigid3d(np.column_stack([camera.rotation, camera.translation]))
+        cam_from_world = pycolmap.Rigid3d(camera.cam_from_world.matrix[:3])
         reconstruction.add_image_with_trivial_frame(image, cam_from_world)
     return reconstruction
 
@@ -122,8 +123,8 @@ def cameras_to_json(cameras: list[Camera]) -> dict:
                 "height": camera.height,
                 "params": camera.params.tolist(),
                 "cam_from_world": {
-                    "rotation": camera.rotation.tolist(),
-                    "translation": camera.translation.tolist(),
+                    "rotation": camera.cam_from_world.rotation.tolist(),
+                    "translation": camera.cam_from_world.translation.tolist(),
                 },
             }
             for camera in cameras
@@ -155,8 +156,8 @@ def _read_cameras_json(path: Path) -> list[Camera]:
                 width=int(entry["width"]),
                 height=int(entry["height"]),
                 params=np.array(entry["params"], dtype=np.float64),
-                rotation=np.array(pose["rotation"], dtype=np.float64),
-                translation=np.array(pose["translation"], dtype=np.float64),
+                cam_from_world=Rigid3(np.array(pose["rotation"], dtype=np.float64),
+                                      np.array(pose["translation"], dtype=np.float64)),
             ))
         except (KeyError, TypeError, ValueError) as error:
             raise WorkfaceError(f"{path}: camera {index} is malformed ({error!r})") from error

@@ -264,7 +264,7 @@ def write_voxels(path: str | Path, board: ProgressBoard, step: int) -> Path:
     colors = np.zeros((int(in_grid.sum()), 3))
     for label, color in LABEL_COLORS.items():
         colors[labels[in_grid] == label] = color
-    return write_cloud(path, PointCloud(np.asarray(board.voxel_centers)[in_grid], colors))
+    return write_cloud(path, PointCloud(np.asarray(board.voxel_centres)[in_grid], colors))
 
 
 def software_versions() -> dict[str, str]:

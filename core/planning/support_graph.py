@@ -147,7 +147,8 @@ def courses(zmin: np.ndarray, supports: np.ndarray, tolerance: float = DEFAULT_T
     return np.unique(course, return_inverse=True)[1].astype(np.int64)
 
 
-def straight_runs(vertices_xy: Sequence[np.ndarray], course: np.ndarray, run_gap: float = RUN_GAP) -> tuple[np.ndarray, np.ndarray]:
+def straight_runs(vertices_xy: Sequence[np.ndarray], course: np.ndarray,
+                  run_gap: float = RUN_GAP) -> tuple[np.ndarray, np.ndarray]:
     """Group the elements of each course into straight runs (wall faces) and order them.
 
     Parameters
@@ -190,7 +191,8 @@ def straight_runs(vertices_xy: Sequence[np.ndarray], course: np.ndarray, run_gap
             for piece in np.unique(pieces):
                 run_members = members[pieces == piece]
                 middle = centroid[run_members].mean(axis=0) - centre
-                keys.append((int(course[run_members[0]]), math.atan2(middle[1], middle[0]), float(along[run_members].min())))
+                keys.append((int(course[run_members[0]]), math.atan2(middle[1], middle[0]),
+                             float(along[run_members].min())))
                 labels[run_members] = len(keys) - 1
     rank = np.empty(len(keys), dtype=np.int64)
     rank[sorted(range(len(keys)), key=keys.__getitem__)] = np.arange(len(keys))
@@ -215,9 +217,11 @@ def plan_steps(
         ``"face"``: one straight run of one course per step; ``"course"``: one course per step;
         a positive int: that many elements per step, in placement order.
     """
-    if not (step_size in STEP_SIZES or (isinstance(step_size, int) and not isinstance(step_size, bool) and step_size > 0)):
+    positive_int = isinstance(step_size, int) and not isinstance(step_size, bool) and step_size > 0
+    if not (step_size in STEP_SIZES or positive_int):
         raise ValueError(f"step_size must be 'face', 'course' or a positive int, not {step_size!r}")
-    supports = support_edges(meshes, tolerance, spacing, progress=None if progress is None else lambda f, s: report(progress, 0.8 * f, s))
+    supports = support_edges(meshes, tolerance, spacing,
+                             progress=None if progress is None else lambda f, s: report(progress, 0.8 * f, s))
     zmin = np.array([vertices[:, 2].min() for vertices, _ in meshes])
     course = courses(zmin, supports, tolerance)
     run, along = straight_runs([vertices[:, :2] for vertices, _ in meshes], course)
@@ -235,7 +239,8 @@ def plan_steps(
 
 def _triangles(meshes: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
     """(M, 3, 3) float64 world triangles of all meshes, and (M,) int64 index of the owning mesh."""
-    triangles = [np.asarray(vertices, dtype=np.float64)[np.asarray(faces, dtype=np.int64)] for vertices, faces in meshes]
+    triangles = [np.asarray(vertices, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]
+                 for vertices, faces in meshes]
     owner = np.repeat(np.arange(len(meshes)), [len(t) for t in triangles])
     return (np.concatenate(triangles) if triangles else np.zeros((0, 3, 3))), owner.astype(np.int64)
 
@@ -247,7 +252,8 @@ def _normal_z_and_area(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return normal_z, 0.5 * doubled_area
 
 
-def _sample_undersides(triangles: np.ndarray, owner: np.ndarray, area: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+def _sample_undersides(triangles: np.ndarray, owner: np.ndarray, area: np.ndarray,
+                       spacing: float) -> tuple[np.ndarray, np.ndarray]:
     """About one point per ``spacing``² of each triangle, at least a few, kept off the edges.
 
     Small triangles get a minimum count because small elements (a brick on a block's face
@@ -274,7 +280,8 @@ def _surfaces_within(triangles: np.ndarray, points: np.ndarray, tolerance: float
     over all candidates.
     """
     margin = np.array([0.0, 0.0, tolerance])
-    point_index, triangle_index = _grid_candidates(triangles.min(axis=1) - margin, triangles.max(axis=1) + margin, points)
+    point_index, triangle_index = _grid_candidates(triangles.min(axis=1) - margin, triangles.max(axis=1) + margin,
+                                                   points)
     flat = triangles[triangle_index].copy()
     flat[:, :, 2] = 0.0
     flat_points = points[point_index].copy()
@@ -310,7 +317,8 @@ def _grid_candidates(low: np.ndarray, high: np.ndarray, points: np.ndarray) -> t
     owner = np.repeat(np.arange(len(low)), covered)
     local = np.arange(len(owner)) - np.repeat(np.cumsum(covered) - covered, covered)
     sizes = size[owner]
-    cells = first[owner] + np.stack([local % sizes[:, 0], (local // sizes[:, 0]) % sizes[:, 1], local // (sizes[:, 0] * sizes[:, 1])], axis=1)
+    cells = first[owner] + np.stack([local % sizes[:, 0], (local // sizes[:, 0]) % sizes[:, 1],
+                                     local // (sizes[:, 0] * sizes[:, 1])], axis=1)
     keys = np.ravel_multi_index(cells.T, shape)
     order = np.argsort(keys, kind="stable")
     keys, owner = keys[order], owner[order]
@@ -343,13 +351,15 @@ def _dominant_angle(angles: np.ndarray) -> float:
 
 
 def _piece_gap(vertices_xy: Sequence[np.ndarray], members: np.ndarray, direction: np.ndarray, run_gap: float) -> float:
-    """Gap between element centres along a line beyond which they are separate pieces: the longest element plus ``run_gap``."""
+    """Gap between element centres along a line beyond which they are separate pieces: the longest element plus
+    ``run_gap``."""
     lengths = [np.ptp(vertices_xy[index] @ direction) for index in members]
     return float(max(lengths)) + run_gap
 
 
 def _split_at_gaps(values: np.ndarray, gap: float) -> np.ndarray:
-    """Label sorted clusters of ``values``: a new cluster starts where consecutive values differ by more than ``gap``."""
+    """Label sorted clusters of ``values``: a new cluster starts where consecutive values differ by more than
+    ``gap``."""
     order = np.argsort(values, kind="stable")
     labels = np.empty(len(values), dtype=np.int64)
     labels[order] = np.cumsum(np.concatenate([[0], (np.diff(values[order]) > gap).astype(np.int64)]))

@@ -53,7 +53,8 @@ def _control_point(entry, where: str) -> tuple[np.ndarray, dict[str, np.ndarray]
     if not isinstance(observations, dict):
         raise WorkfaceError(f'{where}: "observations" must map image names to [u, v] pixels')
     return (_finite_numbers(entry.get("world"), 3, f'{where}: "world"'),
-            {str(name): _finite_numbers(uv, 2, f"{where}: observations in {name}") for name, uv in observations.items()})
+            {str(name): _finite_numbers(uv, 2, f"{where}: observations in {name}")
+             for name, uv in observations.items()})
 
 
 def _finite_numbers(value, count: int, what: str) -> np.ndarray:

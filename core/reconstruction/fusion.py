@@ -16,13 +16,14 @@ pair's rays meet at the point at an angle wide enough for a depth to need no ave
 such a point only cameras that face its surface are asked whether they see through it: one that
 sees the surface edge-on or from behind puts the point on the surface's silhouette, where a
 pixel of rounding lands on the background. This keeps the faces only two cameras see (a wall's
-end face, which no other pair can confirm) and still drops the phantoms that made a rule
-without the texture test unusable: on the foundation renders a pair matches the horizon, at the
-cameras' height and so parallel to the baseline, at any depth within the search range, and
-those points lifted unbuilt units of the upper courses to P 0.9. Exempting supported points
-from the see-through test of cameras behind them too kept half as many points again on a
-stereo tripod set, and its registration missed the 2 cm RMSE gate. Where the image is flat along
-the epipolar line (a clear sky) no point is kept at all, since the pairs' fill-ins there agree.
+end face, which no other pair can confirm) and still drops the phantoms a rule without the
+texture test would keep: on the foundation renders a pair matches the horizon, at the cameras'
+height and so parallel to the baseline, at any depth within the search range, and those points
+would lift unbuilt units of the upper courses to P 0.9. Supported points face the see-through
+test of every camera, those behind their surface too: exempted like the unsupported ones, half
+as many points again survive on a stereo tripod set, and its registration misses the 2 cm RMSE
+gate. Where the image is flat along the epipolar line (a clear sky) no point is kept at all,
+since the pairs' fill-ins there agree.
 
 Each kept point moves to the mean of its own and its supporters' estimates along the supporting
 camera's ray (pairs with different baselines err differently, so the mean is closer to the
@@ -46,38 +47,38 @@ DEPTH_MAP_STRIDE = 1
 #: Depth agreement between pairs, as a fraction of the depth. Loose on purpose: each pair's SGBM
 #: depths carry their own bias of a few millimetres (a few tenths of a pixel of disparity) and
 #: err by pixels at grazing angles, and averaging a point with the other pairs' estimates cancels
-#: part of that; mismatches (background matched as foreground) miss by far more. 2 % keeps the
-#: unbuilt units of the foundation renders below P 0.11 where 4 % let some reach 0.19.
+#: part of that; mismatches (background matched as foreground) miss by far more. No looser than
+#: that: at 2 % the unbuilt units of the foundation renders stay below P 0.11.
 RELATIVE_TOLERANCE = 0.02
 #: Below this cosine between a point's normal and the ray to a camera (73 degrees off the normal)
 #: the camera sees the point's surface edge-on or from behind and cannot see through it.
 MIN_FACING = 0.3
 #: Epipolar texture, (grey levels per pixel)^2, above which a point no other pair agrees with is
 #: kept on its own pair's match. The horizon of the foundation renders lies below it, and so does
-#: sensor noise of sigma = 3 grey levels (0.19 sigma^2 = 1.7 after the Sobel filter). At 4, the
-#: dense coverage of tests/test_dense.py fell to 0.894-0.905.
+#: sensor noise of sigma = 3 grey levels (0.19 sigma^2 = 1.7 after the Sobel filter). Not higher:
+#: what it keeps lies mostly on faces only two cameras see, and twice the bar costs dense coverage.
 MIN_EPIPOLAR_TEXTURE = 2.0
 #: Narrowest angle (degrees) between a pair's two rays at a point that is kept without support.
 MIN_UNSUPPORTED_ANGLE = 6.0
 #: Epipolar texture below which no point is kept, confirmed or not: the image is flat along the
 #: epipolar line there (a clear sky, a clipped highlight), and SGBM's smoothness fills it with the
 #: disparities of its edges, alike in every pair, so the pairs confirm each other. On the
-#: foundation's step-2 render such points hung in the air before the upper courses (38 % of the
-#: confirmed points there are below it) and lifted an unbuilt unit to P 0.43; of the confirmed
-#: points within 1 cm of a placed unit none was below it, there or on cmu_corner. Sensor noise
+#: foundation's step-2 render such points hang in the air before the upper courses (38 % of the
+#: confirmed points there are below it) and would lift an unbuilt unit to P 0.43; of the confirmed
+#: points within 1 cm of a placed unit none is below it, there or on cmu_corner. Sensor noise
 #: alone (sigma = 3 grey levels) gives 1.7. The flat points still take part in the consistency
-#: check: dropped before it, they took three voxels of cmu_corner's coverage with them.
+#: check: dropping them before it costs cmu_corner's coverage a few voxels.
 MIN_KEPT_TEXTURE = 0.1
 #: Default merge voxel as a fraction of the median depth.
 MERGE_VOXEL_PER_DEPTH = 0.0013
 #: A merged point with fewer other points than this within :data:`ISOLATION_RADIUS_PX` pixel
-#: footprints of it is dropped, where the fusion is asked to (known poses). On the bench's flush wall
-#: a merged point has a median of 60 others within that radius (a quarter of them fewer than 46;
-#: rows upsampled 1.5 times, merged per 4 mm at 3 m); the false occupied voxels beside the bench wall's ends and above its top held one
-#: or two points each. On the flush wall false occupied went from 1.75 to 0.81 % (0.993 -> 0.991
-#: coverage), on cmu_corner's test renders stray voxels from 0.020 to 0.006 (0.924 -> 0.913). A
-#: radius fixed in metres suits one image size only: at cmu_corner's 640 x 480 a pixel is 6 mm
-#: wide at 3 m, and 8 mm took its coverage to 0.877.
+#: footprints of it is dropped, where the fusion is asked to (known poses). On the bench's flush
+#: wall a merged point has a median of 60 others within that radius (a quarter of them fewer than
+#: 46; rows upsampled 1.5 times, merged per 4 mm at 3 m), while the false occupied voxels beside
+#: the wall's ends and above its top hold one or two points each: the drop halves the wall's false
+#: occupied voxels and takes most of cmu_corner's stray ones, for about a voxel of coverage in a
+#: hundred. The radius is in pixels because one fixed in metres suits one image size only: at
+#: cmu_corner's 640 x 480 a pixel is 6 mm wide at 3 m.
 ISOLATION_NEIGHBOURS = 12
 ISOLATION_RADIUS_PX = 4.0
 
@@ -160,12 +161,14 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
                 reference = maps[other_index, camera_index][rows, cols]
                 close = np.abs(reference - depth) <= relative_tolerance * depth
                 where = np.flatnonzero(inside)[close]
-                centre = cameras[camera_index].center_world
+                centre = cameras[camera_index].centre_world
                 # The other pair's estimate: the same ray from this camera, at the other pair's depth.
-                position_sum[where] += centre + (cloud.points[where] - centre) * (reference[close] / depth[close])[:, None]
+                position_sum[where] += (centre + (cloud.points[where] - centre)
+                                        * (reference[close] / depth[close])[:, None])
                 estimates[where] += 1
                 agrees[where] = True
-                beyond = np.flatnonzero(inside)[np.isfinite(reference) & (reference > (1.0 + relative_tolerance) * depth)]
+                farther = np.isfinite(reference) & (reference > (1.0 + relative_tolerance) * depth)
+                beyond = np.flatnonzero(inside)[farther]
                 sees_through[beyond] = True
                 faced_through[beyond[facing[camera_index][beyond]]] = True
             support += agrees
@@ -178,15 +181,15 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
 
 def faces_camera(points: np.ndarray, normals: np.ndarray, camera: Camera, min_facing: float = MIN_FACING) -> np.ndarray:
     """``(n,) bool``: the surface at ``(n, 3)`` points with ``(n, 3)`` unit normals faces ``camera``."""
-    to_camera = camera.center_world - points
+    to_camera = camera.centre_world - points
     cosine = np.einsum("ij,ij->i", normals, to_camera) / np.maximum(np.linalg.norm(to_camera, axis=1), 1e-12)
     return cosine >= min_facing
 
 
 def triangulation_angle(cloud: PairCloud, cameras: list[Camera]) -> np.ndarray:
     """``(n,) float64`` angle (radians) between the rays of the pair's two cameras at each point."""
-    to_left = cameras[cloud.left_index].center_world - cloud.points
-    to_right = cameras[cloud.right_index].center_world - cloud.points
+    to_left = cameras[cloud.left_index].centre_world - cloud.points
+    to_right = cameras[cloud.right_index].centre_world - cloud.points
     cosine = np.einsum("ij,ij->i", to_left, to_right) / np.maximum(
         np.linalg.norm(to_left, axis=1) * np.linalg.norm(to_right, axis=1), 1e-12)
     return np.arccos(np.clip(cosine, -1.0, 1.0))
@@ -278,7 +281,7 @@ def isolated_points(points: np.ndarray, cameras: list[Camera], radius_px: float 
         return np.zeros(0, dtype=bool)
     distance = np.full(len(points), np.inf)
     for camera in cameras:
-        distance = np.minimum(distance, np.linalg.norm(points - camera.center_world, axis=1))
+        distance = np.minimum(distance, np.linalg.norm(points - camera.centre_world, axis=1))
     focal = max(max(camera.focal_lengths) for camera in cameras)
     # The counts include the point itself.
     counts = cKDTree(points).query_ball_point(points, radius_px * distance / focal, return_length=True, workers=-1)
@@ -317,7 +320,7 @@ def oriented_normals_from_cameras(points: np.ndarray, cameras: list[Camera], nei
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(neighbours))
     normals = np.asarray(cloud.normals).copy()
-    centres = np.array([camera.center_world for camera in cameras])
+    centres = np.array([camera.centre_world for camera in cameras])
     nearest = centres[np.argmin(((points[:, None, :] - centres[None]) ** 2).sum(axis=2), axis=1)]
     flip = np.einsum("ij,ij->i", normals, nearest - points) < 0
     normals[flip] *= -1

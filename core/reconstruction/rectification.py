@@ -1,7 +1,7 @@
 """Stereo rectification of an image pair from its known camera poses.
 
 OpenCV's ``stereoRectify`` keeps the whole image plane and, for converged cameras (18 degrees
-apart in a probe), pushes the scene off the canvas. Here the rectified frame is built from the
+apart, say), pushes the scene off the canvas. Here the rectified frame is built from the
 poses directly and the canvas is cropped to a region of interest: 3D points of the scene
 (sparse SfM points or the corners of the BIM's bounding box). The same points bound the
 disparity search, widened by the rest of the scene seen on the canvas.
@@ -76,7 +76,7 @@ class RectifiedPair:
     def rect_from_cam(self, side: str) -> np.ndarray:
         """(3, 3) float64 rotation from the original camera frame of ``side`` to the rectified frame."""
         camera = self.left if side == "left" else self.right
-        return self.rect_from_world @ camera.rotation.T
+        return self.rect_from_world @ camera.cam_from_world.rotation.T
 
     def warp_maps(self, side: str) -> tuple[np.ndarray, np.ndarray]:
         """``cv2.remap`` maps (two ``(height, width) float32``) from the original image to the rectified one.
@@ -132,7 +132,7 @@ def rectify_pair(left: Camera, right: Camera, points_of_interest: np.ndarray,
     WorkfaceError
         If the cameras share a centre or no point of interest is seen by both.
     """
-    baseline_vector = right.center_world - left.center_world
+    baseline_vector = right.centre_world - left.centre_world
     baseline = float(np.linalg.norm(baseline_vector))
     if baseline < 1e-9:
         raise WorkfaceError(f"{left.image_name} and {right.image_name} share a camera centre; no stereo possible")
@@ -151,7 +151,7 @@ def rectify_pair(left: Camera, right: Camera, points_of_interest: np.ndarray,
     focal = resolution_scale * max(*left.focal_lengths, *right.focal_lengths)
 
     def rect_normalized(camera: Camera, world: np.ndarray) -> np.ndarray:
-        local = (world - camera.center_world) @ rect_from_world.T
+        local = (world - camera.centre_world) @ rect_from_world.T
         return focal * local[:, :2] / local[:, 2:3]
 
     uv_left, uv_right = rect_normalized(left, points), rect_normalized(right, points)

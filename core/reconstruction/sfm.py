@@ -24,7 +24,8 @@ import pycolmap
 from workface.core.cameras.camera import Camera
 from workface.core.io.camera_files import cameras_from_reconstruction
 from workface.core.progress import ProgressCallback, report
-from workface.core.registration.alignment import Similarity, similarity_umeyama
+from workface.core.registration.alignment import similarity_umeyama
+from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
@@ -96,7 +97,7 @@ class SparseModel:
         """The same model in another frame (the pycolmap reconstruction is transformed in place)."""
         self.reconstruction.transform(pycolmap.Sim3d(transform.scale, pycolmap.Rotation3d(transform.rotation),
                                                      transform.translation))
-        return SparseModel(self.reconstruction, [transform.apply_to_camera(c) for c in self.cameras],
+        return SparseModel(self.reconstruction, [c.in_frame(transform) for c in self.cameras],
                            transform.apply(self.points), self.colors, self.track_lengths, self.stats)
 
 
@@ -181,6 +182,9 @@ def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Pa
                                   camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
                                   extraction_options=extraction, device=pycolmap.Device.cpu)
     report(progress, 0.5, "features: matching")
+    # Geometric verification is RANSAC: seeded, the same pairs verify alike on every run, as far as the
+    # matching threads' share of the pairs allows (COLMAP seeds each worker thread on its own).
+    pycolmap.set_random_seed(0)
     matching = pycolmap.FeatureMatchingOptions()
     matching.num_threads = 2
     if len(image_names) <= MAX_EXHAUSTIVE_IMAGES:
@@ -290,7 +294,7 @@ def _posed_reconstruction(database: pycolmap.Database, cameras: list[Camera]) ->
         camera = by_name[image.name]
         frame = database.read_frame(image.frame_id)
         # Each rig is trivial (one camera, its reference sensor), so rig_from_world is cam_from_world.
-        frame.rig_from_world = pycolmap.Rigid3d(np.column_stack([camera.rotation, camera.translation]))
+        frame.rig_from_world = pycolmap.Rigid3d(camera.cam_from_world.matrix[:3])
         reconstruction.add_frame(frame)
         reconstruction.add_image(image)
     return reconstruction
@@ -316,7 +320,8 @@ def map_unknown_poses(num_images: int, photo_dir: Path, database_path: Path, mod
 
     def next_image() -> None:
         registered[0] += 1
-        report(progress, min(registered[0] / max(num_images, 1), 0.95), f"sparse: registered {registered[0] + 1} images")
+        report(progress, min(registered[0] / max(num_images, 1), 0.95),
+               f"sparse: registered {registered[0] + 1} images")
 
     models = pycolmap.incremental_mapping(database_path, photo_dir, model_dir, options=options,
                                           next_image_callback=next_image)
@@ -367,7 +372,8 @@ def align_to_camera_centres(model: SparseModel, centres_world: dict[str, np.ndar
     """
     names = [name for name in model.stats.registered_images if name in centres_world]
     if len(names) < 3:
-        raise WorkfaceError(f"aligning by camera centres needs 3 registered images with known centres, have {len(names)}")
+        raise WorkfaceError("aligning by camera centres needs 3 registered images with known centres, "
+                            f"have {len(names)}")
     ransac = pycolmap.RANSACOptions()
     ransac.max_error = max_error
     sim = pycolmap.align_reconstruction_to_locations(
@@ -393,7 +399,8 @@ def align_to_control_points(model: SparseModel,
             model_points.append(triangulate_observations([cameras[n] for n in seen], np.array(list(seen.values()))))
             world_points.append(world)
     if len(model_points) < 3:
-        raise WorkfaceError(f"aligning by control points needs 3 points seen in 2 registered images, have {len(model_points)}")
+        raise WorkfaceError("aligning by control points needs 3 points seen in 2 registered images, "
+                            f"have {len(model_points)}")
     return similarity_umeyama(np.array(model_points), np.array(world_points))
 
 
@@ -405,6 +412,6 @@ def triangulate_observations(cameras: list[Camera], pixels: np.ndarray) -> np.nd
         # Two planes through the ray: the point lies where all of them meet.
         basis = np.linalg.svd(direction[None, :])[2][1:]
         for normal in basis:
-            rows.append(np.append(normal, -normal @ camera.center_world))
+            rows.append(np.append(normal, -normal @ camera.centre_world))
     _, _, vt = np.linalg.svd(np.array(rows))
     return vt[-1, :3] / vt[-1, 3]

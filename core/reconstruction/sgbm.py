@@ -38,10 +38,9 @@ TWO_PASS_FARTHER_PX = 3.0
 #: down the columns costs time in proportion and leaves the disparity range as it is (upsampling
 #: along the rows too widens it, so SGBM's cost grows with the square). More rows give the
 #: aggregation paths more pixels on faces foreshortened in the views: a wall's top seen from
-#: just above it, whose back edge was half a pixel high, a block's end face at a grazing angle.
-#: On the bench's flush wall the coverage went from 0.985 to 0.993 and the median error from
-#: 0.9 to 0.7 mm, on cmu_corner's test renders from 0.905 to 0.924; upsampled both ways by 1.5
-#: the wall reached 0.992 at three times the dense time, along the rows alone 0.981.
+#: just above it, whose back edge is half a pixel high, a block's end face at a grazing angle.
+#: Down the columns alone covers the bench's flush wall as well as upsampling both ways, at a
+#: third of its dense time.
 ROW_UPSAMPLING = 1.5
 #: Largest cost volume (canvas pixels times disparities) SGBM's two-pass mode is given at once:
 #: it takes about 3.5 bytes a cell (1.9 GB for 2048 x 1024 x 256), so about 500 MB. Larger
@@ -78,7 +77,8 @@ class PairCloud:
     epipolar_texture: np.ndarray
 
 
-def select_pairs(cameras: list[Camera], points_of_interest: np.ndarray, max_pairs_per_image: int = 3) -> list[tuple[int, int]]:
+def select_pairs(cameras: list[Camera], points_of_interest: np.ndarray,
+                 max_pairs_per_image: int = 3) -> list[tuple[int, int]]:
     """Stereo pairs worth matching, best first.
 
     A pair qualifies when its cameras see enough points of interest in common and their
@@ -103,8 +103,8 @@ def select_pairs(cameras: list[Camera], points_of_interest: np.ndarray, max_pair
         if len(common) < min(MIN_COMMON_POINTS, len(points)):
             continue
         centre = np.median(common, axis=0)
-        ray_i = centre - cameras[i].center_world
-        ray_j = centre - cameras[j].center_world
+        ray_i = centre - cameras[i].centre_world
+        ray_j = centre - cameras[j].centre_world
         cosine = ray_i @ ray_j / (np.linalg.norm(ray_i) * np.linalg.norm(ray_j))
         angle = float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
         if MIN_PAIR_ANGLE <= angle <= MAX_PAIR_ANGLE:
@@ -137,11 +137,11 @@ def sgbm_disparity(pair: RectifiedPair, left_gray: np.ndarray, right_gray: np.nd
     OpenCV's 3-way mode aggregates the costs along paths that run top to bottom only. On a
     surface whose disparity changes down the image (a wall face seen from above its top) the
     penalties along those one-sided paths pull every disparity towards the rows above: on the
-    rendered 42-brick wall its disparities were 0.29-0.49 px too large, the face 3 mm too near.
+    rendered 42-brick wall its disparities are 0.29-0.49 px too large, the face 3 mm too near.
     The full two-pass mode on 4 paths (``MODE_HH4``) is within 0.04-0.18 px there, but its paths
     from below carry a surface's disparity up past its top edge into the background: used alone,
-    it put phantom points into the unbuilt course above and misread 9 of the 91 foundation scenes
-    of the evaluation (0 with the 3-way mode). So a pixel matches where the 3-way mode finds a
+    it puts phantom points into the unbuilt course above and misreads foundation scenes of the
+    evaluation that the 3-way mode reads right. So a pixel matches where the 3-way mode finds a
     match, and takes the two-pass disparity where it is at most :data:`TWO_PASS_NEARER_PX` nearer
     or :data:`TWO_PASS_FARTHER_PX` farther (elsewhere its own). With ``two_pass`` False the 3-way
     disparities are kept as they are.
@@ -270,7 +270,7 @@ def disparity_to_world(pair: RectifiedPair, disparity: np.ndarray) -> tuple[np.n
     points_rect = points_rect[rows, cols]
     flip = np.einsum("ij,ij->i", normals_rect, points_rect) > 0
     normals_rect[flip] *= -1
-    points_world = points_rect @ pair.rect_from_world + pair.left.center_world
+    points_world = points_rect @ pair.rect_from_world + pair.left.centre_world
     return points_world, normals_rect @ pair.rect_from_world, np.column_stack([rows, cols])
 
 

@@ -14,8 +14,8 @@ Fitness is the fraction of as-built points over the plan's footprint within ``ma
 as-planned surface, RMSE the root mean square of those points' distances. The quality gate (:func:`require_quality`)
 refuses to go on when either is worse than its threshold.
 
-A similarity maps ``x_target = scale * rotation @ x_source + translation``; its 4 x 4 matrix is
-``[[scale * rotation, translation], [0, 0, 0, 1]]``.
+A similarity (:class:`~workface.core.transforms.Similarity`) maps ``x_target = scale * rotation @ x_source +
+translation``; its 4 x 4 matrix is ``[[scale * rotation, translation], [0, 0, 0, 1]]``.
 """
 
 import json
@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from workface.core.cameras.camera import Camera
 from workface.core.detection.surface_sampling import sample_surface
+from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
 
 #: Default quality gate: at least this fraction of points near the plan, and at most this RMSE (m).
@@ -40,84 +40,13 @@ MAX_FOOTPRINT_CELLS = 16_000_000
 
 
 @dataclass(frozen=True)
-class Similarity:
-    """``x_target = scale * rotation @ x_source + translation``.
-
-    Attributes
-    ----------
-    scale : float
-    rotation : (3, 3) float64
-    translation : (3,) float64
-    """
-
-    scale: float
-    rotation: np.ndarray
-    translation: np.ndarray
-
-    @classmethod
-    def identity(cls) -> "Similarity":
-        return cls(1.0, np.eye(3), np.zeros(3))
-
-    @classmethod
-    def from_matrix(cls, matrix: np.ndarray) -> "Similarity":
-        """Decompose a ``(4, 4)`` (or ``(3, 4)``) similarity matrix; raises WorkfaceError if it is not one."""
-        matrix = np.asarray(matrix, dtype=np.float64)
-        if matrix.shape not in ((4, 4), (3, 4)) or not np.all(np.isfinite(matrix)):
-            raise WorkfaceError(f"a transform must be a finite 4 x 4 matrix, got shape {matrix.shape}")
-        if matrix.shape == (4, 4) and not np.allclose(matrix[3], [0, 0, 0, 1], atol=1e-9):
-            raise WorkfaceError("the transform's last row must be 0 0 0 1 (no projective part)")
-        linear = matrix[:3, :3]
-        determinant = np.linalg.det(linear)
-        if determinant <= 0:
-            raise WorkfaceError("the transform mirrors or flattens space (determinant <= 0)")
-        scale = float(np.cbrt(determinant))
-        rotation = linear / scale
-        if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-4):
-            raise WorkfaceError("the transform is not a similarity (rotation, uniform scale, translation)")
-        u, _, vt = np.linalg.svd(rotation)
-        return cls(scale, u @ vt, matrix[:3, 3].copy())
-
-    @property
-    def matrix(self) -> np.ndarray:
-        """(4, 4) float64 homogeneous matrix."""
-        matrix = np.eye(4)
-        matrix[:3, :3] = self.scale * self.rotation
-        matrix[:3, 3] = self.translation
-        return matrix
-
-    def apply(self, points: np.ndarray) -> np.ndarray:
-        """Transform ``(n, 3)`` points, returns ``(n, 3) float64``."""
-        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        return self.scale * points @ self.rotation.T + self.translation
-
-    def inverse(self) -> "Similarity":
-        rotation = self.rotation.T
-        return Similarity(1.0 / self.scale, rotation, -(rotation @ self.translation) / self.scale)
-
-    def compose(self, first: "Similarity") -> "Similarity":
-        """The similarity applying ``first``, then ``self``."""
-        return Similarity(self.scale * first.scale, self.rotation @ first.rotation,
-                          self.scale * self.rotation @ first.translation + self.translation)
-
-    def apply_to_camera(self, camera: Camera) -> Camera:
-        """The camera posed in the target frame (its frame scaled with the scene, which projection ignores)."""
-        rotation = camera.rotation @ self.rotation.T
-        translation = self.scale * camera.translation - rotation @ self.translation
-        return camera.with_pose(rotation, translation)
-
-    def rotation_angle_deg(self) -> float:
-        """Angle of the rotation part, degrees."""
-        cosine = np.clip((np.trace(self.rotation) - 1.0) / 2.0, -1.0, 1.0)
-        return float(np.degrees(np.arccos(cosine)))
-
-
-@dataclass(frozen=True)
 class AlignmentResult:
     """A similarity from the as-built frame to the BIM frame, with its measured quality.
 
     Attributes
     ----------
-    transform : Similarity
+    bim_from_cloud : Similarity
+        Maps the as-built cloud's points into the BIM frame.
     fitness : float
         Fraction of the as-built points over the plan's footprint (inside its box) that lie
         within ``max_distance`` of the as-planned surface.
@@ -132,18 +61,18 @@ class AlignmentResult:
     alternatives : tuple of Similarity
         Automatic alignment only: clearly different poses that fit the plan's surface nearly as
         well, best first, for a choice on other grounds (the plan order, see
-        :func:`workface.jobs.run.register_to_plan`).
+        :mod:`workface.core.registration.plan_order`).
     symmetric : tuple of Similarity
-        Poses turned from ``transform`` that lay the cloud on the same plan elements (a symmetric
+        Poses turned from ``bim_from_cloud`` that lay the cloud on the same plan elements (a symmetric
         built part, see :mod:`workface.core.registration.symmetry`): the detection holds under them, the
         cameras' places do not.
     plan_order_fit : float or None
-        How well a built prefix of the plan explains the progress board under ``transform``
+        How well a built prefix of the plan explains the progress board under ``bim_from_cloud``
         (:meth:`~workface.core.detection.pipeline.ProgressBoard.plan_order_fit`), when the pose was chosen
         by the plan order; None otherwise.
     """
 
-    transform: Similarity
+    bim_from_cloud: Similarity
     fitness: float
     rmse: float
     method: str
@@ -155,15 +84,15 @@ class AlignmentResult:
 
     def to_dict(self) -> dict:
         return {"method": self.method, "fitness": self.fitness, "rmse": self.rmse,
-                "max_distance": self.max_distance, "scale": self.transform.scale,
-                "matrix": self.transform.matrix.tolist(), "warnings": list(self.warnings),
+                "max_distance": self.max_distance, "scale": self.bim_from_cloud.scale,
+                "matrix": self.bim_from_cloud.matrix.tolist(), "warnings": list(self.warnings),
                 "alternatives": [alternative.matrix.tolist() for alternative in self.alternatives],
                 "symmetric_poses": [pose.matrix.tolist() for pose in self.symmetric],
                 "symmetric_turns_deg": self.symmetric_turns_deg(), "plan_order_fit": self.plan_order_fit}
 
     def symmetric_turns_deg(self) -> list[float]:
         """The angle, degrees, by which each of the ``symmetric`` poses turns the chosen one."""
-        return [pose.compose(self.transform.inverse()).rotation_angle_deg() for pose in self.symmetric]
+        return [(pose @ self.bim_from_cloud.inverse()).rotation_angle_deg() for pose in self.symmetric]
 
 
 def similarity_umeyama(source: np.ndarray, target: np.ndarray, with_scale: bool = True) -> Similarity:
@@ -181,15 +110,15 @@ def similarity_umeyama(source: np.ndarray, target: np.ndarray, with_scale: bool 
     if len(source) != len(target) or len(source) < 3:
         raise WorkfaceError("a similarity needs at least 3 corresponding points")
     source_mean, target_mean = source.mean(axis=0), target.mean(axis=0)
-    source_centered, target_centered = source - source_mean, target - target_mean
-    covariance = target_centered.T @ source_centered / len(source)
+    source_centred, target_centred = source - source_mean, target - target_mean
+    covariance = target_centred.T @ source_centred / len(source)
     u, singular, vt = np.linalg.svd(covariance)
     if singular[1] < 1e-12 * max(singular[0], 1e-300):
         raise WorkfaceError("the corresponding points are collinear; the similarity is undetermined")
     sign = np.eye(3)
     sign[2, 2] = np.sign(np.linalg.det(u) * np.linalg.det(vt)) or 1.0
     rotation = u @ sign @ vt
-    variance = (source_centered ** 2).sum() / len(source)
+    variance = (source_centred ** 2).sum() / len(source)
     scale = float(np.trace(np.diag(singular) @ sign) / variance) if with_scale else 1.0
     return Similarity(scale, rotation, target_mean - scale * rotation @ source_mean)
 

@@ -11,21 +11,24 @@ different pose fits almost as well (a symmetric built part, or too little of the
 :mod:`workface.core.registration.symmetry` tells them apart).
 """
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from workface.core.cameras.camera import within_reach
 from workface.core.cameras.rigs import VISIBILITY_DISTANCE
 from workface.core.detection.surface_sampling import sample_surface
+from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.registration.alignment import (
     MIN_POINTS_NEAR_PLAN,
     AlignmentResult,
-    Similarity,
     surface_sample_density,
     surface_samples,
     verify_alignment,
 )
 from workface.core.registration.levelled_search import levelled_hypotheses, occupancy_grid, spread
+from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
 
 #: A coarse registration fitting fewer points than this (at 1.5 feature voxels) is retried or rescaled.
@@ -39,8 +42,8 @@ SHIFT_REACH = 3.0
 #: The best this many levelled poses after the slides are refined again from starts RESTART_SHIFT
 #: feature voxels away along the plan's x and y axes (:func:`restarted_refinement`). Not only the
 #: best: on a ZED 2i tripod set of cmu_corner built through step 10, the levelled hypothesis 19 cm
-#: from the truth settled in the next basin along a wall and lost to a half-turned one (score 0.0155
-#: after its restart); restarted, it reached the truth (8 mm, score 0.170).
+#: from the truth settles in the next basin along a wall and loses to a half-turned one (score 0.0155
+#: after its restart); restarted, it reaches the truth (8 mm, score 0.170).
 RESTARTED_HYPOTHESES = 2
 RESTART_SHIFT = 2.0
 #: The shift search scores this many occupied cells of each grid (a random sample) per shift.
@@ -49,7 +52,7 @@ SHIFT_SAMPLES = 20_000
 FIT_SAMPLES = 50_000
 #: Hypotheses scoring at least this fraction of the best are offered as alternatives. Low on
 #: purpose: on a tripod set of cmu_corner built through step 6, the pose within 4 cm of the truth
-#: scored 0.31 of a pose 3.9 m away that laid the built L onto the plan's other arm.
+#: scores 0.31 of a pose 3.9 m away that lays the built L onto the plan's other arm.
 ALTERNATIVE_SCORE_RATIO = 0.2
 #: Poses this many degrees apart (or a voxel apart) are distinct alternatives.
 DISTINCT_ANGLE_DEG = 10.0
@@ -60,9 +63,10 @@ AMBIGUOUS_SCORE_RATIO = 0.9
 def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
                         estimate_scale: bool = True, voxel_size: float | None = None,
                         max_distance: float = 0.05, seed: int = 0, camera_centres: np.ndarray | None = None,
-                        restarts: int = RESTARTED_HYPOTHESES,
+                        restarts: int = RESTARTED_HYPOTHESES, elements: Sequence[PlannedElement] | None = None,
                         progress: ProgressCallback | None = None) -> AlignmentResult:
-    """Register an as-built cloud to the as-planned surface: coarse hypotheses, then scaled ICP on the plan's neighbourhood.
+    """Register an as-built cloud to the as-planned surface: coarse hypotheses, then scaled ICP on the plan's
+    neighbourhood.
 
     Two sources of coarse hypotheses, all refined and the best kept:
 
@@ -103,6 +107,13 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         How many of the best levelled poses are refined again from shifted starts (four more
         refinements each; registrations that only offer hypotheses to choose from, such as the
         plan's prefixes, take 0).
+    elements : sequence of PlannedElement, optional
+        The plan's elements with a plan step. With them, of the poses scoring at least
+        :data:`ALTERNATIVE_SCORE_RATIO` of the best, those whose covered elements are further from a
+        built prefix of the plan than another's
+        (:func:`~workface.core.registration.symmetry.plan_order_disorder`) are restarted and ranked after
+        the rest: the geometric score alone can prefer a pose that lays the built part, rescaled, onto
+        the plan's unbuilt parts.
 
     Notes
     -----
@@ -120,11 +131,11 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         raise WorkfaceError(f"the as-built cloud has only {len(registered)} points{where}; too few to align")
     voxel_size = voxel_size or feature_voxel_size(vertices, faces)
     ranked = _register(registered, vertices, faces, estimate_scale, voxel_size, seed, camera_centres, restarts,
-                       progress)
+                       elements, progress)
     report(progress, 0.97, "alignment: measuring fit")
     result = verify_alignment(points, vertices, faces, ranked[0][0], "automatic", max_distance)
     report(progress, 1.0, "alignment: done")
-    return AlignmentResult(result.transform, result.fitness, result.rmse, result.method, result.max_distance,
+    return AlignmentResult(result.bim_from_cloud, result.fitness, result.rmse, result.method, result.max_distance,
                            ambiguity_warnings(ranked), _alternatives(ranked, registered, voxel_size))
 
 
@@ -135,8 +146,10 @@ def feature_voxel_size(vertices: np.ndarray, faces: np.ndarray) -> float:
 
 def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estimate_scale: bool,
               voxel_size: float, seed: int, camera_centres: np.ndarray | None, restarts: int,
+              elements: Sequence[PlannedElement] | None,
               progress: ProgressCallback | None) -> list[tuple[Similarity, float]]:
-    """The refined hypotheses for ``points`` with their scores, best first (see :func:`align_automatically`).
+    """The refined hypotheses for ``points`` with their scores, best first (see :func:`align_automatically`;
+    with ``elements``, out of plan order ones after the rest, :func:`_out_of_order`).
 
     With ``camera_centres``, a hypothesis is scored against the plan faces whose front one of its
     moved cameras faces: a photographed point cannot lie on a face turned away from every camera,
@@ -160,6 +173,10 @@ def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estim
     score = _pose_scorer(points, vertices, faces, target, voxel_size, camera_centres)
     scores = [score(t) for t in refined]
 
+    def ranking() -> list[int]:
+        out_of_order = _out_of_order(points, refined, scores, elements)
+        return sorted(range(len(refined)), key=lambda index: (out_of_order[index], -scores[index]))
+
     def best_levelled(count: int) -> list[int]:
         return [index for index in np.argsort(scores)[::-1] if hypotheses[index][1] is not None][:count]
 
@@ -170,13 +187,36 @@ def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estim
         refined[index] = _slid_refinement(points, target, initial, refined[index], voxel_size, estimate_scale,
                                           ground_targets[ground])
         scores[index] = score(refined[index])
-    restarted = best_levelled(restarts)
+    # The restarts go to the best in plan order: on the cmu_corner row, the pose laid onto the unbuilt
+    # arm at twice the scale and the row's half turn took both, and the true pose, left 5.9 cm off
+    # without one, lost to its half turn; restarted, it scores above both.
+    restarted = [index for index in ranking() if hypotheses[index][1] is not None][:restarts]
     for number, index in enumerate(restarted):
         report(progress, 0.95 + 0.02 * number, f"alignment: restarting pose {number + 1} of {len(restarted)} "
                                                f"from shifted starts")
         refined[index], scores[index] = _restarted(points, target, refined[index], scores[index], voxel_size,
                                                    estimate_scale, ground_targets[hypotheses[index][1]], score)
-    return [(refined[index], scores[index]) for index in np.argsort(scores)[::-1]]
+    return [(refined[index], scores[index]) for index in ranking()]
+
+
+def _out_of_order(points: np.ndarray, poses: list[Similarity], scores: list[float],
+                  elements: Sequence[PlannedElement] | None) -> list[bool]:
+    """For each pose, whether it ranks after the others: it scores less than
+    :data:`ALTERNATIVE_SCORE_RATIO` of the best, or its covered elements are further from a built prefix
+    of the plan than those of another pose that scores that much
+    (:func:`~workface.core.registration.symmetry.plan_order_disorder`). Without ``elements`` none is."""
+    if not elements:
+        return [False] * len(poses)
+    # symmetry builds on this module, so it is imported when used.
+    from workface.core.registration.symmetry import plan_order_disorder
+
+    best = max(scores)
+    contenders = [index for index, score in enumerate(scores) if best > 0 and score >= ALTERNATIVE_SCORE_RATIO * best]
+    if not contenders:
+        return [False] * len(poses)
+    disorder = dict(zip(contenders, plan_order_disorder(points, elements, [poses[i] for i in contenders])))
+    least = min(disorder.values())
+    return [index not in disorder or disorder[index] > least for index in range(len(poses))]
 
 
 def restarted_refinement(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, transform: Similarity,
@@ -185,12 +225,12 @@ def restarted_refinement(points: np.ndarray, vertices: np.ndarray, faces: np.nda
     """``transform``, or the best-scoring of its refinements restarted from four shifted starts.
 
     A levelled registration can settle in the next basin: on a 12-image tripod set of cmu_corner
-    built through step 10, it settled 16 cm along one wall and 4 cm down from the truth (fitness 0.99,
+    built through step 10, it can settle 16 cm along one wall and 4 cm down from the truth (fitness 0.99,
     RMSE 10 mm, both within the quality gate, and step 9 reported), a shift no slide
     (:func:`_slid_refinement`, up to :data:`SHIFT_REACH` voxels sideways and one cell in height)
     reaches. Started :data:`RESTART_SHIFT` feature voxels away along each of the plan's +x, -x, +y
     and -y, refitted on the ground and slid, one start lands in the true basin, which scores twice
-    as high; from the true pose every start came back to it.
+    as high; from the true pose every start comes back to it.
 
     Parameters
     ----------
@@ -220,7 +260,7 @@ def _restarted(points: np.ndarray, target: np.ndarray, transform: Similarity, tr
     best = (transform, transform_score)
     for direction in ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)):
         shift = RESTART_SHIFT * voxel_size * np.array([*direction, 0.0])
-        start = Similarity(1.0, np.eye(3), shift).compose(transform)
+        start = Similarity(1.0, np.eye(3), shift) @ transform
         refined = _refine(points, target, start, voxel_size, estimate_scale, ground_target)
         candidate = _slid_refinement(points, target, start, refined, voxel_size, estimate_scale, ground_target)
         candidate_score = score(candidate)
@@ -249,7 +289,8 @@ def _pose_scorer(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, ta
 
 def _fpfh_hypothesis(points: np.ndarray, target: np.ndarray, voxel_size: float, estimate_scale: bool,
                      seed: int) -> Similarity:
-    """FPFH registration at a few scales around the spread ratio (the ratio alone is a guess when the photos saw part of the plan)."""
+    """FPFH registration at a few scales around the spread ratio (the ratio alone is a guess when the photos
+    saw part of the plan)."""
     initial_scale = spread(target) / spread(points) if estimate_scale else 1.0
     scales = initial_scale * np.array([1.0, 0.8, 1.25, 0.64, 1.5625]) if estimate_scale else np.array([1.0])
     best = None
@@ -318,7 +359,7 @@ def _slid_refinement(points: np.ndarray, target: np.ndarray, initial: Similarity
         return refined
     candidates = [refined]
     for start in (refined, initial):
-        slid = Similarity(1.0, np.eye(3), _best_shift(points, target, start, voxel_size)).compose(start)
+        slid = Similarity(1.0, np.eye(3), _best_shift(points, target, start, voxel_size)) @ start
         fitted = _scaled_point_to_plane(points, *ground_target, slid, 0.25 * voxel_size, with_scale=estimate_scale)
         if abs(np.log(fitted.scale / initial.scale)) <= np.log(MAX_ICP_RESCALE):
             candidates.append(fitted)
@@ -418,7 +459,7 @@ def _scaled_point_to_plane(points: np.ndarray, target: np.ndarray, normals: np.n
         rotation = Rotation.from_rotvec(solution[:3]).as_matrix()
         scale = float(np.exp(solution[6])) if with_scale else 1.0
         step = Similarity(scale, rotation, centre + solution[3:6] - scale * rotation @ centre)
-        transform = step.compose(transform)
+        transform = step @ transform
         if np.linalg.norm(solution) < 1e-7:
             break
     return transform
@@ -492,7 +533,7 @@ def ambiguity_warnings(ranked: list[tuple[Similarity, float]]) -> tuple[str, ...
     for transform, score in ranked[1:]:
         if score < AMBIGUOUS_SCORE_RATIO * best_score:
             break
-        angle = transform.compose(best.inverse()).rotation_angle_deg()
+        angle = (transform @ best.inverse()).rotation_angle_deg()
         if angle > DISTINCT_ANGLE_DEG:
             return (f"the pose is ambiguous: one {angle:.0f} degrees away fits almost as well "
                     f"(score {score / best_score:.2f} of the best); check the cameras or give --transform",)
@@ -518,7 +559,7 @@ def distinct_poses(poses: list[Similarity], points: np.ndarray, voxel_size: floa
     centroid = np.mean(points, axis=0)[None]
     kept = []
     for transform in poses:
-        if all(transform.compose(other.inverse()).rotation_angle_deg() > DISTINCT_ANGLE_DEG
+        if all((transform @ other.inverse()).rotation_angle_deg() > DISTINCT_ANGLE_DEG
                or np.linalg.norm(transform.apply(centroid)[0] - other.apply(centroid)[0]) > voxel_size
                for other in kept):
             kept.append(transform)

@@ -9,7 +9,8 @@ by correlating occupancy grids. :mod:`workface.core.registration.automatic` refi
 import numpy as np
 
 from workface.core.progress import ProgressCallback, report
-from workface.core.registration.alignment import MIN_POINTS_NEAR_PLAN, Similarity
+from workface.core.registration.alignment import MIN_POINTS_NEAR_PLAN
+from workface.core.transforms import Similarity
 
 #: The dominant plane must hold this fraction of the cloud to be taken for the ground.
 MIN_GROUND_FRACTION = 0.2
@@ -71,9 +72,9 @@ def levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         objects = _thinned(objects, voxel_size / 2)
         if len(objects) < MIN_POINTS_NEAR_PLAN:
             continue
-        pre = Similarity(scale, np.eye(3), np.array([0.0, 0.0, ground])).compose(level)
+        pre = Similarity(scale, np.eye(3), np.array([0.0, 0.0, ground])) @ level
         for score, horizontal in _yaw_translation_search(objects, target, ground, voxel_size):
-            found.append((score, horizontal.compose(pre), ground))
+            found.append((score, horizontal @ pre, ground))
     found.sort(key=lambda item: -item[0])
     return [(transform, ground) for _, transform, ground in found[:LEVELLED_HYPOTHESES]]
 
@@ -181,7 +182,8 @@ def _height_peaks(heights: np.ndarray, bin_width: float, count: int = 4) -> list
     histogram, edges = np.histogram(heights, np.arange(0.0, heights.max() + 2 * bin_width, bin_width))
     smooth = np.convolve(histogram, [0.25, 0.5, 0.25], mode="same")
     padded = np.concatenate([[-1.0], smooth, [-1.0]])
-    maxima = [i for i in range(len(smooth)) if smooth[i] > 0 and padded[i + 1] >= padded[i] and padded[i + 1] >= padded[i + 2]]
+    maxima = [i for i in range(len(smooth))
+              if smooth[i] > 0 and padded[i + 1] >= padded[i] and padded[i + 1] >= padded[i + 2]]
     peaks = []
     for i in sorted(maxima, key=lambda i: -smooth[i])[:count]:
         around = heights[(heights >= edges[max(i - 1, 0)]) & (heights < edges[min(i + 2, len(edges) - 1)])]

@@ -6,7 +6,7 @@ the site's clutter (a loaded pallet is a block too) fits the unbuilt parts bette
 the plan built through the right step, the placed elements have only their own place. So the
 cloud is registered to the surface of each built prefix of the plan, and every pose found is a
 hypothesis; which prefix is right, and which pose, the plan order decides afterwards
-(``workface.jobs.run.choose_by_plan_order``).
+(:func:`workface.core.registration.plan_order.choose_by_plan_order`).
 """
 
 from collections.abc import Sequence
@@ -15,8 +15,8 @@ import numpy as np
 
 from workface.core.planned import PlannedElement, merged_surface
 from workface.core.progress import ProgressCallback, report, subrange
-from workface.core.registration.alignment import Similarity
 from workface.core.registration.automatic import align_automatically
+from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
 
 #: At most this many prefixes are registered, spread over the plan's steps: each is a full
@@ -71,6 +71,6 @@ def register_to_prefixes(points: np.ndarray, elements: Sequence[PlannedElement],
                                                            (number + 1) / len(last_steps)))
         except WorkfaceError:
             continue
-        poses += [result.transform, *result.alternatives]
+        poses += [result.bim_from_cloud, *result.alternatives]
     report(progress, 1.0, f"alignment: {len(poses)} poses from {len(last_steps)} built prefixes")
     return tuple(poses)

@@ -2,10 +2,11 @@
 
 A straight row of equal blocks fits turned half way round as well as in place, and nothing in
 its surface says which is right: on the four photos of cmu_corner built through step 3 the turned
-pose scored 0.75 of the true one in six local COLMAP runs and won in one CI run. The turn puts the cameras
-metres from where they stood, but the cloud still lies on the same elements, so what is detected
-as built holds. Such poses are told apart from misplacements (the cloud laid onto the plan's
-unbuilt parts) by the elements the cloud covers (:func:`covered_elements`), and reported.
+pose scores about 0.75 of the true one, and COLMAP's run-to-run differences can make it win. The
+turn puts the cameras metres from where they stood, but the cloud still lies on the same
+elements, so what is detected as built holds. Such poses are told apart from misplacements (the
+cloud laid onto the plan's unbuilt parts) by the elements the cloud covers
+(:func:`covered_elements`), and reported.
 """
 
 from collections.abc import Sequence
@@ -16,8 +17,8 @@ from scipy.spatial import cKDTree
 
 from workface.core.detection.surface_sampling import sample_meshes
 from workface.core.planned import PlannedElement, plan_bbox
-from workface.core.registration.alignment import Similarity
 from workface.core.registration.automatic import DISTINCT_ANGLE_DEG, faces_not_facing_down
+from workface.core.transforms import Similarity
 
 #: A surface sample is covered by a point this close (metres): an aligned SfM cloud of cmu_corner
 #: lies within 5 mm RMS of the plan, and the 9-10 mm joints keep neighbours' faces apart.
@@ -84,6 +85,30 @@ def _covered(points: np.ndarray, surfaces: _ElementSurfaces) -> frozenset[int]:
     return frozenset(np.flatnonzero(enough).tolist())
 
 
+def plan_order_disorder(points: np.ndarray, elements: Sequence[PlannedElement],
+                        poses: Sequence[Similarity]) -> list[int]:
+    """For each of ``poses``, how far the elements it lays the ``(n, 3)`` cloud (in its own frame) on
+    are from a built prefix of the plan: over every last built step j, the fewest elements of steps
+    up to j left uncovered plus elements after j covered (:func:`covered_elements`).
+
+    A plan is built in order, so the true pose covers the first steps (0 here); a pose that lays the
+    cloud onto unbuilt parts covers later steps without the earlier ones. On the four photos of
+    cmu_corner built through step 3, a pose at twice the scale laid the row of steps 1-3 over both
+    courses of the other arm, steps 4-7 (3 here), and outscored the true pose (0.0254 against 0.0246).
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    surfaces = _ElementSurfaces.of(elements)
+    steps = np.array([element.step for element in elements])
+    last_steps = np.concatenate([[min(steps, default=1) - 1], np.unique(steps)])
+    disorder = []
+    for pose in poses:
+        covered = np.zeros(len(elements), dtype=bool)
+        covered[list(_covered(pose.apply(points), surfaces))] = True
+        disorder.append(int(min(np.sum(~covered & (steps <= last)) + np.sum(covered & (steps > last))
+                                for last in last_steps)))
+    return disorder
+
+
 def symmetric_poses(points: np.ndarray, elements: Sequence[PlannedElement], chosen: Similarity,
                     candidates: Sequence[Similarity]) -> tuple[Similarity, ...]:
     """The ``candidates`` that turn the cloud from ``chosen`` by more than
@@ -105,7 +130,7 @@ def symmetric_poses(points: np.ndarray, elements: Sequence[PlannedElement], chos
         return ()
     turns = []
     for candidate in candidates:
-        relative = candidate.compose(chosen.inverse())
+        relative = candidate @ chosen.inverse()
         turned = relative.rotation_angle_deg() > DISTINCT_ANGLE_DEG
         if not turned or abs(np.log(relative.scale)) > np.log(MAX_SCALE_RATIO):
             continue

@@ -25,6 +25,7 @@ from scipy.spatial import cKDTree
 from workface.core.cameras.camera import Camera
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report
+from workface.core.synthetic.shapes import box_mesh
 from workface.errors import WorkfaceError
 
 #: ``SyntheticCloud.source`` value of points on the ground.
@@ -118,7 +119,7 @@ class Occluder:
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
         """``(8, 3) float64`` vertices and ``(12, 3) int64`` outward-facing triangles."""
-        return box_mesh(self.box)
+        return box_mesh(self.box[0], self.box[1])
 
 
 @dataclass
@@ -209,14 +210,14 @@ def place_occluders(elements: Sequence[PlannedElement], built: Sequence[int], ca
     """
     footprints = np.array([[element.vertices.min(axis=0)[:2], element.vertices.max(axis=0)[:2]]
                            for element in elements])
-    camera_centres = np.array([camera.center_world[:2] for camera in cameras])
+    camera_centres = np.array([camera.centre_world[:2] for camera in cameras])
     targets = list(built) or list(range(len(elements)))
     ground_z = model_box[0, 2]
     occluders: list[Occluder] = []
     for _ in range(20 * count):
         if len(occluders) == count:
             break
-        eye = cameras[int(rng.integers(len(cameras)))].center_world
+        eye = cameras[int(rng.integers(len(cameras)))].centre_world
         target = elements[targets[int(rng.integers(len(targets)))]].vertices.mean(axis=0)
         kind = "pole" if rng.random() < 0.5 else "box"
         half_size = rng.uniform(0.02, 0.05, 2) if kind == "pole" else rng.uniform(0.08, 0.25, 2)
@@ -265,28 +266,6 @@ def hole_mask(points: np.ndarray, fraction: float, radius: float, rng: np.random
         holes += len(centres)
         punched = int(removed.sum())
     return removed
-
-
-def box_mesh(box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Triangle mesh of an axis-aligned box.
-
-    Parameters
-    ----------
-    box : (2, 3) float64
-        Minimum and maximum corners.
-
-    Returns
-    -------
-    vertices : (8, 3) float64
-    faces : (12, 3) int64
-        Counter-clockwise seen from outside.
-    """
-    (x0, y0, z0), (x1, y1, z1) = np.asarray(box, dtype=np.float64)
-    vertices = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
-                         [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]])
-    faces = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
-                      [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]], dtype=np.int64)
-    return vertices, faces
 
 
 class _TargetScene:
@@ -338,7 +317,7 @@ class _TargetScene:
         rows = np.arange(pixel_step / 2.0, camera.height, pixel_step)
         pixels = np.stack(np.meshgrid(columns, rows), axis=-1).reshape(-1, 2)
         directions = camera.rays_world(pixels)
-        eye = camera.center_world - self.origin
+        eye = camera.centre_world - self.origin
         rays = np.hstack([np.broadcast_to(eye, directions.shape), directions]).astype(np.float32)
         answer = self.scene.cast_rays(o3d.core.Tensor(rays))
         distance = answer["t_hit"].numpy().astype(np.float64)
@@ -349,8 +328,8 @@ class _TargetScene:
         for geometry_id, triangle_source in self.triangle_source.items():
             mine = geometry == geometry_id
             source[mine] = triangle_source[triangle[mine]]
-        points = camera.center_world + directions[hit] * distance[hit, None]
-        depth = camera.cam_from_world(points)[:, 2]
+        points = camera.centre_world + directions[hit] * distance[hit, None]
+        depth = camera.cam_from_world.apply(points)[:, 2]
         return points, depth, source
 
 

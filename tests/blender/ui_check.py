@@ -5,8 +5,8 @@ Run by tests/test_addon_ui.py as ``xvfb-run blender --factory-startup --addons w
 (a link to the checkout's addon/ folder), so Blender starts with the add-on enabled as a user
 would have it; not ``-b``, because the point is to draw the panels. The script opens the IFC, shows
 the sidebar on the Workface tab, lets the window redraw, and writes OUT_DIR/screenshot.png and
-OUT_DIR/ui.json (which panels drew, and how often, and how a background job ran). Panel draw errors go to stderr, where the
-test looks for them.
+OUT_DIR/ui.json (which panels drew, and how often, and how a background job ran). Panel draw
+errors go to stderr, where the test looks for them.
 """
 
 import json
@@ -90,7 +90,7 @@ def tag_and_undo() -> dict:
     model_session = ADDON.model_session
 
     scene = bpy.context.scene
-    element = min(model_session.element_objects(scene), key=lambda o: o.workface.step)
+    element = min(model_session.current().element_objects(scene), key=lambda o: o.workface.step)
     name, global_id, before = element.name, element.workface.global_id, element.workface.step
     for obj in scene.objects:
         obj.select_set(obj == element)
@@ -102,10 +102,10 @@ def tag_and_undo() -> dict:
         bpy.ops.ed.undo_push(message="before tagging")
         # Called from Python, an operator pushes an undo step only when asked to (the UI always asks).
         bpy.ops.workface.set_step("EXEC_DEFAULT", True)
-        model = model_session.current_model(scene)
+        model = model_session.current().get(scene)
         tagged = (bpy.data.objects[name].workface.step, tags.get_step(model.by_guid(global_id)))
         bpy.ops.ed.undo()
-    model = model_session.current_model(bpy.context.scene)
+    model = model_session.current().get(bpy.context.scene)
     # Undo replaced the objects: look the element up again by name.
     undone = (bpy.data.objects[name].workface.step, tags.get_step(model.by_guid(global_id)))
     return {"before": before, "tagged": list(tagged), "undone": list(undone)}

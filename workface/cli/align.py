@@ -31,33 +31,29 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    import json
     import sys
 
     import numpy as np
 
     from workface.cli._progress import ProgressBar
-    from workface.core.io.atomic_files import staged_path
     from workface.core.io.camera_files import read_cameras
-    from workface.core.io.cloud_files import read_cloud, write_cloud
+    from workface.core.io.cloud_files import read_cloud
     from workface.errors import WorkfaceError
-    from workface.jobs.run import align_to_model
+    from workface.jobs.run import align_to_model, write_aligned
 
     centres = None
     if args.cameras is not None:
         if not (args.auto and args.metric):
             raise WorkfaceError("--cameras bounds an automatic registration of a metric cloud: add --auto --metric")
-        centres = np.array([camera.center_world for camera in read_cameras(args.cameras)])
+        centres = np.array([camera.centre_world for camera in read_cameras(args.cameras)])
     cloud = read_cloud(args.cloud)
     with ProgressBar("align") as progress:
         aligned, result = align_to_model(cloud, args.model, args.transform, args.auto, not args.metric,
                                          args.max_distance, args.min_fitness, args.max_rmse,
                                          camera_centres=centres, progress=progress)
-    write_cloud(args.output, aligned)
-    with staged_path(args.output.with_suffix(".alignment.json")) as temporary:
-        temporary.write_text(json.dumps(result.to_dict(), indent=1))
+    write_aligned(aligned, result, args.output)
     for warning in result.warnings:
         print(f"workface: warning: {warning}", file=sys.stderr)
     print(f"alignment ({result.method}): fitness {result.fitness:.3f}, RMSE {result.rmse * 1000:.1f} mm, "
-          f"scale {result.transform.scale:.4f} -> {args.output}")
+          f"scale {result.bim_from_cloud.scale:.4f} -> {args.output}")
     return 0

@@ -1,13 +1,10 @@
 """``workface evaluate``: reproduce the paper's Table 2 with Workface's own pipeline."""
 
-import json
-import shutil
 from pathlib import Path
 
 from workface.cli.simulate import RENDER_PRESETS
 from workface.errors import WorkfaceError
-
-GRIDS = ("full", "simulation", "lighting", "physical", "occluded", "nearest-surface")
+from workface.evaluation.grid import GRID_NAMES
 
 
 def add_parser(subparsers) -> None:
@@ -17,7 +14,7 @@ def add_parser(subparsers) -> None:
                     "against the rendered step; write evaluation.json and evaluation.md.")
     parser.add_argument("--quick", action="store_true",
                         help="the CI grid: cmu_corner at 3 steps with the test preset; exits 1 on a mistaken step")
-    parser.add_argument("--grid", choices=GRIDS, action="append",
+    parser.add_argument("--grid", choices=GRID_NAMES, action="append",
                         help="rows to run; repeat for several (default: full)")
     parser.add_argument("--preset", choices=RENDER_PRESETS, default="sim-2048",
                         help="camera preset of the foundation rows (default: sim-2048)")
@@ -43,52 +40,33 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def _cases(args):
-    from workface.evaluation import grid
-
-    if args.quick:
-        return grid.quick_grid()
-    choose = {"full": lambda: grid.full_grid(args.preset, args.physical_preset),
-              "simulation": lambda: grid.simulation_cases(args.preset),
-              "lighting": lambda: grid.lighting_cases(args.preset),
-              "occluded": lambda: grid.occluded_cases(args.preset),
-              "nearest-surface": lambda: grid.nearest_surface_cases(args.preset),
-              "physical": lambda: grid.physical_cases(args.physical_preset)}
-    cases = [case for name in args.grid or ["full"] for case in choose[name]()]
-    if args.subset is not None:
-        if args.subset < 1:
-            raise WorkfaceError("--subset must be at least 1")
-        cases = grid.subset(cases, args.subset)
-    return cases
-
-
-def _model_paths() -> dict[str, Path]:
-    from workface.sample_models import SAMPLE_DIR
-
-    paths = {"foundation": SAMPLE_DIR / "foundation.ifc", "cmu_corner": SAMPLE_DIR / "cmu_corner.ifc"}
-    missing = [str(path) for path in paths.values() if not path.exists()]
-    if missing:
-        raise WorkfaceError(f"sample models missing: {', '.join(missing)} (make them with `workface sample`)")
-    return paths
-
-
 def run(args) -> int:
     import sys
-    import time
 
     from workface.cli._progress import ProgressBar
-    from workface.core.detection.pipeline import DetectionParameters
     from workface.core.io.output_folders import check_output_folder
-    from workface.evaluation import table
-    from workface.evaluation.runner import finished_and_next, reuse_records, run_grid, with_included
+    from workface.core.stage_timer import StageTimer
+    from workface.evaluation import grid
+    from workface.evaluation.report import mistaken_without_occlusion, write_evaluation_report
+    from workface.evaluation.runner import (
+        finished_and_next,
+        read_records,
+        reuse_records,
+        run_grid,
+        sample_model_paths,
+        with_included,
+    )
 
     if args.workers < 1:
         raise WorkfaceError("--workers must be at least 1")
     if args.new is not None and args.new < 0:
         raise WorkfaceError("--new must be at least 0")
-    cases = _cases(args)
-    reused_records = None if args.reuse is None else _read_records(args.reuse)
-    included = [record for path in args.include for record in _read_records(path)]
+    if not args.quick and args.subset is not None and args.subset < 1:
+        raise WorkfaceError("--subset must be at least 1")
+    cases = grid.quick_grid() if args.quick else grid.named_grids(args.grid or ["full"], args.preset,
+                                                                  args.physical_preset, args.subset)
+    reused_records = None if args.reuse is None else read_records(args.reuse)
+    included = [record for path in args.include for record in read_records(path)]
     check_output_folder(args.work, "work folder")
     check_output_folder(args.output, "report folder")
     if reused_records is not None:
@@ -96,57 +74,14 @@ def run(args) -> int:
         print(f"reusing {reused} finished case{'' if reused == 1 else 's'} from {args.reuse}", file=sys.stderr)
     if args.new is not None:
         cases = finished_and_next(cases, args.work, args.new)
-    started = time.perf_counter()
-    with ProgressBar("evaluate") as progress:
-        results = run_grid(cases, _model_paths(), args.work, workers=args.workers, progress=progress)
-    wall_seconds = time.perf_counter() - started
+    timer = StageTimer()
+    with timer.stage("grid"), ProgressBar("evaluate") as progress:
+        results = run_grid(cases, sample_model_paths(), args.work, workers=args.workers, progress=progress)
     results = with_included(results, included)
-    rows = table.aggregate(results)
-    threshold = DetectionParameters().threshold
-    margin_by_method = table.margins_by_method(results, threshold)
-    output = args.output
-    figures = [table.plot_distributions(group, threshold, output / table.histogram_name(method), method).name
-               for method, group in table.by_detection_method(results).items()]
-    failure = _copy_failure_board(results, args.work, output)
-    if failure is not None:
-        figures.append(failure)
     command = "workface evaluate " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else "workface evaluate"
-    stage_seconds = sum(sum(r["seconds"].values()) for r in results)
-    table.write_json(output / "evaluation.json", rows)
-    table.write_json(output / "evaluation-cases.json", results)
-    markdown = table.markdown(rows, margin_by_method, stage_seconds, figures, command)
-    (output / "evaluation.md").write_text(markdown)
+    rows, markdown = write_evaluation_report(results, args.work, args.output, command)
     print(markdown)
-    mistaken = sum(row["mistaken_steps"] for row in rows if not row["setting"].startswith("sim. occluded"))
+    mistaken = mistaken_without_occlusion(rows)
     print(f"{len(results)} reconstructions, {mistaken} mistaken step{'' if mistaken == 1 else 's'} without occlusion, "
-          f"{wall_seconds:.0f} s wall time", file=sys.stderr)
+          f"{timer.timings['grid']:.0f} s wall time", file=sys.stderr)
     return 1 if mistaken else 0
-
-
-def _read_records(path: Path) -> list[dict]:
-    """The case records of an ``evaluation-cases.json``."""
-    try:
-        records = json.loads(Path(path).read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise WorkfaceError(f"cannot read the case records {path}: {error}") from error
-    if not isinstance(records, list) or not all(isinstance(r, dict) and "key" in r and "score" in r for r in records):
-        raise WorkfaceError(f"{path} is not an evaluation-cases.json (a list of case records with key and score)")
-    return records
-
-
-def _copy_failure_board(results, work: Path, output: Path) -> str | None:
-    """Copy the progress board of the paper's failure case (step 23 occluded), if it ran.
-
-    A report rewritten from reused records, in a fresh work folder, has no board to copy: it keeps
-    the one an earlier run of those records left in ``output``.
-    """
-    for result in results:
-        case = result["case"]
-        if case["occluders"] and case["built_through"] == 23 and not case.get("occlusion_aware"):
-            board = Path(work) / result["report_dir"] / "board.png"
-            target = output / "evaluation-occluded-step23-board.png"
-            if board.exists():
-                shutil.copyfile(board, target)
-            if target.exists():
-                return target.name
-    return None

@@ -1,12 +1,10 @@
 """``workface info``: what an IFC model holds — element counts by class, material and plan step."""
 
 import json
-import math
 import sys
-from collections import Counter
 from pathlib import Path
 
-NO_MATERIAL = "(none)"
+#: How many untagged or geometry-less elements the text lists before "and N more".
 _LISTED = 20
 
 
@@ -26,6 +24,7 @@ def run(args) -> int:
     from workface.cli._progress import ProgressBar
     from workface.ifc_tools.elements import load_elements
     from workface.ifc_tools.model_io import open_ifc
+    from workface.jobs.info import model_summary
 
     # Opening first means a bad file gets its one-line error without a progress bar in front.
     model = open_ifc(args.model)
@@ -40,28 +39,9 @@ def run(args) -> int:
     return 0
 
 
-def model_summary(elements) -> dict:
-    """JSON-ready summary of an ElementSet.
-
-    Keys: ``elements`` (total), ``by_class``, ``by_material`` (``"(none)"`` for elements without
-    one), ``by_step`` (string keys, tagged elements only), ``untagged`` and ``no_geometry``
-    (lists of ``{"global_id", "name", "ifc_class"}``), ``bbox`` (``[[min xyz], [max xyz]]``
-    in world metres, or None).
-    """
-    box = elements.bbox
-    return {
-        "elements": len(elements),
-        "by_class": _counts(e.ifc_class for e in elements),
-        "by_material": _counts(e.material or NO_MATERIAL for e in elements),
-        "by_step": {str(step): n for step, n in sorted(Counter(e.step for e in elements if e.step is not None).items())},
-        "untagged": [_identity(e) for e in elements if e.step is None],
-        "no_geometry": [_identity(e) for e in elements.without_geometry],
-        "bbox": box.tolist() if all(map(math.isfinite, box.ravel())) else None,
-    }
-
-
 def format_summary(path: Path, summary: dict) -> str:
-    """The text form of ``model_summary``: aligned count tables, then the untagged and geometry-less elements."""
+    """The text form of :func:`workface.jobs.info.model_summary`: aligned count tables, then the untagged and
+    geometry-less elements."""
     lines = [f"{path}: {summary['elements']} elements"]
     by_step = {f"step {step}": count for step, count in summary["by_step"].items()}
     for title, counts in (("by class", summary["by_class"]), ("by material", summary["by_material"]),
@@ -72,7 +52,8 @@ def format_summary(path: Path, summary: dict) -> str:
     lines += _listing("without geometry", summary["no_geometry"])
     if summary["bbox"] is not None:
         low, high = summary["bbox"]
-        lines.append("bounding box (m): " + " .. ".join("(" + ", ".join(f"{v:.3f}" for v in c) + ")" for c in (low, high)))
+        corners = " .. ".join("(" + ", ".join(f"{v:.3f}" for v in corner) + ")" for corner in (low, high))
+        lines.append(f"bounding box (m): {corners}")
     else:
         lines.append("bounding box: no geometry")
     return "\n".join(lines)
@@ -84,12 +65,3 @@ def _listing(title: str, elements: list[dict]) -> list[str]:
     if len(elements) > _LISTED:
         lines.append(f"  ... and {len(elements) - _LISTED} more (see --json)")
     return lines
-
-
-def _counts(values) -> dict[str, int]:
-    """Counts, most frequent first, ties by name."""
-    return dict(sorted(Counter(values).items(), key=lambda item: (-item[1], item[0])))
-
-
-def _identity(element) -> dict:
-    return {"global_id": element.global_id, "name": element.name, "ifc_class": element.ifc_class}

@@ -8,9 +8,8 @@ to-schedule  the tagged plan as an IfcWorkSchedule that Bonsai and other 4D tool
 """
 
 import argparse
-import csv
+import contextlib
 import datetime
-import io
 import sys
 from pathlib import Path
 
@@ -45,7 +44,8 @@ def _add_derive(actions) -> None:
         "(in place, or into the .ifc given with -o).",
     )
     parser.add_argument("model", type=Path, help="IFC model")
-    parser.add_argument("--from", dest="source", choices=("schedule", "geometry"), required=True, help="what to derive the plan from")
+    parser.add_argument("--from", dest="source", choices=("schedule", "geometry"), required=True,
+                        help="what to derive the plan from")
     parser.add_argument("--schedule", metavar="NAME", help="IfcWorkSchedule name (default: all schedules)")
     parser.add_argument("--msp", type=Path, metavar="FILE.xml", help="MS Project XML schedule instead of the IFC one")
     parser.add_argument("--msp-map", type=Path, metavar="FILE.csv", help="CSV of GlobalId and TaskID (UID) or TaskName")
@@ -55,7 +55,8 @@ def _add_derive(actions) -> None:
     )
     parser.add_argument("--step-size", default="face", help=STEP_SIZE_HELP + " (default: face)")
     parser.add_argument("--tolerance", type=float, metavar="METRES",
-                        help="largest gap between an underside and the top it rests on (default 0.015, above a mortar joint)")
+                        help="largest gap between an underside and the top it rests on "
+                        "(default 0.015, above a mortar joint)")
     parser.add_argument("-o", "--output", type=Path, action="append", default=[], metavar="FILE",
                         help="plan.csv and/or, with --write, OUT.ifc (may be given twice)")
     parser.add_argument("--write", action="store_true", help="tag the elements with their steps and save the model")
@@ -93,8 +94,10 @@ def _add_import(actions) -> None:
     )
     parser.add_argument("model", type=Path, help="IFC model")
     parser.add_argument("plan", type=Path, help="plan CSV")
-    parser.add_argument("--renumber", action="store_true", help="close gaps in the step numbers instead of refusing them")
-    parser.add_argument("-o", "--output", type=Path, metavar="OUT.ifc", help="write the tagged model here instead of in place")
+    parser.add_argument("--renumber", action="store_true",
+                        help="close gaps in the step numbers instead of refusing them")
+    parser.add_argument("-o", "--output", type=Path, metavar="OUT.ifc",
+                        help="write the tagged model here instead of in place")
     parser.add_argument("--no-backup", action="store_true", help="do not keep MODEL.ifc.bak when saving in place")
     parser.set_defaults(func=run_import)
 
@@ -116,8 +119,10 @@ def _add_to_schedule(actions) -> None:
 
 
 def run_derive(args) -> int:
+    from workface.cli._progress import ProgressBar
     from workface.ifc_tools.model_io import open_ifc
-    from workface.ifc_tools.plan_csv import apply_plan, plan_csv_text, rows_for_steps, write_plan_csv
+    from workface.ifc_tools.plan_csv import plan_csv_text, rows_for_steps, write_plan_csv
+    from workface.jobs import plan
 
     csv_outputs = [path for path in args.output if path.suffix.lower() != ".ifc"]
     ifc_outputs = [path for path in args.output if path.suffix.lower() == ".ifc"]
@@ -129,10 +134,12 @@ def run_derive(args) -> int:
         raise WorkfaceError("--schedule, --msp and --msp-map only apply to --from schedule")
 
     model = open_ifc(args.model)
-    if args.source == "schedule":
-        steps, lines = _schedule_steps(model, args)
-    else:
-        steps, lines = _geometry_steps(model, args)
+    # Only the geometry reports progress: the schedule is read in a moment.
+    with ProgressBar("geometry plan") if args.source == "geometry" else contextlib.nullcontext() as progress:
+        steps, lines = plan.derive_steps(
+            model, args.source, schedule_name=args.schedule, msp=args.msp, msp_map=args.msp_map,
+            unscheduled=args.unscheduled, step_size=args.step_size, tolerance=args.tolerance, progress=progress,
+        )
     for line in lines:
         print(line, file=sys.stderr)
 
@@ -143,8 +150,8 @@ def run_derive(args) -> int:
     elif not args.write:
         sys.stdout.write(plan_csv_text(rows))
     if args.write:
-        apply_plan(model, steps)
-        target = _save(model, args.model, ifc_outputs[0] if ifc_outputs else None, args.no_backup)
+        target, _ = plan.write_plan(model, steps, args.model, ifc_outputs[0] if ifc_outputs else None,
+                                    keep_backup=not args.no_backup)
         print(f"tagged {len(steps)} elements in {max(steps.values(), default=0)} steps: {target}", file=sys.stderr)
     return 0
 
@@ -152,33 +159,27 @@ def run_derive(args) -> int:
 def run_tasks(args) -> int:
     from workface.core.io.atomic_files import write_text_atomic
     from workface.ifc_tools.model_io import open_ifc
-    from workface.ifc_tools.plan_from_schedule import ordered_tasks
+    from workface.jobs import plan
 
     if (args.model is None) == (args.msp is None):
         raise WorkfaceError("give either MODEL.ifc or --msp FILE.xml")
-    if args.msp is not None and args.schedule:
-        raise WorkfaceError("--schedule names an IFC work schedule; it does not apply to --msp")
     model = open_ifc(args.model) if args.model is not None else None
-    tasks, _ = ordered_tasks(model, args.schedule, args.msp)
-    text = io.StringIO()
-    writer = csv.writer(text, lineterminator="\n")
-    writer.writerow(("Step", "TaskID", "Name"))
-    writer.writerows((position, task.identification, task.name) for position, task in enumerate(tasks, start=1))
+    rows = plan.ordered_task_rows(model, args.schedule, args.msp)
+    text = plan.task_csv_text(rows)
     if args.output is not None:
-        write_text_atomic(args.output, text.getvalue())
-        print(f"{len(tasks)} tasks written: {args.output}", file=sys.stderr)
+        write_text_atomic(args.output, text)
+        print(f"{len(rows)} tasks written: {args.output}", file=sys.stderr)
     else:
-        sys.stdout.write(text.getvalue())
+        sys.stdout.write(text)
     return 0
 
 
 def run_export(args) -> int:
     from workface.ifc_tools.model_io import open_ifc
-    from workface.ifc_tools.plan_csv import model_plan, plan_csv_text, write_plan_csv
+    from workface.ifc_tools.plan_csv import plan_csv_text, write_plan_csv
+    from workface.jobs import plan
 
-    rows, untagged = model_plan(open_ifc(args.model))
-    if not rows:
-        raise WorkfaceError(f"{args.model}: no element has a plan step; derive or import a plan first")
+    rows, untagged = plan.tagged_plan(open_ifc(args.model), args.model)
     if untagged:
         print(f"{len(untagged)} elements have no step and are not in the plan", file=sys.stderr)
     if args.output is not None:
@@ -190,69 +191,31 @@ def run_export(args) -> int:
 
 
 def run_import(args) -> int:
-    from workface.ifc_tools.elements import physical_elements
     from workface.ifc_tools.model_io import open_ifc
-    from workface.ifc_tools.plan_csv import apply_plan, check_plan, read_plan_csv
+    from workface.ifc_tools.plan_csv import read_plan_csv
+    from workface.jobs import plan
 
     steps = read_plan_csv(args.plan)
     model = open_ifc(args.model)
-    steps = check_plan(steps, (element.GlobalId for element in physical_elements(model)), renumber=args.renumber)
-    untagged = apply_plan(model, steps)
-    target = _save(model, args.model, args.output, args.no_backup)
-    print(f"tagged {len(steps)} elements in {max(steps.values(), default=0)} steps, {len(untagged)} untagged: {target}", file=sys.stderr)
+    steps = plan.checked_plan(model, steps, renumber=args.renumber)
+    target, untagged = plan.write_plan(model, steps, args.model, args.output, keep_backup=not args.no_backup)
+    print(f"tagged {len(steps)} elements in {max(steps.values(), default=0)} steps, {len(untagged)} untagged: "
+          f"{target}", file=sys.stderr)
     return 0
 
 
 def run_to_schedule(args) -> int:
     from workface.cli._progress import ProgressBar
     from workface.ifc_tools.model_io import open_ifc
-    from workface.ifc_tools.plan_csv import model_plan
-    from workface.ifc_tools.work_schedule import write_work_schedule
+    from workface.jobs import plan
 
     model = open_ifc(args.model)
-    rows, _ = model_plan(model)
-    if not rows:
-        raise WorkfaceError(f"{args.model}: no element has a plan step; derive or import a plan first")
-    steps: dict[int, list] = {}
-    for row in rows:
-        steps.setdefault(row.step, []).append(model.by_guid(row.global_id))
+    rows, _ = plan.tagged_plan(model, args.model)
     with ProgressBar("work schedule") as progress:
-        write_work_schedule(model, steps, name=args.name, start=args.start, progress=progress)
-    target = _save(model, args.model, args.output, args.no_backup)
-    print(f"work schedule {args.name!r}: {len(steps)} tasks for {len(rows)} elements: {target}", file=sys.stderr)
+        step_count = plan.write_schedule(model, rows, args.name, start=args.start, progress=progress)
+    target = plan.save_model(model, args.model, args.output, keep_backup=not args.no_backup)
+    print(f"work schedule {args.name!r}: {step_count} tasks for {len(rows)} elements: {target}", file=sys.stderr)
     return 0
-
-
-def _schedule_steps(model, args) -> tuple[dict[str, int], list[str]]:
-    from workface.ifc_tools.plan_from_schedule import derive_schedule_plan
-
-    if args.msp is not None and args.schedule:
-        raise WorkfaceError("--schedule names an IFC work schedule; it does not apply to --msp")
-    plan, lines = derive_schedule_plan(model, args.schedule, args.msp, args.msp_map, args.unscheduled)
-    if not plan.steps:
-        raise WorkfaceError("no task of the schedule outputs an element of the model; nothing to plan")
-    return plan.steps, lines
-
-
-def _geometry_steps(model, args) -> tuple[dict[str, int], list[str]]:
-    from workface.cli._progress import ProgressBar
-    from workface.ifc_tools.elements import load_elements
-    from workface.ifc_tools.plan_from_geometry import derive_geometry_plan, parse_step_size
-
-    step_size = parse_step_size(args.step_size)
-    options = {} if args.tolerance is None else {"tolerance": args.tolerance}
-    with ProgressBar("geometry plan") as progress:
-        elements = load_elements(model, progress=lambda fraction, stage: progress(0.8 * fraction, stage))
-        plan = derive_geometry_plan(elements, step_size=step_size, progress=lambda fraction, stage: progress(0.8 + 0.2 * fraction, stage), **options)
-    return plan.steps, plan.report_lines()
-
-
-def _save(model, source: Path, output: Path | None, no_backup: bool) -> Path:
-    from workface.ifc_tools.model_io import save_ifc_atomic
-
-    target = output if output is not None else source
-    in_place = output is None or (output.exists() and output.resolve() == source.resolve())
-    return save_ifc_atomic(model, target, backup=in_place and not no_backup)
 
 
 def _date(text: str) -> datetime.date:

@@ -3,7 +3,8 @@
 from pathlib import Path
 
 CAMERAS_HELP = ("known cameras with poses in the BIM frame: a Workface cameras JSON file or a COLMAP model folder; "
-                "without it the poses are estimated and the cloud is in the SfM frame (align it with `workface align --auto`)")
+                "without it the poses are estimated and the cloud is in the SfM frame (align it with "
+                "`workface align --auto`)")
 
 
 def add_parser(subparsers) -> None:
@@ -20,7 +21,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--quality", choices=("low", "high"), default="low",
                         help="low: SIFT at <= 1600 px and SGBM at <= 1024 px; high: full resolution (default low)")
     parser.add_argument("--camera-centres", type=Path, metavar="CAMERAS",
-                        help="unknown poses: a cameras file whose camera centres bring the SfM model into the BIM frame")
+                        help="unknown poses: a cameras file whose camera centres bring the SfM model into the "
+                             "BIM frame")
     parser.add_argument("--control-points", type=Path, metavar="JSON",
                         help='unknown poses: control points {"points": [{"world": [x, y, z], '
                              '"observations": {"img.png": [u, v]}}]} for the BIM frame')
@@ -56,7 +58,7 @@ def run(args) -> int:
     quiet_colmap_logging()
     centres = None
     if args.camera_centres is not None:
-        centres = {c.image_name: c.center_world for c in read_cameras(args.camera_centres)}
+        centres = {c.image_name: c.centre_world for c in read_cameras(args.camera_centres)}
     with ProgressBar("reconstruct") as progress:
         result = run_reconstruction(args.photos, args.cameras, args.dense, args.quality, progress,
                                     region=region, camera_centres=centres, control_points=args.control_points,
@@ -64,7 +66,8 @@ def run(args) -> int:
         paths = write_reconstruction(result, args.output)
     stats = result.sparse.stats
     print(f"registered {len(stats.registered_images)} of {stats.num_images} images, {stats.num_points} sparse points, "
-          f"mean reprojection error {stats.mean_reprojection_error:.2f} px, mean track length {stats.mean_track_length:.2f}")
+          f"mean reprojection error {stats.mean_reprojection_error:.2f} px, "
+          f"mean track length {stats.mean_track_length:.2f}")
     print(f"{len(result.cloud)} points ({args.dense}, {len(result.pairs)} pairs) -> {paths['cloud']}")
     print(f"sparse model -> {paths['sparse']}, cameras -> {paths['cameras']}")
     if result.frame != "bim" and result.metric:

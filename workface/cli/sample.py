@@ -12,7 +12,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument("kind", choices=("foundation", "cmu-corner", "site"), help="which sample model")
     parser.add_argument("--elements", type=int, default=None, help="number of units (site only; default 10000)")
     parser.add_argument("--seed", type=int, default=0, help="seed for GlobalIds and the site layout (default 0)")
-    parser.add_argument("--bond", choices=("running", "stack"), default="running", help="bond pattern (default running)")
+    parser.add_argument("--bond", choices=("running", "stack"), default="running",
+                        help="bond pattern (default running)")
     parser.add_argument("-o", "--output", required=True, help="IFC file to write")
     parser.set_defaults(func=run)
 

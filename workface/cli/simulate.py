@@ -43,14 +43,13 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    import numpy as np
-
-    from workface.addon.simulator import render_site
+    from workface.addon.simulator.site import render_site
     from workface.cli._progress import ProgressBar
-    from workface.core.cameras.rigs import read_rig, rig_preset, workface_bbox, write_rig
+    from workface.core.cameras.rigs import read_rig, write_rig
     from workface.core.cameras.sensor_rig import RIG_CONFIG_NAME, write_rig_config
     from workface.errors import WorkfaceError
     from workface.ifc_tools.elements import load_elements
+    from workface.jobs.site_rig import preset_rig
 
     if args.occluders < 0:
         raise WorkfaceError("--occluders must be 0 or more")
@@ -58,13 +57,7 @@ def run(args) -> int:
         raise WorkfaceError("--workers must be 1 or 2")
     with ProgressBar("reading model") as progress:
         elements = load_elements(args.model, progress=progress)
-    if args.rig is not None:
-        rig = read_rig(args.rig)
-    else:
-        shaped = [e for e in elements if e.has_geometry]
-        boxes = np.array([e.bbox for e in shaped]).reshape(-1, 2, 3)
-        steps = np.array([-1 if e.step is None else e.step for e in shaped])
-        rig = rig_preset(args.rig_preset, elements.bbox, workface_bbox(boxes, steps, args.built_through))
+    rig = read_rig(args.rig) if args.rig is not None else preset_rig(elements, args.rig_preset, args.built_through)
     cameras = rig.cameras(args.preset)
     with ProgressBar("simulate") as progress:
         out_dir = render_site(args.model, args.built_through, cameras, args.output, lighting=args.lighting,

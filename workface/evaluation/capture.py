@@ -46,17 +46,17 @@ def case_cameras(case: EvaluationCase, elements: Sequence[PlannedElement]) -> li
 def case_rig(case: EvaluationCase, elements: Sequence[PlannedElement]) -> rigs.Rig:
     """The rig that photographs ``case``: a tripod station of the stereo camera, or a group at the work face."""
     model_bbox = elements_bbox(elements)
-    center = model_bbox.mean(axis=0)
+    centre = model_bbox.mean(axis=0)
     if case.rig == "tripod12":
         azimuth = np.radians(TRIPOD_AZIMUTHS[case.position % len(TRIPOD_AZIMUTHS)])
         direction = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
-        return rigs.tripod(center, direction, distance=TRIPOD_DISTANCE,
+        return rigs.tripod(centre, direction, distance=TRIPOD_DISTANCE,
                            base_height=model_bbox[1, 2] + 0.3, name=f"tripod12-{case.position}")
     focus = elements_bbox(work_face(elements, case.built_through))
     target = focus.mean(axis=0)
-    direction = target - center
+    direction = target - centre
     direction[2] = 0.0
     if np.linalg.norm(direction) < 1e-6:
-        direction = rigs.rig_preset("group4", model_bbox).viewpoints[0].eye - center
+        direction = rigs.rig_preset("group4", model_bbox).viewpoints[0].eye - centre
     return rigs.group(target, direction, distance=GROUP_DISTANCE, height=focus[1, 2] + GROUP_RISE,
                       name="workface-group4")

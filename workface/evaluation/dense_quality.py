@@ -1,4 +1,4 @@
-"""How good a dense cloud is, measured against the simulator's truth the way the issue's probe measured it.
+"""How good a dense cloud is, measured against the simulator's truth as the reference probe of a brick wall measures it.
 
 The voxels are 1 inch. A placed element's voxel is *visible* when at least two cameras see it,
 at least :data:`MIN_PIXELS_PER_VOXEL` of their pixels landing in it (from the renders' depth and
@@ -46,7 +46,7 @@ def true_surface_points(photos: Path, camera: Camera, elements_only: bool) -> np
     rows, cols = np.nonzero(keep)
     rays = camera.rays_world(np.column_stack([cols + 0.5, rows + 0.5]))
     along_axis = rays @ camera.viewing_direction_world
-    return camera.center_world + rays * (depth[rows, cols] / along_axis)[:, None]
+    return camera.centre_world + rays * (depth[rows, cols] / along_axis)[:, None]
 
 
 def voxel_keys(points: np.ndarray, origin: np.ndarray) -> np.ndarray:

@@ -5,6 +5,7 @@ camera rig, the lighting, the camera preset and the occluders. The photos are re
 the case; nothing downstream of the renders sees the case's ``built_through``.
 """
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 
 FOUNDATION_STEPS = 57
@@ -104,7 +105,7 @@ def physical_cases(preset: str = "zed2i") -> list[EvaluationCase]:
              for lighting in ("morning", "noon", "evening")
              for k in (6, 10)
              for position in range(4)]
-    # The every-step series is a capture session of its own (seed 1), so its steps 6 and 10
+    # The every-step series is captured on its own (seed 1), so its steps 6 and 10
     # count apart from the station sets: 8 + 10 = the paper's 18 afternoon reconstructions.
     cases += [EvaluationCase("physical noon", "cmu_corner", k, rig="tripod12", position=0,
                              lighting="noon", preset=preset, seed=1)
@@ -132,6 +133,27 @@ def full_grid(preset: str = "sim-2048", physical_preset: str = "zed2i") -> list[
     """Every row of Table 2, and Workface's rows beyond the paper's method."""
     return (simulation_cases(preset) + lighting_cases(preset) + physical_cases(physical_preset)
             + occluded_cases(preset) + nearest_surface_cases(preset))
+
+
+#: The grids ``workface evaluate --grid`` runs, by name.
+GRID_NAMES = ("full", "simulation", "lighting", "physical", "occluded", "nearest-surface")
+
+
+def named_grids(names: Sequence[str], preset: str = "sim-2048", physical_preset: str = "zed2i",
+                per_setting: int | None = None) -> list[EvaluationCase]:
+    """The cases of the grids ``names`` (of :data:`GRID_NAMES`), one grid after the other.
+
+    ``preset`` photographs the foundation rows, ``physical_preset`` the physical analogue's tripod
+    sets; with ``per_setting``, at most that many cases of each setting are kept (:func:`subset`).
+    """
+    choose = {"full": lambda: full_grid(preset, physical_preset),
+              "simulation": lambda: simulation_cases(preset),
+              "lighting": lambda: lighting_cases(preset),
+              "occluded": lambda: occluded_cases(preset),
+              "nearest-surface": lambda: nearest_surface_cases(preset),
+              "physical": lambda: physical_cases(physical_preset)}
+    cases = [case for name in names for case in choose[name]()]
+    return cases if per_setting is None else subset(cases, per_setting)
 
 
 def quick_grid() -> list[EvaluationCase]:

@@ -16,12 +16,13 @@ as mistaken, with nothing delivered, and the grid goes on.
 
 import json
 import multiprocessing
-import time
+import os
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from workface.core.progress import ProgressCallback, report
+from workface.core.stage_timer import StageTimer
 from workface.errors import WorkfaceError
 from workface.evaluation.grid import EvaluationCase, spread_steps
 from workface.evaluation.table import write_json
@@ -43,7 +44,7 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     warnings, ``symmetric_turns_deg`` (the turns of a symmetric built part that fit as well) and
     ``camera_error_m``, the median distance of the registered cameras from the rendered ones.
     """
-    from workface.addon.simulator import render_site
+    from workface.addon.simulator.site import render_site
     from workface.core.cameras.sensor_rig import RIG_CONFIG_NAME, write_rig_config
     from workface.core.io.camera_files import read_cameras
     from workface.evaluation.capture import case_rig
@@ -55,27 +56,25 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     quiet_colmap_logging()
     case_dir = Path(work_dir) / "cases" / case.key
     elements = planned_elements(load_elements(model_path))
-    seconds = {}
+    timer = StageTimer()
 
-    started = time.perf_counter()
-    rig = case_rig(case, elements)
-    photo_dir = render_site(model_path, case.built_through, rig.cameras(case.preset), case_dir / "photos",
-                            lighting=case.lighting, occluders=case.occluders, seed=case.seed, preset=case.preset)
-    # The stereo camera's factory calibration comes with its photos, as a ZED's does.
-    sensor_config = rig.sensor_rig_config(case.preset)
-    rig_config = None if sensor_config is None else write_rig_config(sensor_config, photo_dir / RIG_CONFIG_NAME)
-    seconds["render"] = time.perf_counter() - started
+    with timer.stage("render"):
+        rig = case_rig(case, elements)
+        photo_dir = render_site(model_path, case.built_through, rig.cameras(case.preset), case_dir / "photos",
+                                lighting=case.lighting, occluders=case.occluders, seed=case.seed, preset=case.preset)
+        # The stereo camera's factory calibration comes with its photos, as a ZED's does.
+        sensor_config = rig.sensor_rig_config(case.preset)
+        rig_config = None if sensor_config is None else write_rig_config(sensor_config, photo_dir / RIG_CONFIG_NAME)
 
     materials = {element.id: element.material for element in elements}
-    record = {"case": case.to_dict(), "key": case.key, "seconds": seconds,
+    record = {"case": case.to_dict(), "key": case.key, "seconds": timer.timings,
               "report_dir": str((case_dir / "report").relative_to(work_dir))}
 
-    started = time.perf_counter()
-    try:
-        reconstruction, alignment = _reconstruct_in_plan_frame(photo_dir, rig_config, elements, model_path)
-    except WorkfaceError as error:
-        reconstruction, alignment, record["failed"] = None, None, str(error)
-    seconds["reconstruct"] = time.perf_counter() - started
+    with timer.stage("reconstruct"):
+        try:
+            reconstruction, alignment = _reconstruct_in_plan_frame(photo_dir, rig_config, elements, model_path)
+        except WorkfaceError as error:
+            reconstruction, alignment, record["failed"] = None, None, str(error)
     if alignment is not None:
         # The rendered cameras are read only now, to score the registration.
         record["registration"] = {"fitness": alignment.fitness, "rmse": alignment.rmse,
@@ -85,9 +84,8 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
                                                                  read_cameras(photo_dir / "cameras.json"))}
 
     if reconstruction is not None:
-        started = time.perf_counter()
-        record.update(detection_record(case, reconstruction, model_path, case_dir / "report", materials))
-        seconds["detect"] = time.perf_counter() - started
+        with timer.stage("detect"):
+            record.update(detection_record(case, reconstruction, model_path, case_dir / "report", materials))
     if "score" not in record:
         record["score"] = score_failed([e.id for e in elements], [e.step for e in elements], materials,
                                        case.built_through).to_dict()
@@ -137,6 +135,17 @@ def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, element
     if reconstruction.frame == "bim":
         return reconstruction, None
     return register_to_plan(reconstruction, model_path)
+
+
+def read_records(path: str | os.PathLike) -> list[dict]:
+    """The case records of an ``evaluation-cases.json`` (as :func:`run_case` returns them)."""
+    try:
+        records = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise WorkfaceError(f"cannot read the case records {path}: {error}") from error
+    if not isinstance(records, list) or not all(isinstance(r, dict) and "key" in r and "score" in r for r in records):
+        raise WorkfaceError(f"{path} is not an evaluation-cases.json (a list of case records with key and score)")
+    return records
 
 
 def reuse_records(records: Sequence[dict], cases: Sequence[EvaluationCase], work_dir: Path) -> int:
@@ -194,6 +203,17 @@ def with_included(results: list[dict], included: list[dict]) -> list[dict]:
             seen.add(record["key"])
             extra.append(record)
     return results + extra
+
+
+def sample_model_paths() -> dict[str, Path]:
+    """The sample models the grid's cases name, by name; WorkfaceError when one is missing."""
+    from workface.sample_models import SAMPLE_DIR
+
+    paths = {"foundation": SAMPLE_DIR / "foundation.ifc", "cmu_corner": SAMPLE_DIR / "cmu_corner.ifc"}
+    missing = [str(path) for path in paths.values() if not path.exists()]
+    if missing:
+        raise WorkfaceError(f"sample models missing: {', '.join(missing)} (make them with `workface sample`)")
+    return paths
 
 
 def run_grid(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,

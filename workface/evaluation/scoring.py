@@ -101,9 +101,9 @@ def score_case(board: ProgressBoard, materials: Mapping[str, str], built_through
 
 def camera_error(registered: Sequence, true: Sequence) -> float:
     """Median distance (m) between the registered cameras' centres and the true ones, matched by image name."""
-    true_centres = {camera.image_name: camera.center_world for camera in true}
+    true_centres = {camera.image_name: camera.centre_world for camera in true}
     matched = [camera for camera in registered if camera.image_name in true_centres]
-    return centre_error(np.array([camera.center_world for camera in matched]),
+    return centre_error(np.array([camera.centre_world for camera in matched]),
                         np.array([true_centres[camera.image_name] for camera in matched]))
 
 

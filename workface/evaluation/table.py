@@ -107,7 +107,7 @@ def capture(case: dict) -> dict:
 def registration_summary(registrations: Sequence[dict]) -> dict:
     """How a setting's sets without poses were registered (``registration`` records of ``runner.run_case``)."""
     errors = np.array([r["camera_error_m"] for r in registrations], dtype=np.float64)
-    # Records made before the symmetry check have no turns recorded: they count as unchecked.
+    # A record without symmetric turns was not checked for symmetry: it counts as unchecked.
     checked = [r["symmetric_turns_deg"] for r in registrations if "symmetric_turns_deg" in r]
     return {"sets": len(registrations),
             "in_place": int((errors <= IN_PLACE_CAMERA_ERROR).sum()),

@@ -1,1 +1,4 @@
-"""Jobs: the steps that tie IFC reading (ifc_tools) to the numeric engine (core), shared by the CLI, the add-on and the evaluation."""
+"""Jobs: the steps that tie IFC reading (ifc_tools) to the numeric engine (core).
+
+Shared by the CLI, the add-on and the evaluation.
+"""

@@ -11,7 +11,6 @@ issued as :class:`DetectionWarning` through :mod:`warnings` and listed in report
 """
 
 import os
-import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -34,6 +33,7 @@ from workface.core.io.output_folders import check_output_folder
 from workface.core.io.report import n_steps, write_report
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report, subrange
+from workface.core.stage_timer import StageTimer
 
 #: Material of elements whose model gives none; they are still delivered, under this name.
 UNKNOWN_MATERIAL = "unknown material"
@@ -78,7 +78,8 @@ def planned_elements(element_set) -> list[PlannedElement]:
     untagged = [element for element in element_set
                 if element.step is None and element.global_id not in skipped_assemblies]
     no_geometry = [element for element in element_set
-                   if element.step is not None and not element.has_geometry and element.global_id not in skipped_assemblies]
+                   if element.step is not None and not element.has_geometry
+                   and element.global_id not in skipped_assemblies]
     if untagged:
         _warn(f"{len(untagged)} of {len(element_set)} elements have no plan step and are ignored", untagged)
     if no_geometry:
@@ -121,24 +122,22 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
     DetectionResult
     """
     check_output_folder(out_dir, "report folder")
-    timings: dict[str, float] = {}
+    timer = StageTimer()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DetectionWarning)
-        started = time.perf_counter()
-        elements = load_planned_elements(model, progress=subrange(progress, 0.0, 0.15))
-        timings["load_model"] = time.perf_counter() - started
+        with timer.stage("load_model"):
+            elements = load_planned_elements(model, progress=subrange(progress, 0.0, 0.15))
 
-        started = time.perf_counter()
-        report(progress, 0.15, "reading the cloud and cameras")
-        cloud_path = None if isinstance(cloud, PointCloud) else str(cloud)
-        cloud = cloud if isinstance(cloud, PointCloud) else read_cloud(cloud)
-        cameras = read_cameras(cameras) if isinstance(cameras, (str, os.PathLike)) else list(cameras)
-        timings["load_cloud_and_cameras"] = time.perf_counter() - started
+        with timer.stage("load_cloud_and_cameras"):
+            report(progress, 0.15, "reading the cloud and cameras")
+            cloud_path = None if isinstance(cloud, PointCloud) else str(cloud)
+            cloud = cloud if isinstance(cloud, PointCloud) else read_cloud(cloud)
+            cameras = read_cameras(cameras) if isinstance(cameras, (str, os.PathLike)) else list(cameras)
 
         check_cloud_points(cloud.points)
         # The whole model's box, not --bounds: a site cloud is expected to reach beyond a focus region.
         near_fraction = check_cloud_alignment(cloud.points, _elements_bounds(elements),
-                                              np.array([camera.center_world for camera in cameras]),
+                                              np.array([camera.centre_world for camera in cameras]),
                                               parameters.max_distance)
         for message in check_cameras_see_model(cameras, elements, parameters.max_distance, parameters.min_distance):
             warnings.warn(message, DetectionWarning, stacklevel=2)
@@ -151,7 +150,7 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
                    "n_points": len(cloud), "fraction_near_model": near_fraction,
                    "n_cameras": len(cameras), "n_elements": len(elements)},
         "warnings": [str(warning.message) for warning in caught if issubclass(warning.category, DetectionWarning)],
-        "timings": timings,
+        "timings": timer.timings,
     })
     # Hand the recorded warnings on to whoever called us (the CLI prints them).
     for warning in caught:

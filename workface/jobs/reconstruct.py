@@ -13,7 +13,6 @@ import json
 import os
 import shutil
 import tempfile
-import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +23,8 @@ from workface.core.cameras.camera import Camera
 from workface.core.io.atomic_files import staged_path
 from workface.core.io.cloud_files import PointCloud, write_cloud
 from workface.core.progress import ProgressCallback, report, subrange
-from workface.core.registration.alignment import Similarity
+from workface.core.stage_timer import StageTimer
+from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
 
 DENSE_METHODS = ("sgbm", "patchmatch", "none")
@@ -112,8 +112,9 @@ def run_reconstruction(photo_dir: str | os.PathLike,
     camera_centres : mapping of image name to (3,) float64, optional
         Unknown poses only: BIM-frame camera centres to bring the model into the BIM frame.
     control_points : path-like, optional
-        Unknown poses only: control points JSON (see :func:`workface.core.reconstruction.control_points.read_control_points`);
-        the file is checked before any work.
+        Unknown poses only: control points JSON (see
+        :func:`workface.core.reconstruction.control_points.read_control_points`); the file is checked before
+        any work.
     rig_config : path-like, optional
         Unknown poses only: COLMAP rig config of the camera rig that took the photos (a stereo
         camera's baseline, :mod:`workface.core.cameras.sensor_rig`); the model then comes out in metres.
@@ -145,70 +146,67 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
     from workface.core.io.camera_files import read_cameras
     from workface.core.reconstruction import sfm
 
-    timings = {}
-    started = time.perf_counter()
-    image_names = sfm.list_images(photo_dir)
-    known = None
-    if cameras is not None:
-        known = read_cameras(cameras) if isinstance(cameras, (str, os.PathLike)) else list(cameras)
-        known = sfm.match_cameras_to_images(known, image_names)
-        image_names = [c.image_name for c in known]
-    if len(image_names) < 2:
-        raise WorkfaceError(f"need at least 2 images to reconstruct, {photo_dir} has {len(image_names)}")
-    control_points = _check_frame_options(known, camera_centres, control_points, image_names)
-    rig_configs = _read_rig_config(known, rig_config, image_names)
-    report(progress, 0.0, f"checking {len(image_names)} images")
-    sfm.check_images(photo_dir, image_names, known)
-    timings["check_images"] = time.perf_counter() - started
+    timer = StageTimer()
+    with timer.stage("check_images"):
+        image_names = sfm.list_images(photo_dir)
+        known = None
+        if cameras is not None:
+            known = read_cameras(cameras) if isinstance(cameras, (str, os.PathLike)) else list(cameras)
+            known = sfm.match_cameras_to_images(known, image_names)
+            image_names = [c.image_name for c in known]
+        if len(image_names) < 2:
+            raise WorkfaceError(f"need at least 2 images to reconstruct, {photo_dir} has {len(image_names)}")
+        control_points = _check_frame_options(known, camera_centres, control_points, image_names)
+        rig_configs = _read_rig_config(known, rig_config, image_names)
+        report(progress, 0.0, f"checking {len(image_names)} images")
+        sfm.check_images(photo_dir, image_names, known)
 
-    started = time.perf_counter()
-    database = work / "database.db"
-    sfm.extract_and_match(photo_dir, image_names, database, known, quality, subrange(progress, 0.02, 0.3),
-                          rig_configs)
-    timings["features_and_matching"] = time.perf_counter() - started
+    with timer.stage("features_and_matching"):
+        database = work / "database.db"
+        sfm.extract_and_match(photo_dir, image_names, database, known, quality, subrange(progress, 0.02, 0.3),
+                              rig_configs)
 
-    started = time.perf_counter()
-    sparse_progress = subrange(progress, 0.3, 0.4)
-    if known is not None:
-        model = sfm.triangulate_known_poses(known, photo_dir, database, work / "sparse", sparse_progress)
-        frame = "bim"
-    else:
-        model = sfm.map_unknown_poses(len(image_names), photo_dir, database, work / "sparse", sparse_progress,
-                                      rig_configs)
-        model, frame = _to_bim_frame(model, camera_centres, control_points)
-    timings["sparse"] = time.perf_counter() - started
+    with timer.stage("sparse"):
+        sparse_progress = subrange(progress, 0.3, 0.4)
+        if known is not None:
+            model = sfm.triangulate_known_poses(known, photo_dir, database, work / "sparse", sparse_progress)
+            frame = "bim"
+        else:
+            model = sfm.map_unknown_poses(len(image_names), photo_dir, database, work / "sparse", sparse_progress,
+                                          rig_configs)
+            model, frame = _to_bim_frame(model, camera_centres, control_points)
     if model.stats.num_points == 0:
         raise WorkfaceError("no 3D points could be triangulated: the photos do not overlap enough, or they were "
                             "taken from too close together (a few degrees apart) to give depth")
 
-    started = time.perf_counter()
-    dense_progress = subrange(progress, 0.4, 1.0)
-    pairs: list[tuple[str, str]] = []
-    if dense == "sgbm":
-        bounded = region is not None and frame == "bim"
-        points_of_interest = _points_of_interest(model, region if bounded else None)
-        points, colors, normals, pairs = _sgbm(photo_dir, model.cameras, points_of_interest,
-                                               model.points if bounded else None, quality, known is not None,
-                                               dense_progress)
-    elif dense == "patchmatch":
-        from workface.core.reconstruction.patchmatch import patchmatch_dense
+    with timer.stage("dense"):
+        dense_progress = subrange(progress, 0.4, 1.0)
+        pairs: list[tuple[str, str]] = []
+        if dense == "sgbm":
+            bounded = region is not None and frame == "bim"
+            points_of_interest = _points_of_interest(model, region if bounded else None)
+            points, colors, normals, pairs = _sgbm(photo_dir, model.cameras, points_of_interest,
+                                                   model.points if bounded else None, quality, known is not None,
+                                                   dense_progress)
+        elif dense == "patchmatch":
+            from workface.core.reconstruction.patchmatch import patchmatch_dense
 
-        sparse_dir = work / "sparse_for_dense"
-        sparse_dir.mkdir(exist_ok=True)
-        model.reconstruction.write_binary(str(sparse_dir))
-        points, colors, normals = patchmatch_dense(sparse_dir, photo_dir, work / "dense", quality, dense_progress)
-    else:
-        from workface.core.reconstruction.fusion import oriented_normals_from_cameras
+            sparse_dir = work / "sparse_for_dense"
+            sparse_dir.mkdir(exist_ok=True)
+            model.reconstruction.write_binary(str(sparse_dir))
+            points, colors, normals = patchmatch_dense(sparse_dir, photo_dir, work / "dense", quality,
+                                                       dense_progress)
+        else:
+            from workface.core.reconstruction.fusion import oriented_normals_from_cameras
 
-        points, colors = model.points, model.colors
-        normals = oriented_normals_from_cameras(points, model.cameras)
-    timings["dense"] = time.perf_counter() - started
+            points, colors = model.points, model.colors
+            normals = oriented_normals_from_cameras(points, model.cameras)
     if len(points) == 0:
         raise WorkfaceError("dense stereo produced no points (no image pair matched)")
     report(progress, 1.0, f"{len(points)} points")
     metric = frame == "bim" or rig_configs is not None
     return ReconstructionResult(PointCloud(points, colors, normals), model.cameras, model, frame, metric, pairs,
-                                timings)
+                                timer.timings)
 
 
 def _check_frame_options(known, camera_centres, control_points, image_names: list[str]):
@@ -272,13 +270,13 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
 
     Points no other pair confirms are kept on their own match, and confirmed points may be seen
     through by as many pairs as confirm them, only with known poses: SfM's poses err per image,
-    and a second pair is what catches a pair's pose error. With estimated poses the extra points
-    moved the unknown-scale registration of tests/test_sfm_alignment.py by 4 cm in two of four runs.
+    and a second pair is what catches a pair's pose error; with estimated poses the extra points
+    move the unknown-scale registration of tests/test_sfm_alignment.py by centimetres.
     The two-pass refinement of the disparities (:func:`~workface.core.reconstruction.sgbm.sgbm_disparity`)
-    is for known poses too: with estimated ones it moved that registration by 4.5 cm in both runs.
+    is for known poses too: with estimated ones it moves that registration by centimetres as well.
     So are the canvases' upsampled rows (:data:`~workface.core.reconstruction.sgbm.ROW_UPSAMPLING`) and the
-    drop of isolated points (:func:`~workface.core.reconstruction.fusion.isolated_points`): they were
-    measured with known poses only, and the physical analogue's tripod sets were evaluated without.
+    drop of isolated points (:func:`~workface.core.reconstruction.fusion.isolated_points`): their gains
+    are measured with known poses only, and the physical analogue's tripod sets are evaluated without them.
     """
     from workface.core.reconstruction import fusion, sgbm
     from workface.core.reconstruction.sfm import read_image
@@ -342,8 +340,8 @@ def _write_model_folder(reconstruction, folder: Path) -> None:
         raise
 
 
-def apply_similarity(result: ReconstructionResult, transform: Similarity) -> ReconstructionResult:
-    """The reconstruction moved into the BIM frame by ``transform``."""
-    cloud = result.cloud.transformed(transform.matrix)
-    return ReconstructionResult(cloud, [transform.apply_to_camera(c) for c in result.cameras],
-                                result.sparse.transformed(transform), "bim", True, result.pairs, result.timings)
+def apply_similarity(result: ReconstructionResult, bim_from_cloud: Similarity) -> ReconstructionResult:
+    """The reconstruction moved into the BIM frame by ``bim_from_cloud``."""
+    cloud = result.cloud.transformed(bim_from_cloud.matrix)
+    return ReconstructionResult(cloud, [c.in_frame(bim_from_cloud) for c in result.cameras],
+                                result.sparse.transformed(bim_from_cloud), "bim", True, result.pairs, result.timings)

@@ -1,0 +1,256 @@
+"""The pose whose progress board follows the plan order best, among poses that fit the plan's surface alike.
+
+A partly built plan often fits turned or shifted as well as in place (a row of equal blocks, an L
+seen from inside, a pallet of blocks laid onto unbuilt courses), but only in place are its
+detections the first steps of the plan, clearly present, and the rest clearly absent. So the
+cloud is registered to the whole plan and to the plan as built through each step
+(:mod:`workface.core.registration.prefixes`), every pose that passes the quality gate moves the
+cloud and its cameras onto the plan, and the pose whose board a built prefix of the plan explains
+best (:meth:`~workface.core.detection.pipeline.ProgressBoard.plan_order_fit`) is taken
+(:func:`choose_by_plan_order`). Those of the other poses that are turns of a symmetric built part
+are recorded with it (:func:`with_symmetric_poses`).
+
+Everything here works on arrays: the cloud ``(n, 3) float64`` and its cameras in the cloud's own
+frame, the plan's :class:`~workface.core.planned.PlannedElement` s and its surface (vertices
+``(v, 3) float64``, faces ``(m, 3) int64``) in the BIM frame. The surface is every element with
+geometry; the elements are those with a plan step.
+"""
+
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from workface.core.cameras.camera import Camera
+from workface.core.detection.pipeline import DetectionParameters, detect_progress
+from workface.core.planned import PlannedElement
+from workface.core.progress import ProgressCallback, report, subrange
+from workface.core.registration.alignment import AlignmentResult, meets_quality, require_quality, verify_alignment
+from workface.core.registration.automatic import (
+    align_automatically,
+    distinct_poses,
+    feature_voxel_size,
+    restarted_refinement,
+)
+from workface.core.registration.levelled_search import ground_level, ground_plane, ground_tilt_deg
+from workface.core.registration.prefixes import register_to_prefixes
+from workface.core.registration.symmetry import symmetric_poses
+from workface.core.transforms import Similarity
+
+#: A pose that stands the cloud's ground (its dominant plane) further than this from level is not
+#: chosen while another one keeps it nearer: sites slope, but they are not built on cliffs.
+MAX_GROUND_TILT_DEG = 30.0
+#: A turn of a symmetric built part explains the plan order about as well as the chosen pose: its
+#: board's fit falls short of the chosen one's by at most this share of it. On tripod sets of
+#: cmu_corner, half turns of the built row fit 0.91 to 0.98 of the chosen pose; a 102-degree
+#: turn of the built L through step 6 that lies on two thirds of the same elements fits 0.37.
+SYMMETRIC_FIT_SHORTFALL = 0.2
+
+
+def register_by_plan_order(points: np.ndarray, cameras: Sequence[Camera], metric: bool,
+                           elements: Sequence[PlannedElement], vertices: np.ndarray, faces: np.ndarray,
+                           parameters: DetectionParameters | None = None,
+                           progress: ProgressCallback | None = None) -> AlignmentResult:
+    """The automatic registration of a cloud to the plan, its pose chosen by the plan order.
+
+    The cloud is registered to the whole plan's surface (rigid when ``metric``), and, when there
+    are ``elements``, to the plan as built through each step
+    (:func:`~workface.core.registration.prefixes.register_to_prefixes`). Of all the poses found,
+    the one :func:`choose_by_plan_order` picks is taken; those of the others that are turns of a
+    symmetric built part are recorded with it (:func:`with_symmetric_poses`). The quality gate,
+    applied to the pose taken, raises WorkfaceError.
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+        As-built cloud in its own frame.
+    cameras : sequence of Camera
+        The cameras that took it, in its frame.
+    metric : bool
+        Whether the cloud is in metres (only a rigid motion then separates it from the plan).
+    elements : sequence of PlannedElement
+        The plan's elements with a plan step, in the BIM frame.
+    vertices : (v, 3) float64, faces : (m, 3) int64
+        The plan's surface in the BIM frame: every element with geometry.
+    parameters : DetectionParameters, optional
+        For the detections that compare alternative poses.
+    """
+    centres = _registration_centres(cameras, metric)
+    voxel_size = feature_voxel_size(vertices, faces)
+    # Not gated yet: where little is built, the whole plan is the wrong target, and a built
+    # prefix's pose may pass the gate where this one fails it.
+    alignment = align_automatically(points, vertices, faces, estimate_scale=not metric, camera_centres=centres,
+                                    progress=subrange(progress, 0.0, 0.2))
+    if elements:
+        prefix_poses = register_to_prefixes(points, elements, voxel_size, estimate_scale=not metric,
+                                            camera_centres=centres, max_distance=alignment.max_distance,
+                                            progress=subrange(progress, 0.2, 0.8))
+        alignment = replace(alignment, alternatives=alignment.alternatives + prefix_poses)
+    poses = (alignment.bim_from_cloud, *alignment.alternatives)
+    alignment = (choose_by_plan_order(alignment, points, cameras, metric, elements, vertices, faces, parameters,
+                                      subrange(progress, 0.8, 1.0))
+                 if alignment.alternatives else require_quality(alignment))
+    alignment = with_symmetric_poses(alignment, points, elements, poses, voxel_size, cameras, parameters)
+    report(progress, 1.0, f"alignment: fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm")
+    return alignment
+
+
+def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras: Sequence[Camera], metric: bool,
+                         elements: Sequence[PlannedElement], vertices: np.ndarray, faces: np.ndarray,
+                         parameters: DetectionParameters | None = None,
+                         progress: ProgressCallback | None = None) -> AlignmentResult:
+    """Of the automatic alignment's pose and its alternatives, the one whose detections best follow the plan.
+
+    Poses that repeat an earlier one are dropped; each other one that passes the quality gate
+    (the geometric best included: registered to the whole plan, a few placed blocks can fail it
+    where their own built prefix fits them well) moves the cloud and the cameras onto the plan, the
+    progress board is computed, and the pose whose board a built prefix of the plan explains best
+    (:meth:`~workface.core.detection.pipeline.ProgressBoard.plan_order_fit`) wins; ties go to the earlier
+    pose (the geometric ranking first, then the prefixes' poses). Poses that stand the cloud's ground
+    more than :data:`MAX_GROUND_TILT_DEG` off level are left out while another one remains. A winner
+    other than the geometric best (whose registration restarted it already) is refined again from
+    shifted starts (:func:`_restarted`), and the refined pose taken if its board follows the plan
+    order better. A plan without elements keeps the geometric choice. When no pose passes the gate,
+    it raises WorkfaceError about the geometric best.
+
+    Parameters
+    ----------
+    alignment : AlignmentResult
+        The automatic registration, with its ``alternatives``.
+    points : (n, 3) float64
+        As-built cloud in its own frame.
+    cameras : sequence of Camera
+        The cameras that took it, in its frame.
+    metric : bool
+        Whether the cloud is in metres.
+    elements : sequence of PlannedElement
+        The plan's elements with a plan step, in the BIM frame.
+    vertices : (v, 3) float64, faces : (m, 3) int64
+        The plan's surface in the BIM frame.
+    parameters : DetectionParameters, optional
+    """
+    if not elements:
+        return replace(require_quality(alignment), alternatives=())
+    candidates = [alignment] if meets_quality(alignment) else []
+    # A prefix's registration often lands where the whole plan's did: such repeats are not choices.
+    poses = distinct_poses([alignment.bim_from_cloud, *alignment.alternatives], points,
+                           feature_voxel_size(vertices, faces))
+    for bim_from_cloud in poses[1:]:
+        checked = verify_alignment(points, vertices, faces, bim_from_cloud, "automatic", alignment.max_distance)
+        if meets_quality(checked):
+            candidates.append(checked)
+    if not candidates:
+        require_quality(alignment)
+    # A pose standing the site's ground on its edge is no answer, however well the built part fits:
+    # on one tripod set of a lone block, one pose turns the ground vertical and lays the pallet beside
+    # the block onto the plan, and its board follows the plan order better than the true pose's.
+    plane = ground_plane(points)
+    tilts = [0.0 if plane is None else ground_tilt_deg(candidate.bim_from_cloud, plane) for candidate in candidates]
+    geometric_tilt = tilts[0] if candidates[0] is alignment and tilts[0] > MAX_GROUND_TILT_DEG else None
+    if min(tilts) <= MAX_GROUND_TILT_DEG:
+        candidates = [candidate for candidate, tilt in zip(candidates, tilts) if tilt <= MAX_GROUND_TILT_DEG]
+
+    def order_fit(bim_from_cloud: Similarity) -> float:
+        return pose_plan_order_fit(elements, points, cameras, bim_from_cloud, parameters)
+
+    fits = []
+    for number, candidate in enumerate(candidates):
+        report(progress, 0.8 * number / len(candidates),
+               f"alignment: plan order of pose {number + 1} of {len(candidates)}")
+        fits.append(order_fit(candidate.bim_from_cloud))
+    best = int(np.argmax(fits))
+    if candidates[best] is not alignment and plane is not None:
+        report(progress, 0.8, "alignment: restarting the chosen pose from shifted starts")
+        restarted = _restarted(points, cameras, metric, vertices, faces, candidates[best], plane)
+        if restarted is not None:
+            restarted_fit = order_fit(restarted.bim_from_cloud)
+            if restarted_fit > fits[best]:
+                candidates[best], fits[best] = restarted, restarted_fit
+    report(progress, 1.0, "alignment: plan order compared")
+    if candidates[best] is alignment:
+        return replace(alignment, alternatives=(), plan_order_fit=fits[best])
+    if candidates[0] is alignment:
+        note = (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
+                f"{fits[0]:.2f} for the best geometric fit)")
+    elif geometric_tilt is not None:
+        note = (f"chose an alternative pose: the best geometric fit to the whole plan stood the site's ground "
+                f"{geometric_tilt:.0f} degrees off horizontal; this one's detections follow the plan order best "
+                f"(fit {fits[best]:.2f})")
+    else:
+        note = (f"chose an alternative pose: the best geometric fit to the whole plan failed the quality gate "
+                f"(fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm); this one's detections "
+                f"follow the plan order best (fit {fits[best]:.2f})")
+    return replace(candidates[best], warnings=(*alignment.warnings, note), alternatives=(), plan_order_fit=fits[best])
+
+
+def _restarted(points: np.ndarray, cameras: Sequence[Camera], metric: bool, vertices: np.ndarray,
+               faces: np.ndarray, chosen: AlignmentResult, plane: tuple[np.ndarray, float]) -> AlignmentResult | None:
+    """``chosen`` refined again from shifted starts on the whole plan, verified; None if that left it
+    where it was or the refined pose fails the quality gate.
+
+    The whole plan's registration restarts its best poses
+    (:func:`~workface.core.registration.automatic.restarted_refinement`), but a built prefix's are not restarted,
+    and a prefix fits a cloud shifted along a wall nearly as well: on a ZED 2i tripod set of cmu_corner
+    built through step 10, with only the whole plan's best pose restarted, the pose chosen stands
+    19.6 cm along a wall and step 9 is read for 11, while a restart from it reaches the truth
+    (0.7 cm), whose detections follow the plan order far better (fit 5.67 against 2.52).
+    ``plane`` is the cloud's ground (:func:`~workface.core.registration.levelled_search.ground_plane`).
+    """
+    ground = ground_level(chosen.bim_from_cloud, plane, vertices, faces)
+    bim_from_cloud = restarted_refinement(points, vertices, faces, chosen.bim_from_cloud, ground,
+                                          estimate_scale=not metric, voxel_size=feature_voxel_size(vertices, faces),
+                                          camera_centres=_registration_centres(cameras, metric))
+    if bim_from_cloud is chosen.bim_from_cloud:
+        return None
+    checked = verify_alignment(points, vertices, faces, bim_from_cloud, "automatic", chosen.max_distance)
+    return checked if meets_quality(checked) else None
+
+
+def _registration_centres(cameras: Sequence[Camera], metric: bool) -> np.ndarray | None:
+    """The ``(k, 3) float64`` camera centres that bound a metric cloud's registration to what they see
+    (``camera_centres`` of :func:`~workface.core.registration.automatic.align_automatically`); None for an SfM
+    cloud of unknown scale."""
+    return np.array([camera.centre_world for camera in cameras]) if metric else None
+
+
+def pose_plan_order_fit(elements: Sequence[PlannedElement], points: np.ndarray, cameras: Sequence[Camera],
+                        bim_from_cloud: Similarity, parameters: DetectionParameters | None = None) -> float:
+    """How well a built prefix of the plan explains the progress board of the ``(n, 3)`` cloud and its
+    cameras (both in the cloud's own frame) moved onto the plan by ``bim_from_cloud``
+    (:meth:`~workface.core.detection.pipeline.ProgressBoard.plan_order_fit`)."""
+    board = detect_progress(elements, [c.in_frame(bim_from_cloud) for c in cameras],
+                            bim_from_cloud.apply(points), parameters or DetectionParameters())
+    return board.plan_order_fit()
+
+
+def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, elements: Sequence[PlannedElement],
+                         poses: Sequence[Similarity], voxel_size: float, cameras: Sequence[Camera] | None = None,
+                         parameters: DetectionParameters | None = None) -> AlignmentResult:
+    """``alignment`` with those of ``poses`` that are turns of a symmetric built part recorded, and a warning.
+
+    A turn lays the ``(n, 3)`` cloud (in its own frame) on the same ``elements`` as the chosen pose
+    (:func:`~workface.core.registration.symmetry.symmetric_poses`). With the ``cameras`` that took the cloud
+    (in its frame), its board must also follow the plan order nearly as well
+    (:data:`SYMMETRIC_FIT_SHORTFALL`): with most of a plan built, a pose turned onto it lies on most
+    of the built elements too, but its board reads holes and unbuilt blocks, as a true symmetry's
+    does not (the chosen pose's own fit is taken from ``alignment.plan_order_fit`` when the plan
+    order chose it). Repeats closer than ``voxel_size`` count once.
+    """
+    turns = distinct_poses(list(symmetric_poses(points, elements, alignment.bim_from_cloud, poses)), points,
+                           voxel_size) if elements else []
+    if turns and cameras is not None:
+        def fit(bim_from_cloud: Similarity) -> float:
+            return pose_plan_order_fit(elements, points, cameras, bim_from_cloud, parameters)
+
+        least_fit = (alignment.plan_order_fit if alignment.plan_order_fit is not None
+                     else fit(alignment.bim_from_cloud))
+        least_fit -= SYMMETRIC_FIT_SHORTFALL * abs(least_fit)
+        turns = [turn for turn in turns if fit(turn) >= least_fit]
+    if not turns:
+        return alignment
+    alignment = replace(alignment, symmetric=tuple(turns))
+    angles = ", ".join(f"{angle:.0f}" for angle in alignment.symmetric_turns_deg())
+    note = (f"the built part is symmetric: turned by {angles} degrees the cloud lies on the same elements, so what "
+            f"is detected holds, but the cameras may stand turned with it (\"symmetric_poses\" in the alignment "
+            f"report; `workface align --transform` takes the right pose where the cameras matter)")
+    return replace(alignment, warnings=(*alignment.warnings, note))
