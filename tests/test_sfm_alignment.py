@@ -9,7 +9,8 @@ from render_fixtures import photos_without_cameras
 from workface.cli import main
 from workface.core.io.camera_files import read_cameras
 from workface.core.io.cloud_files import read_cloud
-from workface.core.registration.alignment import Similarity, mesh_distances
+from workface.core.registration.alignment import mesh_distances
+from workface.core.transforms import Similarity
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +20,8 @@ def sfm_then_auto_aligned(cmu_corner_photos, cmu_corner_ifc, tmp_path_factory):
     truth = photos_without_cameras(cmu_corner_photos, photos)
     out = tmp_path_factory.mktemp("sfm_auto_align")
     reconstruct_code = main(["reconstruct", str(photos), "-o", str(out / "asbuilt.ply")])
-    align_code = main(["align", str(out / "asbuilt.ply"), str(cmu_corner_ifc), "--auto", "-o", str(out / "aligned.ply")])
+    align_code = main(["align", str(out / "asbuilt.ply"), str(cmu_corner_ifc), "--auto",
+                       "-o", str(out / "aligned.ply")])
     return reconstruct_code, align_code, out, truth
 
 
@@ -29,8 +31,8 @@ def _world_from_sfm(out) -> Similarity:
 
 def _camera_errors(out, truth, world_from_sfm: Similarity) -> dict:
     by_name = {c.image_name: c for c in truth}
-    return {camera.image_name: np.linalg.norm(world_from_sfm.apply_to_camera(camera).center_world
-                                              - by_name[camera.image_name].center_world)
+    return {camera.image_name: np.linalg.norm(camera.in_frame(world_from_sfm).centre_world
+                                              - by_name[camera.image_name].centre_world)
             for camera in read_cameras(out / "asbuilt_cameras.json")}
 
 
@@ -53,7 +55,8 @@ def test_automatic_alignment_puts_the_sfm_cameras_within_two_centimetres_of_the_
     # The cameras stand 1-2 m from the plan, so a few tenths of a degree of rotation error (measured 0.33-0.34)
     # moves them 5-7 mm; 2 cm leaves room for COLMAP's run-to-run differences. The cloud itself is held to 1 cm
     # below. Built through step 3 the plan is a straight row of three blocks: turned half way round it fits
-    # as well, and one CI run chose that turn (the cameras 2.5-3.5 m off). It must then be the recorded turn.
+    # as well, and COLMAP's run-to-run differences can make the registration choose that turn (the cameras
+    # 2.5-3.5 m off). It must then be the recorded turn.
     assert min(max(e.values()) for e in errors) < 0.02, f"camera centre errors (m), chosen pose first: {errors}"
 
 
@@ -61,7 +64,7 @@ def test_the_rows_half_turn_is_reported_as_a_symmetry(sfm_then_auto_aligned):
     _, _, out, _ = sfm_then_auto_aligned
     report = json.loads((out / "aligned.alignment.json").read_text())
     chosen = _world_from_sfm(out)
-    turns = [Similarity.from_matrix(np.array(m)).compose(chosen.inverse()) for m in report["symmetric_poses"]]
+    turns = [Similarity.from_matrix(np.array(m)) @ chosen.inverse() for m in report["symmetric_poses"]]
     assert len(turns) == 1 and turns[0].rotation_angle_deg() == pytest.approx(180.0, abs=3.0)
     assert report["symmetric_turns_deg"] == pytest.approx([turns[0].rotation_angle_deg()])
     assert report["warnings"] and all(w.startswith("the built part is symmetric") for w in report["warnings"])
@@ -84,3 +87,23 @@ def test_the_alignment_report_states_fitness_and_rmse_that_pass_the_quality_gate
     report = json.loads((out / "aligned.alignment.json").read_text())
     assert report["method"] == "automatic"
     assert report["fitness"] >= 0.5 and report["rmse"] <= 0.02
+
+
+@pytest.mark.slow
+def test_on_a_kept_sfm_cloud_the_chosen_pose_or_its_recorded_turn_puts_the_cameras_within_two_centimetres(
+        cmu_corner_ifc):
+    # One of COLMAP's answers for these photos, the points near the plan kept at 4 mm and the rest at 5 cm
+    # (tests/data/PROVENANCE.md). The row's half turn fits it as well as the true pose, and ranked by the
+    # geometric score alone the true pose is not restarted (7.9 cm off); on the whole cloud a pose at twice
+    # the scale laying the row over the unbuilt arm outscores both.
+    from pathlib import Path
+
+    from workface.jobs.run import align_to_model
+
+    data = Path(__file__).parent / "data"
+    true_centres = np.array(json.loads((data / "cmu_corner_sfm_k03_registration.json").read_text())["true_centres"])
+    cameras = read_cameras(data / "cmu_corner_sfm_k03_cameras.json")
+    _, alignment = align_to_model(read_cloud(data / "cmu_corner_sfm_k03_cloud.ply"), cmu_corner_ifc, automatic=True)
+    errors = [np.linalg.norm(np.array([c.in_frame(pose).centre_world for c in cameras]) - true_centres, axis=1).max()
+              for pose in (alignment.bim_from_cloud, *alignment.symmetric)]
+    assert min(errors) < 0.02, f"largest camera centre error (m) per pose, chosen first: {errors}"
