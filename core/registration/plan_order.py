@@ -196,14 +196,38 @@ def _restarted(points: np.ndarray, cameras: Sequence[Camera], metric: bool, vert
     (0.7 cm), whose detections follow the plan order far better (fit 5.67 against 2.52).
     ``plane`` is the cloud's ground (:func:`~workface.core.registration.levelled_search.ground_plane`).
     """
-    ground = ground_level(chosen.bim_from_cloud, plane, vertices, faces)
-    bim_from_cloud = restarted_refinement(points, vertices, faces, chosen.bim_from_cloud, ground,
-                                          estimate_scale=not metric, voxel_size=feature_voxel_size(vertices, faces),
-                                          camera_centres=_registration_centres(cameras, metric))
+    bim_from_cloud = _refined_from_shifted_starts(points, vertices, faces, chosen.bim_from_cloud, plane,
+                                                  not metric, _registration_centres(cameras, metric))
     if bim_from_cloud is chosen.bim_from_cloud:
         return None
     checked = verify_alignment(points, vertices, faces, bim_from_cloud, "automatic", chosen.max_distance)
     return checked if meets_quality(checked) else None
+
+
+def with_turns_restarted(alignment: AlignmentResult, points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                         estimate_scale: bool, camera_centres: np.ndarray | None = None) -> AlignmentResult:
+    """``alignment`` with each of its symmetric poses refined again from shifted starts, as the chosen pose was.
+
+    A recorded turn is where the cameras may truly stand, so it must be as exact as the chosen pose:
+    the registration restarts only its best poses, and on one SfM cloud of the cmu_corner row the true
+    pose, recorded as the half turn of the chosen one, stood 7.9 cm off unrestarted.
+    """
+    plane = ground_plane(points) if alignment.symmetric else None
+    if plane is None:
+        return alignment
+    turns = tuple(_refined_from_shifted_starts(points, vertices, faces, turn, plane, estimate_scale, camera_centres)
+                  for turn in alignment.symmetric)
+    return replace(alignment, symmetric=turns)
+
+
+def _refined_from_shifted_starts(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                                 bim_from_cloud: Similarity, plane: tuple[np.ndarray, float], estimate_scale: bool,
+                                 camera_centres: np.ndarray | None) -> Similarity:
+    """:func:`~workface.core.registration.automatic.restarted_refinement` of one pose, on the ground
+    ``plane`` of the cloud levelled as that pose stands it."""
+    ground = ground_level(bim_from_cloud, plane, vertices, faces)
+    return restarted_refinement(points, vertices, faces, bim_from_cloud, ground, estimate_scale=estimate_scale,
+                                voxel_size=feature_voxel_size(vertices, faces), camera_centres=camera_centres)
 
 
 def _registration_centres(cameras: Sequence[Camera], metric: bool) -> np.ndarray | None:

@@ -7,7 +7,7 @@ elements are handed to :mod:`workface.core.registration`. :func:`align_to_model`
 
 import json
 import os
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +19,11 @@ from workface.core.planned import merged_surface
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.registration.alignment import AlignmentResult, require_quality, verify_alignment
 from workface.core.registration.automatic import align_automatically, feature_voxel_size
-from workface.core.registration.plan_order import register_by_plan_order, with_symmetric_poses
+from workface.core.registration.plan_order import (
+    register_by_plan_order,
+    with_symmetric_poses,
+    with_turns_restarted,
+)
 from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
 
@@ -88,7 +92,7 @@ def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Simi
                                      progress=progress)
         result = with_symmetric_poses(result, cloud.points, elements, result.alternatives,
                                       feature_voxel_size(vertices, faces))
-        result = _with_turns_restarted(result, cloud.points, vertices, faces, estimate_scale, camera_centres)
+        result = with_turns_restarted(result, cloud.points, vertices, faces, estimate_scale, camera_centres)
     else:
         given = transform if isinstance(transform, Similarity) or transform is None else read_transform(transform)
         result = verify_alignment(cloud.points, vertices, faces, given, "given" if given else "identity", max_distance)
@@ -96,26 +100,6 @@ def align_to_model(cloud: PointCloud, model, transform: str | os.PathLike | Simi
                     MAX_RMSE if max_rmse is None else max_rmse)
     report(progress, 1.0, f"alignment: fitness {result.fitness:.2f}, RMSE {result.rmse * 1000:.1f} mm")
     return cloud.transformed(result.bim_from_cloud.matrix), result
-
-
-def _with_turns_restarted(result: AlignmentResult, points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
-                          estimate_scale: bool, camera_centres: np.ndarray | None) -> AlignmentResult:
-    """``result`` with each of its symmetric poses refined again from shifted starts, as the chosen pose was.
-
-    A recorded turn is where the cameras may truly stand, so it must be as exact as the chosen pose:
-    the registration restarts only its best poses, and on one SfM cloud of the cmu_corner row the true
-    pose, recorded as the half turn of the chosen one, stood 7.9 cm off unrestarted.
-    """
-    from workface.core.registration.automatic import restarted_refinement
-    from workface.core.registration.levelled_search import ground_level, ground_plane
-
-    plane = ground_plane(points) if result.symmetric else None
-    if plane is None:
-        return result
-    voxel_size = feature_voxel_size(vertices, faces)
-    turns = tuple(restarted_refinement(points, vertices, faces, turn, ground_level(turn, plane, vertices, faces),
-                                       estimate_scale, voxel_size, camera_centres) for turn in result.symmetric)
-    return replace(result, symmetric=turns)
 
 
 def write_aligned(cloud: PointCloud, alignment: AlignmentResult, output: str | os.PathLike) -> Path:
