@@ -9,12 +9,14 @@ Two layouts cover the sample models:
   in, which staggers the joints without half units (the unit's nominal length is twice its
   nominal width, true of both the brick and the CMU).
 
+Openings are cut out of a face's course afterwards (:func:`cut_opening`): units in the way go, and
+a unit an edge crosses in the middle becomes a half unit, closing the jamb as a mason does.
 ``"stack"`` bond stacks every course like the first one (joints aligned vertically).
 Placements carry no plan step; the models assign steps with ``dataclasses.replace``.
 """
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -193,3 +195,49 @@ def ring_course(
         3: lay_run([full] * x_count, (x_start, far_y, z), "x", 3, course, group),
         4: lay_run([full] * y_count, (x0, y_start, z), "y", 4, course, group),
     }
+
+
+def along(placement: UnitPlacement) -> float:
+    """Position of the unit's minimum corner along the direction its length runs."""
+    return placement.min_corner[0 if placement.axis == "x" else 1]
+
+
+def cut_opening(course: Sequence[UnitPlacement], start: float, end: float, half: UnitSpec) -> list[UnitPlacement]:
+    """One face's course with the masonry between ``start`` and ``end`` (along its axis) taken out.
+
+    ``start`` and ``end`` are module lines: a unit occupies its nominal length (the unit and the head
+    joint after it) from its minimum corner. Units wholly inside are removed; a unit that an edge
+    crosses in its middle is replaced by ``half`` on the side of the wall that stays, which is how a
+    mason closes the jambs of a door or window in running bond. Units keep their order and are
+    numbered again from 1.
+
+    Raises
+    ------
+    WorkfaceError
+        If an edge crosses a unit anywhere but in its middle, or one unit spans the whole cut.
+    """
+    tolerance = 1e-6
+    kept = []
+    for placement in course:
+        low = along(placement)
+        high = low + placement.unit.nominal_length
+        if high <= start + tolerance or low >= end - tolerance:
+            kept.append(placement)
+            continue
+        if low >= start - tolerance and high <= end + tolerance:
+            continue
+        crosses_start = low < start - tolerance
+        edge = start if crosses_start else end
+        if crosses_start and high > end + tolerance or abs(edge - (low + high) / 2) > tolerance:
+            raise WorkfaceError(f"an opening from {start:.4f} to {end:.4f} m does not end at the middle of "
+                                f"{placement.name}")
+        shift = 0.0 if crosses_start else (high - low) / 2
+        kept.append(_shifted(placement, half, shift))
+    return [replace(placement, index=index) for index, placement in enumerate(kept, start=1)]
+
+
+def _shifted(placement: UnitPlacement, unit: UnitSpec, shift: float) -> UnitPlacement:
+    """``unit`` in place of ``placement``'s unit, its minimum corner moved ``shift`` along the axis."""
+    x, y, z = placement.min_corner
+    corner = (x + shift, y, z) if placement.axis == "x" else (x, y + shift, z)
+    return replace(placement, unit=unit, min_corner=corner)

@@ -2,7 +2,7 @@
 
 The file looks like what a masonry detailing tool exports:
 
-- project, site, building and one storey (``Ground floor``), lengths in metres;
+- project, site, building and one storey (``Ground floor``, or the storeys given), lengths in metres;
 - every unit is an ``IfcBuildingElementPart`` with ObjectType ``Brick`` or ``CMU``, contained in
   the storey; its type has PredefinedType USERDEFINED and ElementType ``Brick`` or ``CMU``, with a readable
   Name such as ``Brick F2-C5-03``;
@@ -12,7 +12,12 @@ The file looks like what a masonry detailing tool exports:
   stored once per kind;
 - the type carries the IfcMaterial (Category ``brick`` or ``block``) with a surface style
   colour, which is also assigned to the type's body items so viewers show it;
-- the plan: ``Workface_Plan.Step`` on every unit, and the same steps as an IFC work schedule.
+- the plan: ``Workface_Plan.Step`` on every unit, and the same steps as an IFC work schedule;
+- cast and precast elements (slabs, lintels: :class:`boxes.BoxElement`) are occurrences of their own
+  class with an extruded body and an IfcMaterial (Category ``concrete``) styled the same way.
+
+:func:`build_model` writes a model whose plan is linear; the steps of the house sample come from its
+schedule instead (``house_model``), which builds on the same functions.
 
 GlobalIds are derived from the seed (elements from their names), and every date is fixed, so
 the same arguments always give the same file, byte for byte.
@@ -35,12 +40,14 @@ import ifcopenshell.api.style
 import ifcopenshell.api.type
 import ifcopenshell.api.unit
 import ifcopenshell.guid
+import numpy as np
 
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.ifc_tools.tags import set_material, set_step
 from workface.ifc_tools.work_schedule import write_work_schedule
 from workface.sample_models.bond import UNIT_LABELS, UnitPlacement
-from workface.sample_models.units import UnitSpec, unit_mesh
+from workface.sample_models.boxes import BoxElement
+from workface.sample_models.units import unit_mesh
 
 ELEMENT_CLASS = "IfcBuildingElementPart"
 TYPE_CLASS = "IfcBuildingElementPartType"
@@ -62,6 +69,11 @@ MATERIALS = {
     "brick": MaterialLook("Standard brick", "brick", (0.58, 0.22, 0.15)),
     "cmu": MaterialLook("CMU", "block", (0.62, 0.62, 0.6)),
 }
+# Kept apart from the unit materials, whose surface styles every model writes.
+CAST_MATERIALS = {
+    "concrete": MaterialLook("Concrete", "concrete", (0.48, 0.48, 0.46)),
+    "precast": MaterialLook("Precast concrete", "concrete", (0.74, 0.72, 0.68)),
+}
 
 
 def build_model(
@@ -71,32 +83,11 @@ def build_model(
     progress: ProgressCallback | None = None,
 ) -> ifcopenshell.file:
     """An IFC4 model of ``units`` (each with its plan step), with materials, types, steps and 4D schedule."""
-    model = ifcopenshell.api.project.create_file(version="IFC4")
-    model.header.file_name.name = project_name
-    model.header.file_name.time_stamp = FIXED_TIMESTAMP
-    storey, body = _spatial_structure(model, project_name)
+    model = new_model(project_name)
+    (storey,), body = spatial_structure(model, project_name)
     report(progress, 0.02, "spatial structure")
-    types = _unit_types(model, body, sorted({placement.unit for placement in units}, key=lambda unit: unit.key))
-
-    elements = []
-    by_type = defaultdict(list)
-    for placement in units:
-        element = ifcopenshell.api.root.create_entity(model, ifc_class=ELEMENT_CLASS, predefined_type="USERDEFINED",
-                                                      name=placement.name)
-        elements.append(element)
-        by_type[placement.unit.key].append(element)
-    # Containment first: assign_container re-localises existing placements, which would double the work.
-    ifcopenshell.api.spatial.assign_container(model, products=elements, relating_structure=storey)
-    for number, (placement, element) in enumerate(zip(units, elements)):
-        ifcopenshell.api.geometry.edit_object_placement(model, product=element, matrix=placement.world_from_unit)
-        if number % 200 == 0:
-            report(progress, 0.05 + 0.45 * number / len(units), "placing units")
-    for key, members in by_type.items():
-        ifcopenshell.api.type.assign_type(model, related_objects=members, relating_type=types[key])
-    for placement, element in zip(units, elements):
-        # The type carries the PredefinedType (assign_type clears the occurrence's); the
-        # ObjectType stays on each unit for readers that only look at occurrences.
-        element.ObjectType = UNIT_LABELS[placement.unit.material]
+    types = unit_types(model, body, units)
+    elements = add_units(model, units, storey, types, progress=subrange(progress, 0.05, 0.5))
     report(progress, 0.6, "mapping unit types")
 
     steps = defaultdict(list)
@@ -108,14 +99,23 @@ def build_model(
     schedule = write_work_schedule(model, steps, start=SCHEDULE_START, progress=subrange(progress, 0.75, 0.95))
     schedule.CreationDate = FIXED_TIMESTAMP
     report(progress, 0.95, "writing the 4D schedule")
-    sort_unordered_sets(model)
-    assign_deterministic_global_ids(model, seed)
+    finish_model(model, seed)
     report(progress, 1.0, "model built")
     return model
 
 
-def _spatial_structure(model: ifcopenshell.file, project_name: str):
-    """Project (metres), site, building and storey; returns (storey, body context)."""
+def new_model(project_name: str) -> ifcopenshell.file:
+    """An empty IFC4 file whose header carries ``project_name`` and a fixed time stamp."""
+    model = ifcopenshell.api.project.create_file(version="IFC4")
+    model.header.file_name.name = project_name
+    model.header.file_name.time_stamp = FIXED_TIMESTAMP
+    return model
+
+
+def spatial_structure(
+    model: ifcopenshell.file, project_name: str, storeys: Sequence[tuple[str, float]] = (("Ground floor", 0.0),)
+) -> tuple[list[ifcopenshell.entity_instance], ifcopenshell.entity_instance]:
+    """Project (metres), site, building and its ``storeys`` as (name, elevation); returns (storeys, body context)."""
     project = ifcopenshell.api.root.create_entity(model, ifc_class="IfcProject", name=project_name)
     units = [
         ifcopenshell.api.unit.add_si_unit(model, unit_type="LENGTHUNIT"),
@@ -128,17 +128,111 @@ def _spatial_structure(model: ifcopenshell.file, project_name: str):
         model, context_type="Model", context_identifier="Body", target_view="MODEL_VIEW", parent=model3d
     )
     parent = project
-    for ifc_class, name in (("IfcSite", "Site"), ("IfcBuilding", "Building"), ("IfcBuildingStorey", "Ground floor")):
-        child = ifcopenshell.api.root.create_entity(model, ifc_class=ifc_class, name=name)
-        ifcopenshell.api.aggregate.assign_object(model, products=[child], relating_object=parent)
-        ifcopenshell.api.geometry.edit_object_placement(model, product=child)
-        parent = child
-    parent.Elevation = 0.0
-    return parent, body
+    for ifc_class, name in (("IfcSite", "Site"), ("IfcBuilding", "Building")):
+        parent = _placed_child(model, ifc_class, name, parent)
+    levels = []
+    for name, elevation in storeys:
+        storey = _placed_child(model, "IfcBuildingStorey", name, parent, elevation)
+        storey.Elevation = float(elevation)
+        levels.append(storey)
+    return levels, body
 
 
-def _unit_types(model: ifcopenshell.file, body, units: Sequence[UnitSpec]) -> dict[str, ifcopenshell.entity_instance]:
-    """One element type per unit kind, with its styled mesh as representation map and its material."""
+def _placed_child(model: ifcopenshell.file, ifc_class: str, name: str, parent: ifcopenshell.entity_instance,
+                  elevation: float = 0.0) -> ifcopenshell.entity_instance:
+    """A spatial element aggregated into ``parent``, placed ``elevation`` metres up."""
+    child = ifcopenshell.api.root.create_entity(model, ifc_class=ifc_class, name=name)
+    ifcopenshell.api.aggregate.assign_object(model, products=[child], relating_object=parent)
+    ifcopenshell.api.geometry.edit_object_placement(model, product=child,
+                                                    matrix=_translation((0.0, 0.0, elevation)))
+    return child
+
+
+def add_units(
+    model: ifcopenshell.file,
+    units: Sequence[UnitPlacement],
+    storey: ifcopenshell.entity_instance,
+    types: dict[str, ifcopenshell.entity_instance],
+    progress: ProgressCallback | None = None,
+) -> list[ifcopenshell.entity_instance]:
+    """One element per placed unit, contained in ``storey``, placed and typed; returns them in order."""
+    elements = []
+    by_type = defaultdict(list)
+    for placement in units:
+        element = ifcopenshell.api.root.create_entity(model, ifc_class=ELEMENT_CLASS, predefined_type="USERDEFINED",
+                                                      name=placement.name)
+        elements.append(element)
+        by_type[placement.unit.key].append(element)
+    # Containment first: assign_container re-localises existing placements, which would double the work.
+    ifcopenshell.api.spatial.assign_container(model, products=elements, relating_structure=storey)
+    for number, (placement, element) in enumerate(zip(units, elements)):
+        ifcopenshell.api.geometry.edit_object_placement(model, product=element, matrix=placement.world_from_unit)
+        if number % 200 == 0:
+            report(progress, number / len(units), "placing units")
+    for key, members in by_type.items():
+        ifcopenshell.api.type.assign_type(model, related_objects=members, relating_type=types[key])
+    for placement, element in zip(units, elements):
+        # The type carries the PredefinedType (assign_type clears the occurrence's); the
+        # ObjectType stays on each unit for readers that only look at occurrences.
+        element.ObjectType = UNIT_LABELS[placement.unit.material]
+    return elements
+
+
+def add_box_elements(
+    model: ifcopenshell.file,
+    body: ifcopenshell.entity_instance,
+    boxes_by_storey: Sequence[tuple[ifcopenshell.entity_instance, Sequence[BoxElement]]],
+) -> dict[str, ifcopenshell.entity_instance]:
+    """Slabs, lintels and other boxes, each in its storey, with an extruded body and a styled material.
+
+    Returns box name -> element.
+    """
+    elements = {}
+    by_material = defaultdict(list)
+    for storey, boxes in boxes_by_storey:
+        created = [ifcopenshell.api.root.create_entity(model, ifc_class=box.ifc_class,
+                                                       predefined_type=box.predefined_type, name=box.name)
+                   for box in boxes]
+        ifcopenshell.api.spatial.assign_container(model, products=created, relating_structure=storey)
+        for box, element in zip(boxes, created):
+            elements[box.name] = element
+            by_material[box.material].append((box, element))
+    for key, placed in by_material.items():
+        look = CAST_MATERIALS[key]
+        style = _surface_style(model, look)
+        for box, element in placed:
+            ifcopenshell.api.geometry.edit_object_placement(model, product=element, matrix=_translation(box.low))
+            length, width, height = box.size
+            representation = ifcopenshell.api.geometry.add_wall_representation(
+                model, context=body, length=length, height=height, thickness=width
+            )
+            ifcopenshell.api.style.assign_representation_styles(model, shape_representation=representation,
+                                                                styles=[style])
+            ifcopenshell.api.geometry.assign_representation(model, product=element, representation=representation)
+        material = set_material(model, [element for _, element in placed], look.name, look.category)
+        ifcopenshell.api.style.assign_material_style(model, material=material, style=style, context=body)
+    return elements
+
+
+def finish_model(model: ifcopenshell.file, seed: int) -> None:
+    """Make the file reproducible: SETs in STEP-id order and GlobalIds derived from ``seed``."""
+    sort_unordered_sets(model)
+    assign_deterministic_global_ids(model, seed)
+
+
+def _translation(offset: Sequence[float]) -> np.ndarray:
+    """(4, 4) float64 transform that moves by ``offset`` (3,)."""
+    matrix = np.eye(4)
+    matrix[:3, 3] = offset
+    return matrix
+
+
+def unit_types(
+    model: ifcopenshell.file, body: ifcopenshell.entity_instance, placements: Sequence[UnitPlacement]
+) -> dict[str, ifcopenshell.entity_instance]:
+    """One element type per kind of unit in ``placements``, with its styled mesh as representation map and its
+    material; returns unit key -> type."""
+    units = sorted({placement.unit for placement in placements}, key=lambda unit: unit.key)
     styles = {key: _surface_style(model, look) for key, look in MATERIALS.items()}
     types = {}
     for unit in units:
@@ -199,14 +293,14 @@ def sort_unordered_sets(model: ifcopenshell.file) -> None:
 
 
 def assign_deterministic_global_ids(model: ifcopenshell.file, seed: int) -> None:
-    """Replace every GlobalId by one derived from ``seed``: units from their Name, the rest from class and order.
+    """Replace every GlobalId by one derived from ``seed``: elements from their Name, the rest from class and order.
 
     ifcopenshell.api draws random GlobalIds; deriving them instead makes regeneration reproduce
-    the committed sample files exactly, and keeps a unit's id when others are added or removed.
+    the committed sample files exactly, and keeps an element's id when others are added or removed.
     """
     ordinal = defaultdict(int)
     for entity in model.by_type("IfcRoot"):
-        if entity.is_a(ELEMENT_CLASS):
+        if entity.is_a("IfcElement"):
             key = f"{seed}/element/{entity.Name}"
         else:
             key = f"{seed}/{entity.is_a()}/{ordinal[entity.is_a()]}"

@@ -160,8 +160,11 @@ def test_untagged_elements_are_ignored_with_a_warning(data_dir, tmp_path, capsys
                  "--voxel", "0.2", "--density", "200", "--max-distance", "15"]) == 0
     errors = capsys.readouterr().err
     assert "workface: warning: 4 of 5 elements have no plan step and are ignored" in errors
+    # The model's schedule outputs the untagged walls too, so the task states keep to the steps.
+    assert "workface: warning: the task states follow the plan steps, not the work schedule: 4 tasks" in errors
     report = json.loads((tmp_path / "r" / "report.json").read_text())
-    assert report["n_steps"] == 1 and len(report["warnings"]) == 1
+    assert report["n_steps"] == 1 and len(report["warnings"]) == 2
+    assert report["task_graph"]["source"] == "steps"
 
 
 @pytest.fixture

@@ -10,10 +10,11 @@ import pytest
 from terminated_runs import assert_ended_as_terminated, terminated_once_rendering
 
 from workface.addon.simulator.lighting import LATITUDE_DEGREES, lighting_preset, solar_position
-from workface.addon.simulator.scene_spec import OCCLUDER_INDEX_BASE, build_scene_spec
+from workface.addon.simulator.scene_spec import OCCLUDER_INDEX_BASE, build_scene_spec, site_built_ids
 from workface.addon.simulator.site import render_site
 from workface.addon.simulator.truth import read_depth, read_mask, read_truth
 from workface.core.io.camera_files import read_cameras
+from workface.core.io.element_id_files import read_element_ids
 from workface.ifc_tools.elements import load_elements
 
 pytestmark = pytest.mark.slow
@@ -59,9 +60,12 @@ def test_photos_come_with_cameras_json_and_truth(cmu_corner_photos):
 
 
 def test_only_elements_built_through_the_step_are_rendered(cmu_corner_photos, corner_elements):
-    objects = _truth(cmu_corner_photos)["objects"]
+    truth = _truth(cmu_corner_photos)
+    objects = truth["objects"]
     shown = {entry["global_id"] for entry in objects.values()}
     assert shown == {e.global_id for e in corner_elements if e.step <= BUILT_THROUGH}
+    assert truth["built_elements"] == [e.global_id for e in corner_elements if e.step <= BUILT_THROUGH]
+    assert read_element_ids(cmu_corner_photos / truth["built_elements_file"]) == truth["built_elements"]
     for camera in read_cameras(cmu_corner_photos / "cameras.json"):
         assert set(np.unique(_mask(cmu_corner_photos, camera.image_name))) <= {0, *map(int, objects)}
 
@@ -131,13 +135,15 @@ def test_lighting_presets_point_the_blender_sun_as_specified(corner_elements):
     from workface.addon.simulator.scene import build_scene
 
     for name in ("morning", "noon", "evening"):
-        scene = build_scene(build_scene_spec(corner_elements, corner_elements.bbox, 1, lighting_preset(name)))
+        scene = build_scene(build_scene_spec(corner_elements, corner_elements.bbox, site_built_ids(corner_elements, 1),
+                                             lighting_preset(name)))
         bpy.context.view_layer.update()
         suns = [obj for obj in scene.objects if obj.type == "LIGHT" and obj.data.type == "SUN"]
         assert len(suns) == 1
         shines_along = -np.array(suns[0].matrix_world.to_3x3().col[2])
         np.testing.assert_allclose(shines_along, -lighting_preset(name).sun_direction, atol=1e-6)
-    scene = build_scene(build_scene_spec(corner_elements, corner_elements.bbox, 1, lighting_preset("overcast")))
+    scene = build_scene(build_scene_spec(corner_elements, corner_elements.bbox, site_built_ids(corner_elements, 1),
+                                         lighting_preset("overcast")))
     assert not [obj for obj in scene.objects if obj.type == "LIGHT"]
 
 
@@ -209,19 +215,22 @@ def test_a_terminated_simulation_stops_its_renders_and_leaves_no_temporary_folde
 
 
 def test_built_through_zero_shows_no_elements_and_untagged_never_show(corner_elements, data_dir):
-    spec = build_scene_spec(corner_elements, corner_elements.bbox, 0, lighting_preset("noon"))
+    spec = build_scene_spec(corner_elements, corner_elements.bbox, site_built_ids(corner_elements, 0),
+                            lighting_preset("noon"))
     assert not [obj for obj in spec.objects if obj.global_id is not None]
     untagged = load_elements(data_dir / "construction-scheduling-task_IFC4.ifc")
-    spec = build_scene_spec(untagged, untagged.bbox, 1000, lighting_preset("noon"))
+    every_id = {element.global_id for element in untagged}
+    spec = build_scene_spec(untagged, untagged.bbox, every_id, lighting_preset("noon"))
     assert not [obj for obj in spec.objects if obj.global_id is not None]
 
 
 def test_render_cache_key_depends_on_every_input():
     from workface.addon.simulator.cache import render_key
 
-    base = {"model_sha256": "a", "built_through": 3, "lighting": "noon", "occluders": 0, "seed": 0, "preset": "test"}
+    base = {"model_sha256": "a", "built_elements": ["x", "y"], "lighting": "noon", "occluders": 0, "seed": 0,
+            "preset": "test"}
     keys = {render_key(**base)}
-    for name, other in [("model_sha256", "b"), ("built_through", 4), ("lighting", "evening"), ("occluders", 1),
+    for name, other in [("model_sha256", "b"), ("built_elements", ["x"]), ("lighting", "evening"), ("occluders", 1),
                         ("seed", 1), ("preset", "zed2i")]:
         keys.add(render_key(**{**base, name: other}))
     assert len(keys) == 7

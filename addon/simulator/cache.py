@@ -1,8 +1,8 @@
 """The render cache: a rendered image is reused whenever everything that shaped it is unchanged.
 
-One entry per image, keyed by the SHA-256 of: the IFC file's bytes, the plan step, the camera
-(intrinsics and pose), the lighting, the occluders (count, seed and the rig that places them),
-the render settings, the Blender runtime, and :data:`CACHE_VERSION`. Entries live in
+One entry per image, keyed by the SHA-256 of: the IFC file's bytes, the built elements' GlobalIds,
+the camera (intrinsics and pose), the lighting, the occluders (count, seed and the rig that places
+them), the render settings, the Blender runtime, and :data:`CACHE_VERSION`. Entries live in
 ``$WORKFACE_RENDER_CACHE`` (default ``~/.cache/workface/renders``), ``<key[:2]>/<key>/``.
 """
 

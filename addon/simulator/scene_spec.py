@@ -1,4 +1,7 @@
-"""What a simulated site contains at a plan step, as plain arrays handed to the render workers.
+"""What a simulated site contains in an as-built state, as plain arrays handed to the render workers.
+
+The state is the set of built elements' GlobalIds (:func:`site_built_ids` makes it from a plan
+step or from ids); the elements of the plan are those tagged with a step and with geometry.
 
 The parent process reads the IFC once and writes a :class:`SceneSpec` (the visible elements'
 meshes with their materials and object-index numbers, the ground, props, occluders and the
@@ -10,7 +13,7 @@ props are 0 like the sky.
 """
 
 import json
-from collections.abc import Sequence
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +21,7 @@ import numpy as np
 
 from workface.addon.simulator.lighting import Lighting
 from workface.addon.simulator.props import SiteObject, ground, site_props
+from workface.core.as_built import as_built_ids
 
 OCCLUDER_INDEX_BASE = 30000
 #: Largest dimension (m) below which an element is one masonry unit rather than a wall.
@@ -77,33 +81,48 @@ def element_material(material: str | None, ifc_class: str, bbox: np.ndarray) -> 
     return "concrete"
 
 
-def visible_elements(elements: Sequence, built_through: int) -> list:
-    """Elements placed at steps ``<= built_through`` that have geometry, in model order.
+def plan_elements(elements: Sequence) -> list:
+    """The elements of the plan, in model order: tagged with a plan step and with geometry.
 
-    Untagged elements (no plan step) are not part of the plan and are never shown.
+    Untagged elements are not part of the plan and are never built.
     """
-    return [element for element in elements
-            if element.has_geometry and element.step is not None and element.step <= built_through]
+    return [element for element in elements if element.has_geometry and element.step is not None]
 
 
-def build_scene_spec(elements: Sequence, model_bbox: np.ndarray, built_through: int, lighting: Lighting,
+def site_built_ids(elements: Sequence, built_through: int | None = None,
+                   built_ids: Iterable[str] | None = None) -> frozenset[str]:
+    """The GlobalIds of the built elements: those placed at steps ``<= built_through``, or ``built_ids``.
+
+    Exactly one of the two is given; ids of ``built_ids`` outside :func:`plan_elements` are refused.
+    """
+    plan = plan_elements(elements)
+    return as_built_ids([element.global_id for element in plan], [element.step for element in plan],
+                        built_through, built_ids)
+
+
+def visible_elements(elements: Sequence, built: Collection[str]) -> list:
+    """The elements of the plan whose GlobalIds are in ``built``, in model order."""
+    return [element for element in plan_elements(elements) if element.global_id in built]
+
+
+def build_scene_spec(elements: Sequence, model_bbox: np.ndarray, built: Collection[str], lighting: Lighting,
                      occluders: Sequence[SiteObject] = ()) -> SceneSpec:
-    """The scene of the model built through step ``built_through``.
+    """The scene of the model in the as-built state ``built``.
 
     Parameters
     ----------
     elements : sequence of workface.ifc_tools.elements.Element
     model_bbox : (2, 3) float64
-        Bounds of the whole model, which place the ground and props whatever the step.
-    built_through : int
-        Show elements placed at steps ``<= built_through`` (0 shows none).
+        Bounds of the whole model, which place the ground and props whatever is built.
+    built : collection of str
+        GlobalIds of the built elements (:func:`site_built_ids`); the others are not shown.
     lighting : Lighting
     occluders : sequence of SiteObject
     """
     objects = [
         SceneObject(f"element_{i:05d}", element_material(e.material, e.ifc_class, e.bbox),
                     e.vertices, e.faces, pass_index=i + 1, global_id=e.global_id)
-        for i, e in enumerate(visible_elements(elements, built_through))
+        for i, e in enumerate(visible_elements(elements, built))
     ]
     objects += [SceneObject(o.name, o.material, o.vertices, o.faces, pass_index=OCCLUDER_INDEX_BASE + i)
                 for i, o in enumerate(occluders)]

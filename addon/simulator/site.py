@@ -1,4 +1,7 @@
-"""Render the site: photos of an IFC model built through a plan step, from given cameras, into a folder.
+"""Render the site: photos of an IFC model in an as-built state, from given cameras, into a folder.
+
+The as-built state is a plan step (the elements placed up to it) or any set of built elements'
+GlobalIds (:func:`workface.addon.simulator.scene_spec.site_built_ids`).
 
 :func:`render_site` is the simulator's entry point (the ``workface simulate`` command, the Photos
 panel, the evaluation and the tests use it). It does not import bpy itself: images are rendered
@@ -12,6 +15,7 @@ Output folder::
       cam_00.png ...          the photos
       cameras.json            exact poses and intrinsics (Workface cameras JSON)
       truth.json              ground truth for evaluation only (see workface.addon.simulator.truth)
+      truth/built_elements.txt  the built elements' GlobalIds, one a line
       truth/cam_00.index.png  16-bit object-index mask (0: ground, props, sky)
       truth/cam_00.depth.npy  (h, w) float32 depth along the optical axis (with depth=True)
 
@@ -22,7 +26,7 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Collection, Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -35,10 +39,10 @@ from workface.addon.simulator.cache import (
     file_sha256,
     render_key,
 )
-from workface.addon.simulator.lighting import lighting_preset
+from workface.addon.simulator.lighting import Lighting, lighting_preset
 from workface.addon.simulator.occluders import place_occluders
-from workface.addon.simulator.render import render_preset
-from workface.addon.simulator.scene_spec import build_scene_spec, save_scene_spec
+from workface.addon.simulator.render import RenderSettings, render_preset
+from workface.addon.simulator.scene_spec import build_scene_spec, save_scene_spec, site_built_ids, visible_elements
 from workface.addon.simulator.truth import depth_path, write_mask, write_truth
 from workface.addon.simulator.workers import MAX_WORKERS, default_runtime, run_jobs, runtime_name, threads_per_worker
 from workface.core.cameras.blender_frames import blender_from_camera
@@ -51,19 +55,20 @@ from workface.core.progress import ProgressCallback, report
 from workface.errors import WorkfaceError
 
 
-def render_site(model_path: str | os.PathLike, built_through: int, cameras: Sequence[Camera],
+def render_site(model_path: str | os.PathLike, built_through: int | None, cameras: Sequence[Camera],
                 out_dir: str | os.PathLike, lighting: str = "noon", occluders: int = 0, seed: int = 0,
                 preset: str = "test", samples: int | None = None, denoise: bool | None = None,
                 depth: bool = False, workers: int = MAX_WORKERS, cache_dir: str | os.PathLike | None = None,
                 use_cache: bool = True, runtime: str | None = None, elements=None,
-                progress: ProgressCallback | None = None) -> Path:
-    """Render the model built through ``built_through`` from every camera into ``out_dir``.
+                progress: ProgressCallback | None = None, built_ids: Iterable[str] | None = None) -> Path:
+    """Render the model in an as-built state from every camera into ``out_dir``.
 
     Parameters
     ----------
     model_path : path of the IFC model (its elements carry plan steps).
-    built_through : int
-        Elements placed at steps ``<= built_through`` are shown (0: none), the rest are not built.
+    built_through : int or None
+        Elements placed at steps ``<= built_through`` are shown (0: none), the rest are not built;
+        None when ``built_ids`` gives the state.
     cameras : sequence of Camera
         Distortion-free, square-pixel cameras (e.g. ``Rig.cameras(preset)``); their image names
         (``.png``) name the photos. Their intrinsics are used as given.
@@ -81,6 +86,9 @@ def render_site(model_path: str | os.PathLike, built_through: int, cameras: Sequ
         the one this code runs in.
     elements : ElementSet, optional
         The model's elements if already loaded (saves reading the IFC again).
+    built_ids : iterable of str, optional
+        Instead of ``built_through``: the GlobalIds of the built elements, any set of the plan's
+        elements (tagged with a step, with geometry); other ids are refused before anything is rendered.
 
     Returns
     -------
@@ -89,21 +97,15 @@ def render_site(model_path: str | os.PathLike, built_through: int, cameras: Sequ
     model_path = Path(model_path)
     if not model_path.is_file():
         raise WorkfaceError(f"model not found: {model_path}")
-    if built_through < 0:
-        raise WorkfaceError("--built-through must be 0 or more")
     cameras = list(cameras)
     _check_cameras(cameras)
     settings = render_preset(preset, samples=samples, denoise=denoise, depth=depth)
     light = lighting_preset(lighting)
+    elements = _load(model_path, elements, progress)
+    built = site_built_ids(elements, built_through, built_ids)
     out_dir = check_output_folder(out_dir, "photo folder")
     runtime = runtime or default_runtime()
-    scene_key = {
-        "model_sha256": file_sha256(model_path), "built_through": built_through, "lighting": light.to_json(),
-        "occluders": occluders, "seed": seed, "settings": settings.to_json(), "runtime": runtime_name(runtime),
-        # The rig places the occluders, so with occluders every camera shapes every image.
-        "rig": [_pose_and_intrinsics(camera) for camera in cameras] if occluders else None,
-    }
-    keys = [render_key(scene=scene_key, camera=_pose_and_intrinsics(camera)) for camera in cameras]
+    keys = render_keys(file_sha256(model_path), built, cameras, light, settings, runtime, occluders, seed)
     with tempfile.TemporaryDirectory(prefix="workface-render-") as work:
         work = Path(work)
         cache = RenderCache(work / "cache" if not use_cache else cache_dir if cache_dir is not None
@@ -111,17 +113,33 @@ def render_site(model_path: str | os.PathLike, built_through: int, cameras: Sequ
         missing = [i for i, key in enumerate(keys) if not cache.has(key, depth)]
         report(progress, 0.05, f"{len(cameras) - len(missing)} of {len(cameras)} images cached")
         if missing:
-            elements = _load(model_path, elements, progress)
-            spec = _scene_spec(elements, cameras, built_through, light, occluders, seed)
+            spec = _scene_spec(elements, cameras, built, light, occluders, seed)
             _render_missing(work, spec, [cameras[i] for i in missing], [keys[i] for i in missing], cache,
                             settings, runtime, workers, len(cameras), progress)
         _publish(out_dir, cameras, keys, cache, depth)
         index_table = json.loads((cache.entry(keys[0]) / OBJECTS_FILE).read_text())
-    write_truth(out_dir, [camera.image_name for camera in cameras], index_table, depth,
-                built_through=built_through, model=model_path.name, lighting=lighting, occluders=occluders,
-                seed=seed, preset=preset)
+    write_truth(out_dir, [camera.image_name for camera in cameras], index_table, depth, model=model_path.name,
+                built_through=built_through,
+                built_elements=[element.global_id for element in visible_elements(elements, built)],
+                lighting=lighting, occluders=occluders, seed=seed, preset=preset)
     report(progress, 1.0, f"{len(cameras)} images in {out_dir}")
     return out_dir
+
+
+def render_keys(model_sha256: str, built: Collection[str], cameras: Sequence[Camera], light: Lighting,
+                settings: RenderSettings, runtime: str, occluders: int, seed: int) -> list[str]:
+    """The render cache key of each camera's image (:func:`~workface.addon.simulator.cache.render_key`).
+
+    The as-built state enters as the sorted set of built GlobalIds, so a step and the ids of its
+    elements share the cached images, and two different sets never do.
+    """
+    scene_key = {
+        "model_sha256": model_sha256, "built_elements": sorted(built), "lighting": light.to_json(),
+        "occluders": occluders, "seed": seed, "settings": settings.to_json(), "runtime": runtime_name(runtime),
+        # The rig places the occluders, so with occluders every camera shapes every image.
+        "rig": [_pose_and_intrinsics(camera) for camera in cameras] if occluders else None,
+    }
+    return [render_key(scene=scene_key, camera=_pose_and_intrinsics(camera)) for camera in cameras]
 
 
 def _pose_and_intrinsics(camera: Camera) -> dict:
@@ -153,13 +171,13 @@ def _load(model_path: Path, elements, progress):
     return load_elements(model_path)
 
 
-def _scene_spec(elements, cameras, built_through, light, occluders, seed):
+def _scene_spec(elements, cameras, built: Collection[str], light, occluders, seed):
     boxes = np.array([element.bbox for element in elements if element.has_geometry]).reshape(-1, 2, 3)
     validate_rig(cameras, boxes)
     model_bbox = elements.bbox
     placed = place_occluders(occluders, seed, np.array([c.centre_world for c in cameras]),
                              _looked_at_point(cameras, model_bbox), ground_z=model_bbox[0, 2]) if occluders else []
-    return build_scene_spec(elements, model_bbox, built_through, light, placed)
+    return build_scene_spec(elements, model_bbox, built, light, placed)
 
 
 def _looked_at_point(cameras: list[Camera], model_bbox: np.ndarray) -> np.ndarray:

@@ -1,5 +1,8 @@
 """What to deliver next: the elements of the current step, grouped by material (paper §3.4.3).
 
+On a task graph the same is done for every task of the frontier (the tasks in progress or
+ready to start), each task's elements grouped by material.
+
 Once progress detection has found the current step, its elements are the ones to be built
 next, so their materials are what the robot brings to the workface. Each element is listed
 with its id, name and workface location: the centre of its bounding box and its storey or
@@ -13,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from workface.core.planned import PlannedElement
+from workface.core.planning.task_plan import PlanTask
 
 
 @dataclass(frozen=True)
@@ -90,10 +94,7 @@ class Delivery:
             return f"Construction complete: all {self.n_steps} steps are built; nothing to deliver."
         noun = "element" if self.count == 1 else "elements"
         lines = [f"Deliver for step {self.step} of {self.n_steps} ({self.count} {noun}):"]
-        for material in self.materials:
-            zones = sorted({element.zone for element in material.elements if element.zone})
-            where = f" to {', '.join(zones)}" if zones else ""
-            lines.append(f"  {material.count} x {material.material}{where}")
+        lines.extend(f"  {material.count} x {material.material}{_zones(material)}" for material in self.materials)
         return "\n".join(lines)
 
 
@@ -114,11 +115,60 @@ def plan_delivery(elements: Sequence[PlannedElement], current_step: int, n_steps
     """
     if current_step > n_steps:
         return Delivery(step=current_step, n_steps=n_steps, materials=())
-    by_material: dict[str, list[DeliveryElement]] = {}
+    return Delivery(step=current_step, n_steps=n_steps,
+                    materials=by_material([element for element in elements if element.step == current_step]))
+
+
+@dataclass(frozen=True)
+class TaskDelivery:
+    """The delivery for the frontier tasks of a task graph.
+
+    Attributes
+    ----------
+    tasks : tuple of (PlanTask, tuple of MaterialDelivery)
+        Each frontier task, in plan order, with its elements by material.
+    """
+
+    tasks: tuple[tuple[PlanTask, tuple[MaterialDelivery, ...]], ...]
+
+    @property
+    def count(self) -> int:
+        return sum(material.count for _, materials in self.tasks for material in materials)
+
+    def to_list(self) -> list[dict]:
+        """The ``deliver`` entry of report.json: ``[{task, material, count, elements}]``."""
+        return [{"task": task.id, **material.to_dict()} for task, materials in self.tasks for material in materials]
+
+    def summary(self) -> str:
+        """A few human-readable lines, e.g. for the terminal."""
+        if not self.tasks:
+            return "Every task is complete; nothing to deliver."
+        noun = "task" if len(self.tasks) == 1 else "tasks"
+        lines = [f"Deliver for {len(self.tasks)} {noun} in progress or ready to start ({self.count} elements):"]
+        for task, materials in self.tasks:
+            lines.append(f"  {task.describe()}:")
+            lines.extend(f"    {material.count} x {material.material}{_zones(material)}" for material in materials)
+        return "\n".join(lines)
+
+
+def plan_task_delivery(elements: Sequence[PlannedElement], tasks: Sequence[PlanTask]) -> TaskDelivery:
+    """The elements of each of ``tasks`` grouped by material."""
+    by_id = {element.id: element for element in elements}
+    return TaskDelivery(tuple((task, by_material([by_id[element_id] for element_id in task.element_ids
+                                                  if element_id in by_id]))
+                              for task in tasks))
+
+
+def by_material(elements: Sequence[PlannedElement]) -> tuple[MaterialDelivery, ...]:
+    """``elements`` as deliveries, one per material sorted by name, elements in the given order."""
+    groups: dict[str, list[DeliveryElement]] = {}
     for element in elements:
-        if element.step == current_step:
-            by_material.setdefault(element.material, []).append(
-                DeliveryElement(id=element.id, name=element.name, centroid=np.asarray(element.centroid),
-                                zone=element.location))
-    materials = tuple(MaterialDelivery(material, tuple(by_material[material])) for material in sorted(by_material))
-    return Delivery(step=current_step, n_steps=n_steps, materials=materials)
+        groups.setdefault(element.material, []).append(
+            DeliveryElement(id=element.id, name=element.name, centroid=np.asarray(element.centroid),
+                            zone=element.location))
+    return tuple(MaterialDelivery(material, tuple(groups[material])) for material in sorted(groups))
+
+
+def _zones(material: MaterialDelivery) -> str:
+    zones = sorted({element.zone for element in material.elements if element.zone})
+    return f" to {', '.join(zones)}" if zones else ""

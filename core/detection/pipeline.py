@@ -51,7 +51,7 @@ from workface.core.detection.voxel_grid import (
 )
 from workface.core.detection.voxel_labels import CellSet, occupied_until
 from workface.core.planned import PlannedElement
-from workface.core.progress import ProgressCallback, report
+from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.stage_timer import StageTimer
 from workface.errors import WorkfaceError
 
@@ -253,6 +253,48 @@ class ProgressBoard:
         return (self.owner_start <= column) & (column < self.owner_end)
 
 
+@dataclass(eq=False)
+class PreparedScene:
+    """What detection needs that does not depend on the plan's order: reused when a plan is re-evaluated.
+
+    Attributes
+    ----------
+    elements : list of PlannedElement
+        The elements with surface points inside the bounds, in input order (the board's rows).
+    excluded_ids : list[str]
+        Ids of the input elements left out.
+    grid : VoxelGrid
+        The as-planned voxel grid ``V`` of ``elements``.
+    cameras : list of Camera
+    covered : list of (p,) int64 or None
+        Per image, the pixels hidden by unplanned occluders (``occlusion_aware`` only).
+    cells : CellSet or None
+        The cloud's occupied cells (the paper's labelling).
+    samples, sample_element : (s, 3) float64 and (s,) int64, or None
+        Surface points and their element rows (``nearest_surface`` only).
+    cloud : (n, 3) float64
+    parameters : DetectionParameters
+    timings : dict[str, float]
+        Seconds per stage of the preparation.
+    """
+
+    elements: list[PlannedElement]
+    excluded_ids: list[str]
+    grid: VoxelGrid
+    cameras: list[Camera]
+    covered: list[np.ndarray] | None
+    cells: CellSet | None
+    samples: np.ndarray | None
+    sample_element: np.ndarray | None
+    cloud: np.ndarray
+    parameters: DetectionParameters
+    timings: dict[str, float]
+
+    @property
+    def element_ids(self) -> list[str]:
+        return [element.id for element in self.elements]
+
+
 def detect_progress(elements: Sequence[PlannedElement], cameras: Sequence[Camera], cloud: np.ndarray,
                     parameters: DetectionParameters = DetectionParameters(),
                     progress: ProgressCallback | None = None) -> ProgressBoard:
@@ -273,6 +315,15 @@ def detect_progress(elements: Sequence[PlannedElement], cameras: Sequence[Camera
     -------
     ProgressBoard
     """
+    scene = prepare_scene(elements, cameras, cloud, parameters, subrange(progress, 0.0, 0.1))
+    steps = np.array([element.step for element in scene.elements], dtype=np.int64)
+    return board_for_steps(scene, steps, subrange(progress, 0.1, 1.0))
+
+
+def prepare_scene(elements: Sequence[PlannedElement], cameras: Sequence[Camera], cloud: np.ndarray,
+                  parameters: DetectionParameters = DetectionParameters(),
+                  progress: ProgressCallback | None = None) -> PreparedScene:
+    """Sample and voxelise the elements, and index the cloud; see :class:`PreparedScene`."""
     timer = StageTimer()
     with timer.stage("voxelization"):
         if len(elements) == 0:
@@ -285,46 +336,72 @@ def detect_progress(elements: Sequence[PlannedElement], cameras: Sequence[Camera
         kept = [elements[row] for row in rows]
         if not kept:
             raise WorkfaceError("no element has surface inside the bounds")
-        element_steps = np.array([element.step for element in kept], dtype=np.int64)
-        steps = np.unique(element_steps)
-        element_column = np.searchsorted(steps, element_steps)
-        owners = ownership(grid, element_column, len(steps))
-
     covered = None
     if parameters.occlusion_aware:
         with timer.stage("occlusion"):
-            report(progress, 0.05, "finding unplanned occluders")
+            report(progress, 0.5, "finding unplanned occluders")
             masks = unplanned_occlusion_masks(elements, cameras, cloud, parameters.voxel_size,
                                               pixel_stride=parameters.pixel_stride)
             covered = [covered_pixel_ids(mask, camera, parameters.pixel_stride)
                        for mask, camera in zip(masks, cameras)]
-    with timer.stage("visibility"):
-        visible = blocked_columns(grid, owners.birth, cameras, len(steps), parameters, progress, covered)
+    cells = samples = sample_element = None
+    with timer.stage("labels_and_board"):
+        if parameters.nearest_surface:
+            samples, sample_element = sample_elements(kept, parameters)
+        else:
+            cells = CellSet(cloud, grid)
+    kept_ids = {element.id for element in kept}
+    report(progress, 1.0, "elements voxelised")
+    return PreparedScene(elements=kept, excluded_ids=[element.id for element in elements if element.id not in kept_ids],
+                         grid=grid, cameras=list(cameras), covered=covered, cells=cells, samples=samples,
+                         sample_element=sample_element, cloud=cloud, parameters=parameters, timings=timer.timings)
 
+
+def board_for_steps(scene: PreparedScene, element_steps: np.ndarray,
+                    progress: ProgressCallback | None = None) -> ProgressBoard:
+    """The progress board of ``scene`` when its elements are placed at ``element_steps``.
+
+    Parameters
+    ----------
+    scene : PreparedScene
+    element_steps : (E,) int64
+        Plan step of each of ``scene.elements``; the board has one column per distinct step.
+    progress : ProgressCallback or None
+    """
+    parameters = scene.parameters
+    timer = StageTimer()
+    timer.timings.update(scene.timings)
+    element_steps = np.asarray(element_steps, dtype=np.int64)
+    steps = np.unique(element_steps)
+    element_column = np.searchsorted(steps, element_steps)
+    with timer.stage("voxelization"):
+        owners = ownership(scene.grid, element_column, len(steps))
+    with timer.stage("visibility"):
+        visible = blocked_columns(scene.grid, owners.birth, scene.cameras, len(steps), parameters, progress,
+                                  scene.covered)
     with timer.stage("labels_and_board"):
         report(progress, 0.9, "labelling occupied voxels")
         if parameters.nearest_surface:
-            samples, sample_element = sample_elements(kept, parameters)
-            segment_until = attributed_occupied_until(grid, owners.birth, owners.voxel, owners.element, cloud,
-                                                      samples, sample_element, element_column, len(steps))
+            segment_until = attributed_occupied_until(scene.grid, owners.birth, owners.voxel, owners.element,
+                                                      scene.cloud, scene.samples, scene.sample_element,
+                                                      element_column, len(steps))
         else:
-            segment_until = occupied_until(grid, owners.birth, CellSet(cloud, grid), len(steps))[owners.voxel]
-        occupied, empty = board_counts(owners, visible, segment_until, len(kept), len(steps))
+            segment_until = occupied_until(scene.grid, owners.birth, scene.cells, len(steps))[owners.voxel]
+        occupied, empty = board_counts(owners, visible, segment_until, len(scene.elements), len(steps))
         placed = element_column[:, None] <= np.arange(len(steps))[None, :]
         probability = element_probability(occupied, empty, placed)
         last, current = traverse_plan(steps, complete_columns(element_column, probability, parameters.threshold))
     timings = timer.timings
     timings["total"] = sum(timings.values())
     report(progress, 1.0, "progress board complete")
-    kept_ids = {element.id for element in kept}
     return ProgressBoard(
-        element_ids=[element.id for element in kept], element_steps=element_steps, steps=steps,
+        element_ids=scene.element_ids, element_steps=element_steps, steps=steps,
         probability=probability, occupied=occupied, empty=empty,
         detected=detected(probability, parameters.threshold), last_completed_step=last, current_step=current,
-        voxel_centres=grid.centres, voxel_birth=owners.birth, voxel_visible_until=visible,
+        voxel_centres=scene.grid.centres, voxel_birth=owners.birth, voxel_visible_until=visible,
         owner_voxel=owners.voxel, owner_element=owners.element, owner_start=owners.start, owner_end=owners.end,
-        owner_occupied_until=segment_until, parameters=parameters,
-        excluded_ids=[element.id for element in elements if element.id not in kept_ids], timings=timings)
+        owner_occupied_until=segment_until, parameters=parameters, excluded_ids=list(scene.excluded_ids),
+        timings=timings)
 
 
 def voxelize_elements(elements: Sequence[PlannedElement],

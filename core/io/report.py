@@ -1,7 +1,8 @@
 """The report folder of a detection run: report.json, board.csv, board.png and voxels.ply.
 
 - ``report.json``: the current step, what to deliver, each element's probability at the
-  current step, the parameters, timings and software versions.
+  current step, the parameters, timings and software versions; with a task graph also every
+  task's state (``tasks``), the ``frontier`` and the ``out_of_sequence`` elements.
 - ``board.csv``: the progress board in the layout of the method's published boards: one row
   per element (grouped by step, last step first), columns ``element ID, material, step,
   s1..sN``. A cell holds the probability P = O / (O + E) of the element when the plan is
@@ -11,6 +12,8 @@
   elements grouped by step with the last step on top, colour runs red (P = 0) through yellow
   to green (P = 1), white means not visible and light grey not yet placed. The diagonal search
   from the top-right cell down to the detected step is outlined, the detected cell in bold.
+- ``tasks.png``: with a task graph, its tasks coloured by as-built state
+  (:mod:`workface.core.io.task_chart`).
 - ``voxels.ply``: the voxel centres of V_k at the current step (the last step once construction
   is complete) coloured by label, as in the paper's Figure 5: red = empty, black = blocked,
   green = occupied.
@@ -19,6 +22,7 @@ Every file is written atomically.
 """
 
 import csv
+import datetime
 import importlib.metadata
 import json
 import math
@@ -28,11 +32,13 @@ from pathlib import Path
 
 import numpy as np
 
-from workface.core.detection.delivery import Delivery
+from workface.core.detection.delivery import Delivery, TaskDelivery
 from workface.core.detection.pipeline import ProgressBoard
+from workface.core.detection.task_states import TaskState, TaskStates
 from workface.core.io.atomic_files import staged_path
 from workface.core.io.cloud_files import PointCloud, write_cloud
 from workface.core.io.output_folders import check_output_folder
+from workface.core.io.task_chart import TASKS_PNG_NAME, write_task_chart
 from workface.core.planned import PlannedElement
 
 REPORT_NAME = "report.json"
@@ -51,8 +57,9 @@ VERSIONED = ("workface", "numpy", "scipy", "open3d", "matplotlib", "ifcopenshell
 
 
 def write_report(out_dir: str | Path, board: ProgressBoard, elements: Sequence[PlannedElement],
-                 delivery: Delivery, extra: dict | None = None) -> dict:
-    """Write the four report files into ``out_dir`` and return the report.json content.
+                 delivery: Delivery, extra: dict | None = None, task_states: TaskStates | None = None,
+                 task_delivery: TaskDelivery | None = None, capture_date: datetime.date | None = None) -> dict:
+    """Write the report files into ``out_dir`` and return the report.json content.
 
     Parameters
     ----------
@@ -65,11 +72,20 @@ def write_report(out_dir: str | Path, board: ProgressBoard, elements: Sequence[P
         The delivery at ``board.current_step``.
     extra : dict, optional
         More top-level keys (inputs, warnings, timings of the caller, merged into ``timings``).
+    task_states : TaskStates, optional
+        The as-built state of the plan's task graph; adds ``tasks``, ``frontier`` and
+        ``out_of_sequence`` to report.json, and tasks.png.
+    task_delivery : TaskDelivery, optional
+        The delivery for the frontier tasks; it replaces ``delivery`` in report.json's ``deliver``.
+    capture_date : datetime.date, optional
+        Marked on tasks.png.
     """
     out_dir = check_output_folder(out_dir, "report folder")
-    content = report_content(board, elements, delivery, extra)
+    content = report_content(board, elements, delivery, extra, task_states, task_delivery)
     write_board_csv(out_dir / BOARD_CSV_NAME, board, elements)
     write_board_png(out_dir / BOARD_PNG_NAME, board)
+    if task_states is not None:
+        write_task_chart(out_dir / TASKS_PNG_NAME, task_states, capture_date)
     write_voxels(out_dir / VOXELS_NAME, board, evaluated_step(board))
     # Last, so that a fresh report.json means the other files of its run are complete.
     with staged_path(out_dir / REPORT_NAME) as temporary:
@@ -78,7 +94,8 @@ def write_report(out_dir: str | Path, board: ProgressBoard, elements: Sequence[P
 
 
 def report_content(board: ProgressBoard, elements: Sequence[PlannedElement], delivery: Delivery,
-                   extra: dict | None = None) -> dict:
+                   extra: dict | None = None, task_states: TaskStates | None = None,
+                   task_delivery: TaskDelivery | None = None) -> dict:
     """The report.json dictionary (JSON-ready: NaN becomes null)."""
     extra = dict(extra or {})
     step = evaluated_step(board)
@@ -96,12 +113,15 @@ def report_content(board: ProgressBoard, elements: Sequence[PlannedElement], del
                      "occupied": int(board.occupied[index, column]), "empty": int(board.empty[index, column])})
     timings = {name: float(value) for name, value in board.timings.items()}
     timings.update(extra.pop("timings", {}))
+    if task_states is not None:
+        extra.update(tasks=[task_entry(state) for state in task_states.states], frontier=list(task_states.frontier),
+                     out_of_sequence=list(task_states.out_of_sequence))
     return {
         "last_completed_step": int(board.last_completed_step),
         "current_step": int(board.current_step),
         "n_steps": n_steps(board),
         "complete": delivery.complete,
-        "deliver": delivery.to_list(),
+        "deliver": (task_delivery or delivery).to_list(),
         "elements_step": step,
         "elements": rows,
         "excluded_ids": list(board.excluded_ids),
@@ -110,6 +130,18 @@ def report_content(board: ProgressBoard, elements: Sequence[PlannedElement], del
         "versions": software_versions(),
         **_json_ready(extra),
     }
+
+
+def task_entry(state: TaskState) -> dict:
+    """One entry of report.json's ``tasks``."""
+    task = state.task
+    return {"id": task.id, "name": task.name, "identification": task.identification, "state": state.state,
+            "evidence": state.evidence, "observed": state.observed,
+            "probability": None if math.isnan(state.probability) else state.probability,
+            "elements": state.n_elements, "visible": state.n_visible, "detected": state.n_detected,
+            "built_fraction": state.built_fraction,
+            "scheduled_start": task.start.isoformat() if task.start else None,
+            "scheduled_finish": task.finish.isoformat() if task.finish else None}
 
 
 def n_steps(board: ProgressBoard) -> int:

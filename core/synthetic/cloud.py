@@ -1,7 +1,8 @@
 """Synthetic as-built point clouds: what a photo reconstruction would see of a partly built model.
 
-Detection must be testable without photos. Given the planned elements, the last step whose
-elements are placed and the cameras, :func:`synthesize_cloud` casts each camera's pixel rays
+Detection must be testable without photos. Given the planned elements, the as-built state (the
+ids of the placed elements, or the last placed step of a linear plan, see
+:mod:`workface.core.as_built`) and the cameras, :func:`synthesize_cloud` casts each camera's pixel rays
 (subsampled to a target surface density) against the placed elements, the ground and optional
 occluders, and keeps the first hits, so only surfaces a camera actually sees produce points.
 It then imitates the flaws of a multi-view-stereo cloud: missing patches (holes), Gaussian
@@ -15,13 +16,14 @@ model's centre because Open3D's ray casting works in float32.
 
 import itertools
 import zlib
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import open3d as o3d
 from scipy.spatial import cKDTree
 
+from workface.core.as_built import as_built_ids
 from workface.core.cameras.camera import Camera
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report
@@ -145,20 +147,26 @@ class SyntheticCloud:
     occluders: list[Occluder] = field(default_factory=list)
 
 
-def synthesize_cloud(elements: Sequence[PlannedElement], cameras: Sequence[Camera], built_through: int,
-                     options: CloudOptions = CloudOptions(),
-                     progress: ProgressCallback | None = None) -> SyntheticCloud:
-    """The cloud a reconstruction from ``cameras`` would give once steps 1..``built_through`` are built.
+def synthesize_cloud(elements: Sequence[PlannedElement], cameras: Sequence[Camera], built_through: int | None = None,
+                     options: CloudOptions = CloudOptions(), progress: ProgressCallback | None = None, *,
+                     built_ids: Iterable[str] | None = None) -> SyntheticCloud:
+    """The cloud a reconstruction from ``cameras`` would give of the as-built state.
+
+    The state is either ``built_ids`` or ``built_through``; the same set of elements gives the
+    same cloud whichever way it is given.
 
     Parameters
     ----------
     elements : sequence of PlannedElement
-        The whole plan; elements with ``step <= built_through`` are placed.
+        The whole plan.
     cameras : sequence of Camera
-    built_through : int
-        Last placed step; 0 means nothing is built (only ground and occluders are seen).
+    built_through : int, optional
+        Last placed step: the elements with ``step <= built_through`` are placed; 0 means nothing
+        is built (only ground and occluders are seen).
     options : CloudOptions
     progress : ProgressCallback, optional
+    built_ids : iterable of str, optional
+        The ids of the placed elements, any subset of the plan's (instead of ``built_through``).
 
     Returns
     -------
@@ -168,11 +176,11 @@ def synthesize_cloud(elements: Sequence[PlannedElement], cameras: Sequence[Camer
         raise WorkfaceError("the plan has no elements to build a cloud from")
     if not cameras:
         raise WorkfaceError("no cameras to cast rays from")
-    if built_through < 0:
-        raise WorkfaceError(f"--built-through must be 0 or a plan step, got {built_through}")
+    placed = as_built_ids([element.id for element in elements], [element.step for element in elements],
+                          built_through, built_ids)
     rng = np.random.default_rng(options.seed)
     model_box = _model_box(elements)
-    built = [index for index, element in enumerate(elements) if element.step <= built_through]
+    built = [index for index, element in enumerate(elements) if element.id in placed]
     occluders = place_occluders(elements, built, cameras, options.occluders, model_box, rng)
     scene = _TargetScene(elements, built, occluders, model_box, options)
 

@@ -21,8 +21,24 @@ def add_parser(subparsers) -> None:
                         help="as-built point cloud: PLY, PCD, XYZ, LAS, LAZ or E57, aligned to the model")
     parser.add_argument("--cameras", type=Path, required=True, metavar="CAMERAS", help=CAMERAS_HELP)
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
+    add_task_graph_arguments(parser)
     add_parameter_arguments(parser)
     parser.set_defaults(func=run)
+
+
+def add_task_graph_arguments(parser: argparse.ArgumentParser) -> None:
+    """Where the task graph comes from, and the capture date that writes progress into the schedule."""
+    from workface.cli.plan import iso_date
+
+    parser.add_argument("--task-graph", choices=("auto", "schedule", "steps"), default="auto",
+                        help="the tasks whose states are found: the model's work schedule (IfcTask, IfcRelSequence), "
+                             "the chain of plan steps, or auto: the schedule when its tasks build the planned "
+                             "elements (default auto)")
+    parser.add_argument("--schedule", metavar="NAME", help="the IfcWorkSchedule to use, by Name or GlobalId "
+                                                         "(default: all of them)")
+    parser.add_argument("--date", type=iso_date, metavar="YYYY-MM-DD",
+                        help="capture date: also write REPORT_DIR/model.ifc, a copy of the model whose IfcTaskTime "
+                             "records carry the detected progress (actual start and finish, completion)")
 
 
 def add_parameter_arguments(parser: argparse.ArgumentParser) -> None:
@@ -83,13 +99,29 @@ def run(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DetectionWarning)
         with ProgressBar("detect") as progress:
-            result = run_detection(args.model, args.cloud, args.cameras, args.output, parameters, progress=progress)
+            result = run_detection(args.model, args.cloud, args.cameras, args.output, parameters, progress=progress,
+                                   task_graph=args.task_graph, schedule_name=args.schedule, capture_date=args.date)
     for warning in caught:
         if issubclass(warning.category, DetectionWarning):
             print(f"workface: warning: {warning.message}", file=sys.stderr)
+    print_result(result)
+    return 0
+
+
+def print_result(result) -> None:
+    """The current step, the task states and what to deliver, for the terminal."""
     board = result.board
     print(f"Last completed step: {board.last_completed_step}; current step: {board.current_step} "
           f"of {result.report['n_steps']}")
-    print(result.delivery.summary())
+    if result.task_plan.is_chain():
+        print(result.delivery.summary())
+    else:
+        counts = result.task_states.counts()
+        print(f"Tasks: {counts['complete']} complete, {counts['in_progress']} in progress, "
+              f"{counts['not_started']} not started, {counts['not_visible']} not visible "
+              f"of {len(result.task_states.states)}")
+        if result.task_states.out_of_sequence:
+            print(f"{len(result.task_states.out_of_sequence)} elements are built out of sequence "
+                  "(see out_of_sequence in report.json)")
+        print(result.task_delivery.summary())
     print(f"Report written to {result.out_dir}")
-    return 0

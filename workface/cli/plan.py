@@ -112,7 +112,7 @@ def _add_to_schedule(actions) -> None:
     )
     parser.add_argument("model", type=Path, help="IFC model with a tagged plan")
     parser.add_argument("--name", default="Workface plan", help="work schedule name (default 'Workface plan')")
-    parser.add_argument("--start", type=_date, metavar="YYYY-MM-DD", help="day of step 1 (default today)")
+    parser.add_argument("--start", type=iso_date, metavar="YYYY-MM-DD", help="day of step 1 (default today)")
     parser.add_argument("-o", "--output", type=Path, metavar="OUT.ifc", help="write the model here instead of in place")
     parser.add_argument("--no-backup", action="store_true", help="do not keep MODEL.ifc.bak when saving in place")
     parser.set_defaults(func=run_to_schedule)
@@ -218,7 +218,7 @@ def run_to_schedule(args) -> int:
     return 0
 
 
-def _date(text: str) -> datetime.date:
+def iso_date(text: str) -> datetime.date:
     try:
         return datetime.date.fromisoformat(text)
     except ValueError:

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from workface.cli.detect import add_parameter_arguments
+from workface.cli.detect import add_parameter_arguments, add_task_graph_arguments
 
 
 def add_parser(subparsers) -> None:
@@ -19,6 +19,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--dense", choices=("sgbm", "patchmatch", "none"), default="sgbm", help="dense method")
     parser.add_argument("--quality", choices=("low", "high"), default="low", help="reconstruction quality")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
+    add_task_graph_arguments(parser)
     add_parameter_arguments(parser)
     parser.set_defaults(func=run)
 
@@ -32,9 +33,14 @@ def run(args) -> int:
     quiet_colmap_logging()
     with ProgressBar("run") as progress:
         result = run_pipeline(args.model, args.photos, args.output, args.cameras, args.dense, args.quality,
-                              parameters=parameters_from_args(args), progress=progress, rig_config=args.rig_config)
+                              parameters=parameters_from_args(args), progress=progress, rig_config=args.rig_config,
+                              task_graph=args.task_graph, schedule_name=args.schedule, capture_date=args.date)
     alignment = result.alignment
     board = result.detection.board
     print(f"alignment ({alignment.method}): fitness {alignment.fitness:.3f}, RMSE {alignment.rmse * 1000:.1f} mm")
     print(f"current step {board.current_step} (last completed {board.last_completed_step}) -> {args.output}")
+    counts = result.detection.task_states.counts()
+    if not result.detection.task_plan.is_chain():
+        print(f"tasks: {counts['complete']} complete, {counts['in_progress']} in progress, "
+              f"{counts['not_started']} not started, {counts['not_visible']} not visible")
     return 0

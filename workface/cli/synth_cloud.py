@@ -1,21 +1,26 @@
-"""``workface synth-cloud``: the as-built cloud cameras would reconstruct of a plan built through step S."""
+"""``workface synth-cloud``: the as-built cloud cameras would reconstruct of a plan built through step S, or of
+any set of built elements."""
 
 import argparse
 from pathlib import Path
 
 from workface.cli.detect import CAMERAS_HELP
+from workface.cli.simulate import BUILT_ELEMENTS_HELP
 from workface.errors import WorkfaceError
 
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
-        "synth-cloud", help="make a synthetic as-built cloud of a plan built through a step",
-        description="Ray-cast the cameras against the elements placed at steps 1..S (plus the ground and "
-                    "optional occluders), keep the visible surface points and degrade them like a photo "
-                    "reconstruction: Gaussian noise, outliers and missing patches. Deterministic for a seed.")
+        "synth-cloud", help="make a synthetic as-built cloud of a plan built through a step, or of built elements",
+        description="Ray-cast the cameras against the built elements (those placed at steps 1..S, or those listed "
+                    "in a file) plus the ground and optional occluders, keep the visible surface points and "
+                    "degrade them like a photo reconstruction: Gaussian noise, outliers and missing patches. "
+                    "Deterministic for a seed.")
     parser.add_argument("model", type=Path, metavar="MODEL.ifc", help="the plan: elements tagged with plan steps")
-    parser.add_argument("--built-through", type=int, required=True, metavar="S",
-                        help="last step whose elements are placed (0: nothing built)")
+    built = parser.add_mutually_exclusive_group(required=True)
+    built.add_argument("--built-through", type=int, metavar="S",
+                       help="last step whose elements are placed (0: nothing built)")
+    built.add_argument("--built-elements", type=Path, metavar="FILE", help=BUILT_ELEMENTS_HELP)
     parser.add_argument("--cameras", type=Path, required=True, metavar="CAMERAS", help=CAMERAS_HELP)
     parser.add_argument("--noise", type=float, default=0.002, metavar="SIGMA",
                         help="standard deviation of the Gaussian noise in metres (default 0.002)")
@@ -41,21 +46,24 @@ def run(args: argparse.Namespace) -> int:
     from workface.cli._progress import ProgressBar
     from workface.core.io.camera_files import read_cameras
     from workface.core.io.cloud_files import PointCloud, write_cloud
+    from workface.core.io.element_id_files import read_element_ids
     from workface.core.synthetic.cloud import CloudOptions, synthesize_cloud
     from workface.jobs.detect import DetectionWarning, load_planned_elements
 
     options = CloudOptions(density=args.density, noise=args.noise, outliers=args.outliers, holes=args.holes,
                            occluders=args.occluders, ground=not args.no_ground, seed=args.seed)
+    built_ids = None if args.built_elements is None else read_element_ids(args.built_elements)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DetectionWarning)
         with ProgressBar("synth-cloud") as progress:
             elements = load_planned_elements(args.model)
             last_step = max(element.step for element in elements)
-            if not 0 <= args.built_through <= last_step:
+            if args.built_through is not None and not 0 <= args.built_through <= last_step:
                 raise WorkfaceError(f"--built-through must be between 0 and the last plan step {last_step}, "
                                     f"got {args.built_through}")
             cameras = read_cameras(args.cameras)
-            cloud = synthesize_cloud(elements, cameras, args.built_through, options, progress=progress)
+            cloud = synthesize_cloud(elements, cameras, args.built_through, options, progress=progress,
+                                     built_ids=built_ids)
             write_cloud(args.output, PointCloud(cloud.points, cloud.colors))
     for warning in caught:
         if issubclass(warning.category, DetectionWarning):

@@ -6,10 +6,16 @@ into :class:`~workface.core.planned.PlannedElement` arrays, checked, and handed 
 (:mod:`workface.core.io.report`). The CLI, the add-on and the evaluation all call
 :func:`run_detection`.
 
+The plan is also a task graph (:mod:`workface.core.planning.task_plan`): the model's work
+schedule when its tasks build the planned elements, else the chain of plan steps. Its as-built
+state (:mod:`workface.core.detection.task_states`) goes into the report beside the board, and,
+given a capture date, into a copy of the model's IfcTaskTime records (``model.ifc``).
+
 Problems that do not stop detection (untagged elements, cameras that see nothing) are
 issued as :class:`DetectionWarning` through :mod:`warnings` and listed in report.json.
 """
 
+import datetime
 import os
 import warnings
 from collections.abc import Sequence
@@ -19,24 +25,31 @@ from pathlib import Path
 import numpy as np
 
 from workface.core.cameras.camera import Camera
-from workface.core.detection.delivery import Delivery, plan_delivery
+from workface.core.detection.delivery import Delivery, TaskDelivery, plan_delivery, plan_task_delivery
 from workface.core.detection.input_checks import (
     check_cameras_see_model,
     check_cloud_alignment,
     check_cloud_points,
     check_plan,
 )
-from workface.core.detection.pipeline import DetectionParameters, ProgressBoard, detect_progress
+from workface.core.detection.pipeline import DetectionParameters, ProgressBoard, board_for_steps, prepare_scene
+from workface.core.detection.task_states import TaskStates, find_task_states
 from workface.core.io.camera_files import read_cameras
 from workface.core.io.cloud_files import PointCloud, read_cloud
 from workface.core.io.output_folders import check_output_folder
 from workface.core.io.report import n_steps, write_report
 from workface.core.planned import PlannedElement
+from workface.core.planning.task_plan import TaskPlan, chain_of_steps
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.stage_timer import StageTimer
+from workface.errors import WorkfaceError
 
 #: Material of elements whose model gives none; they are still delivered, under this name.
 UNKNOWN_MATERIAL = "unknown material"
+#: Where the task graph comes from: the work schedule when the model has one for the planned elements.
+TASK_GRAPH_CHOICES = ("auto", "schedule", "steps")
+#: The copy of the model with the capture's progress in its schedule, in the report folder.
+MODEL_COPY_NAME = "model.ifc"
 #: How many ids a warning lists before "and N more".
 _LISTED_IDS = 5
 
@@ -58,6 +71,13 @@ class DetectionResult:
     delivery : Delivery
     elements : list of PlannedElement
         The elements detection ran on.
+    task_plan : TaskPlan
+        The plan as a task graph (a chain of steps for a linear plan).
+    task_states : TaskStates
+    task_delivery : TaskDelivery
+        What the frontier tasks need.
+    task_graph_source : str
+        ``schedule`` or ``steps``.
     """
 
     board: ProgressBoard
@@ -65,6 +85,10 @@ class DetectionResult:
     out_dir: Path
     delivery: Delivery
     elements: list[PlannedElement]
+    task_plan: TaskPlan
+    task_states: TaskStates
+    task_delivery: TaskDelivery
+    task_graph_source: str
 
 
 def planned_elements(element_set) -> list[PlannedElement]:
@@ -90,6 +114,57 @@ def planned_elements(element_set) -> list[PlannedElement]:
             for element in element_set if element.step is not None and element.has_geometry]
 
 
+def plan_as_task_graph(model, elements: Sequence[PlannedElement], task_graph: str = "auto",
+                       schedule_name: str | None = None) -> tuple[TaskPlan, str]:
+    """The plan of ``elements`` as a task graph, and where it came from (``schedule`` or ``steps``).
+
+    ``task_graph`` is ``auto``, ``schedule`` or ``steps``. ``auto`` takes the work schedule when its
+    tasks build planned elements in the order of the plan steps (as ``plan derive --from schedule``
+    tags them), and the steps otherwise: a schedule the tags no longer follow is likely stale, so
+    it is named in a :class:`DetectionWarning` and not used unless asked for.
+    """
+    from workface.ifc_tools.schedule_plan import has_task_outputs, schedule_task_plan
+
+    if task_graph not in TASK_GRAPH_CHOICES:
+        raise WorkfaceError(f"the task graph comes from one of {', '.join(TASK_GRAPH_CHOICES)}, not {task_graph!r}")
+    ids = [element.id for element in elements]
+    wanted = task_graph == "schedule" or schedule_name is not None
+    if task_graph == "steps" or not (wanted or has_task_outputs(model, ids)):
+        return chain_of_steps(elements), "steps"
+    try:
+        plan = schedule_task_plan(model, ids, schedule_name)
+    except WorkfaceError as error:
+        if wanted:
+            raise
+        warnings.warn(f"the task states follow the plan steps, not the work schedule: {error}", DetectionWarning,
+                      stacklevel=2)
+        return chain_of_steps(elements), "steps"
+    if not _orders_like_steps(plan, elements):
+        if not wanted:
+            warnings.warn("the work schedule orders the elements differently from their plan steps; the task states "
+                          "follow the steps (give --task-graph schedule to follow the schedule)", DetectionWarning,
+                          stacklevel=2)
+            return chain_of_steps(elements), "steps"
+        warnings.warn("the work schedule orders the elements differently from their plan steps; the task states "
+                      "follow the schedule, the board the steps", DetectionWarning, stacklevel=2)
+    outside = [element for element in elements if element.id not in plan.task_of_element()]
+    if outside:
+        _warn_planned(f"{len(outside)} planned elements are in no task of the schedule and are left out of "
+                      "the task states", outside)
+    return plan, "schedule"
+
+
+def _orders_like_steps(plan: TaskPlan, elements: Sequence[PlannedElement]) -> bool:
+    """Whether the plan order groups and orders ``elements`` as their steps do."""
+    position = {task_id: index for index, task_id in enumerate(plan.order)}
+    task_of = plan.task_of_element()
+    if any(element.id not in task_of for element in elements):
+        return False
+    step_rank = np.unique([element.step for element in elements], return_inverse=True)[1]
+    task_rank = np.unique([position[task_of[element.id]] for element in elements], return_inverse=True)[1]
+    return bool(np.array_equal(step_rank, task_rank))
+
+
 def load_planned_elements(model, progress: ProgressCallback | None = None) -> list[PlannedElement]:
     """Read an IFC model (path or ``ifcopenshell.file``) and return its planned elements; raise if there are none."""
     from workface.ifc_tools.elements import load_elements
@@ -101,7 +176,8 @@ def load_planned_elements(model, progress: ProgressCallback | None = None) -> li
 
 def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | os.PathLike | Sequence[Camera],
                   out_dir: str | os.PathLike, parameters: DetectionParameters = DetectionParameters(),
-                  progress: ProgressCallback | None = None) -> DetectionResult:
+                  progress: ProgressCallback | None = None, task_graph: str = "auto",
+                  schedule_name: str | None = None, capture_date: datetime.date | None = None) -> DetectionResult:
     """Detect the current step of ``model`` from an as-built cloud and write the report folder.
 
     Parameters
@@ -116,17 +192,32 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
         Report folder (report.json, board.csv, board.png, voxels.ply).
     parameters : DetectionParameters
     progress : ProgressCallback, optional
+    task_graph : str
+        Where the task graph comes from, one of :data:`TASK_GRAPH_CHOICES`.
+    schedule_name : str, optional
+        The work schedule to use (Name or GlobalId); all of them when None.
+    capture_date : datetime.date, optional
+        When given, ``out_dir/model.ifc`` is written: the model with the detected progress in its
+        tasks' IfcTaskTime (needs a task graph from the schedule).
 
     Returns
     -------
     DetectionResult
     """
+    from workface.ifc_tools.model_io import open_ifc
+
     check_output_folder(out_dir, "report folder")
     timer = StageTimer()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DetectionWarning)
         with timer.stage("load_model"):
-            elements = load_planned_elements(model, progress=subrange(progress, 0.0, 0.15))
+            ifc = open_ifc(model) if isinstance(model, (str, os.PathLike)) else model
+            elements = load_planned_elements(ifc, progress=subrange(progress, 0.0, 0.15))
+            plan, source = plan_as_task_graph(ifc, elements, task_graph, schedule_name)
+            if capture_date is not None and source != "schedule":
+                raise WorkfaceError("a capture date writes the progress into the model's work schedule, and this "
+                                    "model has none for its planned elements; write one with "
+                                    "'workface plan to-schedule' first")
 
         with timer.stage("load_cloud_and_cameras"):
             report(progress, 0.15, "reading the cloud and cameras")
@@ -142,13 +233,25 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
         for message in check_cameras_see_model(cameras, elements, parameters.max_distance, parameters.min_distance):
             warnings.warn(message, DetectionWarning, stacklevel=2)
 
-        board = detect_progress(elements, cameras, cloud.points, parameters, progress=subrange(progress, 0.2, 0.95))
+        scene = prepare_scene(elements, cameras, cloud.points, parameters, progress=subrange(progress, 0.2, 0.3))
+        board = board_for_steps(scene, np.array([element.step for element in scene.elements]),
+                                progress=subrange(progress, 0.3, 0.8))
+        with timer.stage("task_states"):
+            states = find_task_states(scene, plan, plan_board=board, progress=subrange(progress, 0.8, 0.92))
     delivery = plan_delivery(elements, board.current_step, n_steps(board))
+    task_delivery = plan_task_delivery(elements, [plan.task(task_id) for task_id in states.frontier])
+    if capture_date is not None:
+        report(progress, 0.92, "writing the progress into the schedule")
+        _write_model_copy(ifc, states, capture_date, Path(out_dir) / MODEL_COPY_NAME)
     report(progress, 0.95, "writing the report")
-    content = write_report(out_dir, board, elements, delivery, extra={
+    content = write_report(out_dir, board, elements, delivery, task_states=states, task_delivery=task_delivery,
+                           capture_date=capture_date, extra={
         "inputs": {"model": str(model) if isinstance(model, (str, os.PathLike)) else None, "cloud": cloud_path,
                    "n_points": len(cloud), "fraction_near_model": near_fraction,
                    "n_cameras": len(cameras), "n_elements": len(elements)},
+        "task_graph": {"source": source, "n_tasks": len(plan.order), "n_links": plan.graph.number_of_edges(),
+                       "chain": plan.is_chain(), "evaluations": states.passes, "counts": states.counts(),
+                       "capture_date": capture_date.isoformat() if capture_date else None},
         "warnings": [str(warning.message) for warning in caught if issubclass(warning.category, DetectionWarning)],
         "timings": timer.timings,
     })
@@ -156,7 +259,28 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
     for warning in caught:
         warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
     report(progress, 1.0, f"current step {board.current_step}")
-    return DetectionResult(board=board, report=content, out_dir=Path(out_dir), delivery=delivery, elements=elements)
+    return DetectionResult(board=board, report=content, out_dir=Path(out_dir), delivery=delivery, elements=elements,
+                           task_plan=plan, task_states=states, task_delivery=task_delivery, task_graph_source=source)
+
+
+def _write_model_copy(ifc, states: TaskStates, capture_date: datetime.date, path: Path) -> None:
+    """Save the model with ``states`` written into its tasks' IfcTaskTime; the user's file is not touched."""
+    import ifcopenshell
+
+    from workface.ifc_tools.model_io import save_ifc_atomic
+    from workface.ifc_tools.task_progress import TaskProgress, write_task_progress
+
+    copy = ifcopenshell.file.from_string(ifc.to_string())
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_task_progress(copy, [TaskProgress(state.task.id, state.state, state.built_fraction)
+                               for state in states.states], capture_date)
+    save_ifc_atomic(copy, path, backup=False)
+
+
+def _warn_planned(message: str, elements: Sequence[PlannedElement]) -> None:
+    ids = ", ".join(f"{element.id} ({element.name})" for element in elements[:_LISTED_IDS])
+    more = f" and {len(elements) - _LISTED_IDS} more" if len(elements) > _LISTED_IDS else ""
+    warnings.warn(f"{message}: {ids}{more}", DetectionWarning, stacklevel=3)
 
 
 def _warn(message: str, elements) -> None:

@@ -158,13 +158,15 @@ def _planned_elements_quietly(element_set):
 def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, out_dir: str | os.PathLike,
                  cameras: str | os.PathLike | None = None, dense: str = "sgbm", quality: str = "low",
                  parameters=None, progress: ProgressCallback | None = None,
-                 rig_config: str | os.PathLike | None = None) -> RunResult:
+                 rig_config: str | os.PathLike | None = None, task_graph: str = "auto",
+                 schedule_name: str | None = None, capture_date=None) -> RunResult:
     """Reconstruct the photos, align the cloud to the model, detect progress, write everything to ``out_dir``.
 
     ``out_dir`` receives ``asbuilt.ply`` (+ sparse model and cameras next to it), ``alignment.json``
     and the detection report. With known cameras the alignment is the verified identity; without,
     it is automatic, and the cameras follow the cloud into the BIM frame. ``rig_config``: see
-    :func:`workface.jobs.reconstruct.run_reconstruction`.
+    :func:`workface.jobs.reconstruct.run_reconstruction`. ``task_graph``, ``schedule_name`` and
+    ``capture_date``: see :func:`workface.jobs.detect.run_detection`.
     """
     from workface.core.detection.pipeline import DetectionParameters
     from workface.ifc_tools.model_io import open_ifc
@@ -179,7 +181,8 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     paths = write_reconstruction(reconstruction, out_dir / "asbuilt.ply")
     write_alignment(alignment, out_dir / "alignment.json")
     detection = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, out_dir,
-                              parameters or DetectionParameters(), progress=subrange(progress, 0.7, 1.0))
+                              parameters or DetectionParameters(), progress=subrange(progress, 0.7, 1.0),
+                              task_graph=task_graph, schedule_name=schedule_name, capture_date=capture_date)
     report(progress, 1.0, f"written to {paths['cloud'].parent}")
     return RunResult(reconstruction, alignment, detection)
 
