@@ -194,6 +194,16 @@ def test_an_empty_cloud_is_refused(run_detect, tmp_path):
     assert not (tmp_path / "report").exists()
 
 
+def test_a_truncated_cloud_is_refused_not_read_as_points_at_the_origin(cmu_corner, cmu_cameras, tmp_path, capsys):
+    whole = write_cloud(tmp_path / "whole.ply", PointCloud(on_model_points()))
+    cut = tmp_path / "cut.ply"
+    cut.write_bytes(whole.read_bytes()[:whole.stat().st_size // 2])
+    code = main(["detect", str(cmu_corner), "--cloud", str(cut), "--cameras", str(cmu_cameras),
+                 "-o", str(tmp_path / "report")])
+    assert_refused((code, capsys.readouterr().err), "the PLY file is truncated: its header declares 2000 points")
+    assert not (tmp_path / "report").exists()
+
+
 def test_nan_points_are_refused(run_detect):
     points = on_model_points()
     points[10] = np.nan

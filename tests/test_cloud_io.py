@@ -150,3 +150,74 @@ def test_writing_where_no_folder_can_be_made_is_a_clear_error(tmp_path, cloud):
     (tmp_path / "a_file").write_text("")
     with pytest.raises(WorkfaceError, match="cannot write"):
         write_cloud(tmp_path / "a_file" / "cloud.ply", cloud)
+
+
+def ply_bytes(points, file_format="binary_little_endian", declared=None, extra_header=""):
+    """A PLY file of ``points`` (float32 x, y, z) declaring ``declared`` vertices."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    count = len(points) if declared is None else declared
+    header = (f"ply\nformat {file_format} 1.0\n{extra_header}element vertex {count}\n"
+              "property float x\nproperty float y\nproperty float z\nend_header\n").encode()
+    if file_format == "ascii":
+        return header + "".join(f"{x} {y} {z}\n" for x, y, z in points).encode()
+    order = "<" if file_format == "binary_little_endian" else ">"
+    return header + points.astype(order + "f4").tobytes()
+
+
+@pytest.mark.parametrize("file_format", ["ascii", "binary_little_endian", "binary_big_endian"])
+def test_ply_files_of_every_encoding_read_alike(tmp_path, file_format):
+    points = np.random.default_rng(0).uniform(-5.0, 5.0, (50, 3)).astype(np.float32)
+    path = tmp_path / "cloud.ply"
+    path.write_bytes(ply_bytes(points, file_format))
+    np.testing.assert_allclose(read_cloud(path).points, points, rtol=1e-6)
+
+
+def test_a_truncated_ply_is_refused_with_the_counts(tmp_path):
+    path = tmp_path / "cut.ply"
+    data = ply_bytes(np.ones((1000, 3)))
+    path.write_bytes(data[:len(data) // 2])
+    with pytest.raises(WorkfaceError, match="truncated: its header declares 1000 points, it holds 4"):
+        read_cloud(path)
+
+
+def test_a_ply_declaring_billions_of_points_is_refused_before_reading_them(tmp_path):
+    path = tmp_path / "huge.ply"
+    path.write_bytes(ply_bytes(np.ones((10, 3)), declared=99999999999))
+    with pytest.raises(WorkfaceError, match="declares 99999999999 points, it holds 10"):
+        read_cloud(path)
+
+
+@pytest.mark.parametrize("value", [np.inf, np.nan, 1e30])
+def test_a_ply_with_impossible_coordinates_is_refused(tmp_path, value):
+    points = np.ones((20, 3))
+    points[3, 1] = value
+    path = tmp_path / "bad.ply"
+    path.write_bytes(ply_bytes(points))
+    with pytest.raises(WorkfaceError, match="1 of 20 points"):
+        read_cloud(path)
+
+
+def test_random_bytes_after_a_valid_ply_header_are_refused(tmp_path):
+    path = tmp_path / "noise.ply"
+    header = ply_bytes(np.zeros((0, 3)), declared=5000)
+    path.write_bytes(header + np.random.default_rng(1).bytes(5000 * 12))
+    with pytest.raises(WorkfaceError, match="a corrupt file"):
+        read_cloud(path)
+
+
+def test_a_mesh_ply_gives_its_vertices(tmp_path):
+    path = tmp_path / "mesh.ply"
+    header = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty double x\nproperty double y\nproperty double z\n"
+              "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+              "element face 1\nproperty list uchar int vertex_indices\nend_header\n")
+    path.write_text(header + "0 0 0 255 0 0\n1 0 0 0 255 0\n0 1 0 0 0 255\n3 0 1 2\n")
+    cloud = read_cloud(path)
+    np.testing.assert_array_equal(cloud.points, [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    np.testing.assert_array_equal(cloud.colors, np.eye(3))
+
+
+def test_a_file_that_is_no_ply_is_refused(tmp_path):
+    path = tmp_path / "photo.ply"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(100))
+    with pytest.raises(WorkfaceError, match="not a PLY file"):
+        read_cloud(path)

@@ -1,6 +1,8 @@
-"""Reading and writing point clouds: PLY, PCD and XYZ through Open3D, LAS and LAZ through laspy, E57 through pye57.
+"""Reading and writing point clouds: PLY (:mod:`workface.core.io.ply_files`), PCD and XYZ through Open3D, LAS and
+LAZ through laspy, E57 through pye57.
 
-Open3D reports an unreadable file only as a console warning and an empty cloud, so an empty
+PLY, the format reconstructions are exchanged in, is read by a reader that refuses truncated
+and corrupt files. Open3D reports an unreadable file only as a console warning and an empty cloud, so an empty
 result is checked against the file's own header: a file that declares no points gives an
 empty :class:`PointCloud` (the caller decides whether that is acceptable), anything else that
 yields no points is an error. Colours are RGB in [0, 1] whatever the file stores. An E57 file's
@@ -14,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from workface.core.io.atomic_files import staged_path
+from workface.core.io.ply_files import read_ply_points
 from workface.errors import WorkfaceError
 
 #: Suffixes read and written through Open3D.
@@ -22,7 +25,7 @@ OPEN3D_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts")
 LAS_SUFFIXES = (".las", ".laz")
 #: Suffixes read through pye57 (libE57Format).
 E57_SUFFIXES = (".e57",)
-#: Lines of a PLY or PCD header read while looking for the point count.
+#: Lines of a PCD header read while looking for the point count.
 _HEADER_LINES = 200
 
 
@@ -94,6 +97,8 @@ def read_cloud(path: str | os.PathLike, transform: np.ndarray | None = None) -> 
         cloud = _read_las(path)
     elif suffix in E57_SUFFIXES:
         cloud = _read_e57(path)
+    elif suffix == ".ply":
+        cloud = PointCloud(*read_ply_points(path))
     elif suffix in OPEN3D_SUFFIXES:
         cloud = _read_open3d(path)
     else:
@@ -175,17 +180,15 @@ def _read_open3d(path: Path) -> PointCloud:
 
 
 def _declares_no_points(path: Path) -> bool:
-    """Whether a PLY/PCD header declares zero points, or an XYZ file has no data lines."""
-    suffix = path.suffix.lower()
+    """Whether a PCD header declares zero points, or an XYZ file has no data lines."""
     with open(path, "rb") as stream:
-        if suffix in (".ply", ".pcd"):
-            key = (b"element", b"vertex") if suffix == ".ply" else (b"POINTS",)
+        if path.suffix.lower() == ".pcd":
             for _ in range(_HEADER_LINES):
                 words = stream.readline().split()
-                if tuple(words[:len(key)]) == key and len(words) == len(key) + 1:
+                if words[:1] == [b"POINTS"] and len(words) == 2:
                     return words[-1] == b"0"
-                if words[:1] in ([b"end_header"], [b"DATA"]):
-                    return suffix == ".ply"  # a PLY without a vertex element has no points
+                if words[:1] == [b"DATA"]:
+                    return False
             return False
         return all(not line.strip() or line.lstrip().startswith(b"#") for line in stream)
 
