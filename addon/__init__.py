@@ -49,11 +49,14 @@ def _modules():
         operators_model,
         operators_photos,
         operators_plan,
+        operators_tasks,
         panels,
         properties,
+        ui_lists,
     )
 
-    return properties, model_session, (operators_model, operators_plan, operators_photos, operators_detect, panels)
+    return properties, model_session, (operators_model, operators_plan, operators_photos, operators_detect,
+                                       operators_tasks, ui_lists, panels)
 
 
 def register():

@@ -1,4 +1,4 @@
-"""Colours for elements: by detected probability, by plan step, untagged highlighted.
+"""Colours for elements: by detected probability, by plan step, by task state, untagged highlighted.
 
 Colours go into each object's ``color`` and the 3D views (and the Workbench render) are switched
 to the Object colour mode, so they show without touching the elements' materials.
@@ -9,11 +9,17 @@ import math
 
 import bpy
 
+from workface.core.detection.task_states import NOT_VISIBLE as TASK_NOT_VISIBLE
 from workface.core.io.report import RAMP_COLORS
+from workface.core.io.task_chart import STATE_COLORS
 
 NOT_VISIBLE = (0.5, 0.5, 0.5, 1.0)
 UNTAGGED = (1.0, 0.0, 1.0, 1.0)
 TAGGED_DIMMED = (0.8, 0.8, 0.8, 1.0)
+OUT_OF_SEQUENCE = (1.0, 0.0, 1.0, 1.0)
+TASK_NOT_SEEN = (0.8, 0.8, 0.8, 1.0)
+#: Elements that no task of the task graph builds (a schedule that leaves some out).
+NO_TASK = (0.25, 0.25, 0.25, 1.0)
 
 # The paper's ramp, red (nothing observed) through yellow to green (fully observed), with the
 # colours of the report's board.png, so that the model and the board read alike.
@@ -41,6 +47,22 @@ def probability_color(probability: float | None) -> tuple[float, float, float, f
     return linear_from_srgb(_RAMP[-1][1]) + (1.0,)
 
 
+def task_state_color(state: str | None, out_of_sequence: bool = False) -> tuple[float, float, float, float]:
+    """Linear RGBA for a task state: tasks.png's green, amber and red, light grey when not visible.
+
+    An element detected out of sequence is magenta, whatever its task's state; ``None`` (an
+    element in no task) dark grey. tasks.png draws a task not visible in white, which reads as
+    "no bar" on its page; in the viewport white would read as a lit surface, hence light grey.
+    """
+    if out_of_sequence:
+        return OUT_OF_SEQUENCE
+    if state is None:
+        return NO_TASK
+    if state == TASK_NOT_VISIBLE:
+        return TASK_NOT_SEEN
+    return linear_from_srgb(STATE_COLORS[state]) + (1.0,)
+
+
 def step_color(step: int, last_step: int) -> tuple[float, float, float, float]:
     """Linear RGBA for plan step ``step`` of 1..``last_step``: hues from blue (first) to red (last)."""
     t = 0.0 if last_step <= 1 else (step - 1) / (last_step - 1)
@@ -64,6 +86,16 @@ def color_by_probability(objects) -> None:
     """Colour each object from its ``workface.probability`` (negative = not visible)."""
     for obj in objects:
         obj.color = probability_color(obj.workface.probability)
+
+
+def color_by_task_state(objects, state_of_task: dict[str, str]) -> int:
+    """Colour each object by the state of its task (``workface.task_id``); return how many are in no task."""
+    outside = 0
+    for obj in objects:
+        state = state_of_task.get(obj.workface.task_id)
+        obj.color = task_state_color(state, obj.workface.out_of_sequence)
+        outside += state is None
+    return outside
 
 
 def color_by_step(objects) -> int:

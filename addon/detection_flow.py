@@ -6,7 +6,8 @@ Split in three so that the middle part can run off the main thread:
    and gathers paths and parameters into a :class:`DetectionInputs` of plain values;
 2. ``run`` (any thread, no bpy) calls ``workface.jobs.reconstruct`` and ``workface.jobs.detect``;
 3. ``apply`` (main thread) writes the verdicts onto the objects, colours them, writes the
-   ``Workface_Progress`` pset into the IFC and loads the progress board image.
+   ``Workface_Progress`` pset into the IFC, keeps the task states for the Tasks panel and loads
+   the progress board image.
 
 ``start`` runs the three from the panel's inputs as a ``background_job``. The functions that
 touch the model take the session's :class:`~workface.addon.ifc_model.IfcModel` as ``ifc``.
@@ -27,7 +28,7 @@ from workface.core.progress import ProgressCallback, subrange
 from workface.errors import WorkfaceError
 from workface.ifc_tools import model_io, progress_pset
 
-from . import background_job, coloring, photos, results, tag_sync
+from . import background_job, coloring, photos, results, tag_sync, task_states_view
 
 if TYPE_CHECKING:
     from workface.core.detection.pipeline import DetectionParameters
@@ -129,6 +130,7 @@ def apply(ifc, scene, result) -> list[tuple[str, int]]:
     coloring.color_by_probability(objects.values())
     coloring.use_object_colors(scene)
     progress_pset.write_progress(ifc.require(scene), verdicts)
+    task_states_view.store_task_states(scene, objects, result.task_states, result.task_graph_source)
 
     props = scene.workface
     props.has_result = True

@@ -1,15 +1,21 @@
-"""The Workface tab of the 3D View sidebar: Model, Plan, Photos, Detect (with its parameters).
+"""The Workface tab of the 3D View sidebar: Model, Plan, Photos, Detect (with its parameters and tasks).
 
-The panels only draw: the counts come from ``tagging.summarize``, the element objects from the
-session's model (``model_session.current()``), the job's stage from ``background_job``.
+The panels only draw: the counts come from ``tagging.summarize`` and ``task_states_view``, the
+element objects from the session's model (``model_session.current()``), the job's stage from
+``background_job``.
 """
+
+import textwrap
 
 import bpy
 
-from . import background_job, model_session, results, tagging
+from workface.core.io.task_chart import STATE_LABELS
+
+from . import background_job, model_session, results, schedule_progress, tagging, task_states_view
 
 CATEGORY = "Workface"
 MAX_LISTED_STEPS = 30
+WRAP_CHARACTERS = 26
 
 
 class _WorkfacePanel:
@@ -30,6 +36,12 @@ def _draw_job_status(layout, props) -> bool:
         row.alert = True
         row.label(text=props.stage, icon="ERROR")
     return False
+
+
+def _draw_wrapped(layout, text: str, icon: str) -> None:
+    """``text`` as labels of a few words each: a sidebar label cuts a long line off."""
+    for index, line in enumerate(textwrap.wrap(text, WRAP_CHARACTERS)):
+        layout.label(text=line, icon=icon if index == 0 else "BLANK1")
 
 
 class WORKFACE_PT_model(_WorkfacePanel, bpy.types.Panel):
@@ -157,7 +169,10 @@ class WORKFACE_PT_detect(_WorkfacePanel, bpy.types.Panel):
             box.label(text="Deliver next:")
             for item in props.deliveries:
                 box.label(text=f"{item.count} x {item.material}", icon="PACKAGE")
-        box.operator("workface.color_by_probability", icon="COLOR")
+        colours = box.column(align=True)
+        colours.operator("workface.color_by_probability", icon="COLOR")
+        if props.tasks:
+            colours.operator("workface.color_by_task_state", icon="COLOR")
         image = bpy.data.images.get(props.board_image) if props.board_image else None
         if image is not None:
             box.label(text=f"Progress board: {image.name}", icon="IMAGE_DATA")
@@ -179,4 +194,47 @@ class WORKFACE_PT_detect_parameters(_WorkfacePanel, bpy.types.Panel):
             layout.prop(parameters, name)
 
 
-CLASSES = (WORKFACE_PT_model, WORKFACE_PT_plan, WORKFACE_PT_photos, WORKFACE_PT_detect, WORKFACE_PT_detect_parameters)
+class WORKFACE_PT_tasks(_WorkfacePanel, bpy.types.Panel):
+    bl_label = "Tasks"
+    bl_idname = "WORKFACE_PT_tasks"
+    bl_parent_id = "WORKFACE_PT_detect"
+
+    @classmethod
+    def poll(cls, context):
+        props = context.scene.workface
+        return props.has_result and len(props.tasks) > 0
+
+    def draw(self, context):
+        layout = self.layout
+        props = context.scene.workface
+        source = "work schedule" if props.task_graph_source == task_states_view.SCHEDULE else "plan steps"
+        layout.label(text=f"{len(props.tasks)} tasks ({source})")
+        counts = task_states_view.state_counts(item.state for item in props.tasks)
+        column = layout.column(align=True)
+        for state, count in counts.items():
+            column.label(text=f"{count} {STATE_LABELS[state]}", icon=task_states_view.STATE_ICONS[state])
+        layout.template_list("WORKFACE_UL_tasks", "", props, "tasks", props, "active_task_index", rows=6)
+        layout.label(text="Next to work on", icon=task_states_view.FRONTIER_ICON)
+        layout.operator("workface.select_task_elements", icon="RESTRICT_SELECT_OFF")
+
+        row = layout.row()
+        row.alert = props.out_of_sequence_count > 0
+        row.label(text=f"{props.out_of_sequence_count} out of sequence")
+        sub = row.row()
+        sub.enabled = props.out_of_sequence_count > 0
+        sub.operator("workface.select_out_of_sequence", text="", icon="RESTRICT_SELECT_OFF")
+
+        layout.operator("workface.write_task_progress", icon="TIME")
+        reason = schedule_progress.unavailable_reason(props)
+        if reason is not None:
+            _draw_wrapped(layout.column(align=True), reason, icon="INFO")
+
+
+CLASSES = (
+    WORKFACE_PT_model,
+    WORKFACE_PT_plan,
+    WORKFACE_PT_photos,
+    WORKFACE_PT_detect,
+    WORKFACE_PT_detect_parameters,
+    WORKFACE_PT_tasks,
+)

@@ -11,7 +11,10 @@ from bpy.props import (
     StringProperty,
 )
 
-from . import model_session, step_view, tagging
+from workface.core.detection.task_states import IMPLIED, OBSERVED, TASK_STATES
+from workface.core.io.task_chart import STATE_LABELS
+
+from . import model_session, step_view, tagging, task_states_view
 
 PLAN_SOURCES = (
     ("WORK_SCHEDULE", "Work schedule", "Steps from the IFC's IfcWorkSchedule (task outputs in sequence)"),
@@ -32,6 +35,15 @@ RENDER_PRESETS = (
     ("zed2i", "ZED 2i", "The paper's physical camera: 2208 x 1242, f = 1063.6 px"),
 )
 
+# Numbered by bits: the Tasks list's state filter takes these items as a set (ENUM_FLAG).
+TASK_STATE_ITEMS = tuple((state, STATE_LABELS[state].capitalize(), f"The task is {STATE_LABELS[state]}",
+                          task_states_view.STATE_ICONS[state], 1 << index)
+                         for index, state in enumerate(TASK_STATES))
+EVIDENCE_ITEMS = (
+    (OBSERVED, "Observed", "The task's own elements show its state"),
+    (IMPLIED, "Implied", "Precedence gives the state: a later task is complete or started"),
+)
+
 # Blender keeps only a pointer to the strings of dynamic enum items: the list must outlive the call.
 _material_items: list[tuple[str, str, str]] = []
 
@@ -42,6 +54,12 @@ def _ifc_material_items(self, context):
         ("", "(no materials)", "The IFC has no materials yet: type a new name")
     ]
     return _material_items
+
+
+def _select_active_task(self, context):
+    task = task_states_view.active_task(self)
+    if task is not None:
+        task_states_view.select_task_elements(model_session.current(), context.scene, context.view_layer, task.id)
 
 
 def _update_built_through(self, context):
@@ -62,6 +80,10 @@ class WorkfaceObjectProperties(bpy.types.PropertyGroup):
     )
     detected: BoolProperty(name="Detected")
     evaluated_step: IntProperty(name="Evaluated step", description="Plan step whose probability is shown; 0 = none")
+    task_id: StringProperty(name="Task", description="Id of the task that builds this element; empty = no task")
+    out_of_sequence: BoolProperty(
+        name="Out of sequence", description="Detected while a predecessor of its task is not far enough",
+    )
 
 
 class WorkfaceDeliveryItem(bpy.types.PropertyGroup):
@@ -69,6 +91,20 @@ class WorkfaceDeliveryItem(bpy.types.PropertyGroup):
 
     material: StringProperty()
     count: IntProperty()
+
+
+class WorkfaceTaskProperties(bpy.types.PropertyGroup):
+    """One task of the last detection's task graph and its detected state (``name`` is the task's name)."""
+
+    id: StringProperty(name="Id", description="IfcTask GlobalId, or step-K for step K of a plan without schedule")
+    identification: StringProperty(name="Identification", description="What the planner calls the task")
+    state: EnumProperty(name="State", items=TASK_STATE_ITEMS)
+    evidence: EnumProperty(name="Evidence", items=EVIDENCE_ITEMS)
+    built_fraction: FloatProperty(
+        name="Built", subtype="FACTOR", min=0.0, max=1.0, description="Detected share of the visible elements",
+    )
+    element_count: IntProperty(name="Elements")
+    frontier: BoolProperty(name="Frontier", description="Not complete, and its predecessors let the crews go on")
 
 
 class WorkfaceDetectionProperties(bpy.types.PropertyGroup):
@@ -143,11 +179,18 @@ class WorkfaceSceneProperties(bpy.types.PropertyGroup):
     step_count: IntProperty(name="Steps in plan")
     deliveries: CollectionProperty(type=WorkfaceDeliveryItem)
     board_image: StringProperty(name="Progress board image")
+    tasks: CollectionProperty(type=WorkfaceTaskProperties)
+    active_task_index: IntProperty(name="Task", update=_select_active_task)
+    task_graph_source: StringProperty(
+        name="Task graph", description="Where the tasks came from: schedule (the IFC's work schedule) or steps",
+    )
+    out_of_sequence_count: IntProperty(name="Out of sequence")
 
 
 CLASSES = (
     WorkfaceObjectProperties,
     WorkfaceDeliveryItem,
+    WorkfaceTaskProperties,
     WorkfaceDetectionProperties,
     WorkfaceSceneProperties,
 )

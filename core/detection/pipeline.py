@@ -24,7 +24,7 @@ step's counts come from difference arrays over those intervals.
 
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -53,6 +53,7 @@ from workface.core.detection.voxel_labels import CellSet, occupied_until
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.stage_timer import StageTimer
+from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
 
 #: ``ProgressBoard.labels_at_step`` codes.
@@ -273,9 +274,13 @@ class PreparedScene:
     samples, sample_element : (s, 3) float64 and (s,) int64, or None
         Surface points and their element rows (``nearest_surface`` only).
     cloud : (n, 3) float64
+        In the scene's local frame.
     parameters : DetectionParameters
     timings : dict[str, float]
         Seconds per stage of the preparation.
+    origin : (3,) float64
+        World position of the local frame the grid, cameras and cloud are held in (see
+        :func:`local_origin`); zero for a model near its own origin.
     """
 
     elements: list[PlannedElement]
@@ -289,6 +294,7 @@ class PreparedScene:
     cloud: np.ndarray
     parameters: DetectionParameters
     timings: dict[str, float]
+    origin: np.ndarray
 
     @property
     def element_ids(self) -> list[str]:
@@ -323,7 +329,11 @@ def detect_progress(elements: Sequence[PlannedElement], cameras: Sequence[Camera
 def prepare_scene(elements: Sequence[PlannedElement], cameras: Sequence[Camera], cloud: np.ndarray,
                   parameters: DetectionParameters = DetectionParameters(),
                   progress: ProgressCallback | None = None) -> PreparedScene:
-    """Sample and voxelise the elements, and index the cloud; see :class:`PreparedScene`."""
+    """Sample and voxelise the elements, and index the cloud; see :class:`PreparedScene`.
+
+    Everything is moved into a local frame first (:func:`local_origin`), so georeferenced
+    models, 1e5-1e6 m from their origin, keep the precision of a model at the origin.
+    """
     timer = StageTimer()
     with timer.stage("voxelization"):
         if len(elements) == 0:
@@ -331,30 +341,62 @@ def prepare_scene(elements: Sequence[PlannedElement], cameras: Sequence[Camera],
         cloud = np.asarray(cloud, dtype=np.float64).reshape(-1, 3)
         if not np.all(np.isfinite(cloud)):
             raise WorkfaceError("the as-built cloud contains NaN or infinite coordinates")
+        origin = local_origin(elements)
+        local_elements, cameras, cloud, local_parameters = _in_local_frame(elements, cameras, cloud, parameters,
+                                                                            origin)
         report(progress, 0.0, "sampling element surfaces")
-        grid, rows = voxelize_elements(elements, parameters)
-        kept = [elements[row] for row in rows]
-        if not kept:
+        grid, rows = voxelize_elements(local_elements, local_parameters)
+        if not rows:
             raise WorkfaceError("no element has surface inside the bounds")
     covered = None
     if parameters.occlusion_aware:
         with timer.stage("occlusion"):
             report(progress, 0.5, "finding unplanned occluders")
-            masks = unplanned_occlusion_masks(elements, cameras, cloud, parameters.voxel_size,
+            masks = unplanned_occlusion_masks(local_elements, cameras, cloud, parameters.voxel_size,
                                               pixel_stride=parameters.pixel_stride)
             covered = [covered_pixel_ids(mask, camera, parameters.pixel_stride)
                        for mask, camera in zip(masks, cameras)]
     cells = samples = sample_element = None
     with timer.stage("labels_and_board"):
         if parameters.nearest_surface:
-            samples, sample_element = sample_elements(kept, parameters)
+            samples, sample_element = sample_elements([local_elements[row] for row in rows], local_parameters)
         else:
             cells = CellSet(cloud, grid)
+    kept = [elements[row] for row in rows]
     kept_ids = {element.id for element in kept}
     report(progress, 1.0, "elements voxelised")
     return PreparedScene(elements=kept, excluded_ids=[element.id for element in elements if element.id not in kept_ids],
                          grid=grid, cameras=list(cameras), covered=covered, cells=cells, samples=samples,
-                         sample_element=sample_element, cloud=cloud, parameters=parameters, timings=timer.timings)
+                         sample_element=sample_element, cloud=cloud, parameters=parameters, timings=timer.timings,
+                         origin=origin)
+
+
+def local_origin(elements: Sequence[PlannedElement]) -> np.ndarray:
+    """``(3,) float64`` origin of detection's local frame: the elements' lowest corner, to the nearest kilometre.
+
+    Whole kilometres leave a model near its own origin where it is (origin zero), so its
+    surface samples and voxels are exactly those of the world frame.
+    """
+    lows = [element.vertices.min(axis=0) for element in elements if len(element.vertices)]
+    if not lows:
+        return np.zeros(3)
+    return np.round(np.min(lows, axis=0) / _LOCAL_FRAME_UNIT) * _LOCAL_FRAME_UNIT
+
+
+#: Detection's local frame is placed on a grid of this many metres.
+_LOCAL_FRAME_UNIT = 1000.0
+
+
+def _in_local_frame(elements: Sequence[PlannedElement], cameras: Sequence[Camera], cloud: np.ndarray,
+                    parameters: DetectionParameters, origin: np.ndarray):
+    """Elements, cameras, cloud and bounds moved by ``-origin``."""
+    if not np.any(origin):
+        return list(elements), list(cameras), cloud, parameters
+    local_from_world = Similarity(1.0, np.eye(3), -origin)
+    local_elements = [replace(element, vertices=element.vertices - origin) for element in elements]
+    bounds = None if parameters.bounds is None else parameters.bounds - origin
+    return (local_elements, [camera.in_frame(local_from_world) for camera in cameras], cloud - origin,
+            replace(parameters, bounds=bounds))
 
 
 def board_for_steps(scene: PreparedScene, element_steps: np.ndarray,
@@ -398,7 +440,7 @@ def board_for_steps(scene: PreparedScene, element_steps: np.ndarray,
         element_ids=scene.element_ids, element_steps=element_steps, steps=steps,
         probability=probability, occupied=occupied, empty=empty,
         detected=detected(probability, parameters.threshold), last_completed_step=last, current_step=current,
-        voxel_centres=scene.grid.centres, voxel_birth=owners.birth, voxel_visible_until=visible,
+        voxel_centres=scene.grid.centres + scene.origin, voxel_birth=owners.birth, voxel_visible_until=visible,
         owner_voxel=owners.voxel, owner_element=owners.element, owner_start=owners.start, owner_end=owners.end,
         owner_occupied_until=segment_until, parameters=parameters, excluded_ids=list(scene.excluded_ids),
         timings=timings)

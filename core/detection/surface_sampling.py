@@ -72,7 +72,10 @@ def sample_meshes(meshes: Sequence[tuple[np.ndarray, np.ndarray]], density: floa
     corners, mesh_of_triangle = _triangle_corners(meshes)
     normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     length = np.linalg.norm(normal, axis=1)
-    keep = length > 1e-12 * max(1.0, float(np.abs(corners).max(initial=0.0))) ** 2
+    # Degenerate by the triangle's own size, not its distance from the origin: georeferenced
+    # models sit 1e5-1e6 m out, where an absolute test would drop every brick's faces.
+    longest_edge = np.max(np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2), axis=1, initial=0.0)
+    keep = length > 1e-12 * np.maximum(longest_edge, 1e-9) ** 2
     corners, mesh_of_triangle, normal = corners[keep], mesh_of_triangle[keep], normal[keep] / length[keep, None]
     normal = _canonical_sign(normal)
     u_axis, v_axis = _plane_axes(normal)

@@ -3,7 +3,8 @@
 One bar per task, in plan order from the top. With schedule dates on every task the bars run
 from each task's scheduled start to its finish and the capture date is a vertical line; without
 them each task is one unit wide at its position in the plan order. Colours say the state:
-green complete, amber in progress (the built share filled), red not started, white not visible;
+green complete, pale amber in progress (its built share filled dark amber), red not started,
+white not visible;
 hatched bars are states implied by precedence rather than seen. Frontier tasks are outlined bold.
 """
 
@@ -16,12 +17,16 @@ from workface.core.detection.task_states import COMPLETE, IMPLIED, IN_PROGRESS, 
 from workface.core.io.atomic_files import staged_path
 
 TASKS_PNG_NAME = "tasks.png"
-STATE_COLORS = {COMPLETE: (0.0, 0.60, 0.0), IN_PROGRESS: (1.0, 0.70, 0.0), NOT_STARTED: (0.80, 0.0, 0.0),
+STATE_COLORS = {COMPLETE: (0.0, 0.60, 0.0), IN_PROGRESS: (1.0, 0.60, 0.0), NOT_STARTED: (0.80, 0.0, 0.0),
                 NOT_VISIBLE: (1.0, 1.0, 1.0)}
+#: The unbuilt share of a task in progress.
+_IN_PROGRESS_REST = (1.0, 0.88, 0.6)
 STATE_LABELS = {COMPLETE: "complete", IN_PROGRESS: "in progress", NOT_STARTED: "not started",
                 NOT_VISIBLE: "not visible"}
 #: Tasks whose names are written on the chart at most; longer schedules keep every bar, fewer labels.
 _MOST_LABELS = 60
+#: Characters of a task name on the chart.
+_LABEL_LENGTH = 60
 
 
 def write_task_chart(path: str | Path, states: TaskStates, capture_date: datetime.date | None = None) -> Path:
@@ -42,7 +47,7 @@ def task_chart_figure(states: TaskStates, capture_date: datetime.date | None = N
     dated = all(state.task.start is not None and state.task.finish is not None for state in tasks)
     starts, widths = _bar_extents(states, dated)
     height = float(np.clip(0.22 * len(tasks), 2.0, 40.0))
-    figure = Figure(figsize=(11.0, 1.6 + height), dpi=100)
+    figure = Figure(figsize=(12.0, 1.6 + height), dpi=100)
     FigureCanvasAgg(figure)
     axes = figure.add_subplot()
     frontier = set(states.frontier)
@@ -52,7 +57,7 @@ def task_chart_figure(states: TaskStates, capture_date: datetime.date | None = N
         edge = 2.2 if state.task.id in frontier else 0.6
         hatch = "//" if state.evidence == IMPLIED else None
         if state.state == IN_PROGRESS:
-            axes.add_patch(Rectangle((start, y + 0.15), width, 0.7, facecolor="white", edgecolor="none"))
+            axes.add_patch(Rectangle((start, y + 0.15), width, 0.7, facecolor=_IN_PROGRESS_REST, edgecolor="none"))
             axes.add_patch(Rectangle((start, y + 0.15), width * state.built_fraction, 0.7, facecolor=color,
                                      edgecolor="none", hatch=hatch))
             axes.add_patch(Rectangle((start, y + 0.15), width, 0.7, fill=False, edgecolor="black", linewidth=edge))
@@ -104,5 +109,5 @@ def _bar_extents(states: TaskStates, dated: bool) -> tuple[np.ndarray, np.ndarra
 
 
 def _label(task) -> str:
-    name = task.name if len(task.name) <= 40 else task.name[:39] + "…"
+    name = task.name if len(task.name) <= _LABEL_LENGTH else task.name[:_LABEL_LENGTH - 1] + "…"
     return f"{name} ({task.identification})" if task.identification and task.identification != task.id else name
