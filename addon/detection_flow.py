@@ -137,7 +137,7 @@ def apply(ifc, scene, result) -> list[tuple[str, int]]:
     props.current_step = int(board.current_step)
     props.step_count = len(board.steps)
     props.report_dir = str(result.out_dir)
-    deliveries = results.delivery_lines(result.delivery)
+    deliveries = results.delivery_lines(result.task_delivery)
     props.deliveries.clear()
     for material, count in deliveries:
         item = props.deliveries.add()

@@ -35,9 +35,16 @@ def element_progress(board) -> list[ElementProgress]:
     ]
 
 
-def delivery_lines(delivery) -> list[tuple[str, int]]:
-    """(material, count) pairs of a ``workface.core.detection.delivery.Delivery``, in its order."""
-    return [(material.material, material.count) for material in delivery.materials]
+def delivery_lines(task_delivery) -> list[tuple[str, int]]:
+    """(material, count) pairs of a ``workface.core.detection.delivery.TaskDelivery``, summed over its tasks.
+
+    On a linear plan the one frontier task is the current step, so these are the step's materials.
+    """
+    counts: dict[str, int] = {}
+    for _, materials in task_delivery.tasks:
+        for material in materials:
+            counts[material.material] = counts.get(material.material, 0) + material.count
+    return sorted(counts.items())
 
 
 def describe_current_step(current_step: int, step_count: int) -> str:

@@ -41,9 +41,10 @@ def write_task_progress(model: ifcopenshell.file, progress: Iterable[TaskProgres
     if model.schema == "IFC2X3":
         raise WorkfaceError("writing progress into the schedule needs an IFC4 or IFC4X3 model; this one is IFC2X3")
     moment = datetime.datetime.combine(date, _CAPTURE_TIME)
+    # Every task is found before any is written, so an unknown id leaves the model as it was.
+    tasks = [(item, _task(model, item.global_id)) for item in progress]
     written = 0
-    for item in progress:
-        task = _task(model, item.global_id)
+    for item, task in tasks:
         task_time = task.TaskTime or ifcopenshell.api.sequence.add_task_time(model, task=task)
         attributes: dict = {"StatusTime": moment}
         if item.state == COMPLETE:

@@ -5,6 +5,7 @@ states must say exactly what the board says. Bad schedules and dates are refused
 is written.
 """
 
+import datetime
 import hashlib
 import json
 
@@ -15,8 +16,10 @@ from test_cli_detect import ring_of_cameras
 
 from workface.cli import main
 from workface.core.io.camera_files import write_cameras_json
+from workface.errors import WorkfaceError
 from workface.ifc_tools.elements import load_elements
 from workface.ifc_tools.model_io import open_ifc, save_ifc_atomic
+from workface.ifc_tools.task_progress import TaskProgress, write_task_progress
 
 
 @pytest.fixture(scope="module")
@@ -109,3 +112,12 @@ def test_a_malformed_date_is_refused(corner, tmp_path, capsys):
         detect(corner, tmp_path / "report", "--date", "2026-13-40")
     assert raised.value.code == 2
     assert "is not a date" in capsys.readouterr().err
+
+
+def test_progress_for_an_unknown_task_writes_nothing(corner):
+    model = open_ifc(corner[0])
+    first = step_tasks(corner[0])[0].GlobalId
+    with pytest.raises(WorkfaceError, match="no IfcTask 0000000000000000000000"):
+        write_task_progress(model, [TaskProgress(first, "complete", 1.0),
+                                    TaskProgress("0000000000000000000000", "complete", 1.0)], datetime.date(2026, 3, 2))
+    assert model.by_guid(first).TaskTime.Completion is None
