@@ -2,9 +2,12 @@
 
 Elements are the physical IfcElement occurrences (walls, slabs, parts, proxies, ...). Feature
 elements (openings, projections) and virtual elements are left out: they are not built.
+Elements are known by their GlobalId everywhere (tags, plans, reports), so a model in which
+several elements share one is refused rather than read with all but one of them shadowed.
 """
 
 import os
+from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -14,6 +17,7 @@ import ifcopenshell.util.element
 import numpy as np
 
 from workface.core.progress import ProgressCallback, report, subrange
+from workface.errors import WorkfaceError
 from workface.ifc_tools.geometry import tessellate
 from workface.ifc_tools.materials import material_name
 from workface.ifc_tools.model_io import open_ifc
@@ -22,6 +26,8 @@ from workface.ifc_tools.tags import get_step
 _NOT_BUILT_CLASSES = ("IfcFeatureElement", "IfcVirtualElement")
 _EMPTY_VERTICES = np.zeros((0, 3), dtype=np.float64)
 _EMPTY_FACES = np.zeros((0, 3), dtype=np.int64)
+#: How many shared GlobalIds an error lists.
+_LISTED_IDS = 5
 
 
 @dataclass(eq=False)
@@ -131,9 +137,28 @@ def load_elements(
 
 
 def physical_elements(model: ifcopenshell.file) -> list[ifcopenshell.entity_instance]:
-    """The IfcElement occurrences that get built, in STEP-file order."""
+    """The IfcElement occurrences that get built, in STEP-file order.
+
+    Raises
+    ------
+    WorkfaceError
+        If several of them share a GlobalId; the message lists the shared ids.
+    """
     elements = [e for e in model.by_type("IfcElement") if not any(e.is_a(c) for c in _NOT_BUILT_CLASSES)]
+    check_unique_global_ids(elements)
     return sorted(elements, key=lambda e: e.id())
+
+
+def check_unique_global_ids(elements: Sequence[ifcopenshell.entity_instance]) -> None:
+    """Raise WorkfaceError naming the GlobalIds that several of ``elements`` share."""
+    counts = Counter(element.GlobalId for element in elements)
+    shared = [(global_id, count) for global_id, count in counts.items() if count > 1]
+    if not shared:
+        return
+    listed = ", ".join(f"{global_id} ({count} elements)" for global_id, count in shared[:_LISTED_IDS])
+    more = f" and {len(shared) - _LISTED_IDS} more" if len(shared) > _LISTED_IDS else ""
+    raise WorkfaceError(f"{len(shared)} GlobalId(s) are shared by several elements: {listed}{more}; "
+                        "every element needs its own GlobalId (give the copies new ones in the authoring tool)")
 
 
 def storey_name(product: ifcopenshell.entity_instance) -> str | None:

@@ -172,7 +172,8 @@ def _task_schedule(model, schedule_name, msp, msp_map) -> tuple[TaskSchedule, li
     schedule = read_msproject(msp)
     if msp_map is None:
         return schedule, []
-    mapping = read_task_mapping(msp_map, schedule)
+    element_ids = None if model is None else {element.GlobalId for element in physical_elements(model)}
+    mapping = read_task_mapping(msp_map, schedule, element_ids)
     return with_products(schedule, mapping.products), mapping.report_lines()
 
 

@@ -8,13 +8,14 @@ of summary tasks down to their leaves.
 """
 
 import datetime
+from dataclasses import replace
 
 import ifcopenshell
 import ifcopenshell.util.date
 import networkx as nx
 
 from workface.errors import WorkfaceError
-from workface.ifc_tools.task_graph import Link, Task, TaskSchedule, leaf_task_graph
+from workface.ifc_tools.task_graph import Link, Task, TaskSchedule, describe, leaf_task_graph
 
 
 def work_schedules(model: ifcopenshell.file, name: str | None = None) -> list[ifcopenshell.entity_instance]:
@@ -105,18 +106,26 @@ def _nesting(task: ifcopenshell.entity_instance, inverse: str,
 
 
 def _task(entity: ifcopenshell.entity_instance, keys: set[str]) -> Task:
-    time = getattr(entity, "TaskTime", None)
     parent = _parent_task(entity)
-    return Task(
+    task = Task(
         key=entity.GlobalId,
         identification=_identification(entity),
         name=entity.Name or "",
-        start=_first_datetime(time, "ScheduleStart", "EarlyStart", "LateStart"),
-        finish=_first_datetime(time, "ScheduleFinish", "EarlyFinish", "LateFinish"),
-        duration=_timedelta(time.ScheduleDuration) if time else None,
         parent=parent.GlobalId if parent is not None and parent.GlobalId in keys else None,
         products=tuple(dict.fromkeys(product.GlobalId for product in _products(entity))),
     )
+    time = getattr(entity, "TaskTime", None)
+    if time is None:
+        return task
+    try:
+        return replace(
+            task,
+            start=_first_datetime(time, "ScheduleStart", "EarlyStart", "LateStart"),
+            finish=_first_datetime(time, "ScheduleFinish", "EarlyFinish", "LateFinish"),
+            duration=_timedelta(time.ScheduleDuration),
+        )
+    except ValueError as error:
+        raise WorkfaceError(f"task {describe(task)}: {error}") from None
 
 
 def _identification(task: ifcopenshell.entity_instance) -> str:
@@ -132,11 +141,15 @@ def _products(task: ifcopenshell.entity_instance) -> list[ifcopenshell.entity_in
 
 
 def _link(rel: ifcopenshell.entity_instance) -> Link:
+    try:
+        lag = _lag(rel.TimeLag)
+    except ValueError as error:
+        raise WorkfaceError(f"sequence {rel.GlobalId}: time lag {error}") from None
     return Link(
         predecessor=rel.RelatingProcess.GlobalId,
         successor=rel.RelatedProcess.GlobalId,
         sequence_type=rel.SequenceType or "NOTDEFINED",
-        lag=_lag(rel.TimeLag),
+        lag=lag,
     )
 
 
@@ -152,11 +165,17 @@ def _lag(lag_time: ifcopenshell.entity_instance | None) -> datetime.timedelta | 
     return _timedelta(value.wrappedValue) or datetime.timedelta()
 
 
-def _first_datetime(task_time: ifcopenshell.entity_instance | None, *attributes: str) -> datetime.datetime | None:
-    """The first of ``attributes`` that is set: schedules fill in either the scheduled or the early dates."""
+def _first_datetime(task_time: ifcopenshell.entity_instance, *attributes: str) -> datetime.datetime | None:
+    """The first of ``attributes`` that is set: schedules fill in either the scheduled or the early dates.
+
+    Raises ValueError naming the attribute when its value is no ISO 8601 date-time.
+    """
     for attribute in attributes:
-        if task_time is not None and (value := getattr(task_time, attribute)):
-            return _datetime(value)
+        if value := getattr(task_time, attribute):
+            try:
+                return _datetime(value)
+            except ValueError:
+                raise ValueError(f"{attribute} {value!r} is not an ISO 8601 date-time") from None
     return None
 
 
@@ -173,7 +192,10 @@ def _datetime(value: str | None) -> datetime.datetime | None:
 def _timedelta(value: str | None) -> datetime.timedelta | None:
     if not value:
         return None
-    parsed = ifcopenshell.util.date.ifc2datetime(value)
+    try:
+        parsed = ifcopenshell.util.date.ifc2datetime(value)
+    except ValueError:
+        raise ValueError(f"duration {value!r} is not an ISO 8601 duration") from None
     if isinstance(parsed, datetime.timedelta):
         return parsed
     # isodate.Duration keeps years and months apart; a month counts as 30 days here.

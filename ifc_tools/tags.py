@@ -28,15 +28,24 @@ def get_step(entity: ifcopenshell.entity_instance) -> int | None:
 
 
 def set_step(model: ifcopenshell.file, entities: Iterable[ifcopenshell.entity_instance], step: int) -> None:
-    """Tag every entity with plan ``step`` (a positive integer), overwriting an earlier step."""
-    if isinstance(step, bool) or not isinstance(step, int) or step < 1:
-        raise WorkfaceError(f"plan step must be a positive integer, not {step!r}")
+    """Tag every entity with plan ``step`` (a positive integer), overwriting an earlier step.
+
+    This writes the tags as given; :func:`workface.ifc_tools.plan_steps.tag_step` also keeps the
+    model's plan free of empty steps.
+    """
+    check_step_number(step)
     for entity in entities:
         pset = _plan_pset(entity)
         if pset is None:
             pset = ifcopenshell.api.pset.add_pset(model, product=entity, name=PLAN_PSET)
         # A Python int makes edit_pset write IfcInteger, the type the tag is read back as.
         ifcopenshell.api.pset.edit_pset(model, pset=pset, properties={STEP_PROPERTY: step})
+
+
+def check_step_number(step) -> None:
+    """Raise WorkfaceError unless ``step`` is a positive integer."""
+    if isinstance(step, bool) or not isinstance(step, int) or step < 1:
+        raise WorkfaceError(f"plan step must be a positive integer, not {step!r}")
 
 
 def clear_step(model: ifcopenshell.file, entities: Iterable[ifcopenshell.entity_instance]) -> None:

@@ -49,14 +49,15 @@ def write_work_schedule(
     Raises
     ------
     WorkfaceError
-        For an IFC2X3 model, whose 4D entities (no IfcTaskTime, no IfcWorkCalendar) Bonsai does not use.
+        For an IFC2X3 model, whose 4D entities (no IfcTaskTime, no IfcWorkCalendar) Bonsai does not use,
+        or when the steps' working days run past the year 9999; the model is then unchanged.
     """
     if model.schema == "IFC2X3":
         raise WorkfaceError("writing a work schedule needs an IFC4 or IFC4X3 model; "
                             "this one is IFC2X3 (upgrade it first)")
-    remove_work_schedules(model, name)
     step_numbers = sorted(steps)
     days = working_days(start or datetime.date.today(), len(step_numbers))
+    remove_work_schedules(model, name)
 
     schedule = ifcopenshell.api.sequence.add_work_schedule(
         model, name=name, predefined_type="PLANNED",
@@ -104,8 +105,14 @@ def remove_work_schedules(model: ifcopenshell.file, name: str) -> int:
 
 
 def working_days(first: datetime.date, count: int) -> list[datetime.date]:
-    """``count`` consecutive Monday-to-Friday days, starting at ``first`` or the Monday after it."""
+    """``count`` consecutive Monday-to-Friday days, starting at ``first`` or the Monday after it.
+
+    Raises WorkfaceError when they run past 9999-12-31, the last day a date (and an IFC date) can hold.
+    """
     offsets = np.busday_offset(np.datetime64(first, "D"), np.arange(count), roll="forward")
+    if count and offsets[-1] > np.datetime64(datetime.date.max):
+        raise WorkfaceError(f"{count} working days from {first.isoformat()} run past the year 9999: "
+                            "start the schedule earlier")
     return [day.item() for day in offsets]
 
 

@@ -53,11 +53,11 @@ def test_info_text_lists_counts_and_bounding_box(model_path, capsys):
 
 def test_tag_sets_step_and_material_and_keeps_a_backup(model_path, capsys):
     original = model_path.read_bytes()
-    assert main(["tag", str(model_path), "--step", "3", "--material", "CMU", "--category", "masonry",
+    assert main(["tag", str(model_path), "--step", "1", "--material", "CMU", "--category", "masonry",
                  "--ids", *WALL_IDS]) == 0
     assert (model_path.parent / (model_path.name + ".bak")).read_bytes() == original
     summary = _info_json(model_path, capsys)
-    assert summary["by_step"] == {"3": 2}
+    assert summary["by_step"] == {"1": 2}
     assert summary["by_material"]["CMU"] == 2
     assert len(summary["untagged"]) == 3
 
@@ -81,13 +81,13 @@ def test_tag_to_output_leaves_the_input_untouched(model_path, tmp_path):
 def test_tag_reads_ids_from_a_file(model_path, tmp_path):
     ids_file = tmp_path / "ids.txt"
     ids_file.write_text(f"# the first two walls\n{WALL_IDS[0]}, {WALL_IDS[1]}\n{SLAB_ID}  # and the slab\n")
-    assert main(["tag", str(model_path), "--step", "2", "--ids-from", str(ids_file)]) == 0
+    assert main(["tag", str(model_path), "--step", "1", "--ids-from", str(ids_file)]) == 0
     elements = load_elements(model_path)
-    assert sorted(e.global_id for e in elements if e.step == 2) == sorted([*WALL_IDS, SLAB_ID])
+    assert sorted(e.global_id for e in elements if e.step == 1) == sorted([*WALL_IDS, SLAB_ID])
 
 
 def test_tagged_file_passes_validation_like_its_input(model_path):
-    assert main(["tag", str(model_path), "--step", "4", "--material", "Brick", "--ids", *WALL_IDS, SLAB_ID]) == 0
+    assert main(["tag", str(model_path), "--step", "1", "--material", "Brick", "--ids", *WALL_IDS, SLAB_ID]) == 0
     for path in (model_path.parent / (model_path.name + ".bak"), model_path):
         logger = ifcopenshell.validate.json_logger()
         ifcopenshell.validate.validate(ifcopenshell.open(str(path)), logger)
@@ -127,3 +127,29 @@ def test_tag_rejects_unknown_ids_and_changes_nothing(model_path, capsys):
 def test_tag_needs_something_to_set(model_path, capsys):
     assert main(["tag", str(model_path), "--ids", SLAB_ID]) == 2
     assert "give --step and/or --material" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("step", ["2147483647", "9223372036854775808"])
+def test_tag_refuses_a_step_that_leaves_the_steps_below_it_empty(model_path, capsys, step):
+    # One element at step 2147483647 made a plan of 2147483647 steps; past 2**63 ifcopenshell could not store it.
+    original = model_path.read_bytes()
+    assert main(["tag", str(model_path), "--step", step, "--ids", SLAB_ID]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"workface: error: step {step} would leave step(s) 1, 2, 3") and err.count("\n") == 1
+    assert model_path.read_bytes() == original
+
+
+def test_tag_takes_the_steps_in_order(model_path):
+    assert main(["tag", str(model_path), "--step", "1", "--ids", SLAB_ID]) == 0
+    assert main(["tag", str(model_path), "--step", "2", "--ids", *WALL_IDS]) == 0
+    assert {e.global_id: e.step for e in load_elements(model_path) if e.step} == {SLAB_ID: 1, WALL_IDS[0]: 2,
+                                                                                WALL_IDS[1]: 2}
+
+
+def test_tag_refuses_a_model_whose_elements_share_a_global_id(model_path, capsys):
+    text = model_path.read_text()
+    model_path.write_text(text.replace(WALL_IDS[1], WALL_IDS[0]))
+    original = model_path.read_bytes()
+    assert main(["tag", str(model_path), "--step", "1", "--ids", WALL_IDS[0]]) == 2
+    assert f"shared by several elements: {WALL_IDS[0]} (2 elements)" in capsys.readouterr().err
+    assert model_path.read_bytes() == original

@@ -143,3 +143,76 @@ def test_derive_from_ms_project_with_a_mapping(tmp_path, capsys):
     assert "1 elements are in no task, left untagged" in captured.err and loose.GlobalId in captured.err
     assert main([*arguments, "--unscheduled", "last"]) == 0
     assert plan_by_name(capsys.readouterr().out) == {"Footing": 1, "Wall": 2, "Loose": 3}
+
+
+def tagged(sample, tmp_path, capsys):
+    """The sample tagged with its schedule's plan (5 elements in 5 steps); returns the file's bytes."""
+    assert main(["plan", "derive", str(sample), "--from", "schedule", "--write", "--no-backup"]) == 0
+    capsys.readouterr()
+    return sample.read_bytes()
+
+
+def assert_one_error(capsys, message):
+    err = capsys.readouterr().err
+    assert err.startswith("workface: error: ") and err.count("\n") == 1 and message in err, err
+
+
+def test_import_refuses_a_step_beyond_the_elements_at_once_with_its_line(sample, tmp_path, capsys):
+    # Listing the empty steps below it one by one never ended.
+    original = tagged(sample, tmp_path, capsys)
+    plan = tmp_path / "plan.csv"
+    plan.write_text("ID,Step\n20WrgxqpbDtferON_k1P2X,1\n26tmERtwL8G8UQn5BoglEh,99999999999999999999999\n")
+    assert main(["plan", "import", str(sample), str(plan)]) == 2
+    assert_one_error(capsys, "plan.csv:3: step 99999999999999999999999 is above 5, the number of elements")
+    assert sample.read_bytes() == original
+
+
+def test_import_of_a_header_alone_keeps_every_step(sample, tmp_path, capsys):
+    original = tagged(sample, tmp_path, capsys)
+    plan = tmp_path / "plan.csv"
+    plan.write_text("ID,Step,Name,Material\n")
+    assert main(["plan", "import", str(sample), str(plan)]) == 2
+    assert_one_error(capsys, "the plan has no rows")
+    assert sample.read_bytes() == original
+
+
+@pytest.mark.parametrize("action", [["export", "{model}"], ["tasks", "{model}"],
+                                    ["derive", "{model}", "--from", "schedule"]])
+def test_an_output_that_is_a_folder_is_one_error_line(sample, tmp_path, capsys, action):
+    tagged(sample, tmp_path, capsys)
+    folder = tmp_path / "out"
+    folder.mkdir()
+    assert main(["plan", *(a.format(model=sample) for a in action), "-o", str(folder)]) == 2
+    assert_one_error(capsys, f"-o {folder}: is a folder")
+    assert list(folder.iterdir()) == []
+
+
+def test_a_schedule_past_the_year_9999_is_refused_and_the_model_kept(sample, tmp_path, capsys):
+    original = tagged(sample, tmp_path, capsys)
+    assert main(["plan", "to-schedule", str(sample), "--start", "9999-12-31"]) == 2
+    assert_one_error(capsys, "5 working days from 9999-12-31 run past the year 9999")
+    assert sample.read_bytes() == original
+
+
+def test_a_task_time_that_is_no_date_names_the_task(sample, capsys):
+    text = sample.read_text()
+    sample.write_text(text.replace("'P0Y0M1DT16H0M0S','2010-09-20T08:00:00'", "'P0Y0M1DT16H0M0S','garbage-date'"))
+    assert main(["plan", "derive", str(sample), "--from", "schedule"]) == 2
+    assert_one_error(capsys, "task 'Ground Level' (0HSpq15hDC2R2RlJos8Ql5): ScheduleStart 'garbage-date' "
+                             "is not an ISO 8601 date-time")
+
+
+def test_a_mapping_that_names_another_models_element_is_one_error_line(tmp_path, capsys):
+    import ifcopenshell.api.project
+    import ifcopenshell.api.root
+
+    model = ifcopenshell.api.project.create_file(version="IFC4")
+    ifcopenshell.api.root.create_entity(model, ifc_class="IfcProject", name="Site")
+    wall = ifcopenshell.api.root.create_entity(model, ifc_class="IfcWall", name="Wall")
+    model.write(str(tmp_path / "site.ifc"))
+    (tmp_path / "site.xml").write_text('<Project xmlns="http://schemas.microsoft.com/project"><Tasks>'
+                                       "<Task><UID>7</UID><Name>Walls</Name></Task></Tasks></Project>")
+    (tmp_path / "map.csv").write_text(f"GlobalId,TaskID\n{wall.GlobalId},7\n3Xq0elsewhere000000000,7\n")
+    assert main(["plan", "derive", str(tmp_path / "site.ifc"), "--from", "schedule", "--msp",
+                 str(tmp_path / "site.xml"), "--msp-map", str(tmp_path / "map.csv")]) == 2
+    assert_one_error(capsys, "map.csv:3: 3Xq0elsewhere000000000 is not an element of the model")

@@ -1,11 +1,13 @@
 """Loading IFC models into element records with material, storey, step and world meshes."""
 
+import re
 from collections import Counter
 
 import ifcopenshell.api.material
 import numpy as np
 import pytest
 
+from workface.errors import WorkfaceError
 from workface.ifc_tools.elements import load_elements, physical_elements
 from workface.ifc_tools.geometry import FALLBACK_LIBRARY, FAST_LIBRARY, tessellate
 from workface.ifc_tools.materials import material_name
@@ -127,6 +129,18 @@ def test_progress_reaches_completion(data_dir):
     load_elements(data_dir / YTONG, progress=lambda fraction, stage: calls.append(fraction))
     assert calls[-1] == 1.0
     assert calls == sorted(calls)
+
+
+def test_elements_sharing_a_global_id_are_refused_with_the_id(data_dir):
+    # Tagging, plans and reports know elements by GlobalId: two of the three walls would vanish.
+    model = open_ifc(data_dir / "construction-scheduling-task_IFC4.ifc")
+    first, second, third, _ = model.by_type("IfcWall")
+    second.GlobalId = third.GlobalId = first.GlobalId
+    message = rf"1 GlobalId\(s\) are shared by several elements: {re.escape(first.GlobalId)} \(3 elements\)"
+    with pytest.raises(WorkfaceError, match=message):
+        physical_elements(model)
+    with pytest.raises(WorkfaceError, match=message):
+        load_elements(model)
 
 
 def _mesh_area(mesh) -> float:

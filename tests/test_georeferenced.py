@@ -10,8 +10,8 @@ import ifcopenshell
 import ifcopenshell.util.unit
 import numpy as np
 import pytest
-
 from test_cli_detect import ring_of_cameras
+
 from workface.cli import main
 from workface.core.io.camera_files import write_cameras_json
 from workface.core.io.cloud_files import read_cloud

@@ -60,6 +60,16 @@ def test_unsupported_schema_is_rejected(model_copy):
         open_ifc(model_copy)
 
 
+def test_a_body_of_another_schema_than_the_header_is_rejected(model_copy):
+    # ifcopenshell drops the instances the header's schema lacks: the walls would load without materials.
+    text = model_copy.read_text()
+    model_copy.write_text(text.replace("FILE_SCHEMA(('IFC4'))", "FILE_SCHEMA(('IFC2X3'))"))
+    with pytest.raises(WorkfaceError, match=r"the header says IFC2X3, but 7 entity types of the file are not in "
+                                            r"that schema: IFCMATERIALLAYERWITHOFFSETS, .* and 2 more; they all "
+                                            r"are IFC4 entities"):
+        open_ifc(model_copy)
+
+
 def test_schema_releases_are_recognised():
     assert is_supported_schema("IFC4X3_ADD2")
     assert not is_supported_schema("IFC2X2_FINAL")
@@ -91,6 +101,30 @@ def test_save_to_a_new_file_makes_no_backup(model_copy, tmp_path):
 def test_save_into_missing_folder_is_a_clear_error(model_copy, tmp_path):
     with pytest.raises(WorkfaceError, match="does not exist"):
         save_ifc_atomic(open_ifc(model_copy), tmp_path / "nowhere" / "out.ifc")
+
+
+def test_saving_to_a_link_writes_the_file_it_points_to_and_keeps_the_link(model_copy, tmp_path):
+    link = tmp_path / "current.ifc"
+    link.symlink_to(model_copy)
+    original = model_copy.read_bytes()
+    model = open_ifc(link)
+    model.by_type("IfcWall")[0].Name = "renamed wall"
+    assert save_ifc_atomic(model, link) == link
+    assert link.is_symlink() and link.resolve() == model_copy
+    assert open_ifc(model_copy).by_type("IfcWall")[0].Name == "renamed wall"
+    assert (model_copy.parent / (model_copy.name + ".bak")).read_bytes() == original
+    assert not (tmp_path / "current.ifc.bak").exists()
+
+
+def test_a_folder_in_the_backup_place_is_refused_before_anything_is_written(model_copy):
+    original = model_copy.read_bytes()
+    (model_copy.parent / (model_copy.name + ".bak")).mkdir()
+    model = open_ifc(model_copy)
+    with pytest.raises(WorkfaceError, match=r"\.ifc\.bak: exists and is not a file.*--no-backup"):
+        save_ifc_atomic(model, model_copy)
+    assert model_copy.read_bytes() == original
+    assert sorted(path.name for path in model_copy.parent.iterdir()) == [SMALL_MODEL, SMALL_MODEL + ".bak"]
+    save_ifc_atomic(model, model_copy, backup=False)
 
 
 # The child process saves for real; it only pauses at one point of the save (announcing it on

@@ -146,3 +146,60 @@ def test_not_an_msproject_file_is_a_clear_error(tmp_path):
     path.write_text("not xml at all")
     with pytest.raises(WorkfaceError, match="not an MS Project XML"):
         read_msproject(path)
+
+
+def msp_task_with(uid, name, **fields):
+    """A Task record with raw ``fields`` (tag -> text), to write values MS Project would not."""
+    extra = "".join(f"<{tag}>{text}</{tag}>" for tag, text in fields.items())
+    return f"<Task><UID>{uid}</UID><Name>{name}</Name>{extra}</Task>"
+
+
+@pytest.mark.parametrize(
+    ("tasks", "message"),
+    [
+        # The second would silently replace the first.
+        ([msp_task(1, "Footing"), msp_task(1, "Walls")], r"task UID 1 appears twice \(tasks 'Walls' and 'Footing'\)"),
+        ([msp_task(1, "Footing"), msp_task(2, "Walls", links=[(2, 1, 0)])],
+         r"task 'Walls' \(2\) is its own predecessor"),
+        ([msp_task(1, "Footing"), msp_task(2, "Walls", links=[(9, 1, 0)])],
+         r"task 'Walls' \(2\) follows task UID '9', which the file does not have"),
+        ([msp_task_with(1, "Footing", OutlineLevel="x")], r"task 1: OutlineLevel 'x' is not a whole number"),
+        ([msp_task(1, "Footing"), msp_task(2, "Walls", links=[(1, 1, "soon")])],
+         r"task 'Walls' \(2\): LinkLag 'soon' is not a number"),
+        ([msp_task(1, "Footing"), msp_task(2, "Walls", links=[(1, 1, "nan")])], r"LinkLag 'nan' is not a number"),
+        ([msp_task_with(1, "Footing", Start="next week")], r"task 1: date 'next week' is not an ISO date-time"),
+    ],
+)
+def test_schedule_mistakes_are_errors_naming_the_task(tmp_path, tasks, message):
+    path = write_msp(tmp_path / "s.xml", *tasks)
+    with pytest.raises(WorkfaceError, match=message):
+        read_msproject(path)
+
+
+def test_links_to_null_tasks_are_left_out_with_them(tmp_path):
+    path = write_msp(tmp_path / "s.xml", msp_task(1, "Footing"), msp_task_with(2, "", IsNull="1"),
+                     msp_task(3, "Walls", links=[(2, 1, 0), (1, 1, 0)]))
+    schedule = read_msproject(path)
+    assert [task.key for task in schedule.tasks] == ["1", "3"]
+    assert [(link.predecessor, link.successor) for link in schedule.links] == [("1", "3")]
+
+
+@pytest.fixture
+def two_tasks(tmp_path):
+    return read_msproject(write_msp(tmp_path / "s.xml", msp_task(1, "Footing"), msp_task(2, "Walls")))
+
+
+def test_a_mapped_global_id_outside_the_model_is_an_error_with_its_line(tmp_path, two_tasks):
+    path = tmp_path / "map.csv"
+    path.write_text("GlobalId,TaskID\nF1,1\n\nW9,2\n")
+    with pytest.raises(WorkfaceError, match=r"map.csv:4: W9 is not an element of the model"):
+        read_task_mapping(path, two_tasks, element_ids={"F1", "W1"})
+    assert read_task_mapping(path, two_tasks).products == {"1": ["F1"], "2": ["W9"]}
+
+
+@pytest.mark.parametrize(("row", "missing"), [("F1,", "TaskID"), (",1", "GlobalId")])
+def test_a_mapping_row_with_one_half_missing_is_an_error_with_its_line(tmp_path, two_tasks, row, missing):
+    path = tmp_path / "map.csv"
+    path.write_text(f"GlobalId,TaskID\nW1,2\n{row}\n")
+    with pytest.raises(WorkfaceError, match=rf"map.csv:3: the row has no {missing}"):
+        read_task_mapping(path, two_tasks)

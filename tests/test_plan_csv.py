@@ -64,6 +64,14 @@ def test_id_and_step_alone_are_accepted(model, tmp_path):
         ("ID,Step\na,-2\n", "not positive"),
         ("ID,Step\na,1\na,2\n", "appears twice"),
         ("ID,Step\n,1\n", "empty ID"),
+        # int() reads both as numbers (10 and 3); a plan means neither.
+        ("ID,Step\na,1\nb,1_0\n", r"plan.csv:3: step '1_0' is not an integer"),
+        ("ID,Step\na,\u0663\n", r"plan.csv:2: step '\u0663' is not an integer"),
+        ("ID,Step\na,+2\n", "is not an integer"),
+        ("ID,Step\na,1\nb," + "9" * 5000 + "\n", r"plan.csv:3: step 9{20}\.\.\. \(5000 digits\) is too large"),
+        # Importing it would untag every element of the model.
+        ("ID,Step,Name,Material\n", "the plan has no rows"),
+        ("ID,Step\n\n,\n", "the plan has no rows"),
     ],
 )
 def test_bad_rows_are_rejected_with_the_line(tmp_path, body, message):
@@ -71,6 +79,15 @@ def test_bad_rows_are_rejected_with_the_line(tmp_path, body, message):
     path.write_text(body)
     with pytest.raises(WorkfaceError, match=message):
         read_plan_csv(path)
+
+
+def test_steps_above_the_bound_are_rejected_with_the_line(tmp_path):
+    path = tmp_path / "plan.csv"
+    path.write_text("ID,Step\na,1\nb,99999999999999999999999\n")
+    with pytest.raises(WorkfaceError, match=r"plan.csv:3: step 99999999999999999999999 is above 4, the number "
+                                            r"of elements"):
+        read_plan_csv(path, max_step=4)
+    assert read_plan_csv(path) == {"a": 1, "b": 99999999999999999999999}
 
 
 def test_unknown_ids_are_rejected(model):
@@ -85,6 +102,14 @@ def test_gaps_are_rejected_unless_renumbered(model):
     with pytest.raises(WorkfaceError, match=r"no elements in steps 1, 3, 4, 6, 7, 8; use --renumber"):
         check_plan(steps, known)
     assert check_plan(steps, known, renumber=True) == {known[0]: 1, known[1]: 2, known[2]: 2, known[3]: 3}
+
+
+def test_a_huge_step_is_a_gap_found_at_once(model):
+    # Listing the gaps one by one up to 10**22 would never end.
+    known = [wall.GlobalId for wall in walls(model)]
+    with pytest.raises(WorkfaceError, match=r"no elements in steps 2, 3, .* and 9999999999999999999988 more"):
+        check_plan({known[0]: 1, known[1]: 10**22}, known)
+    assert check_plan({known[0]: 1, known[1]: 10**22}, known, renumber=True) == {known[0]: 1, known[1]: 2}
 
 
 def test_apply_tags_the_plan_and_clears_everything_else(model):

@@ -5,10 +5,16 @@ import shutil
 
 import numpy as np
 import pytest
+from writer_processes import ended_process_id, running_process_id, umask
 
 from workface.cli import main
-from workface.core.io.camera_files import read_cameras, write_cameras_json
+from workface.core.cameras.camera import Camera
+from workface.core.io.camera_files import read_cameras, reconstruction_from_cameras, write_cameras_json
 from workface.core.io.cloud_files import PointCloud, read_cloud, write_cloud
+from workface.core.reconstruction.sfm import sparse_model
+from workface.core.transforms import Rigid3
+from workface.errors import WorkfaceError
+from workface.jobs.reconstruct import ReconstructionResult, write_reconstruction
 
 
 @pytest.fixture(scope="module")
@@ -142,3 +148,69 @@ def test_run_goes_from_photos_to_a_progress_report(cmu_corner_photos, cmu_corner
     assert report["inputs"]["n_cameras"] == 4
     assert report["parameters"]["nearest_surface"] is True
     assert (out / "asbuilt.ply").is_file() and (out / "alignment.json").is_file()
+
+
+def small_reconstruction(n_cameras: int) -> ReconstructionResult:
+    """A reconstruction of ``n_cameras`` cameras in a row and three points, as write_reconstruction gets one."""
+    cameras = [Camera(f"img_{index}.png", "PINHOLE", 64, 48, [50.0, 50.0, 32.0, 24.0],
+                      Rigid3(np.eye(3), np.array([-float(index), 0.0, 0.0]))) for index in range(n_cameras)]
+    sparse = sparse_model(reconstruction_from_cameras(cameras), n_cameras, cameras)
+    return ReconstructionResult(PointCloud(np.eye(3) + [0.0, 0.0, 5.0]), cameras, sparse, "bim")
+
+
+def hidden_entries(folder) -> list[str]:
+    return sorted(path.name for path in folder.iterdir() if path.name.startswith("."))
+
+
+def test_a_second_reconstruction_replaces_the_sparse_model_with_the_mode_a_new_folder_gets(tmp_path):
+    out = tmp_path / "out" / "asb.ply"
+    with umask(0o002):
+        write_reconstruction(small_reconstruction(2), out)
+        write_reconstruction(small_reconstruction(3), out)
+    assert len(read_cameras(tmp_path / "out" / "asb_sparse")) == 3
+    assert (tmp_path / "out" / "asb_sparse").stat().st_mode & 0o777 == 0o775
+    assert hidden_entries(tmp_path / "out") == []
+
+
+def test_a_sparse_model_folder_holding_the_users_files_is_kept_and_nothing_is_written(tmp_path):
+    out = tmp_path / "asb.ply"
+    write_reconstruction(small_reconstruction(2), out)
+    (tmp_path / "asb_sparse" / "notes.txt").write_text("mine")
+    out.unlink()
+    with pytest.raises(WorkfaceError, match="asb_sparse holds files Workface did not write \\(notes.txt\\)"):
+        write_reconstruction(small_reconstruction(3), out)
+    assert (tmp_path / "asb_sparse" / "notes.txt").read_text() == "mine"
+    assert len(read_cameras(tmp_path / "asb_sparse")) == 2
+    assert not out.exists() and hidden_entries(tmp_path) == []
+
+
+def test_what_a_killed_reconstruction_left_is_removed_by_the_next_and_a_running_ones_kept(tmp_path):
+    dead = ended_process_id()
+    with running_process_id() as alive:
+        leftovers = {dead: [f".asb.{dead}.k2m9_x1q.partial.ply", f".asb_sparse.{dead}.k2m9_x1q.partial"],
+                     alive: [f".asb.{alive}.k2m9_x1q.partial.ply", f".asb_sparse.{alive}.k2m9_x1q.partial"]}
+        for pid in (dead, alive):
+            (tmp_path / leftovers[pid][0]).write_text("half a cloud")
+            (tmp_path / leftovers[pid][1]).mkdir()
+            (tmp_path / leftovers[pid][1] / "cameras.txt").write_text("half a model")
+        write_reconstruction(small_reconstruction(2), tmp_path / "asb.ply")
+        assert hidden_entries(tmp_path) == sorted(leftovers[alive])
+
+
+def test_run_refuses_a_sparse_model_folder_holding_the_users_files_before_reconstructing(tmp_path, cmu_corner_ifc,
+                                                                                          capsys):
+    (tmp_path / "report" / "asbuilt_sparse").mkdir(parents=True)
+    (tmp_path / "report" / "asbuilt_sparse" / "notes.txt").write_text("mine")
+    # The photo folder is missing: the refusal comes before the photos are looked at.
+    assert main(["run", str(cmu_corner_ifc), "--photos", str(tmp_path / "photos"), "-o", str(tmp_path / "report")]) == 2
+    assert "asbuilt_sparse holds files Workface did not write (notes.txt)" in capsys.readouterr().err
+    assert (tmp_path / "report" / "asbuilt_sparse" / "notes.txt").read_text() == "mine"
+
+
+def test_reconstruct_keeps_a_user_file_in_the_sparse_model_folder(cmu_corner_photos, tmp_path, capsys):
+    (tmp_path / "out" / "asb_sparse").mkdir(parents=True)
+    (tmp_path / "out" / "asb_sparse" / "notes.txt").write_text("mine")
+    assert main(["reconstruct", str(cmu_corner_photos), "--cameras", str(cmu_corner_photos / "cameras.json"),
+                 "--dense", "none", "-o", str(tmp_path / "out" / "asb.ply")]) == 2
+    assert "asb_sparse holds files Workface did not write (notes.txt)" in capsys.readouterr().err
+    assert sorted(path.name for path in (tmp_path / "out").rglob("*")) == ["asb_sparse", "notes.txt"]

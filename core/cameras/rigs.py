@@ -43,6 +43,8 @@ RIG_PRESETS = ("group4", "around8", "tripod12")
 VISIBILITY_DISTANCE = 4.0
 #: The ZED 2i's stereo baseline (m), the left/right spacing of the tripod pattern.
 ZED_BASELINE = 0.12
+#: Below this sine of the angle between up and the line of sight (about 0.06 degrees) the roll is ill-defined.
+_MIN_UP_SINE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,12 @@ class Viewpoint:
             object.__setattr__(self, attribute, value)
         if np.linalg.norm(self.target - self.eye) == 0:
             raise WorkfaceError(f"rig camera {self.name}: target coincides with the eye")
+        # An up along the line of sight (or none) leaves the roll about that line undefined.
+        forward = (self.target - self.eye) / np.linalg.norm(self.target - self.eye)
+        up_norm = np.linalg.norm(self.up)
+        if up_norm == 0 or np.linalg.norm(np.cross(forward, self.up / up_norm)) < _MIN_UP_SINE:
+            raise WorkfaceError(f"rig camera {self.name}: up {self.up.tolist()} is zero or along the line of sight, "
+                                "so the image's roll is undefined; give an up vector across the view")
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,11 @@
   is complete) coloured by label, as in the paper's Figure 5: red = empty, black = blocked,
   green = occupied.
 
-Every file is written atomically.
+The files change together: the report is written whole into a hidden folder of the report folder and
+switched in at once (:mod:`workface.core.io.file_sets`), so a run that fails or is stopped at any moment
+leaves the old report whole or the new one complete, and the folder's other files (the cloud of
+``workface run``, the user's notes) are left alone. The folder shows the files through links
+(``report.json -> .workface-report/report.json``).
 """
 
 import csv
@@ -27,7 +31,7 @@ import importlib.metadata
 import json
 import math
 import platform
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +41,7 @@ from workface.core.detection.pipeline import ProgressBoard
 from workface.core.detection.task_states import TaskState, TaskStates
 from workface.core.io.atomic_files import staged_path
 from workface.core.io.cloud_files import PointCloud, write_cloud
+from workface.core.io.file_sets import staged_file_set
 from workface.core.io.output_folders import check_output_folder
 from workface.core.io.task_chart import TASKS_PNG_NAME, write_task_chart
 from workface.core.planned import PlannedElement
@@ -45,6 +50,10 @@ REPORT_NAME = "report.json"
 BOARD_CSV_NAME = "board.csv"
 BOARD_PNG_NAME = "board.png"
 VOXELS_NAME = "voxels.ply"
+#: The report's files: a plain file with one of these names in the report folder is an old report's.
+REPORT_FILE_NAMES = (REPORT_NAME, BOARD_CSV_NAME, BOARD_PNG_NAME, TASKS_PNG_NAME, VOXELS_NAME)
+#: The report's file set: the report folder's ``.workface-report`` leads to the current report's files.
+REPORT_SET_NAME = "workface-report"
 #: Cell text in board.csv for an element that is placed but has no visible voxel.
 NOT_VISIBLE = "NV"
 #: The paper's progress colour ramp, from P = 0 to P = 1.
@@ -58,13 +67,14 @@ VERSIONED = ("workface", "numpy", "scipy", "open3d", "matplotlib", "ifcopenshell
 
 def write_report(out_dir: str | Path, board: ProgressBoard, elements: Sequence[PlannedElement],
                  delivery: Delivery, extra: dict | None = None, task_states: TaskStates | None = None,
-                 task_delivery: TaskDelivery | None = None, capture_date: datetime.date | None = None) -> dict:
-    """Write the report files into ``out_dir`` and return the report.json content.
+                 task_delivery: TaskDelivery | None = None, capture_date: datetime.date | None = None,
+                 more_files: Mapping[str, Callable[[Path], object]] | None = None) -> dict:
+    """Write the report files into ``out_dir``, all at once, and return the report.json content.
 
     Parameters
     ----------
     out_dir : path-like
-        Created if missing; existing report files are replaced.
+        Created if missing; the old report's files are replaced, its other files left alone.
     board : ProgressBoard
         Detection result for ``elements`` (same order as ``board.element_ids``).
     elements : sequence of PlannedElement
@@ -79,17 +89,20 @@ def write_report(out_dir: str | Path, board: ProgressBoard, elements: Sequence[P
         The delivery for the frontier tasks; it replaces ``delivery`` in report.json's ``deliver``.
     capture_date : datetime.date, optional
         Marked on tasks.png.
+    more_files : mapping of file name to function, optional
+        More files of the report (a model copy): each function writes its file to the path it is given.
     """
     out_dir = check_output_folder(out_dir, "report folder")
     content = report_content(board, elements, delivery, extra, task_states, task_delivery)
-    write_board_csv(out_dir / BOARD_CSV_NAME, board, elements)
-    write_board_png(out_dir / BOARD_PNG_NAME, board)
-    if task_states is not None:
-        write_task_chart(out_dir / TASKS_PNG_NAME, task_states, capture_date)
-    write_voxels(out_dir / VOXELS_NAME, board, evaluated_step(board))
-    # Last, so that a fresh report.json means the other files of its run are complete.
-    with staged_path(out_dir / REPORT_NAME) as temporary:
-        temporary.write_text(json.dumps(content, indent=1, allow_nan=False) + "\n")
+    with staged_file_set(out_dir, REPORT_SET_NAME, REPORT_FILE_NAMES, "report") as staged:
+        write_board_csv(staged / BOARD_CSV_NAME, board, elements)
+        write_board_png(staged / BOARD_PNG_NAME, board)
+        if task_states is not None:
+            write_task_chart(staged / TASKS_PNG_NAME, task_states, capture_date)
+        write_voxels(staged / VOXELS_NAME, board, evaluated_step(board))
+        for name, write in (more_files or {}).items():
+            write(staged / name)
+        (staged / REPORT_NAME).write_text(json.dumps(content, indent=1, allow_nan=False) + "\n")
     return content
 
 

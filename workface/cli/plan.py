@@ -132,6 +132,7 @@ def run_derive(args) -> int:
         raise WorkfaceError(f"-o {ifc_outputs[0]} is a model: add --write to tag and save it")
     if args.source == "geometry" and (args.msp or args.msp_map or args.schedule):
         raise WorkfaceError("--schedule, --msp and --msp-map only apply to --from schedule")
+    check_outputs(args.output)
 
     model = open_ifc(args.model)
     # Only the geometry reports progress: the schedule is read in a moment.
@@ -163,6 +164,7 @@ def run_tasks(args) -> int:
 
     if (args.model is None) == (args.msp is None):
         raise WorkfaceError("give either MODEL.ifc or --msp FILE.xml")
+    check_outputs([args.output])
     model = open_ifc(args.model) if args.model is not None else None
     rows = plan.ordered_task_rows(model, args.schedule, args.msp)
     text = plan.task_csv_text(rows)
@@ -179,6 +181,7 @@ def run_export(args) -> int:
     from workface.ifc_tools.plan_csv import plan_csv_text, write_plan_csv
     from workface.jobs import plan
 
+    check_outputs([args.output])
     rows, untagged = plan.tagged_plan(open_ifc(args.model), args.model)
     if untagged:
         print(f"{len(untagged)} elements have no step and are not in the plan", file=sys.stderr)
@@ -192,12 +195,11 @@ def run_export(args) -> int:
 
 def run_import(args) -> int:
     from workface.ifc_tools.model_io import open_ifc
-    from workface.ifc_tools.plan_csv import read_plan_csv
     from workface.jobs import plan
 
-    steps = read_plan_csv(args.plan)
+    check_outputs([args.output])
     model = open_ifc(args.model)
-    steps = plan.checked_plan(model, steps, renumber=args.renumber)
+    steps = plan.checked_plan(model, plan.read_plan(model, args.plan, args.renumber), renumber=args.renumber)
     target, untagged = plan.write_plan(model, steps, args.model, args.output, keep_backup=not args.no_backup)
     print(f"tagged {len(steps)} elements in {max(steps.values(), default=0)} steps, {len(untagged)} untagged: "
           f"{target}", file=sys.stderr)
@@ -209,6 +211,7 @@ def run_to_schedule(args) -> int:
     from workface.ifc_tools.model_io import open_ifc
     from workface.jobs import plan
 
+    check_outputs([args.output])
     model = open_ifc(args.model)
     rows, _ = plan.tagged_plan(model, args.model)
     with ProgressBar("work schedule") as progress:
@@ -216,6 +219,13 @@ def run_to_schedule(args) -> int:
     target = plan.save_model(model, args.model, args.output, keep_backup=not args.no_backup)
     print(f"work schedule {args.name!r}: {step_count} tasks for {len(rows)} elements: {target}", file=sys.stderr)
     return 0
+
+
+def check_outputs(paths: list[Path | None]) -> None:
+    """Refuse an ``-o`` that names a folder before any work is done: the output is one file."""
+    for path in paths:
+        if path is not None and path.is_dir():
+            raise WorkfaceError(f"-o {path}: is a folder; give the name of the file to write")
 
 
 def iso_date(text: str) -> datetime.date:

@@ -41,14 +41,16 @@ def run(args) -> int:
 
     from workface.cli._progress import ProgressBar
     from workface.core.io.camera_files import read_cameras
-    from workface.core.io.output_folders import check_output_folder
     from workface.errors import WorkfaceError
-    from workface.jobs.reconstruct import quiet_colmap_logging, run_reconstruction, write_reconstruction
+    from workface.jobs.reconstruct import (
+        check_reconstruction_output,
+        quiet_colmap_logging,
+        run_reconstruction,
+        write_reconstruction,
+    )
     from workface.jobs.run import model_box
 
-    if args.output.suffix.lower() != ".ply":
-        raise WorkfaceError(f"the output cloud is written as PLY; {args.output} does not end in .ply")
-    check_output_folder(args.output.parent)
+    check_reconstruction_output(args.output)
     if args.cameras is not None and (args.camera_centres or args.control_points):
         raise WorkfaceError("--camera-centres and --control-points are for unknown poses; drop --cameras")
     if args.model is not None and not (args.cameras or args.camera_centres or args.control_points):

@@ -50,7 +50,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from workface.addon.simulator.scene_spec import site_built_ids
+    from workface.addon.simulator.scene_spec import plan_elements, site_built_ids
     from workface.addon.simulator.site import render_site
     from workface.cli._progress import ProgressBar
     from workface.core.cameras.rigs import read_rig, write_rig
@@ -67,6 +67,10 @@ def run(args) -> int:
     listed = None if args.built_elements is None else read_element_ids(args.built_elements)
     with ProgressBar("reading model") as progress:
         elements = load_elements(args.model, progress=progress)
+    last_step = max((element.step for element in plan_elements(elements)), default=0)
+    if args.built_through is not None and not 0 <= args.built_through <= last_step:
+        raise WorkfaceError(f"--built-through must be between 0 and the last plan step {last_step}, "
+                            f"got {args.built_through}")
     built = site_built_ids(elements, args.built_through, listed)
     rig = read_rig(args.rig) if args.rig is not None else preset_rig(elements, args.rig_preset, built)
     cameras = rig.cameras(args.preset)

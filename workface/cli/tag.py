@@ -14,7 +14,9 @@ def add_parser(subparsers) -> None:
         "then save the model atomically. Saving in place keeps MODEL.ifc.bak unless --no-backup.",
     )
     parser.add_argument("model", type=Path, help="IFC file to tag")
-    parser.add_argument("--step", type=int, help="plan step (positive integer)")
+    parser.add_argument("--step", type=int,
+                        help="plan step: a positive integer that leaves no step of the plan without elements "
+                             "(steps run 1..N, so a model tagged up to step N takes at most N+1)")
     parser.add_argument("--material", help="material name; an existing IfcMaterial of that name is reused")
     parser.add_argument("--category", help="category of a newly created material (IFC4 and later), e.g. masonry")
     parser.add_argument("--ids", nargs="+", default=[], metavar="GUID", help="GlobalIds of the elements to tag")

@@ -120,6 +120,18 @@ def tagged_plan(model, model_name: str | os.PathLike) -> tuple[list, list]:
     return rows, untagged
 
 
+def read_plan(model, path: str | os.PathLike, renumber: bool = False) -> dict[str, int]:
+    """GlobalId -> step from the plan CSV at ``path``.
+
+    Unless the steps are to be renumbered, a step above the model's element count is refused with
+    its line: a plan has at most one step per element.
+    """
+    from workface.ifc_tools.elements import physical_elements
+    from workface.ifc_tools.plan_csv import read_plan_csv
+
+    return read_plan_csv(path, max_step=None if renumber else len(physical_elements(model)))
+
+
 def checked_plan(model, steps: Mapping[str, int], renumber: bool = False) -> dict[str, int]:
     """``steps`` (GlobalId -> step) checked against the model's elements; gaps closed with ``renumber``."""
     from workface.ifc_tools.elements import physical_elements

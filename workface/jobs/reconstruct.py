@@ -11,7 +11,6 @@ so that ``workface detect`` can use them.
 
 import json
 import os
-import shutil
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -20,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from workface.core.cameras.camera import Camera
-from workface.core.io.atomic_files import staged_path
+from workface.core.io.atomic_files import staged_folder, staged_path
 from workface.core.io.cloud_files import PointCloud, write_cloud
+from workface.core.io.output_folders import check_output_folder, check_replaceable_folder
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.stage_timer import StageTimer
 from workface.core.transforms import Similarity
@@ -31,6 +31,12 @@ DENSE_METHODS = ("sgbm", "patchmatch", "none")
 QUALITIES = ("low", "high")
 #: Longest image side SGBM works at, per quality (None: full resolution).
 SGBM_MAX_SIDE = {"low": 1024, "high": None}
+#: The files pycolmap writes into a model folder (text or binary): a sparse model folder that holds
+#: anything else holds the user's files.
+COLMAP_MODEL_FILES = frozenset(f"{part}{extension}" for part in ("cameras", "images", "points3D", "rigs", "frames")
+                               for extension in (".txt", ".bin"))
+#: How errors name the sparse model folder beside the cloud.
+SPARSE_FOLDER = "sparse model folder"
 
 
 @dataclass
@@ -303,41 +309,40 @@ def _sgbm(photo_dir: Path, cameras: list[Camera], points_of_interest: np.ndarray
     return points, colors, normals, [(cameras[i].image_name, cameras[j].image_name) for i, j in pairs]
 
 
+def check_reconstruction_output(output: str | os.PathLike) -> dict[str, Path]:
+    """The paths :func:`write_reconstruction` writes for ``output``; WorkfaceError, before the long work, if
+    it could not: ``output`` is no PLY, its folder cannot be written, or the sparse model folder beside it
+    holds files that Workface did not write (it replaces that folder whole)."""
+    output = Path(output)
+    if output.suffix.lower() != ".ply":
+        raise WorkfaceError(f"the as-built cloud is written as PLY; {output} does not end in .ply")
+    check_output_folder(output.parent)
+    stem = output.parent / output.stem
+    paths = {"sparse": Path(f"{stem}_sparse"), "cameras": Path(f"{stem}_cameras.json"),
+             "summary": Path(f"{stem}_reconstruction.json"), "cloud": output}
+    check_replaceable_folder(paths["sparse"], COLMAP_MODEL_FILES, SPARSE_FOLDER)
+    return paths
+
+
 def write_reconstruction(result: ReconstructionResult, output: str | os.PathLike) -> dict[str, Path]:
     """Write the cloud to ``output`` (PLY) and, next to it, the sparse model, cameras and a summary.
 
     Next to ``ASBUILT.ply`` go ``ASBUILT_sparse/`` (COLMAP text model), ``ASBUILT_cameras.json``
-    and ``ASBUILT_reconstruction.json``. The cloud is written last, each file atomically, so an
+    and ``ASBUILT_reconstruction.json``. The sparse model is written into a new folder swapped in for
+    the old one, which is refused when the old one holds files Workface did not write
+    (:func:`check_reconstruction_output`). The cloud is written last, each file atomically, so an
     interrupted run leaves no cloud that looks complete.
     """
     from workface.core.io.camera_files import write_cameras_json
 
-    output = Path(output)
-    if output.suffix.lower() != ".ply":
-        raise WorkfaceError(f"the as-built cloud is written as PLY; {output} does not end in .ply")
-    stem = output.parent / output.stem
-    paths = {"sparse": Path(f"{stem}_sparse"), "cameras": Path(f"{stem}_cameras.json"),
-             "summary": Path(f"{stem}_reconstruction.json"), "cloud": output}
-    output.parent.mkdir(parents=True, exist_ok=True)
-    _write_model_folder(result.sparse.reconstruction, paths["sparse"])
+    paths = check_reconstruction_output(output)
+    with staged_folder(paths["sparse"], COLMAP_MODEL_FILES, SPARSE_FOLDER) as staged:
+        result.sparse.reconstruction.write_text(str(staged))
     write_cameras_json(result.cameras, paths["cameras"])
     with staged_path(paths["summary"]) as temporary:
         temporary.write_text(json.dumps(result.summary(), indent=1))
-    write_cloud(output, result.cloud)
+    write_cloud(paths["cloud"], result.cloud)
     return paths
-
-
-def _write_model_folder(reconstruction, folder: Path) -> None:
-    """Write a COLMAP text model into a temporary sibling folder, then swap it in."""
-    temporary = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    try:
-        reconstruction.write_text(str(temporary))
-        if folder.exists():
-            shutil.rmtree(folder)
-        os.replace(temporary, folder)
-    except BaseException:
-        shutil.rmtree(temporary, ignore_errors=True)
-        raise
 
 
 def apply_similarity(result: ReconstructionResult, bim_from_cloud: Similarity) -> ReconstructionResult:

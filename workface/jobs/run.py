@@ -27,6 +27,9 @@ from workface.core.registration.plan_order import (
 from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
 
+#: The as-built cloud in ``workface run``'s folder (its sparse model, cameras and summary beside it).
+ASBUILT_NAME = "asbuilt.ply"
+
 
 @dataclass
 class RunResult:
@@ -163,7 +166,8 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     """Reconstruct the photos, align the cloud to the model, detect progress, write everything to ``out_dir``.
 
     ``out_dir`` receives ``asbuilt.ply`` (+ sparse model and cameras next to it), ``alignment.json``
-    and the detection report. With known cameras the alignment is the verified identity; without,
+    and the detection report; a sparse model folder there that holds the user's files is refused
+    before reconstructing. With known cameras the alignment is the verified identity; without,
     it is automatic, and the cameras follow the cloud into the BIM frame. ``rig_config``: see
     :func:`workface.jobs.reconstruct.run_reconstruction`. ``task_graph``, ``schedule_name`` and
     ``capture_date``: see :func:`workface.jobs.detect.run_detection`.
@@ -171,14 +175,15 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     from workface.core.detection.pipeline import DetectionParameters
     from workface.ifc_tools.model_io import open_ifc
     from workface.jobs.detect import run_detection
-    from workface.jobs.reconstruct import run_reconstruction, write_reconstruction
+    from workface.jobs.reconstruct import check_reconstruction_output, run_reconstruction, write_reconstruction
 
     out_dir = check_output_folder(out_dir)
+    check_reconstruction_output(out_dir / ASBUILT_NAME)
     model = open_ifc(model_path)
     reconstruction = run_reconstruction(photo_dir, cameras, dense, quality, subrange(progress, 0.0, 0.6),
                                         region=model_box(model), rig_config=rig_config)
     reconstruction, alignment = register_to_plan(reconstruction, model, parameters, subrange(progress, 0.6, 0.7))
-    paths = write_reconstruction(reconstruction, out_dir / "asbuilt.ply")
+    paths = write_reconstruction(reconstruction, out_dir / ASBUILT_NAME)
     write_alignment(alignment, out_dir / "alignment.json")
     detection = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, out_dir,
                               parameters or DetectionParameters(), progress=subrange(progress, 0.7, 1.0),

@@ -30,17 +30,16 @@ def requested_ids(ids: list[str], ids_file: Path | None) -> list[str]:
 
 
 def elements_by_id(model, ids: list[str]) -> list:
-    """The entities with these GlobalIds; WorkfaceError naming the ids that the model lacks or that are no elements."""
-    found, missing = [], []
-    for global_id in ids:
-        try:
-            entity = model.by_guid(global_id)
-        except RuntimeError:
-            entity = None
-        if entity is None or not entity.is_a("IfcElement"):
-            missing.append(global_id)
-        else:
-            found.append(entity)
+    """The physical elements with these GlobalIds.
+
+    WorkfaceError names the ids that the model lacks or that are no physical elements, and the
+    GlobalIds that several elements share (tagging would reach only one of them).
+    """
+    from workface.ifc_tools.elements import physical_elements
+
+    elements = {element.GlobalId: element for element in physical_elements(model)}
+    found = [elements[global_id] for global_id in ids if global_id in elements]
+    missing = [global_id for global_id in ids if global_id not in elements]
     if missing:
         shown = ", ".join(missing[:_LISTED_IDS])
         if len(missing) > _LISTED_IDS:
@@ -61,7 +60,8 @@ def tag_elements(model_path: str | os.PathLike, ids: list[str], step: int | None
     ids : list of str
         GlobalIds of the elements (:func:`requested_ids`); all must be elements of the model.
     step : int, optional
-        Plan step (property set Workface_Plan, Step).
+        Plan step (property set Workface_Plan, Step); refused when it would leave a step of the
+        model's plan without elements (steps run 1..N).
     material : str, optional
         Material name, replacing the elements' material; an existing IfcMaterial of that name is reused.
     category : str, optional
@@ -77,12 +77,13 @@ def tag_elements(model_path: str | os.PathLike, ids: list[str], step: int | None
         How many elements were tagged.
     """
     from workface.ifc_tools.model_io import open_ifc, save_ifc_atomic
-    from workface.ifc_tools.tags import set_material, set_step
+    from workface.ifc_tools.plan_steps import tag_step
+    from workface.ifc_tools.tags import set_material
 
     model = open_ifc(model_path)
     elements = elements_by_id(model, ids)
     if step is not None:
-        set_step(model, elements, step)
+        tag_step(model, elements, step)
     if material is not None:
         set_material(model, elements, material, category=category)
     in_place = output is None or _same_file(Path(output), Path(model_path))
