@@ -1,11 +1,11 @@
 """Benchmark of the task-state search against the linear board on the same input.
 
 The workload is a model with a work schedule (by default the shipped ``house.ifc``, a two-storey
-house whose schedule has three crews in parallel), read through ``workface.ifc_tools``; a ring
-of cameras around it at two heights (default 24 at 2048 x 1536, f = 1525.1 px, the paper's
-simulated camera); and a synthetic as-built cloud of a state where the crews are at different
-points: a random prefix of a random topological order of the tasks complete, plus half of one
-ready task.
+house whose schedule has three crews in parallel), read through ``workface.ifc_tools``; the
+task-graph evaluation's cameras (:func:`workface.evaluation.task_states.house_rig`: per storey a
+ring of 8 outside and 4 in the inside corners, 24 at 2048 x 1536, f = 1525.1 px, the paper's
+simulated camera); and a synthetic cloud of the evaluation's state 0 of seed 0, where the crews
+are at different points (:func:`workface.evaluation.task_states.parallel_state`).
 
 For each run it times, on one prepared scene (sampling and voxelisation are shared, and timed
 apart), the linear board (the paper's method on the plan order) and the state search
@@ -23,46 +23,23 @@ import sys
 import time
 from pathlib import Path
 
-import networkx as nx
 import numpy as np
 
-from workface.core.cameras.rigs import around
 from workface.core.detection.pipeline import DetectionParameters, board_for_steps, prepare_scene
 from workface.core.detection.task_states import find_task_states
 from workface.core.synthetic.cloud import CloudOptions, synthesize_cloud
+from workface.evaluation.task_states import house_rig, house_workload, parallel_state, state_rng
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def house_workload(model: Path, n_images: int, preset: str, seed: int):
-    """Planned elements, task plan, cameras on two rings and a cloud of a parallel-crew state."""
-    from workface.ifc_tools.model_io import open_ifc
-    from workface.jobs.detect import load_planned_elements, plan_as_task_graph
-
-    ifc = open_ifc(model)
-    elements = load_planned_elements(ifc)
-    plan, _ = plan_as_task_graph(ifc, elements, "schedule")
-    boxes = np.array([element.bbox for element in elements])
-    low, high = boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)
-    centre, size = (low + high) / 2, high - low
-    radius = 0.5 * float(np.hypot(size[0], size[1])) + 3.0
-    rings = [around(centre, radius, low[2] + height, count=n_images // 2, target=centre, name=f"ring{index}")
-             for index, height in enumerate((1.6, low[2] + 0.8 * size[2] + 1.5))]
-    cameras = [camera for rig in rings for camera in rig.cameras(preset)]
-    built = parallel_state(plan, np.random.default_rng(seed), elements)
+def workload(model: Path, ring_count: int, preset: str, seed: int):
+    """Planned elements, task plan, the evaluation's house cameras and a cloud of a parallel-crew state."""
+    elements, plan = house_workload(model)
+    cameras = house_rig(elements, ring_count=ring_count, interior_heights=(0.5,)).cameras(preset)
+    built = parallel_state(plan, elements, state_rng(seed, 0)).built_ids
     cloud = synthesize_cloud(elements, cameras, built_ids=built, options=CloudOptions(seed=seed)).points
     return elements, plan, cameras, cloud
-
-
-def parallel_state(plan, rng: np.random.Generator, elements) -> set[str]:
-    """A random prefix (about half) of a random topological order complete, and half of the next ready task."""
-    priority = {task_id: rng.random() for task_id in plan.order}
-    order = list(nx.lexicographical_topological_sort(plan.graph, key=priority.get))
-    complete = order[:len(order) // 2]
-    built = {element_id for task_id in complete for element_id in plan.task(task_id).element_ids}
-    by_id = {element.id: element for element in elements}
-    half = sorted(plan.task(order[len(order) // 2]).element_ids, key=lambda element_id: by_id[element_id].centroid[2])
-    return built | set(half[:len(half) // 2])
 
 
 def measure(elements, plan, cameras, cloud, parameters) -> dict:
@@ -81,12 +58,12 @@ def measure(elements, plan, cameras, cloud, parameters) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", type=Path, default=REPO / "sample_models" / "house.ifc")
-    parser.add_argument("--images", type=int, default=24)
+    parser.add_argument("--ring", type=int, default=8, help="cameras on each storey's outside ring (default 8)")
     parser.add_argument("--preset", default="sim-2048")
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--pixel-stride", type=int, default=1)
     args = parser.parse_args(argv)
-    elements, plan, cameras, cloud = house_workload(args.model, args.images, args.preset, seed=0)
+    elements, plan, cameras, cloud = workload(args.model, args.ring, args.preset, seed=0)
     parameters = DetectionParameters(pixel_stride=args.pixel_stride)
     runs = [measure(elements, plan, cameras, cloud, parameters) for _ in range(args.runs)]
     median = {key: statistics.median(run[key] for run in runs) for key in ("prepare", "board", "search")}
