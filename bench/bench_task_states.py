@@ -3,8 +3,8 @@
 The workload is a model with a work schedule (by default the shipped ``house.ifc``, a two-storey
 house whose schedule has three crews in parallel), read through ``workface.ifc_tools``; the
 task-graph evaluation's cameras (:func:`workface.evaluation.task_states.house_rig`: per storey a
-ring of 8 outside and 4 in the inside corners, 24 at 2048 x 1536, f = 1525.1 px, the paper's
-simulated camera); and a synthetic cloud of the evaluation's state 0 of seed 0, where the crews
+ring of 6 outside and 4 in the inside corners, and a ring of 6 at the floor between the storeys:
+26 at 2048 x 1536, f = 1525.1 px, the paper's simulated camera); and a synthetic cloud of the evaluation's state 0 of seed 0, where the crews
 are at different points (:func:`workface.evaluation.task_states.parallel_state`).
 
 For each run it times, on one prepared scene (sampling and voxelisation are shared, and timed
@@ -58,7 +58,7 @@ def measure(elements, plan, cameras, cloud, parameters) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", type=Path, default=REPO / "sample_models" / "house.ifc")
-    parser.add_argument("--ring", type=int, default=8, help="cameras on each storey's outside ring (default 8)")
+    parser.add_argument("--ring", type=int, default=6, help="cameras on each outside ring (default 6)")
     parser.add_argument("--preset", default="sim-2048")
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--pixel-stride", type=int, default=1)

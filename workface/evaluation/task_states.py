@@ -399,7 +399,8 @@ _CAMERAS = ("Cameras: the inner leaf of a cavity wall stands behind the outer le
             "through the openings, and once the outer leaf is built its blocks look missing. Per storey the rig has a "
             "ring outside at mid-storey height, 1.8 m beyond the footprint's half-diagonal (the facades 2-2.5 m away, "
             "inside the 4 m visibility distance), for the outer leaves and lintels, and cameras in the four inside "
-            "corners (0.45 m in from the outer corners), each aimed at the opposite corner, for the inner leaves. The "
+            "corners (0.45 m in from the outer corners), each aimed at the opposite corner, for the inner leaves; "
+            "one more ring stands at the floor between the storeys, for the courses at the slab. The "
             "photo rig is the same with 4 cameras a ring and one inside height, every camera doubled 0.25 m across "
             "its view so that dense stereo has pairs.")
 _SCORING = ("Scoring: a task is complete when all its elements are built, in progress when some are, not started when "
