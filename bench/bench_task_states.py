@@ -4,8 +4,9 @@ The workload is a model with a work schedule (by default the shipped ``house.ifc
 house whose schedule has three crews in parallel), read through ``workface.ifc_tools``; the
 task-graph evaluation's cameras (:func:`workface.evaluation.task_states.house_rig`: per storey a
 ring of 6 outside and 4 in the inside corners, and a ring of 6 at the floor between the storeys:
-26 at 2048 x 1536, f = 1525.1 px, the paper's simulated camera); and a synthetic cloud of the evaluation's state 0 of seed 0, where the crews
-are at different points (:func:`workface.evaluation.task_states.parallel_state`).
+26 at 2048 x 1536, f = 1525.1 px, the paper's simulated camera); and a synthetic cloud of the
+evaluation's state 0 of seed 0, where the crews are at different points
+(:func:`workface.evaluation.task_states.parallel_state`).
 
 For each run it times, on one prepared scene (sampling and voxelisation are shared, and timed
 apart), the linear board (the paper's method on the plan order) and the state search

@@ -2,8 +2,10 @@
 
 Detection walks the plan step by step, so a plan is as long as its highest step: one element
 tagged with step 2147483647 would make two thousand million steps, nearly all of them empty.
-Every path that writes steps into a model (``workface tag``, the add-on's tagging, a plan
-imported from CSV) checks the plan it would leave behind before it changes anything.
+The commands that write steps into a model (``workface tag``, a plan imported from CSV) check
+the plan they would leave behind before they change anything. The add-on's tagging does not: a
+planner moving elements from step to step passes through gaps, and detection warns about a plan
+that still has them.
 """
 
 from collections.abc import Iterable

@@ -156,8 +156,9 @@ def test_untagged_elements_are_ignored_with_a_warning(data_dir, tmp_path, capsys
     path = save_ifc_atomic(model, tmp_path / "partly_tagged.ifc", backup=False)
     cameras = write_cameras_json(ring_of_cameras(elements.bbox.mean(axis=0), 8.0, 4.0), tmp_path / "cameras.json")
     cloud = write_cloud(tmp_path / "cloud.ply", PointCloud(np.random.default_rng(0).uniform(*elements.bbox, (500, 3))))
+    # The cloud is uniform noise, which the evidence check refuses: --force reports it anyway.
     assert main(["detect", str(path), "--cloud", str(cloud), "--cameras", str(cameras), "-o", str(tmp_path / "r"),
-                 "--voxel", "0.2", "--density", "200", "--max-distance", "15"]) == 0
+                 "--voxel", "0.2", "--density", "200", "--max-distance", "15", "--force"]) == 0
     errors = capsys.readouterr().err
     assert "workface: warning: 4 of 5 elements have no plan step and are ignored" in errors
     # The model's schedule outputs the untagged walls too, so the task states keep to the steps.
@@ -261,3 +262,13 @@ def test_the_written_cloud_is_the_synthetic_cloud(cmu_corner, cmu_cameras, tmp_p
     # Without ground or noise every point lies on the first two blocks.
     assert len(cloud) > 1000
     assert np.all(cloud.points[:, 0] <= 0.81) and np.all(cloud.points[:, 2] <= 0.2)
+
+
+def test_a_plan_with_empty_steps_is_detected_with_a_warning(cmu_corner, cmu_cameras, tmp_path, capsys):
+    model = open_ifc(cmu_corner)
+    last = max(load_elements(model), key=lambda element: element.step)
+    tags.set_step(model, [model.by_guid(last.global_id)], 12)
+    gapped = save_ifc_atomic(model, tmp_path / "gapped.ifc", backup=False)
+    report, _ = synth_then_detect(gapped, cmu_cameras, 3, tmp_path)
+    assert "the plan has no elements at steps 10, 11" in capsys.readouterr().err
+    assert any("no elements at steps 10, 11" in warning for warning in report["warnings"])

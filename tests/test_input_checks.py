@@ -5,13 +5,16 @@ import pytest
 
 from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
 from workface.core.detection.input_checks import (
+    check_cameras_outside_elements,
     check_cameras_see_model,
     check_cloud_alignment,
     check_cloud_points,
     check_plan,
     model_surface_samples,
+    winding_number,
 )
 from workface.core.planned import PlannedElement
+from workface.core.synthetic.shapes import box_mesh
 from workface.errors import WorkfaceError
 
 # A 4 m x 0.2 m x 2 m wall as two triangles per face (only the long faces matter here).
@@ -117,3 +120,46 @@ def test_surface_samples_lie_on_the_triangles_and_cover_their_interior():
     on_front = samples[samples[:, 1] == 0]
     interior = (on_front[:, 0] > 0.5) & (on_front[:, 0] < 3.5) & (on_front[:, 2] > 0.25) & (on_front[:, 2] < 1.75)
     assert interior.sum() >= 4
+
+
+def closed_box(element_id, low, high):
+    vertices, faces = box_mesh(np.array(low, float), np.array(high, float))
+    return PlannedElement(id=element_id, name=element_id.title(), material="CMU", step=1, vertices=vertices,
+                          faces=faces)
+
+
+SOLID_WALL = closed_box("wall", [0, 0, 0], [4, 0.2, 2])
+# A wall running diagonally: its bounding box holds much open space on both sides of it.
+DIAGONAL_WALL = PlannedElement(id="diagonal", name="Diagonal", material="CMU", step=1,
+                               vertices=SOLID_WALL.vertices @ np.array([[0.7071, 0.7071, 0], [-0.7071, 0.7071, 0],
+                                                                        [0, 0, 1.0]]).T, faces=SOLID_WALL.faces)
+
+
+def test_the_winding_number_is_one_inside_a_closed_mesh_either_way_round_and_zero_outside():
+    inside, outside = np.array([2.0, 0.1, 1.0]), np.array([2.0, -1.0, 1.0])
+    flipped = PlannedElement(id="f", name="F", material="CMU", step=1, vertices=SOLID_WALL.vertices,
+                             faces=SOLID_WALL.faces[:, ::-1])
+    assert abs(winding_number(inside, SOLID_WALL)) == pytest.approx(1.0)
+    assert abs(winding_number(inside, flipped)) == pytest.approx(1.0)
+    assert winding_number(outside, SOLID_WALL) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_camera_inside_an_element_is_named_in_a_warning():
+    inside = camera([2, 0.1, 1], [2, 3, 1], "inside.png")
+    facing = camera([2, -3, 1], [2, 0, 1], "facing.png")
+    warnings = check_cameras_outside_elements([facing, inside], [SOLID_WALL])
+    assert len(warnings) == 1
+    assert warnings[0].startswith("camera inside.png stands inside element wall (Wall) at (2.00, 0.10, 1.00)")
+
+
+def test_cameras_all_inside_elements_are_refused():
+    inside = [camera([x, 0.1, 1], [x, 3, 1], f"in{x}.png") for x in (1, 2, 3)]
+    with pytest.raises(WorkfaceError, match="all 3 cameras stand inside elements of the model"):
+        check_cameras_outside_elements(inside, [SOLID_WALL])
+
+
+def test_a_camera_in_a_diagonal_walls_bounding_box_but_beside_the_wall_is_not_inside():
+    low, high = DIAGONAL_WALL.bbox
+    beside = np.array([low[0] + 0.3, low[1] + 0.3, 1.0])
+    assert np.all((beside > low) & (beside < high))
+    assert check_cameras_outside_elements([camera(beside, [0, 0, 1])], [DIAGONAL_WALL]) == []

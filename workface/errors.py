@@ -2,4 +2,16 @@
 
 
 class WorkfaceError(Exception):
-    """A user-facing problem: the CLI prints its message on one line and exits with code 2."""
+    """A user-facing problem: the CLI prints its message on one line and exits with ``exit_code``."""
+
+    exit_code = 2
+
+
+class EvidenceInsufficient(WorkfaceError):
+    """The inputs were read and a report written, but the cloud cannot support the detected state.
+
+    Its own exit code tells a script that the report exists and why it is not to be trusted
+    (report.json's ``confidence`` section), apart from input that could not be read at all.
+    """
+
+    exit_code = 3

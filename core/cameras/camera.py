@@ -17,6 +17,23 @@ model                     params
 ========================  =======================================
 
 Pixel coordinates are COLMAP's too: the centre of the top-left pixel is (0.5, 0.5).
+
+A camera is checked when it is made, so that a broken file is refused with the image and the
+value named instead of giving a confident board (or exhausting memory: detection keeps arrays
+per pixel). The bounds are those of real cameras, with a wide margin:
+
+- image sides of :data:`MIN_IMAGE_SIDE` to :data:`MAX_IMAGE_SIDE` px and at most
+  :data:`MAX_IMAGE_PIXELS` pixels (the largest photogrammetry sensors are 150 MP, 14204 x 10652);
+- a field of view between :data:`MIN_FIELD_OF_VIEW_DEG` and :data:`MAX_FIELD_OF_VIEW_DEG` degrees
+  on each axis (a 2000 mm lens on full frame sees 1 degree; the widest rectilinear lenses about
+  125 degrees across, a fisheye fitted with these models stays under 120 since its fitted focal is
+  that of the image centre, and COLMAP's mapper keeps focal lengths of at least 0.1 times the
+  longer side, 157 degrees);
+- the principal point inside the image;
+- distortion coefficients of at most :data:`MAX_DISTORTION` in magnitude (normalised
+  coordinates), COLMAP's own bound: its mapper drops cameras with larger ones as bogus
+  (``max_extra_param``), and the radial distortion one-to-one out to the image's corners;
+- a finite pose whose centre lies within :data:`MAX_CENTRE_DISTANCE` metres of the origin.
 """
 
 from dataclasses import dataclass, replace
@@ -44,6 +61,19 @@ CAMERA_PRESETS = {
     # Same field of view as sim-2048, at 640 x 480.
     "test": (640, 480, 1525.1 * 640 / 2048, 320.0, 240.0),
 }
+
+#: Image sides accepted, in pixels.
+MIN_IMAGE_SIDE = 16
+MAX_IMAGE_SIDE = 20_000
+#: Pixels an image may have at most: 160 MP.
+MAX_IMAGE_PIXELS = 160_000_000
+#: Fields of view accepted on each image axis, in degrees.
+MIN_FIELD_OF_VIEW_DEG = 1.0
+MAX_FIELD_OF_VIEW_DEG = 160.0
+#: Largest magnitude of a distortion coefficient (COLMAP's ``max_extra_param``).
+MAX_DISTORTION = 1.0
+#: Metres from the origin a camera centre may lie at most, as for cloud coordinates.
+MAX_CENTRE_DISTANCE = 1e8
 
 
 @dataclass(frozen=True)
@@ -79,12 +109,14 @@ class Camera:
         if params.size != MODEL_PARAM_COUNT[self.model]:
             raise WorkfaceError(f"camera {self.image_name}: model {self.model} takes "
                                 f"{MODEL_PARAM_COUNT[self.model]} parameters, got {params.size}")
-        rotation = self.cam_from_world.rotation
-        if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6) or np.linalg.det(rotation) <= 0:
-            raise WorkfaceError(f"camera {self.image_name}: rotation is not a proper rotation matrix")
-        if self.width <= 0 or self.height <= 0:
-            raise WorkfaceError(f"camera {self.image_name}: image size must be positive")
+        if not np.all(np.isfinite(params)):
+            raise WorkfaceError(f"camera {self.image_name}: parameters {params.tolist()} are not all finite")
         object.__setattr__(self, "params", params)
+        _check_pose(self)
+        _check_image_size(self)
+        _check_principal_point(self)
+        _check_field_of_view(self)
+        _check_distortion(self)
 
     @property
     def focal_lengths(self) -> tuple[float, float]:
@@ -212,6 +244,95 @@ class Camera:
         du = u * radial + 2.0 * p1 * uv + p2 * (r2 + 2.0 * uu)
         dv = v * radial + 2.0 * p2 * uv + p1 * (r2 + 2.0 * vv)
         return u + du, v + dv
+
+
+def _check_pose(camera: Camera) -> None:
+    """Raise unless ``camera``'s pose is finite, a proper rotation, and its centre not absurdly far."""
+    rotation, translation = camera.cam_from_world.rotation, camera.cam_from_world.translation
+    if not (np.all(np.isfinite(rotation)) and np.all(np.isfinite(translation))):
+        raise WorkfaceError(f"camera {camera.image_name}: the pose holds NaN or infinite values")
+    if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6) or np.linalg.det(rotation) <= 0:
+        raise WorkfaceError(f"camera {camera.image_name}: rotation is not a proper rotation matrix")
+    distance = float(np.linalg.norm(translation))
+    if distance > MAX_CENTRE_DISTANCE:
+        raise WorkfaceError(f"camera {camera.image_name}: its centre lies {distance:.3g} m from the origin "
+                            f"(at most {MAX_CENTRE_DISTANCE:.0e} m): a corrupt pose?")
+
+
+def _check_image_size(camera: Camera) -> None:
+    """Raise unless the image's sides and pixel count are those of a real camera."""
+    width, height = camera.width, camera.height
+    sides_ok = all(MIN_IMAGE_SIDE <= side <= MAX_IMAGE_SIDE for side in (width, height))
+    if not sides_ok or width * height > MAX_IMAGE_PIXELS:
+        raise WorkfaceError(f"camera {camera.image_name}: image size {width} x {height} px; images of "
+                            f"{MIN_IMAGE_SIDE} to {MAX_IMAGE_SIDE} px a side and at most "
+                            f"{MAX_IMAGE_PIXELS / 1e6:.0f} megapixels are taken")
+
+
+def _check_field_of_view(camera: Camera) -> None:
+    """Raise unless the focal lengths are positive and give a plausible field of view on both axes."""
+    cx, cy = camera.principal_point
+    for axis, focal, centre, side in (("horizontal", camera.focal_lengths[0], cx, camera.width),
+                                      ("vertical", camera.focal_lengths[1], cy, camera.height)):
+        if focal <= 0:
+            raise WorkfaceError(f"camera {camera.image_name}: focal length {focal:g} px is not positive")
+        degrees = float(np.degrees(np.arctan(centre / focal) + np.arctan((side - centre) / focal)))
+        if not MIN_FIELD_OF_VIEW_DEG <= degrees <= MAX_FIELD_OF_VIEW_DEG:
+            raise WorkfaceError(f"camera {camera.image_name}: focal length {focal:g} px gives a {axis} field of "
+                                f"view of {degrees:.3g} degrees over {side} px; a real camera's lies between "
+                                f"{MIN_FIELD_OF_VIEW_DEG:g} and {MAX_FIELD_OF_VIEW_DEG:g} degrees")
+
+
+def _check_principal_point(camera: Camera) -> None:
+    """Raise unless the principal point lies inside the image."""
+    cx, cy = camera.principal_point
+    if not (0.0 <= cx <= camera.width and 0.0 <= cy <= camera.height):
+        raise WorkfaceError(f"camera {camera.image_name}: principal point ({cx:g}, {cy:g}) px lies outside "
+                            f"the {camera.width} x {camera.height} image")
+
+
+def _check_distortion(camera: Camera) -> None:
+    """Raise unless the distortion coefficients are bounded and the radial distortion is one-to-one
+    out to the image's corners (else pixels there have no viewing ray, or two)."""
+    for name, value in zip(("k1", "k2", "p1", "p2"), camera.distortion):
+        if abs(value) > MAX_DISTORTION:
+            raise WorkfaceError(f"camera {camera.image_name}: distortion coefficient {name} = {value:g}; real "
+                                f"lenses have at most {MAX_DISTORTION:g} in magnitude in normalised coordinates "
+                                "(COLMAP drops larger ones as bogus)")
+    k1, k2 = camera.distortion[:2]
+    reach = radial_one_to_one_reach(k1, k2)
+    corner = _corner_radius(camera)
+    if reach < corner:
+        raise WorkfaceError(f"camera {camera.image_name}: its radial distortion (k1 {k1:g}, k2 {k2:g}) folds the "
+                            f"image over at {100 * reach / corner:.0f}% of the way to its corners: not a real lens")
+
+
+def radial_one_to_one_reach(k1: float, k2: float) -> float:
+    """The distorted radius (normalised coordinates) up to which ``r -> r (1 + k1 r^2 + k2 r^4)`` increases.
+
+    Beyond it the distortion folds back: one distorted radius has two undistorted ones, or none.
+    Returns inf when it increases everywhere.
+    """
+    # d/dr = 1 + 3 k1 s + 5 k2 s^2 with s = r^2: its smallest positive root in s, if any.
+    if k2:
+        roots = np.roots([5.0 * k2, 3.0 * k1, 1.0])
+    elif k1:
+        roots = np.array([-1.0 / (3.0 * k1)])
+    else:
+        return np.inf
+    real = [float(root.real) for root in roots if abs(root.imag) < 1e-12 and root.real > 0]
+    if not real:
+        return np.inf
+    s = min(real)
+    return float(np.sqrt(s) * (1.0 + k1 * s + k2 * s * s))
+
+
+def _corner_radius(camera: Camera) -> float:
+    """The largest distance, in normalised coordinates, of the image's corners from the principal point."""
+    fx, fy = camera.focal_lengths
+    cx, cy = camera.principal_point
+    corners = np.array([[0.0, 0.0], [camera.width, 0.0], [0.0, camera.height], [camera.width, camera.height]])
+    return float(np.max(np.hypot((corners[:, 0] - cx) / fx, (corners[:, 1] - cy) / fy)))
 
 
 def cam_from_world_look_at(eye: np.ndarray, target: np.ndarray,

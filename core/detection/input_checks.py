@@ -2,8 +2,9 @@
 
 Detection on bad input does not fail: it quietly reports "nothing built" or "not visible".
 So the inputs are checked first: an empty plan, an empty cloud, NaN or inf points, a cloud
-that lies mostly away from the model (it was not aligned to the model's frame), and cameras
-that see none of the model (wrong frame, or all farther than the distance threshold).
+that lies mostly away from the model (it was not aligned to the model's frame), cameras
+that see none of the model (wrong frame, or all farther than the distance threshold), and
+cameras standing inside an element (a pose from another frame, or a wrong scale).
 A problem that makes detection meaningless raises :class:`WorkfaceError`; a problem with
 only some cameras is returned as warning text for the caller to show.
 """
@@ -128,6 +129,53 @@ def check_cameras_see_model(cameras: Sequence[Camera], elements: Sequence[Planne
                 if np.isfinite(nearest) else "are the cameras in the model's frame?")
         raise WorkfaceError(f"none of the {len(cameras)} cameras sees the model: {hint}")
     return warnings
+
+
+def check_cameras_outside_elements(cameras: Sequence[Camera], elements: Sequence[PlannedElement]) -> list[str]:
+    """Raise if every camera stands inside an element; return a warning per camera that does.
+
+    A photo is taken from where someone can stand, so a centre inside a planned element's mesh
+    means a pose in another frame or at the wrong scale, not a site photo. Only an element whose
+    bounding box holds the centre is tested, by its mesh's winding number (:func:`winding_number`),
+    which leaves cameras inside a room, under a roof or beside a diagonal wall alone.
+    """
+    warnings = []
+    for camera in cameras:
+        element = element_around(camera.centre_world, elements)
+        if element is not None:
+            warnings.append(f"camera {camera.image_name} stands inside element {element.id} ({element.name}) "
+                            f"at {_format_point(camera.centre_world)}: is its pose in the model's frame?")
+    if cameras and len(warnings) == len(cameras):
+        raise WorkfaceError(f"all {len(cameras)} cameras stand inside elements of the model (first: "
+                            f"{warnings[0]}): are the cameras in the model's frame and scale?")
+    return warnings
+
+
+def element_around(point: np.ndarray, elements: Sequence[PlannedElement]) -> PlannedElement | None:
+    """The first of ``elements`` whose closed mesh holds the ``(3,)`` point, or None."""
+    point = np.asarray(point, dtype=np.float64)
+    for element in elements:
+        if len(element.faces) == 0:
+            continue
+        low, high = element.bbox
+        if np.all(point > low) and np.all(point < high) and abs(winding_number(point, element)) > 0.5:
+            return element
+    return None
+
+
+def winding_number(point: np.ndarray, element: PlannedElement) -> float:
+    """How many times the element's triangles wind around the ``(3,)`` point: about +-1 inside a closed mesh,
+    0 outside (the summed solid angles of its triangles over 4 pi, Van Oosterom and Strackee's formula).
+
+    Either orientation of the faces gives the same magnitude, and a small hole in the mesh only
+    changes the value by the hole's solid angle.
+    """
+    a, b, c = (element.vertices[element.faces[:, corner]] - point for corner in range(3))
+    length_a, length_b, length_c = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+    numerator = np.einsum("ij,ij->i", a, np.cross(b, c))
+    denominator = (length_a * length_b * length_c + np.einsum("ij,ij->i", a, b) * length_c
+                   + np.einsum("ij,ij->i", b, c) * length_a + np.einsum("ij,ij->i", c, a) * length_b)
+    return float(np.sum(2.0 * np.arctan2(numerator, denominator)) / (4.0 * np.pi))
 
 
 def model_surface_samples(elements: Sequence[PlannedElement]) -> np.ndarray:

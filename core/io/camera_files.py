@@ -46,7 +46,8 @@ def is_colmap_model(path: Path) -> bool:
 def read_cameras(path: str | os.PathLike) -> list[Camera]:
     """Read cameras from a COLMAP model folder or a Workface cameras JSON file.
 
-    Only images with a pose are returned, sorted by image name.
+    Only images with a pose are returned, sorted by image name. A camera that is not a real
+    camera's (see :mod:`workface.core.cameras.camera`) is refused, naming the file and the image.
     """
     path = Path(path)
     if not path.exists():
@@ -54,7 +55,11 @@ def read_cameras(path: str | os.PathLike) -> list[Camera]:
     if path.is_dir():
         if not is_colmap_model(path):
             raise WorkfaceError(f"{path} is a folder but not a COLMAP model (no cameras/images .bin or .txt)")
-        return cameras_from_reconstruction(_read_reconstruction(path))
+        reconstruction = _read_reconstruction(path)
+        try:
+            return cameras_from_reconstruction(reconstruction)
+        except WorkfaceError as error:
+            raise WorkfaceError(f"{path}: {error}") from error
     return _read_cameras_json(path)
 
 
@@ -161,6 +166,8 @@ def _read_cameras_json(path: Path) -> list[Camera]:
             ))
         except (KeyError, TypeError, ValueError) as error:
             raise WorkfaceError(f"{path}: camera {index} is malformed ({error!r})") from error
+        except WorkfaceError as error:
+            raise WorkfaceError(f"{path}: {error}") from error
     if not cameras:
         raise WorkfaceError(f"{path} lists no cameras")
     return sorted(cameras, key=lambda camera: camera.image_name)

@@ -77,6 +77,12 @@ def staged_file_set(folder: str | os.PathLike, name: str, owned: Collection[str]
         _install(folder, name, staged)
     except OSError as error:
         raise WorkfaceError(f"cannot write the {what} in {folder}: {error.strerror or error}") from error
+    except WorkfaceError as error:
+        # A file of the set that could not be written names the hidden set folder; the user knows the folder.
+        if not isinstance(error.__cause__, OSError):
+            raise
+        cause = error.__cause__
+        raise WorkfaceError(f"cannot write the {what} in {folder}: {cause.strerror or cause}") from cause
     finally:
         _remove_unless_current(folder, name, staged)
 

@@ -6,6 +6,7 @@ Each public module in this package is one subcommand. It defines
 
 import argparse
 import importlib
+import os
 import pkgutil
 import signal
 import sys
@@ -37,6 +38,46 @@ def _raise_terminated(signum, frame):
     raise Terminated
 
 
+def os_error_message(error: OSError) -> str:
+    """``PATH: reason`` for a file the system refused (permission, full disk, a folder where a file was expected)."""
+    reason = error.strerror or str(error) or type(error).__name__
+    # os.replace and os.link name the file being written second.
+    path = error.filename2 if error.filename2 is not None else error.filename
+    return f"{path}: {reason}" if path is not None else reason
+
+
+def _flush_output() -> None:
+    """Write what is still buffered now, so that a failure gets its one line instead of a message at exit."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as error:
+        _discard_output()
+        raise WorkfaceError(f"standard output: {error.strerror or error}") from error
+
+
+def _flush_or_discard_output() -> None:
+    """After an OSError that may have come from stdout itself (``> /dev/full``): keep it from failing again at exit."""
+    try:
+        sys.stdout.flush()
+    except OSError:
+        _discard_output()
+
+
+def _reader_went_away() -> int:
+    """Stop quietly when the reader of our output has exited (``workface info ... | head``), as Unix tools do."""
+    _discard_output()
+    return 128 + signal.SIGPIPE
+
+
+def _discard_output() -> None:
+    """Point stdout at /dev/null: Python flushes it again at exit, and output nobody can take must not fail twice."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -47,9 +88,17 @@ def main(argv: list[str] | None = None) -> int:
 
     previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        _flush_output()
+        return code
     except WorkfaceError as error:
         print(f"workface: error: {error}", file=sys.stderr)
+        return error.exit_code
+    except BrokenPipeError:
+        return _reader_went_away()
+    except OSError as error:
+        _flush_or_discard_output()
+        print(f"workface: error: {os_error_message(error)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("workface: interrupted", file=sys.stderr)

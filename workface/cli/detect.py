@@ -3,7 +3,7 @@
 import argparse
 from pathlib import Path
 
-from workface.errors import WorkfaceError
+from workface.errors import EvidenceInsufficient, WorkfaceError
 
 CAMERAS_HELP = ("a COLMAP model folder (cameras and images, .bin or .txt) or a Workface cameras JSON file "
                 "({\"format\": \"workface-cameras\", \"version\": 1, \"cameras\": [{\"image\", \"model\", \"width\", "
@@ -23,7 +23,32 @@ def add_parser(subparsers) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
     add_task_graph_arguments(parser)
     add_parameter_arguments(parser)
+    add_force_argument(parser)
     parser.set_defaults(func=run)
+
+
+def add_force_argument(parser: argparse.ArgumentParser) -> None:
+    """``--force``: accept a detected state the cloud cannot support (see :func:`check_evidence`)."""
+    parser.add_argument("--force", action="store_true",
+                        help="report the detected state even when the evidence cannot support it (the cloud lies "
+                             "off the built elements, few elements are seen, ...): a warning and exit code 0 "
+                             "instead of exit code 3")
+
+
+def check_evidence(result, force: bool) -> None:
+    """Raise :class:`EvidenceInsufficient` (exit code 3) when the cloud cannot support ``result``'s detected
+    state, unless ``force``; then print a warning. The report is written either way and says why
+    (report.json's ``confidence``)."""
+    import sys
+
+    evidence = result.evidence
+    if evidence.sufficient:
+        return
+    reasons = "; ".join(evidence.shortfalls)
+    where = f"report.json in {result.out_dir}, section confidence"
+    if not force:
+        raise EvidenceInsufficient(f"evidence insufficient: {reasons} (see {where}; --force reports the state anyway)")
+    print(f"workface: warning: evidence insufficient, reported anyway (--force): {reasons}", file=sys.stderr)
 
 
 def add_task_graph_arguments(parser: argparse.ArgumentParser) -> None:
@@ -104,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
     for warning in caught:
         if issubclass(warning.category, DetectionWarning):
             print(f"workface: warning: {warning.message}", file=sys.stderr)
+    check_evidence(result, args.force)
     print_result(result)
     return 0
 

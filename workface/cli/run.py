@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from workface.cli.detect import add_parameter_arguments, add_task_graph_arguments
+from workface.cli.detect import add_force_argument, add_parameter_arguments, add_task_graph_arguments
 
 
 def add_parser(subparsers) -> None:
@@ -21,12 +21,13 @@ def add_parser(subparsers) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
     add_task_graph_arguments(parser)
     add_parameter_arguments(parser)
+    add_force_argument(parser)
     parser.set_defaults(func=run)
 
 
 def run(args) -> int:
     from workface.cli._progress import ProgressBar
-    from workface.cli.detect import parameters_from_args
+    from workface.cli.detect import check_evidence, parameters_from_args
     from workface.jobs.reconstruct import quiet_colmap_logging
     from workface.jobs.run import run_pipeline
 
@@ -35,6 +36,7 @@ def run(args) -> int:
         result = run_pipeline(args.model, args.photos, args.output, args.cameras, args.dense, args.quality,
                               parameters=parameters_from_args(args), progress=progress, rig_config=args.rig_config,
                               task_graph=args.task_graph, schedule_name=args.schedule, capture_date=args.date)
+    check_evidence(result.detection, args.force)
     alignment = result.alignment
     board = result.detection.board
     print(f"alignment ({alignment.method}): fitness {alignment.fitness:.3f}, RMSE {alignment.rmse * 1000:.1f} mm")

@@ -11,8 +11,12 @@ schedule when its tasks build the planned elements, else the chain of plan steps
 state (:mod:`workface.core.detection.task_states`) goes into the report beside the board, and,
 given a capture date, into a copy of the model's IfcTaskTime records (``model.ifc``).
 
-Problems that do not stop detection (untagged elements, cameras that see nothing) are
-issued as :class:`DetectionWarning` through :mod:`warnings` and listed in report.json.
+Problems that do not stop detection (untagged elements, cameras that see nothing or stand
+inside an element) are issued as :class:`DetectionWarning` through :mod:`warnings` and listed
+in report.json. Whether the cloud can support the detected state at all
+(:mod:`workface.core.detection.evidence`) is measured after detection and goes into
+report.json's ``confidence`` section and :attr:`DetectionResult.evidence`; what an insufficient
+verdict does is the caller's choice (``workface detect`` exits with code 3).
 """
 
 import datetime
@@ -26,7 +30,9 @@ import numpy as np
 
 from workface.core.cameras.camera import Camera
 from workface.core.detection.delivery import Delivery, TaskDelivery, plan_delivery, plan_task_delivery
+from workface.core.detection.evidence import Evidence, assess_evidence
 from workface.core.detection.input_checks import (
+    check_cameras_outside_elements,
     check_cameras_see_model,
     check_cloud_alignment,
     check_cloud_points,
@@ -78,6 +84,8 @@ class DetectionResult:
         What the frontier tasks need.
     task_graph_source : str
         ``schedule`` or ``steps``.
+    evidence : Evidence
+        Whether the cloud can support the detected state (report.json's ``confidence``).
     """
 
     board: ProgressBoard
@@ -89,6 +97,7 @@ class DetectionResult:
     task_states: TaskStates
     task_delivery: TaskDelivery
     task_graph_source: str
+    evidence: Evidence
 
 
 def planned_elements(element_set) -> list[PlannedElement]:
@@ -168,9 +177,14 @@ def _orders_like_steps(plan: TaskPlan, elements: Sequence[PlannedElement]) -> bo
 def load_planned_elements(model, progress: ProgressCallback | None = None) -> list[PlannedElement]:
     """Read an IFC model (path or ``ifcopenshell.file``) and return its planned elements; raise if there are none."""
     from workface.ifc_tools.elements import load_elements
+    from workface.ifc_tools.plan_steps import describe_empty_steps
 
     elements = planned_elements(load_elements(model, progress=progress))
     check_plan(elements)
+    empty = describe_empty_steps(element.step for element in elements)
+    if empty:
+        warnings.warn(f"the plan has no elements at steps {empty}: its step count is its highest step; "
+                      "renumber it (workface plan export, then import --renumber)", DetectionWarning, stacklevel=2)
     return elements
 
 
@@ -232,26 +246,32 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
                                               parameters.max_distance)
         for message in check_cameras_see_model(cameras, elements, parameters.max_distance, parameters.min_distance):
             warnings.warn(message, DetectionWarning, stacklevel=2)
+        for message in check_cameras_outside_elements(cameras, elements):
+            warnings.warn(message, DetectionWarning, stacklevel=2)
 
         scene = prepare_scene(elements, cameras, cloud.points, parameters, progress=subrange(progress, 0.2, 0.3))
         board = board_for_steps(scene, np.array([element.step for element in scene.elements]),
                                 progress=subrange(progress, 0.3, 0.8))
         with timer.stage("task_states"):
             states = find_task_states(scene, plan, plan_board=board, progress=subrange(progress, 0.8, 0.92))
+        with timer.stage("evidence"):
+            evidence = assess_evidence(board, scene.elements, cloud.points, cameras)
     delivery = plan_delivery(elements, board.current_step, n_steps(board))
     task_delivery = plan_task_delivery(elements, [plan.task(task_id) for task_id in states.frontier])
+    more_files = {}
     if capture_date is not None:
-        report(progress, 0.92, "writing the progress into the schedule")
-        _write_model_copy(ifc, states, capture_date, Path(out_dir) / MODEL_COPY_NAME)
+        # A file of the report, so that it changes together with the others.
+        more_files[MODEL_COPY_NAME] = lambda path: _write_model_copy(ifc, states, capture_date, path)
     report(progress, 0.95, "writing the report")
     content = write_report(out_dir, board, elements, delivery, task_states=states, task_delivery=task_delivery,
-                           capture_date=capture_date, extra={
+                           capture_date=capture_date, more_files=more_files, extra={
         "inputs": {"model": str(model) if isinstance(model, (str, os.PathLike)) else None, "cloud": cloud_path,
                    "n_points": len(cloud), "fraction_near_model": near_fraction,
                    "n_cameras": len(cameras), "n_elements": len(elements)},
         "task_graph": {"source": source, "n_tasks": len(plan.order), "n_links": plan.graph.number_of_edges(),
                        "chain": plan.is_chain(), "evaluations": states.passes, "counts": states.counts(),
                        "capture_date": capture_date.isoformat() if capture_date else None},
+        "confidence": evidence.to_dict(),
         "warnings": [str(warning.message) for warning in caught if issubclass(warning.category, DetectionWarning)],
         "timings": timer.timings,
     })
@@ -260,7 +280,8 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
         warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
     report(progress, 1.0, f"current step {board.current_step}")
     return DetectionResult(board=board, report=content, out_dir=Path(out_dir), delivery=delivery, elements=elements,
-                           task_plan=plan, task_states=states, task_delivery=task_delivery, task_graph_source=source)
+                           task_plan=plan, task_states=states, task_delivery=task_delivery, task_graph_source=source,
+                           evidence=evidence)
 
 
 def _write_model_copy(ifc, states: TaskStates, capture_date: datetime.date, path: Path) -> None:
@@ -271,7 +292,6 @@ def _write_model_copy(ifc, states: TaskStates, capture_date: datetime.date, path
     from workface.ifc_tools.task_progress import TaskProgress, write_task_progress
 
     copy = ifcopenshell.file.from_string(ifc.to_string())
-    path.parent.mkdir(parents=True, exist_ok=True)
     write_task_progress(copy, [TaskProgress(state.task.id, state.state, state.built_fraction)
                                for state in states.states], capture_date)
     save_ifc_atomic(copy, path, backup=False)

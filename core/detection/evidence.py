@@ -1,0 +1,328 @@
+"""Whether the as-built cloud can support the detected state.
+
+Detection always answers. A cloud registered 0.3 m off the model still fills voxels of unbuilt
+elements, and uniform noise in the model's box fills every voxel, which reads as "complete".
+The board alone cannot tell; the cloud and the board together can. If the detected state is
+right, the points standing in the model's box lie on the planned surfaces of the elements that
+state places, to within the reconstruction's noise; the elements it calls built are found where
+the cameras see them; and the site's ground meets the plan's base. The figures:
+
+near share
+    Of the judged points (within reach of a camera, inside the plan's box grown by ``NEAR_VOXELS``
+    voxel widths, and higher than that above its base, so that the ground is not judged), the share
+    within ``NEAR_VOXELS`` voxel widths of the planned surfaces of the placed elements: those of the
+    completed steps and the detected ones of the current step. A shifted cloud leaves many judged
+    points off those surfaces; noise fills the box's volume.
+residual
+    The median distance of those near points to the planned surfaces. A registered
+    reconstruction lies within its noise; noise filling the band lies far into it.
+standing share
+    The judged points' share of the points within reach. Only judged when nothing is placed:
+    then every judged point is unexplained, and beyond some clutter and outliers they are
+    something built where the plan has nothing.
+built and seen, detected
+    Of the elements of the completed steps that some camera sees (at the last completed step),
+    the share detected. The traversal tests each step's own elements from the top down, so a
+    cloud laid onto the wrong courses completes a step while the courses below it are missing.
+seen share
+    Of the elements placed by the current step, the share some camera sees: the traversal skips
+    what no camera sees, so a board on few seen elements answers from little.
+ground offset
+    The height of the ground within ``GROUND_RING`` metres of the plan's box above its base: the
+    most populated height band of the points there. Courses of equal units look alike when the
+    cloud is shifted by whole courses, the ground does not move with them. (Ground above the base
+    also means buried elements, which the cameras cannot see.)
+
+The verdict is *sufficient* when every figure clears its threshold (:class:`EvidenceThresholds`);
+the caller decides what an insufficient verdict does (``workface detect`` exits with code 3).
+
+What it cannot see: a cloud slid along a straight run of units keeps its points on the run's
+planned faces and looks like a run built otherwise (cmu_corner's first row slid 0.3 m along itself);
+a cloud moved off the model so far that nothing is detected answers "nothing built" from an
+empty box, which only the ground can contradict, and only when the shift is vertical.
+"""
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from workface.core.cameras.camera import Camera, within_reach
+from workface.core.detection.occlusion import PlannedSurface
+from workface.core.detection.pipeline import ProgressBoard
+from workface.core.planned import PlannedElement, plan_bbox
+
+#: Points within this many voxel widths of a placed element's planned surface lie near it.
+NEAR_VOXELS = 2.0
+#: Metres around the plan's box where the ground is looked for: cameras that see the lowest
+#: elements see the ground at their feet.
+GROUND_RING = 0.5
+#: Metres above and below the plan's base within which the ground is looked for.
+GROUND_SEARCH = 1.0
+#: At most this many points are measured (a fixed random subset): the figures are shares and
+#: medians, which a few hundred thousand points pin down to well under a percent.
+_MAX_POINTS = 200_000
+
+
+@dataclass(frozen=True)
+class EvidenceThresholds:
+    """The least evidence a detected state needs (see the module docstring for the figures).
+
+    The defaults come from measurements: synthetic clouds of the
+    sample models from every rig preset, clean and degraded (noise, outliers, holes, an occluder),
+    and the reconstructed cmu_corner clouds of ``tests/data`` with their true registrations, pass
+    with margin; the same clouds shifted 0.3 m, the recorded registrations 17-20 cm off, and
+    uniform noise in the model's box fail. Near share: at least 0.865 on good clouds (0.97 on the
+    reconstructions), 0.33-0.39 for noise. Residual: at most 9.1 mm on the reconstructions (SGBM
+    noise; 2 mm synthetic), 15.2 mm allowed; it catches misregistrations, not noise, which lies
+    11-12 mm off. Built and seen, detected: at least 0.878 on good clouds (an occluder hides
+    bricks), 0.5-0.67 under the misregistrations. Standing share with nothing built: at most 0.062 on
+    good clouds (2% outliers in the box). Ground offset: within 3.3 mm on every good cloud.
+
+    Attributes
+    ----------
+    min_near_share : float
+    max_residual_voxels : float
+        In voxel widths.
+    max_standing_share_unbuilt : float
+        The largest standing share when nothing is placed.
+    min_built_detected_share : float
+    min_seen_share : float
+    max_ground_offset_voxels : float
+        In voxel widths, above or below the base.
+    min_points : int
+        Below this many judged points the near share and residual are not judged (a site with
+        nothing standing yet has only ground in the model's box), below this many ground points
+        the ground offset is not.
+    """
+
+    min_near_share: float = 0.6
+    max_residual_voxels: float = 0.6
+    max_standing_share_unbuilt: float = 0.1
+    min_built_detected_share: float = 0.75
+    min_seen_share: float = 0.1
+    max_ground_offset_voxels: float = 2.0
+    min_points: int = 200
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """The figures behind a detected state, and what they fall short of.
+
+    Attributes
+    ----------
+    n_reach_points, n_judged_points, n_ground_points : int
+        Cloud points within reach of a camera, judged, and in the ground ring (before subsampling).
+    near_share : float or None
+        None when nothing is placed or fewer than ``min_points`` points were judged.
+    residual : float or None
+        Metres; None without near points.
+    ground_offset : float or None
+        Metres; None with fewer than ``min_points`` ground points.
+    n_placed : int
+        Elements placed by the detected state.
+    n_built_seen, n_built_detected : int
+        Elements of the completed steps seen at the last completed step, and those of them detected.
+    n_answer, n_seen : int
+        Elements placed by the current step, and those of them seen.
+    voxel_size : float
+    thresholds : EvidenceThresholds
+    shortfalls : tuple of str
+        One sentence per figure short of its threshold; empty when the evidence is sufficient.
+    """
+
+    n_reach_points: int
+    n_judged_points: int
+    n_ground_points: int
+    near_share: float | None
+    residual: float | None
+    ground_offset: float | None
+    n_placed: int
+    n_built_seen: int
+    n_built_detected: int
+    n_answer: int
+    n_seen: int
+    voxel_size: float
+    thresholds: EvidenceThresholds
+    shortfalls: tuple[str, ...]
+
+    @property
+    def sufficient(self) -> bool:
+        return not self.shortfalls
+
+    @property
+    def standing_share(self) -> float | None:
+        return self.n_judged_points / self.n_reach_points if self.n_reach_points else None
+
+    @property
+    def built_detected_share(self) -> float | None:
+        return self.n_built_detected / self.n_built_seen if self.n_built_seen else None
+
+    @property
+    def seen_share(self) -> float | None:
+        return self.n_seen / self.n_answer if self.n_answer else None
+
+    def to_dict(self) -> dict:
+        """The report's ``confidence`` section: verdict, reasons, figures and thresholds (lengths in metres)."""
+        thresholds = asdict(self.thresholds)
+        thresholds.update(max_residual=self.thresholds.max_residual_voxels * self.voxel_size,
+                          max_ground_offset=self.thresholds.max_ground_offset_voxels * self.voxel_size,
+                          near_distance=NEAR_VOXELS * self.voxel_size)
+        return {"verdict": "sufficient" if self.sufficient else "insufficient", "reasons": list(self.shortfalls),
+                "n_reach_points": self.n_reach_points, "n_judged_points": self.n_judged_points,
+                "near_share": self.near_share, "residual": self.residual, "standing_share": self.standing_share,
+                "n_placed": self.n_placed, "n_built_seen": self.n_built_seen,
+                "n_built_detected": self.n_built_detected, "built_detected_share": self.built_detected_share,
+                "n_answer": self.n_answer, "n_seen": self.n_seen, "seen_share": self.seen_share,
+                "n_ground_points": self.n_ground_points, "ground_offset": self.ground_offset,
+                "thresholds": thresholds}
+
+
+def assess_evidence(board: ProgressBoard, elements: Sequence[PlannedElement], cloud: np.ndarray,
+                    cameras: Sequence[Camera], thresholds: EvidenceThresholds = EvidenceThresholds()) -> Evidence:
+    """Measure the evidence for the state ``board`` detected.
+
+    Parameters
+    ----------
+    board : ProgressBoard
+    elements : sequence of PlannedElement
+        The board's rows, in its order.
+    cloud : (n, 3) float64
+        As-built points in the model's frame.
+    cameras : sequence of Camera
+    thresholds : EvidenceThresholds
+
+    Returns
+    -------
+    Evidence
+    """
+    voxel_size = board.parameters.voxel_size
+    near = NEAR_VOXELS * voxel_size
+    box = plan_bbox(elements)
+    reach = reach_points(cloud, np.array([camera.centre_world for camera in cameras]), board.parameters.max_distance)
+    judged = judged_points(reach, box, near)
+    placed = placed_rows(board)
+    near_share = residual = None
+    if placed.any() and len(judged) >= thresholds.min_points:
+        near_share, residual = surface_fit(_subset(judged), [e for e, keep in zip(elements, placed) if keep], near)
+    ground = ground_points(reach, box, near)
+    offset = ground_level(ground, voxel_size) - box[0, 2] if len(ground) >= thresholds.min_points else None
+    built_seen, built_detected = built_rows_seen(board)
+    answer, seen = answer_rows_seen(board)
+    figures = dict(n_reach_points=len(reach), n_judged_points=len(judged), n_ground_points=len(ground),
+                   near_share=near_share, residual=residual, ground_offset=offset, n_placed=int(placed.sum()),
+                   n_built_seen=int(built_seen.sum()), n_built_detected=int(built_detected.sum()),
+                   n_answer=int(answer.sum()), n_seen=int(seen.sum()), voxel_size=float(voxel_size))
+    return Evidence(**figures, thresholds=thresholds, shortfalls=shortfalls(thresholds, **figures))
+
+
+def placed_rows(board: ProgressBoard) -> np.ndarray:
+    """``(E,) bool``: the elements the detected state places, those of the completed steps and the
+    detected ones of the current step (the last step once complete)."""
+    column = board.column_of_step(board.current_step)
+    return (board.element_steps <= board.last_completed_step) | board.detected[:, column]
+
+
+def built_rows_seen(board: ProgressBoard) -> tuple[np.ndarray, np.ndarray]:
+    """``(E,) bool`` twice: the elements of the completed steps visible at the last completed step, and
+    those of them detected (none when no step is complete)."""
+    column = board.column_of_step(board.last_completed_step)
+    if column < 0:
+        none = np.zeros(len(board.element_ids), dtype=bool)
+        return none, none
+    seen = (board.element_steps <= board.last_completed_step) & ~np.isnan(board.probability[:, column])
+    return seen, seen & board.detected[:, column]
+
+
+def answer_rows_seen(board: ProgressBoard) -> tuple[np.ndarray, np.ndarray]:
+    """``(E,) bool`` twice: the elements placed by the current step (the last step once complete), and
+    those of them visible then."""
+    column = board.column_of_step(board.current_step)
+    answer = board.element_steps <= board.steps[column]
+    return answer, answer & ~np.isnan(board.probability[:, column])
+
+
+def reach_points(cloud: np.ndarray, camera_centres: np.ndarray, reach: float) -> np.ndarray:
+    """``(m, 3) float64``: the ``(n, 3)`` cloud's points within ``reach`` of one of the ``(k, 3)`` camera
+    centres, the only ones detection uses."""
+    cloud = np.asarray(cloud, dtype=np.float64).reshape(-1, 3)
+    return cloud[within_reach(cloud, camera_centres, reach)]
+
+
+def judged_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
+    """``(m, 3) float64``: the points inside the ``(2, 3)`` box grown by ``margin`` and more than ``margin``
+    above its base (the site's ground, or the floor the plan stands on, is expected there)."""
+    low, high = box[0] - margin, box[1] + margin
+    low[2] = box[0, 2] + margin
+    return points[np.all((points >= low) & (points <= high), axis=1)]
+
+
+def ground_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
+    """``(m, 3) float64``: the points within ``GROUND_RING`` of the ``(2, 3)`` box sideways but not within
+    ``margin`` of it (nothing planned stands there), and within ``GROUND_SEARCH`` of its base's height."""
+    ring_low, ring_high = box[0, :2] - GROUND_RING, box[1, :2] + GROUND_RING
+    in_ring = np.all((points[:, :2] >= ring_low) & (points[:, :2] <= ring_high), axis=1)
+    beside = np.any((points[:, :2] < box[0, :2] - margin) | (points[:, :2] > box[1, :2] + margin), axis=1)
+    level = np.abs(points[:, 2] - box[0, 2]) <= GROUND_SEARCH
+    return points[in_ring & beside & level]
+
+
+def ground_level(points: np.ndarray, voxel_size: float) -> float:
+    """The ground's height under the ``(m, 3)`` points: the median height of the points in the most populated
+    ``voxel_size`` band and its neighbours (props and people spread over many bands, the ground fills one)."""
+    heights = points[:, 2]
+    edges = np.arange(heights.min(), heights.max() + voxel_size, voxel_size)
+    counts, edges = np.histogram(heights, bins=edges if len(edges) > 1 else 1)
+    densest = edges[np.argmax(counts)] + 0.5 * voxel_size
+    return float(np.median(heights[np.abs(heights - densest) <= 1.5 * voxel_size]))
+
+
+def surface_fit(points: np.ndarray, placed: Sequence[PlannedElement], near: float) -> tuple[float, float | None]:
+    """Share of the ``(m, 3)`` points within ``near`` metres of the ``placed`` elements' planned surfaces
+    (exact point-to-triangle distances), and the median distance of those near points (None if none)."""
+    distance = PlannedSurface(placed).distance(points)
+    near_distance = distance[distance <= near]
+    return float(len(near_distance) / len(points)), float(np.median(near_distance)) if len(near_distance) else None
+
+
+def shortfalls(thresholds: EvidenceThresholds, *, n_reach_points: int, n_judged_points: int, n_ground_points: int,
+               near_share: float | None, residual: float | None, ground_offset: float | None, n_placed: int,
+               n_built_seen: int, n_built_detected: int, n_answer: int, n_seen: int,
+               voxel_size: float) -> tuple[str, ...]:
+    """One sentence per figure short of its threshold (see :class:`Evidence` for the figures)."""
+    found = []
+    near_cm = 100 * NEAR_VOXELS * voxel_size
+    if near_share is not None and near_share < thresholds.min_near_share:
+        found.append(f"only {100 * near_share:.0f}% of the {n_judged_points} cloud points standing in the model's box "
+                     f"lie within {near_cm:.1f} cm of the {n_placed} elements detected as built (need "
+                     f"{100 * thresholds.min_near_share:.0f}%): is the cloud registered to the model, and is it a "
+                     "reconstruction of the site?")
+    max_residual = thresholds.max_residual_voxels * voxel_size
+    if residual is not None and residual > max_residual:
+        found.append(f"the points near the built elements lie a median {1000 * residual:.1f} mm off their planned "
+                     f"surfaces (at most {1000 * max_residual:.1f} mm): the cloud is misregistered or too noisy")
+    if n_placed == 0 and n_reach_points and n_judged_points > thresholds.max_standing_share_unbuilt * n_reach_points:
+        found.append(f"nothing is detected as built, yet {100 * n_judged_points / n_reach_points:.0f}% of the cloud "
+                     f"points within reach of the cameras stand in the model's box (at most "
+                     f"{100 * thresholds.max_standing_share_unbuilt:.0f}%): is the cloud registered to the model?")
+    if n_built_seen and n_built_detected < thresholds.min_built_detected_share * n_built_seen:
+        found.append(f"only {n_built_detected} of the {n_built_seen} seen elements of the completed steps are "
+                     f"detected (need {100 * thresholds.min_built_detected_share:.0f}%): the cloud is "
+                     "misregistered, or the site is not built in the plan's order")
+    if n_answer and n_seen < thresholds.min_seen_share * n_answer:
+        found.append(f"the cameras see only {n_seen} of the {n_answer} elements placed by the current step "
+                     f"(need {100 * thresholds.min_seen_share:.0f}%)")
+    max_offset = thresholds.max_ground_offset_voxels * voxel_size
+    if ground_offset is not None and abs(ground_offset) > max_offset:
+        where = "above" if ground_offset > 0 else "below"
+        found.append(f"the ground around the model lies {100 * abs(ground_offset):.1f} cm {where} its base (at most "
+                     f"{100 * max_offset:.1f} cm, from {n_ground_points} points): the cloud is shifted"
+                     + (", or elements are buried where no camera sees them" if ground_offset > 0 else ""))
+    return tuple(found)
+
+
+def _subset(points: np.ndarray) -> np.ndarray:
+    """At most ``_MAX_POINTS`` of the ``(m, 3)`` points, a fixed random subset."""
+    if len(points) <= _MAX_POINTS:
+        return points
+    return points[np.sort(np.random.default_rng(0).choice(len(points), _MAX_POINTS, replace=False))]
