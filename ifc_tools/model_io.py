@@ -24,6 +24,7 @@ from pathlib import Path
 import ifcopenshell
 import ifcopenshell.ifcopenshell_wrapper
 
+from workface.core.io.staged_names import process_is_alive
 from workface.errors import WorkfaceError
 
 SUPPORTED_SCHEMAS = ("IFC2X3", "IFC4", "IFC4X3")
@@ -210,19 +211,9 @@ def _staged_file(folder: Path, name: str, mode: int):
 def _remove_abandoned_staged_files(folder: Path, name: str) -> None:
     for leftover in folder.glob(f".{glob.escape(name)}.*{_STAGED_SUFFIX}"):
         pid_text = leftover.name[len(name) + 2 :].split(".", 1)[0]
-        if pid_text.isdigit() and not _process_is_alive(int(pid_text)):
+        if pid_text.isdigit() and not process_is_alive(int(pid_text)):
             with contextlib.suppress(FileNotFoundError):
                 leftover.unlink()
-
-
-def _process_is_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _keep_backup(path: Path) -> None:
