@@ -8,10 +8,7 @@ caller gives (a step or ids) into it, and refuses ids the plan does not have.
 
 from collections.abc import Iterable, Sequence
 
-from workface.errors import WorkfaceError
-
-#: How many unknown ids an error names before "and N more".
-LISTED_IDS = 5
+from workface.errors import WorkfaceError, listing
 
 
 def ids_built_through(element_ids: Sequence[str], element_steps: Sequence[int], built_through: int) -> frozenset[str]:
@@ -38,10 +35,8 @@ def check_planned_ids(ids: Iterable[str], planned_ids: Iterable[str]) -> frozens
     planned = set(planned_ids)
     unknown = [element_id for element_id in ids if element_id not in planned]
     if unknown:
-        listed = ", ".join(unknown[:LISTED_IDS])
-        more = f" and {len(unknown) - LISTED_IDS} more" if len(unknown) > LISTED_IDS else ""
         raise WorkfaceError(f"{len(unknown)} of the {len(ids)} built element ids are not planned elements of the "
-                            f"model (tagged with a plan step, with geometry): {listed}{more}")
+                            f"model (tagged with a plan step, with geometry): {listing(unknown)}")
     return frozenset(ids)
 
 

@@ -1,4 +1,15 @@
-"""Errors that mean the user gave bad input, as opposed to bugs in Workface."""
+"""Errors that mean the user gave bad input, as opposed to bugs in Workface, and how their messages name many things."""
+
+from collections.abc import Sequence
+
+#: How many names a message lists before "and N more".
+LISTED_NAMES = 5
+
+
+def listing(names: Sequence[str], most: int = LISTED_NAMES) -> str:
+    """The first ``most`` of ``names`` joined, and how many more there are: ``"a, b, c and 4 more"``."""
+    more = f" and {len(names) - most} more" if len(names) > most else ""
+    return ", ".join(names[:most]) + more
 
 
 class WorkfaceError(Exception):

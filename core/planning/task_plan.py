@@ -16,13 +16,11 @@ from dataclasses import dataclass
 import networkx as nx
 
 from workface.core.planned import PlannedElement
-from workface.errors import WorkfaceError
+from workface.errors import WorkfaceError, listing
 
 FINISH_START, START_START, FINISH_FINISH, START_FINISH = "FINISH_START", "START_START", "FINISH_FINISH", "START_FINISH"
 #: Sequence types read as finish-to-start: the successor needs the predecessor finished before it starts.
 FINISH_START_TYPES = frozenset({FINISH_START, "NOTDEFINED", "USERDEFINED"})
-#: How many names an error message lists before "and N more".
-_LISTED = 5
 
 
 @dataclass(frozen=True)
@@ -150,12 +148,6 @@ def chain_of_steps(elements: Sequence[PlannedElement]) -> TaskPlan:
 def step_task_id(step: int) -> str:
     """Id of the task of step ``step`` in a linear plan."""
     return f"step-{step}"
-
-
-def listing(names: Sequence[str]) -> str:
-    """The first few of ``names`` joined, and how many more there are."""
-    more = f" and {len(names) - _LISTED} more" if len(names) > _LISTED else ""
-    return ", ".join(names[:_LISTED]) + more
 
 
 def _check_tasks(tasks: Sequence[PlanTask]) -> None:

@@ -48,7 +48,7 @@ from workface.core.planned import PlannedElement
 from workface.core.planning.task_plan import TaskPlan, chain_of_steps
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.stage_timer import StageTimer
-from workface.errors import WorkfaceError
+from workface.errors import WorkfaceError, listing
 
 #: Material of elements whose model gives none; they are still delivered, under this name.
 UNKNOWN_MATERIAL = "unknown material"
@@ -56,8 +56,6 @@ UNKNOWN_MATERIAL = "unknown material"
 TASK_GRAPH_CHOICES = ("auto", "schedule", "steps")
 #: The copy of the model with the capture's progress in its schedule, in the report folder.
 MODEL_COPY_NAME = "model.ifc"
-#: How many ids a warning lists before "and N more".
-_LISTED_IDS = 5
 
 
 class DetectionWarning(UserWarning):
@@ -114,9 +112,11 @@ def planned_elements(element_set) -> list[PlannedElement]:
                    if element.step is not None and not element.has_geometry
                    and element.global_id not in skipped_assemblies]
     if untagged:
-        _warn(f"{len(untagged)} of {len(element_set)} elements have no plan step and are ignored", untagged)
+        _warn(f"{len(untagged)} of {len(element_set)} elements have no plan step and are ignored",
+              _element_names(untagged))
     if no_geometry:
-        _warn(f"{len(no_geometry)} elements with a plan step have no geometry and are ignored", no_geometry)
+        _warn(f"{len(no_geometry)} elements with a plan step have no geometry and are ignored",
+              _element_names(no_geometry))
     return [PlannedElement(id=element.global_id, name=element.name, material=element.material or UNKNOWN_MATERIAL,
                            step=element.step, vertices=element.vertices, faces=element.faces,
                            location=element.storey or "")
@@ -158,8 +158,8 @@ def plan_as_task_graph(model, elements: Sequence[PlannedElement], task_graph: st
                       "follow the schedule, the board the steps", DetectionWarning, stacklevel=2)
     outside = [element for element in elements if element.id not in plan.task_of_element()]
     if outside:
-        _warn_planned(f"{len(outside)} planned elements are in no task of the schedule and are left out of "
-                      "the task states", outside)
+        _warn(f"{len(outside)} planned elements are in no task of the schedule and are left out of the task states",
+              [f"{element.id} ({element.name})" for element in outside])
     return plan, "schedule"
 
 
@@ -297,16 +297,13 @@ def _write_model_copy(ifc, states: TaskStates, capture_date: datetime.date, path
     save_ifc_atomic(copy, path, backup=False)
 
 
-def _warn_planned(message: str, elements: Sequence[PlannedElement]) -> None:
-    ids = ", ".join(f"{element.id} ({element.name})" for element in elements[:_LISTED_IDS])
-    more = f" and {len(elements) - _LISTED_IDS} more" if len(elements) > _LISTED_IDS else ""
-    warnings.warn(f"{message}: {ids}{more}", DetectionWarning, stacklevel=3)
+def _element_names(elements) -> list[str]:
+    """``GlobalId (name)`` of ``ifc_tools.elements.Element`` s, as warnings list them."""
+    return [f"{element.global_id} ({element.name or element.ifc_class})" for element in elements]
 
 
-def _warn(message: str, elements) -> None:
-    ids = ", ".join(f"{element.global_id} ({element.name or element.ifc_class})" for element in elements[:_LISTED_IDS])
-    more = f" and {len(elements) - _LISTED_IDS} more" if len(elements) > _LISTED_IDS else ""
-    warnings.warn(f"{message}: {ids}{more}", DetectionWarning, stacklevel=3)
+def _warn(message: str, names: Sequence[str]) -> None:
+    warnings.warn(f"{message}: {listing(names)}", DetectionWarning, stacklevel=3)
 
 
 def _elements_bounds(elements: Sequence[PlannedElement]) -> np.ndarray:

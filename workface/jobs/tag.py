@@ -4,11 +4,9 @@ import os
 import re
 from pathlib import Path
 
-from workface.errors import WorkfaceError
+from workface.errors import WorkfaceError, listing
 
 _ID_SEPARATORS = re.compile(r"[\s,;]+")
-#: How many missing ids an error lists before "and N more".
-_LISTED_IDS = 5
 
 
 def requested_ids(ids: list[str], ids_file: Path | None) -> list[str]:
@@ -41,10 +39,7 @@ def elements_by_id(model, ids: list[str]) -> list:
     found = [elements[global_id] for global_id in ids if global_id in elements]
     missing = [global_id for global_id in ids if global_id not in elements]
     if missing:
-        shown = ", ".join(missing[:_LISTED_IDS])
-        if len(missing) > _LISTED_IDS:
-            shown += f" and {len(missing) - _LISTED_IDS} more"
-        raise WorkfaceError(f"{len(missing)} id(s) are not elements of the model: {shown}")
+        raise WorkfaceError(f"{len(missing)} id(s) are not elements of the model: {listing(missing)}")
     return found
 
 
