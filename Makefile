@@ -3,6 +3,7 @@
 #   make test   runs the test suite
 # Both create or update the virtual environment in .venv/ first, as do the targets for working on the code:
 #   make test-fast   the tests not marked slow (under 2 minutes)
+#   make test-extended   the further end-to-end cases make test leaves out (tests marked extended)
 #   make lint        the import contracts and ruff
 
 PYTHON ?= python3.11
@@ -12,7 +13,7 @@ STAMP := $(VENV)/.installed
 APT_PACKAGES := blender libusb-1.0-0 xvfb xauth python3.11-venv
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: setup system-packages demo test test-fast lint bench addon
+.PHONY: setup system-packages demo test test-fast test-extended lint bench addon
 
 setup: system-packages $(STAMP)
 
@@ -36,8 +37,12 @@ demo: setup
 	blender -b --factory-startup --python-exit-code 1 --python addon/batch.py -- \
 		sample_models/foundation.ifc --photos $(DEMO_PHOTOS) --expect-step 24 -o $(DEMO_OUT)
 
+# Under 20 minutes on 2 cores: the extended cases, minutes each, repeat in kind what others here test.
 test: setup
-	$(VPY) -m pytest
+	$(VPY) -m pytest -m "not extended"
+
+test-extended: setup
+	$(VPY) -m pytest -m extended
 
 # Leaves out what renders, reconstructs, runs blender or takes over 2 s (tests/conftest.py marks those slow).
 test-fast: setup

@@ -68,7 +68,7 @@ def pytest_collection_modifyitems(items):
         fixtures = set(item.fixturenames) if hasattr(item, "fixturenames") else set()
         if fixtures & BLENDER_FIXTURES:
             item.add_marker(pytest.mark.blender)
-        if item.get_closest_marker("blender") or fixtures & RENDER_FIXTURES:
+        if item.get_closest_marker("blender") or item.get_closest_marker("extended") or fixtures & RENDER_FIXTURES:
             item.add_marker(pytest.mark.slow)
 
 

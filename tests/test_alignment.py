@@ -39,7 +39,8 @@ def random_similarity(rng: np.random.Generator) -> Similarity:
     return Similarity(float(np.exp(rng.uniform(np.log(0.5), np.log(2.0)))), rotation, translation)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.extended),
+                                  pytest.param(2, marks=pytest.mark.extended)])
 @pytest.mark.slow
 def test_automatic_alignment_recovers_a_perturbed_cloud(site, seed):
     vertices, faces, cloud = site

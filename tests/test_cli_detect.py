@@ -171,10 +171,10 @@ def test_untagged_elements_are_ignored_with_a_warning(data_dir, tmp_path, capsys
 @pytest.fixture
 def run_detect(cmu_corner, cmu_cameras, tmp_path, capsys):
     """Run ``workface detect`` on cmu_corner with the given cloud points; returns (exit code, stderr)."""
-    def run(points, cameras=cmu_cameras, model=cmu_corner):
+    def run(points, cameras=cmu_cameras, model=cmu_corner, options=()):
         cloud = write_cloud(tmp_path / "cloud.ply", PointCloud(np.asarray(points, dtype=np.float64).reshape(-1, 3)))
         code = main(["detect", str(model), "--cloud", str(cloud), "--cameras", str(cameras), "-o",
-                     str(tmp_path / "report")])
+                     str(tmp_path / "report"), *options])
         return code, capsys.readouterr().err
     return run
 
@@ -202,6 +202,14 @@ def test_a_truncated_cloud_is_refused_not_read_as_points_at_the_origin(cmu_corne
     code = main(["detect", str(cmu_corner), "--cloud", str(cut), "--cameras", str(cmu_cameras),
                  "-o", str(tmp_path / "report")])
     assert_refused((code, capsys.readouterr().err), "the PLY file is truncated: its header declares 2000 points")
+    assert not (tmp_path / "report").exists()
+
+
+@pytest.mark.parametrize(("options", "message"), [(("--voxel", "0.0001"), "voxels on the"),
+                                                  (("--density", "1e9"), "points on the")])
+def test_a_voxel_or_density_beyond_memory_is_refused_before_anything_is_allocated(run_detect, tmp_path, options,
+                                                                                 message):
+    assert_refused(run_detect(on_model_points(), options=options), message)
     assert not (tmp_path / "report").exists()
 
 

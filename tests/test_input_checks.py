@@ -9,6 +9,7 @@ from workface.core.detection.input_checks import (
     check_cameras_see_model,
     check_cloud_alignment,
     check_cloud_points,
+    check_detection_size,
     check_plan,
     model_surface_samples,
     winding_number,
@@ -163,3 +164,27 @@ def test_a_camera_in_a_diagonal_walls_bounding_box_but_beside_the_wall_is_not_in
     beside = np.array([low[0] + 0.3, low[1] + 0.3, 1.0])
     assert np.all((beside > low) & (beside < high))
     assert check_cameras_outside_elements([camera(beside, [0, 0, 1])], [DIAGONAL_WALL]) == []
+
+
+def test_a_voxel_size_that_would_fill_memory_is_refused_with_the_voxel_count():
+    # The wall's two long faces hold 16 m²: at 0.1 mm that is 1.6e9 voxels.
+    with pytest.raises(WorkfaceError, match=r"voxel size of 0.0001 m would put about 1.6e\+09 voxels on the 16 m²"):
+        check_detection_size([WALL], voxel_size=0.0001, density=15500.0)
+
+
+def test_a_sampling_density_that_would_fill_memory_is_refused_with_the_point_count():
+    with pytest.raises(WorkfaceError, match=r"density of 1e\+09 points per m² would draw about 1.6e\+10 points"):
+        check_detection_size([WALL], voxel_size=0.0254, density=1e9)
+
+
+def test_the_papers_parameters_pass_the_size_check():
+    check_detection_size([WALL], voxel_size=0.0254, density=15500.0)
+
+
+def test_only_the_surface_reaching_into_the_bounds_counts_towards_the_size():
+    walls = [WALL] + [PlannedElement(id=f"far{k}", name="Wall", material="CMU", step=1,
+                                     vertices=WALL_VERTICES + [0, 10.0 * (k + 1), 0], faces=WALL_FACES)
+                      for k in range(40)]
+    with pytest.raises(WorkfaceError, match="of the model"):
+        check_detection_size(walls, voxel_size=0.001, density=15500.0)
+    check_detection_size(walls, voxel_size=0.001, density=15500.0, bounds=np.array([[-1, -1, -1], [5, 1, 3.0]]))

@@ -75,6 +75,7 @@ def test_the_stereo_set_gives_the_step_after_the_last_one_built(stereo_run):
     assert report["current_step"] == CMU_CORNER_BUILT_THROUGH + 1
 
 
+@pytest.mark.extended
 def test_a_lone_block_on_the_site_is_found_at_its_own_step(cmu_corner_lone_block_stereo_photos, cmu_corner_ifc,
                                                          tmp_path_factory):
     # Registered to the whole plan, one block has ten places to go, and the loaded pallet beside it

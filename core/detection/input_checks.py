@@ -17,6 +17,10 @@ from workface.core.cameras.camera import Camera, within_reach
 from workface.core.planned import PlannedElement
 from workface.errors import WorkfaceError
 
+#: Surface samples one detection may draw (the elements' area times the sampling density).
+MAX_SURFACE_SAMPLES = 500_000_000
+#: Voxels one detection may put on the elements' surfaces (about their area over the voxel's face).
+MAX_SURFACE_VOXELS = 50_000_000
 #: A cloud with fewer than this fraction of its points near the model is taken as misaligned.
 MIN_FRACTION_NEAR_MODEL = 0.1
 #: Points of each triangle's barycentric grid used to test what the cameras see.
@@ -29,6 +33,37 @@ def check_plan(elements: Sequence[PlannedElement]) -> None:
     """Raise if the plan has no elements to detect."""
     if len(elements) == 0:
         raise WorkfaceError("the plan has no elements with a step and geometry: tag elements with plan steps first")
+
+
+def check_detection_size(elements: Sequence[PlannedElement], voxel_size: float, density: float,
+                         bounds: np.ndarray | None = None) -> None:
+    """Raise if the voxel size or the sampling density would make more voxels or samples than a detection holds.
+
+    Both grow with the surface sampled: the area of the elements' triangles that reach into ``bounds``
+    (``(2, 3)`` lower and upper corner, or the whole model), a bound checked before anything is allocated.
+    """
+    area = sum(_surface_area(element, bounds) for element in elements)
+    samples, voxels = area * density, area / voxel_size ** 2
+    where = "inside the bounds" if bounds is not None else "of the model"
+    if samples > MAX_SURFACE_SAMPLES:
+        raise WorkfaceError(f"a sampling density of {density:g} points per m² would draw about {samples:.2g} points on "
+                            f"the {area:.3g} m² of element surface {where} (at most {MAX_SURFACE_SAMPLES:.0e}): "
+                            f"lower the density, or give bounds around the part to detect")
+    if voxels > MAX_SURFACE_VOXELS:
+        raise WorkfaceError(f"a voxel size of {voxel_size:g} m would put about {voxels:.2g} voxels on the "
+                            f"{area:.3g} m² of element surface {where} (at most {MAX_SURFACE_VOXELS:.0e}): "
+                            f"use a larger voxel size, or give bounds around the part to detect")
+
+
+def _surface_area(element: PlannedElement, bounds: np.ndarray | None) -> float:
+    """Area in m² of the element's triangles whose boxes meet ``bounds`` (all of them without bounds)."""
+    if len(element.faces) == 0:
+        return 0.0
+    corners = element.vertices[element.faces]
+    if bounds is not None:
+        corners = corners[np.all((corners.max(axis=1) >= bounds[0]) & (corners.min(axis=1) <= bounds[1]), axis=1)]
+    return float(0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]),
+                                      axis=1).sum())
 
 
 def check_cloud_points(points: np.ndarray) -> None:

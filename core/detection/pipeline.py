@@ -29,6 +29,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from workface.core.cameras.camera import Camera
+from workface.core.detection.input_checks import check_detection_size
 from workface.core.detection.occlusion import MIN_VIEWS, covered_pixel_ids, unplanned_occlusion_masks
 from workface.core.detection.plan_traversal import (
     complete_columns,
@@ -344,6 +345,7 @@ def prepare_scene(elements: Sequence[PlannedElement], cameras: Sequence[Camera],
         origin = local_origin(elements)
         local_elements, cameras, cloud, local_parameters = _in_local_frame(elements, cameras, cloud, parameters,
                                                                             origin)
+        check_detection_size(local_elements, parameters.voxel_size, parameters.density, local_parameters.bounds)
         report(progress, 0.0, "sampling element surfaces")
         grid, rows = voxelize_elements(local_elements, local_parameters)
         if not rows:

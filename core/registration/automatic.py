@@ -50,6 +50,8 @@ RESTART_SHIFT = 2.0
 SHIFT_SAMPLES = 20_000
 #: Point-to-plane fits use at most this many points.
 FIT_SAMPLES = 50_000
+#: Nearest-neighbour queries use every core (-1): their answers do not depend on the number of threads.
+QUERY_WORKERS = -1
 #: Hypotheses scoring at least this fraction of the best are offered as alternatives. Low on
 #: purpose: on a tripod set of cmu_corner built through step 6, the pose within 4 cm of the truth
 #: scores 0.31 of a pose 3.9 m away that lays the built L onto the plan's other arm.
@@ -447,7 +449,7 @@ def _scaled_point_to_plane(points: np.ndarray, target: np.ndarray, normals: np.n
     transform = initial
     for _ in range(iterations):
         moved = transform.apply(points)
-        gaps, nearest = tree.query(moved, distance_upper_bound=distance)
+        gaps, nearest = tree.query(moved, distance_upper_bound=distance, workers=QUERY_WORKERS)
         paired = np.isfinite(gaps)
         if paired.sum() < MIN_POINTS_NEAR_PLAN:
             break
@@ -511,7 +513,7 @@ def _hypothesis_score(moved: np.ndarray, target: np.ndarray, voxel_size: float,
         return 0.0
     distance = 0.25 * voxel_size
     precision, _ = _cloud_fit(moved[near], seen, distance)
-    covered, _ = cKDTree(moved[near]).query(seen, distance_upper_bound=distance)
+    covered, _ = cKDTree(moved[near]).query(seen, distance_upper_bound=distance, workers=QUERY_WORKERS)
     return float(np.isfinite(covered).sum() / len(target)) * precision ** 2
 
 
@@ -604,7 +606,7 @@ def _coarse_registration(points: np.ndarray, target: np.ndarray, voxel_size: flo
 def _cloud_fit(points: np.ndarray, target: np.ndarray, distance: float) -> tuple[float, float]:
     from scipy.spatial import cKDTree
 
-    nearest, _ = cKDTree(target).query(points, distance_upper_bound=distance)
+    nearest, _ = cKDTree(target).query(points, distance_upper_bound=distance, workers=QUERY_WORKERS)
     inliers = np.isfinite(nearest)
     if not inliers.any():
         return 0.0, float("nan")

@@ -17,7 +17,7 @@ from scipy.spatial import cKDTree
 
 from workface.core.detection.surface_sampling import sample_meshes
 from workface.core.planned import PlannedElement, plan_bbox
-from workface.core.registration.automatic import DISTINCT_ANGLE_DEG, faces_not_facing_down
+from workface.core.registration.automatic import DISTINCT_ANGLE_DEG, QUERY_WORKERS, faces_not_facing_down
 from workface.core.transforms import Similarity
 
 #: A surface sample is covered by a point this close (metres): an aligned SfM cloud of cmu_corner
@@ -78,7 +78,7 @@ def _covered(points: np.ndarray, surfaces: _ElementSurfaces) -> frozenset[int]:
         points = points[np.random.default_rng(0).choice(len(points), MAX_POINTS, replace=False)]
     if len(surfaces.samples) == 0 or len(points) == 0:
         return frozenset()
-    distance, _ = cKDTree(points).query(surfaces.samples, distance_upper_bound=COVER_RADIUS)
+    distance, _ = cKDTree(points).query(surfaces.samples, distance_upper_bound=COVER_RADIUS, workers=QUERY_WORKERS)
     covered = np.bincount(surfaces.element_of_sample[np.isfinite(distance)],
                           minlength=len(surfaces.samples_per_element))
     enough = covered >= MIN_COVERED_SHARE * np.maximum(surfaces.samples_per_element, 1)
