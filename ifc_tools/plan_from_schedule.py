@@ -15,8 +15,9 @@ import ifcopenshell.util.element
 
 from workface.errors import WorkfaceError
 from workface.ifc_tools.elements import physical_elements
-from workface.ifc_tools.msproject import read_msproject, read_task_mapping, with_products
+from workface.ifc_tools.msproject import read_task_mapping, with_products
 from workface.ifc_tools.schedule_graph import read_ifc_schedule
+from workface.ifc_tools.schedule_import import read_schedule
 from workface.ifc_tools.task_graph import Task, TaskSchedule, describe, leaf_task_graph, order_tasks
 
 UNSCHEDULED_CHOICES = ("leave", "last")
@@ -169,7 +170,7 @@ def _task_schedule(model, schedule_name, msp, msp_map) -> tuple[TaskSchedule, li
         if model is None:
             raise WorkfaceError("give a model with 4D data or an MS Project schedule")
         return read_ifc_schedule(model, schedule_name), []
-    schedule = read_msproject(msp)
+    schedule = read_schedule(msp, formats=("msp",))
     if msp_map is None:
         return schedule, []
     element_ids = None if model is None else {element.GlobalId for element in physical_elements(model)}

@@ -52,7 +52,7 @@ def read_ifc_schedule(model: ifcopenshell.file, schedule_name: str | None = None
                  if obj.is_a("IfcTask")]
     else:
         roots = [task for task in model.by_type("IfcTask") if not _parent_task(task)]
-    entities = _with_nested_tasks(roots)
+    entities = with_nested_tasks(roots)
     if not entities:
         where = f"work schedule {schedule_name!r}" if schedule_name else "model"
         raise WorkfaceError(f"the {where} has no tasks (IfcTask); derive the plan from geometry instead")
@@ -73,7 +73,8 @@ def ifc_task_graph(model: ifcopenshell.file, schedule_name: str | None = None) -
     return leaf_task_graph(read_ifc_schedule(model, schedule_name))
 
 
-def _with_nested_tasks(roots: list[ifcopenshell.entity_instance]) -> list[ifcopenshell.entity_instance]:
+def with_nested_tasks(roots: list[ifcopenshell.entity_instance]) -> list[ifcopenshell.entity_instance]:
+    """``roots`` and every task nested under them (IfcRelNests), each once, parents before their children."""
     found: dict[int, ifcopenshell.entity_instance] = {}
     pending = list(reversed(roots))
     while pending:
@@ -122,7 +123,7 @@ def _task(entity: ifcopenshell.entity_instance, keys: set[str]) -> Task:
             task,
             start=_first_datetime(time, "ScheduleStart", "EarlyStart", "LateStart"),
             finish=_first_datetime(time, "ScheduleFinish", "EarlyFinish", "LateFinish"),
-            duration=_timedelta(time.ScheduleDuration),
+            duration=ifc_duration(time.ScheduleDuration),
         )
     except ValueError as error:
         raise WorkfaceError(f"task {describe(task)}: {error}") from None
@@ -162,7 +163,7 @@ def _lag(lag_time: ifcopenshell.entity_instance | None) -> datetime.timedelta | 
     value = lag_time.LagValue
     if value.is_a("IfcRatioMeasure") or value.is_a("IfcNormalisedRatioMeasure"):
         return float(value.wrappedValue)
-    return _timedelta(value.wrappedValue) or datetime.timedelta()
+    return ifc_duration(value.wrappedValue) or datetime.timedelta()
 
 
 def _first_datetime(task_time: ifcopenshell.entity_instance, *attributes: str) -> datetime.datetime | None:
@@ -173,13 +174,14 @@ def _first_datetime(task_time: ifcopenshell.entity_instance, *attributes: str) -
     for attribute in attributes:
         if value := getattr(task_time, attribute):
             try:
-                return _datetime(value)
+                return ifc_datetime(value)
             except ValueError:
                 raise ValueError(f"{attribute} {value!r} is not an ISO 8601 date-time") from None
     return None
 
 
-def _datetime(value: str | None) -> datetime.datetime | None:
+def ifc_datetime(value: str | None) -> datetime.datetime | None:
+    """An IfcDateTime text as a datetime, or None when empty."""
     if not value:
         return None
     parsed = ifcopenshell.util.date.ifc2datetime(value)
@@ -189,7 +191,8 @@ def _datetime(value: str | None) -> datetime.datetime | None:
     return parsed.replace(tzinfo=None)
 
 
-def _timedelta(value: str | None) -> datetime.timedelta | None:
+def ifc_duration(value: str | None) -> datetime.timedelta | None:
+    """An IfcDuration text (ISO 8601, ``P2DT4H``) as a timedelta, or None when empty."""
     if not value:
         return None
     try:

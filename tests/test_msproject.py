@@ -5,8 +5,9 @@ import datetime
 import pytest
 
 from workface.errors import WorkfaceError
-from workface.ifc_tools.msproject import read_msproject, read_task_mapping, with_products
+from workface.ifc_tools.msproject import read_task_mapping, with_products
 from workface.ifc_tools.plan_from_schedule import plan_from_tasks
+from workface.ifc_tools.schedule_import import read_schedule
 from workface.ifc_tools.task_graph import derived_starts, leaf_task_graph, order_tasks
 
 NAMESPACE = "http://schemas.microsoft.com/project"
@@ -31,7 +32,7 @@ def write_msp(path, *tasks):
 
 
 def test_schependomlaan_order_respects_all_48_links(data_dir):
-    schedule = read_msproject(data_dir / "schedules" / "schependomlaan-msproject.xml")
+    schedule = read_schedule(data_dir / "schedules" / "schependomlaan-msproject.xml")
     assert len(schedule.tasks) == 157
     assert len(schedule.links) == 48
 
@@ -43,12 +44,12 @@ def test_schependomlaan_order_respects_all_48_links(data_dir):
 
 
 def test_schependomlaan_link_types_and_lag_are_read(data_dir):
-    schedule = read_msproject(data_dir / "schedules" / "schependomlaan-msproject.xml")
+    schedule = read_schedule(data_dir / "schedules" / "schependomlaan-msproject.xml")
     types = [link.sequence_type for link in schedule.links]
     assert types.count("FINISH_START") == 44
     assert types.count("START_START") == 4
-    # One start-to-start link has LinkLag 4800 tenths of a minute: 8 hours.
-    assert [link.lag for link in schedule.links if link.lag] == [datetime.timedelta(hours=8)]
+    # One start-to-start link has LinkLag 4800 tenths of a minute: 8 working hours, one 8-hour working day.
+    assert [link.lag for link in schedule.links if link.lag] == [datetime.timedelta(days=1)]
 
 
 def test_outline_levels_nest_tasks_and_summary_links_reach_the_leaves(tmp_path):
@@ -62,7 +63,7 @@ def test_outline_levels_nest_tasks_and_summary_links_reach_the_leaves(tmp_path):
         msp_task(6, "Upper floors", 2),
         msp_task(7, "First floor", 3, "2023-12-02T08:00:00"),
     )
-    schedule = read_msproject(path)
+    schedule = read_schedule(path)
     parents = {task.name: task.parent for task in schedule.tasks}
     assert parents == {"Roof": None, "Rafters": "1", "Tiles": "1", "Walls": None, "Ground floor": "4",
                        "Upper floors": "4", "First floor": "6"}
@@ -77,9 +78,10 @@ def test_link_types_zero_to_three_map_to_ifc_sequence_types(tmp_path):
         msp_task(1, "A", start="2024-01-01T08:00:00"),
         msp_task(2, "B", links=[(1, 0, 0), (1, 1, 0), (1, 2, 0), (1, 3, 600)]),
     )
-    links = read_msproject(path).links
+    links = read_schedule(path).links
     assert [link.sequence_type for link in links] == ["FINISH_FINISH", "FINISH_START", "START_FINISH", "START_START"]
-    assert links[3].lag == datetime.timedelta(hours=1)
+    # 600 tenths of a minute: one working hour, an eighth of the file's 8-hour working day.
+    assert links[3].lag == datetime.timedelta(days=1) / 8
 
 
 def test_percentage_lag_is_a_fraction_of_the_predecessor(tmp_path):
@@ -89,14 +91,14 @@ def test_percentage_lag_is_a_fraction_of_the_predecessor(tmp_path):
         msp_task(1, "A", start="2024-01-01T08:00:00", finish="2024-01-05T08:00:00"),
         msp_task(2, "B", links=[(1, 1, 50, 19)]),
     )
-    schedule = read_msproject(path)
+    schedule = read_schedule(path)
     assert schedule.links[0].lag == 0.5
     starts = derived_starts(leaf_task_graph(schedule))
     assert starts["2"] - starts["1"] == datetime.timedelta(days=6)
 
 
 def test_mapping_by_uid_and_by_name(tmp_path):
-    schedule = read_msproject(
+    schedule = read_schedule(
         write_msp(
             tmp_path / "s.xml",
             msp_task(1, "Footing", start="2024-01-01T08:00:00"),
@@ -123,7 +125,7 @@ def test_mapping_by_uid_and_by_name(tmp_path):
 
 
 def test_schependomlaan_event_log_maps_elements_by_task_name(data_dir):
-    schedule = read_msproject(data_dir / "schedules" / "schependomlaan-msproject.xml")
+    schedule = read_schedule(data_dir / "schedules" / "schependomlaan-msproject.xml")
     mapping = read_task_mapping(data_dir / "schedules" / "schependomlaan-eventlog-as-planned.csv", schedule)
     mapped_ids = {global_id for products in mapping.products.values() for global_id in products}
     assert len(mapped_ids) == 3505
@@ -131,7 +133,7 @@ def test_schependomlaan_event_log_maps_elements_by_task_name(data_dir):
 
 
 def test_mapping_without_a_task_column_is_rejected(tmp_path):
-    schedule = read_msproject(write_msp(tmp_path / "s.xml", msp_task(1, "A")))
+    schedule = read_schedule(write_msp(tmp_path / "s.xml", msp_task(1, "A")))
     path = tmp_path / "bad.csv"
     path.write_text("GlobalId,Colour\nX,red\n")
     with pytest.raises(WorkfaceError, match="task column"):
@@ -142,10 +144,10 @@ def test_not_an_msproject_file_is_a_clear_error(tmp_path):
     path = tmp_path / "other.xml"
     path.write_text("<root><child/></root>")
     with pytest.raises(WorkfaceError, match="not an MS Project XML"):
-        read_msproject(path)
+        read_schedule(path)
     path.write_text("not xml at all")
     with pytest.raises(WorkfaceError, match="not an MS Project XML"):
-        read_msproject(path)
+        read_schedule(path)
 
 
 def msp_task_with(uid, name, **fields):
@@ -173,20 +175,20 @@ def msp_task_with(uid, name, **fields):
 def test_schedule_mistakes_are_errors_naming_the_task(tmp_path, tasks, message):
     path = write_msp(tmp_path / "s.xml", *tasks)
     with pytest.raises(WorkfaceError, match=message):
-        read_msproject(path)
+        read_schedule(path)
 
 
 def test_links_to_null_tasks_are_left_out_with_them(tmp_path):
     path = write_msp(tmp_path / "s.xml", msp_task(1, "Footing"), msp_task_with(2, "", IsNull="1"),
                      msp_task(3, "Walls", links=[(2, 1, 0), (1, 1, 0)]))
-    schedule = read_msproject(path)
+    schedule = read_schedule(path)
     assert [task.key for task in schedule.tasks] == ["1", "3"]
     assert [(link.predecessor, link.successor) for link in schedule.links] == [("1", "3")]
 
 
 @pytest.fixture
 def two_tasks(tmp_path):
-    return read_msproject(write_msp(tmp_path / "s.xml", msp_task(1, "Footing"), msp_task(2, "Walls")))
+    return read_schedule(write_msp(tmp_path / "s.xml", msp_task(1, "Footing"), msp_task(2, "Walls")))
 
 
 def test_a_mapped_global_id_outside_the_model_is_an_error_with_its_line(tmp_path, two_tasks):

@@ -5,6 +5,8 @@ tasks        the ordered leaf tasks alone (Step,TaskID,Name), to check the order
 export       the tagged plan as ID,Step,Name,Material CSV
 import       a plan CSV into the model (validated first; nothing is written on error)
 to-schedule  the tagged plan as an IfcWorkSchedule that Bonsai and other 4D tools show
+import-schedule  a planner's schedule (MS Project, P6 XML or XER, Powerproject) into the model, through ifc4d
+export-schedule  the model's schedule with the detected progress, as MS Project XML or P6 XML
 """
 
 import argparse
@@ -31,6 +33,8 @@ def add_parser(subparsers) -> None:
     _add_export(actions)
     _add_import(actions)
     _add_to_schedule(actions)
+    _add_import_schedule(actions)
+    _add_export_schedule(actions)
 
 
 def _add_derive(actions) -> None:
@@ -116,6 +120,40 @@ def _add_to_schedule(actions) -> None:
     parser.add_argument("-o", "--output", type=Path, metavar="OUT.ifc", help="write the model here instead of in place")
     parser.add_argument("--no-backup", action="store_true", help="do not keep MODEL.ifc.bak when saving in place")
     parser.set_defaults(func=run_to_schedule)
+
+
+def _add_import_schedule(actions) -> None:
+    parser = actions.add_parser(
+        "import-schedule",
+        help="import an MS Project, P6 or Powerproject schedule into the model",
+        description="Import a planner's schedule into the model as an IfcWorkSchedule, through ifc4d: MS Project "
+        "XML, Primavera P6 XML, P6 XER or Asta Powerproject, told apart by content. --link joins elements to "
+        "tasks (a CSV of GlobalId and task id or task name: the MS Project UID, the P6 activity id); they become "
+        "the tasks' outputs, so plan derive --from schedule and detection read the schedule from the model. "
+        "A work schedule of the same name is replaced.",
+    )
+    parser.add_argument("schedule", type=Path, help="schedule file (.xml, .xer, .pp)")
+    parser.add_argument("--model", type=Path, required=True, metavar="MODEL.ifc", help="IFC4 or IFC4X3 model")
+    parser.add_argument("--link", type=Path, metavar="LINKS.csv",
+                        help="CSV of GlobalId and TaskID (UID, activity id) or TaskName")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.ifc", help="the model to write")
+    parser.set_defaults(func=run_import_schedule)
+
+
+def _add_export_schedule(actions) -> None:
+    parser = actions.add_parser(
+        "export-schedule",
+        help="write the model's schedule, with detected progress, as MS Project XML or P6 XML",
+        description="Write the model's work schedule through ifc4d as MS Project XML or Primavera P6 XML, with "
+        "the progress detection wrote into its task times (actual start and finish, percent complete; the latest "
+        "capture as the status date), for the planner to open in MS Project or P6.",
+    )
+    parser.add_argument("model", type=Path, help="IFC model with a work schedule")
+    parser.add_argument("--format", dest="export_format", choices=("msp", "p6"), required=True,
+                        help="msp: MS Project XML; p6: Primavera P6 XML")
+    parser.add_argument("--schedule", metavar="NAME", help="IfcWorkSchedule name (needed when there are several)")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="FILE.xml", help="file to write")
+    parser.set_defaults(func=run_export_schedule)
 
 
 def run_derive(args) -> int:
@@ -218,6 +256,32 @@ def run_to_schedule(args) -> int:
         step_count = plan.write_schedule(model, rows, args.name, start=args.start, progress=progress)
     target = plan.save_model(model, args.model, args.output, keep_backup=not args.no_backup)
     print(f"work schedule {args.name!r}: {step_count} tasks for {len(rows)} elements: {target}", file=sys.stderr)
+    return 0
+
+
+def run_import_schedule(args) -> int:
+    from workface.cli._progress import ProgressBar
+    from workface.ifc_tools.model_io import open_ifc
+    from workface.jobs import plan
+
+    check_outputs([args.output])
+    model = open_ifc(args.model)
+    with ProgressBar("import schedule") as progress:
+        lines = plan.import_schedule(model, args.schedule, args.link, progress=progress)
+    for line in lines:
+        print(line, file=sys.stderr)
+    target = plan.save_model(model, args.model, args.output)
+    print(f"schedule imported: {target}", file=sys.stderr)
+    return 0
+
+
+def run_export_schedule(args) -> int:
+    from workface.ifc_tools.model_io import open_ifc
+    from workface.jobs import plan
+
+    check_outputs([args.output])
+    count = plan.export_schedule(open_ifc(args.model), args.output, args.export_format, args.schedule)
+    print(f"{count} tasks written: {args.output}", file=sys.stderr)
     return 0
 
 

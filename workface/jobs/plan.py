@@ -17,7 +17,7 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
-from workface.core.progress import ProgressCallback, subrange
+from workface.core.progress import ProgressCallback, report, subrange
 from workface.errors import WorkfaceError
 
 TASK_COLUMNS = ("Step", "TaskID", "Name")
@@ -176,6 +176,41 @@ def save_model(model, source: Path, output: Path | None = None, keep_backup: boo
     target = output if output is not None else source
     in_place = output is None or (output.exists() and output.resolve() == source.resolve())
     return save_ifc_atomic(model, target, backup=in_place and keep_backup)
+
+
+def import_schedule(model, schedule: str | os.PathLike, link: str | os.PathLike | None = None,
+                    progress: ProgressCallback | None = None) -> list[str]:
+    """Import a planner's schedule file into ``model`` as an IfcWorkSchedule; ``link`` joins its tasks to elements.
+
+    The format (MS Project XML, P6 XML, P6 XER, Powerproject) is read from the file's content. Returns
+    report lines: what was imported, and the link CSV's notes.
+    """
+    from workface.ifc_tools.schedule_import import FORMATS, link_elements, source_task_schedule
+    from workface.ifc_tools.schedule_import import import_schedule as import_into_model
+
+    report(progress, 0.0, "reading the schedule")
+    imported = import_into_model(schedule, model)
+    tasks = source_task_schedule(imported)
+    lines = [f"{FORMATS[imported.source_format]}: work schedule {imported.work_schedule.Name!r}, "
+             f"{len(tasks.tasks)} tasks, {len(tasks.links)} links"]
+    if imported.replaced:
+        lines.append(f"replaced the model's earlier work schedule {imported.work_schedule.Name!r}")
+    if link is not None:
+        report(progress, 0.6, "linking elements to tasks")
+        mapping = link_elements(imported, link)
+        linked = {global_id for global_ids in mapping.products.values() for global_id in global_ids}
+        lines.append(f"{len(linked)} elements are outputs of {len(mapping.products)} tasks")
+        lines.extend(mapping.report_lines())
+    report(progress, 1.0, "imported")
+    return lines
+
+
+def export_schedule(model, path: str | os.PathLike, export_format: str, schedule_name: str | None = None) -> int:
+    """Write the model's work schedule, with the progress detected into its task times, as MS Project XML
+    (``"msp"``) or P6 XML (``"p6"``); return the number of tasks written."""
+    from workface.ifc_tools.schedule_export import export_schedule as write_schedule_file
+
+    return write_schedule_file(model, path, export_format, schedule_name)
 
 
 def _check_schedule_choice(schedule_name: str | None, msp: str | os.PathLike | None) -> None:
