@@ -16,19 +16,14 @@ can be found without it; ``register`` pulls in the Blender modules.
 On Blender 3.4 to 4.1 (e.g. Debian's ``blender``), link this folder into the add-ons folder under
 a name of its own (``workface`` would hide the package) and enable "Workface"::
 
+    mkdir -p ~/.config/blender/3.4/scripts/addons
     ln -s "$PWD/addon" ~/.config/blender/3.4/scripts/addons/workface_addon
 
-Loaded that way by a Blender whose Python has no Workface, it adds the checkout's ``.venv``
-(or ``$WORKFACE_VENV``) through ``site_bootstrap.py`` first.
+Loaded that way by a Blender whose Python has no Workface, it adds the virtual environment named
+in its preferences (or ``$WORKFACE_VENV``, or the checkout's ``.venv``) through ``site_bootstrap.py``
+when it is enabled. Without one it registers only its preferences and a panel saying what is
+missing (``environment``); the rest registers once the environment is found.
 """
-
-import runpy
-from pathlib import Path
-
-try:
-    import workface  # noqa: F401
-except ImportError:
-    runpy.run_path(str(Path(__file__).resolve().with_name("site_bootstrap.py")), run_name="<run_path>")
 
 bl_info = {
     "name": "Workface",
@@ -59,7 +54,17 @@ def _modules():
                                        operators_tasks, ui_lists, panels)
 
 
+_registered: dict = {"workface": False}
+
+
 def register():
+    from . import environment
+
+    environment.register(on_ready=_register_workface)
+
+
+def _register_workface():
+    """Register what needs Workface's packages: called once they import."""
     properties, model_session, class_modules = _modules()
     import bpy
 
@@ -68,9 +73,18 @@ def register():
         for cls in module.CLASSES:
             bpy.utils.register_class(cls)
     model_session.register()
+    _registered["workface"] = True
 
 
 def unregister():
+    from . import environment
+
+    if _registered["workface"]:
+        _unregister_workface()
+    environment.unregister()
+
+
+def _unregister_workface():
     properties, model_session, class_modules = _modules()
     import bpy
 
@@ -79,3 +93,4 @@ def unregister():
         for cls in reversed(module.CLASSES):
             bpy.utils.unregister_class(cls)
     properties.unregister()
+    _registered["workface"] = False

@@ -59,7 +59,6 @@ def run(args: argparse.Namespace) -> int:
     import workface.addon
     from workface.addon import detection_flow, model_session, photos, results
     from workface.addon.ui_progress import WindowManagerProgress
-    from workface.ifc_tools import model_io
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     workface.addon.register()
@@ -75,7 +74,6 @@ def run(args: argparse.Namespace) -> int:
         with WindowManagerProgress(context.window_manager, echo=True) as progress:
             result = detection_flow.run(inputs, progress)
         deliveries = detection_flow.apply(ifc, scene, result)
-        model_io.save_ifc_atomic(ifc.require(scene), args.out / "model.ifc", backup=False)
         render_workbench(scene, args.out / "coloured.png")
         save_blend(args.out / "model.blend")
         props = scene.workface

@@ -1,4 +1,5 @@
-"""Colours for elements: by detected probability, by plan step, by task state, untagged highlighted.
+"""Colours for elements: by detected probability, by plan step, by task state, by schedule status, untagged
+highlighted.
 
 Colours go into each object's ``color`` and the 3D views (and the Workbench render) are switched
 to the Object colour mode, so they show without touching the elements' materials.
@@ -13,11 +14,14 @@ from workface.core.detection.task_states import NOT_VISIBLE as TASK_NOT_VISIBLE
 from workface.core.io.report import RAMP_COLORS
 from workface.core.io.task_chart import STATE_COLORS
 
-NOT_VISIBLE = (0.5, 0.5, 0.5, 1.0)
+from . import schedule_status
+
+#: White, as board.png and tasks.png draw what no camera saw (their light grey is "not yet placed").
+NOT_VISIBLE = (1.0, 1.0, 1.0, 1.0)
 UNTAGGED = (1.0, 0.0, 1.0, 1.0)
 TAGGED_DIMMED = (0.8, 0.8, 0.8, 1.0)
 OUT_OF_SEQUENCE = (1.0, 0.0, 1.0, 1.0)
-TASK_NOT_SEEN = (0.8, 0.8, 0.8, 1.0)
+TASK_NOT_SEEN = NOT_VISIBLE
 #: Elements that no task of the task graph builds (a schedule that leaves some out).
 NO_TASK = (0.25, 0.25, 0.25, 1.0)
 
@@ -32,7 +36,7 @@ def linear_from_srgb(srgb: tuple[float, ...]) -> tuple[float, ...]:
 
 
 def probability_color(probability: float | None) -> tuple[float, float, float, float]:
-    """Linear RGBA for a probability in [0, 1]; grey for None or NaN (the element was not visible).
+    """Linear RGBA for a probability in [0, 1]; white for None or NaN (the element was not visible).
 
     Interpolated in display space, as the board's colour map is, so a cell of board.png and
     its element in the render show the same colour.
@@ -48,11 +52,10 @@ def probability_color(probability: float | None) -> tuple[float, float, float, f
 
 
 def task_state_color(state: str | None, out_of_sequence: bool = False) -> tuple[float, float, float, float]:
-    """Linear RGBA for a task state: tasks.png's green, amber and red, light grey when not visible.
+    """Linear RGBA for a task state: tasks.png's green, amber, red and white (not visible).
 
     An element detected out of sequence is magenta, whatever its task's state; ``None`` (an
-    element in no task) dark grey. tasks.png draws a task not visible in white, which reads as
-    "no bar" on its page; in the viewport white would read as a lit surface, hence light grey.
+    element in no task) dark grey.
     """
     if out_of_sequence:
         return OUT_OF_SEQUENCE
@@ -96,6 +99,21 @@ def color_by_task_state(objects, state_of_task: dict[str, str]) -> int:
         obj.color = task_state_color(state, obj.workface.out_of_sequence)
         outside += state is None
     return outside
+
+
+def color_by_schedule(objects, status_of_task: dict[str, str]) -> int:
+    """Colour each object by its task's schedule status (``schedule_status``); return how many are in no task."""
+    outside = 0
+    for obj in objects:
+        status = status_of_task.get(obj.workface.task_id)
+        obj.color = schedule_color(status) if status is not None else NO_TASK
+        outside += status is None
+    return outside
+
+
+def schedule_color(status: str) -> tuple[float, float, float, float]:
+    """Linear RGBA for a schedule status (``schedule_status.STATUSES``)."""
+    return linear_from_srgb(schedule_status.COLORS[status]) + (1.0,)
 
 
 def color_by_step(objects) -> int:

@@ -2,15 +2,18 @@
 
 Split in three so that the middle part can run off the main thread:
 
-1. ``prepare`` (main thread) snapshots the model with its current tags into the output folder
-   and gathers paths and parameters into a :class:`DetectionInputs` of plain values;
+1. ``prepare`` (main thread) copies the model with its current tags and gathers paths and
+   parameters into a :class:`DetectionInputs` of values only the job reads;
 2. ``run`` (any thread, no bpy) calls ``workface.jobs.reconstruct`` and ``workface.jobs.detect``;
 3. ``apply`` (main thread) writes the verdicts onto the objects, colours them, writes the
-   ``Workface_Progress`` pset into the IFC, keeps the task states for the Tasks panel and loads
-   the progress board image.
+   ``Workface_Progress`` pset into the IFC, saves it as the report folder's ``model.ifc``, keeps
+   the task states for the Tasks panel and loads the progress board image.
 
-``start`` runs the three from the panel's inputs as a ``background_job``. The functions that
-touch the model take the session's :class:`~workface.addon.ifc_model.IfcModel` as ``ifc``.
+``start`` runs the three from the panel's inputs as a ``background_job``. Nothing of the scene or
+the report folder changes before the job completes (the report's files switch as one set when it
+is written, ``workface.core.io.file_sets``), so a cancelled or failed re-run leaves the earlier
+result shown, coloured and on disk. The functions that touch the model take the session's
+:class:`~workface.addon.ifc_model.IfcModel` as ``ifc``.
 """
 
 import math
@@ -28,7 +31,7 @@ from workface.core.progress import ProgressCallback, subrange
 from workface.errors import WorkfaceError
 from workface.ifc_tools import model_io, progress_pset
 
-from . import background_job, coloring, photos, results, tag_sync, task_states_view
+from . import background_job, colmap_log, coloring, legend, photos, results, tag_sync, task_states_view
 
 if TYPE_CHECKING:
     from workface.core.detection.pipeline import DetectionParameters
@@ -38,16 +41,20 @@ RECONSTRUCTION_SHARE = 0.6
 #: out of the cloud while leaving room for elements built slightly off their planned place.
 REGION_MARGIN = 0.3
 BOARD_IMAGE = "Workface progress board"
+#: The model with the detected progress (the ``Workface_Progress`` pset), in the report folder.
+MODEL_NAME = "model.ifc"
+CANCELLED = "cancelled: the earlier result is kept"
 
 
 @dataclass(frozen=True)
 class DetectionInputs:
-    """Everything the detection job needs, as plain values (safe to hand to a thread).
+    """Everything the detection job needs (safe to hand to a thread: nothing else holds them).
 
-    ``region`` is the (2, 3) float64 world-frame (min, max) box that bounds the stereo search.
+    ``model`` is a copy of the session's ``ifcopenshell.file`` with the current tags; ``region``
+    is the (2, 3) float64 world-frame (min, max) box that bounds the stereo search.
     """
 
-    model_path: Path
+    model: object
     photos_dir: Path
     cameras: tuple[Camera, ...]
     out_dir: Path
@@ -75,20 +82,18 @@ def parameters_from(props):
 
 def prepare(ifc, scene, photos_dir: str | os.PathLike, cameras_path: str | os.PathLike | None,
             out_dir: str | os.PathLike) -> DetectionInputs:
-    """Check the inputs and snapshot the tagged model as ``out_dir/model.ifc``."""
+    """Check the inputs and copy the tagged model for the job; nothing is written yet."""
     model = ifc.require(scene)
     tag_sync.sync_model_from_objects(ifc, scene)
     if not any(o.workface.step for o in ifc.element_objects(scene)):
         raise WorkfaceError("no element has a plan step: tag them or derive the plan first")
     cameras, _ = photos.load_photo_cameras(photos_dir, cameras_path)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    model_path = model_io.save_ifc_atomic(model, out_dir / "model.ifc", backup=False)
     return DetectionInputs(
-        model_path=model_path,
+        # A copy: the job reads it on its thread while the planner may go on tagging the session's model.
+        model=model_io.copy_model(model),
         photos_dir=Path(photos_dir),
         cameras=tuple(cameras),
-        out_dir=out_dir,
+        out_dir=Path(out_dir),
         parameters=parameters_from(scene.workface.detection),
         region=model_region(ifc.element_objects(scene), REGION_MARGIN),
     )
@@ -110,15 +115,18 @@ def run(inputs: DetectionInputs, progress: ProgressCallback | None = None):
         region=inputs.region,
     )
     return run_detection(
-        inputs.model_path, cloud, cameras, inputs.out_dir, inputs.parameters,
+        inputs.model, cloud, cameras, inputs.out_dir, inputs.parameters,
         progress=subrange(progress, RECONSTRUCTION_SHARE, 1.0),
     )
 
 
 def apply(ifc, scene, result) -> list[tuple[str, int]]:
-    """Show ``result`` in the scene and the IFC; return the deliveries for the current step."""
+    """Show ``result`` in the scene and the IFC, save the IFC as the report's ``model.ifc``; return the deliveries."""
     board = result.board
     verdicts = results.element_progress(board)
+    # Saved first: should the save fail, the scene still shows the earlier result.
+    progress_pset.write_progress(ifc.require(scene), verdicts)
+    model_io.save_ifc_atomic(ifc.require(scene), Path(result.out_dir) / MODEL_NAME, backup=False)
     objects = ifc.objects_by_global_id(scene)
     for verdict in verdicts:
         obj = objects.get(verdict.global_id)
@@ -129,7 +137,7 @@ def apply(ifc, scene, result) -> list[tuple[str, int]]:
         obj.workface.evaluated_step = verdict.evaluated_step
     coloring.color_by_probability(objects.values())
     coloring.use_object_colors(scene)
-    progress_pset.write_progress(ifc.require(scene), verdicts)
+    legend.show(scene, legend.BY_PROBABILITY)
     task_states_view.store_task_states(scene, objects, result.task_states, result.task_graph_source)
 
     props = scene.workface
@@ -139,9 +147,9 @@ def apply(ifc, scene, result) -> list[tuple[str, int]]:
     props.report_dir = str(result.out_dir)
     deliveries = results.delivery_lines(result.task_delivery)
     props.deliveries.clear()
-    for material, count in deliveries:
+    for material, global_ids in results.delivery_elements(result.task_delivery).items():
         item = props.deliveries.add()
-        item.material, item.count = material, count
+        item.material, item.count, item.global_ids = material, len(global_ids), " ".join(global_ids)
     props.board_image = _load_board_image(Path(result.out_dir) / "board.png")
     return deliveries
 
@@ -160,13 +168,14 @@ def start(ifc, scene, echo: bool = False) -> None:
         props.report_dir = default_report_dir(ifc, scene)
     cameras_path = bpy.path.abspath(props.cameras_path) if props.cameras_path else None
     inputs = prepare(ifc, scene, bpy.path.abspath(props.photos_dir), cameras_path, bpy.path.abspath(props.report_dir))
-    props.has_result = False
-    props.stage = "starting"
+    colmap_log.route_to(inputs.out_dir)
+    props.stage, props.stage_kind = "starting", background_job.DETECT
     background_job.start(
         lambda progress: run(inputs, progress),
         on_done=lambda result: _show_result(ifc, scene, result),
         on_error=lambda message: _show_error(scene, message),
-        echo=echo,
+        on_cancel=lambda: _show_cancelled(scene),
+        echo=echo, kind=background_job.DETECT,
     )
 
 
@@ -181,9 +190,11 @@ def _show_result(ifc, scene, result) -> None:
 
 
 def _show_error(scene, message: str) -> None:
-    props = scene.workface
-    props.has_result = False
-    props.stage = f"error: {message}"
+    scene.workface.stage = f"error: {message}"
+
+
+def _show_cancelled(scene) -> None:
+    scene.workface.stage = CANCELLED
 
 
 def _load_board_image(path: Path) -> str:

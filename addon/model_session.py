@@ -8,7 +8,7 @@ model right across undo, redo and loading another .blend.
 import bpy
 from bpy.app.handlers import persistent
 
-from . import bonsai_model, tag_sync
+from . import bonsai_model, step_list, tag_sync
 from .ifc_model import IfcModel
 from .own_model import OwnModel
 
@@ -25,6 +25,7 @@ def current() -> IfcModel:
 def _after_undo_or_redo(_scene, *_args):
     # Undo restored the objects' tags; the IFC is not part of Blender's undo and follows them.
     tag_sync.sync_model_from_objects(current(), bpy.context.scene)
+    step_list.refresh(current(), bpy.context.scene)
 
 
 @persistent

@@ -4,7 +4,7 @@ import bpy
 
 from workface.errors import WorkfaceError
 
-from . import background_job, model_session, photos, simulated_photos
+from . import model_session, photos, polls, simulated_photos
 
 
 class WORKFACE_OT_import_photos(bpy.types.Operator):
@@ -13,6 +13,10 @@ class WORKFACE_OT_import_photos(bpy.types.Operator):
     bl_idname = "workface.import_photos"
     bl_label = "Import Photos"
     bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return polls.needs(cls, polls.photos_folder(context))
 
     def execute(self, context):
         try:
@@ -32,7 +36,10 @@ class WORKFACE_OT_render_photos(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return not background_job.is_running()
+        missing = polls.elements(context)
+        if missing is None and not context.scene.workface.simulate_dir:
+            missing = "choose an output folder for the photos"
+        return polls.needs(cls, missing)
 
     def execute(self, context):
         try:

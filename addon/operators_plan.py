@@ -9,8 +9,8 @@ from bpy.props import EnumProperty, IntProperty
 
 from workface.errors import WorkfaceError
 
-from . import coloring, model_session, plan_derivation, step_view, tagging
-from .properties import PLAN_SOURCES
+from . import coloring, legend, model_session, plan_derivation, polls, step_list, step_view, tagging
+from .properties import NO_MATERIAL, PLAN_SOURCES
 
 
 def _path_or_none(path: str) -> str | None:
@@ -24,6 +24,10 @@ class WORKFACE_OT_set_step(bpy.types.Operator):
     bl_label = "Set Step"
     bl_options = {"REGISTER", "UNDO"}
 
+    @classmethod
+    def poll(cls, context):
+        return polls.needs(cls, polls.selected_elements(context))
+
     def execute(self, context):
         props = context.scene.workface
         try:
@@ -33,6 +37,7 @@ class WORKFACE_OT_set_step(bpy.types.Operator):
         except WorkfaceError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
+        step_list.refresh(model_session.current(), context.scene)
         self.report({"INFO"}, f"{count} elements tagged with step {step}")
         return {"FINISHED"}
 
@@ -44,6 +49,14 @@ class WORKFACE_OT_set_material(bpy.types.Operator):
     bl_label = "Set Material"
     bl_options = {"REGISTER", "UNDO"}
 
+    @classmethod
+    def poll(cls, context):
+        props = context.scene.workface
+        missing = polls.selected_elements(context)
+        if missing is None and not props.new_material.strip() and props.material_choice == NO_MATERIAL:
+            missing = "type the name of a new material"
+        return polls.needs(cls, missing)
+
     def execute(self, context):
         props = context.scene.workface
         name = props.new_material.strip() or props.material_choice
@@ -54,6 +67,7 @@ class WORKFACE_OT_set_material(bpy.types.Operator):
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         props.new_material = ""
+        step_list.refresh(model_session.current(), context.scene)
         self.report({"INFO"}, f"{count} elements are now {name}")
         return {"FINISHED"}
 
@@ -67,6 +81,10 @@ class WORKFACE_OT_select_step(bpy.types.Operator):
 
     step: IntProperty(name="Step", min=0, description="0 selects the untagged elements")
 
+    @classmethod
+    def poll(cls, context):
+        return polls.needs(cls, polls.elements(context))
+
     def execute(self, context):
         count = step_view.select_step(model_session.current(), context.scene, context.view_layer, self.step)
         self.report({"INFO"}, f"{count} elements in step {self.step}")
@@ -77,12 +95,17 @@ class WORKFACE_OT_color_by_step(bpy.types.Operator):
     """Colour elements by plan step (blue first, red last); untagged ones magenta"""
 
     bl_idname = "workface.color_by_step"
-    bl_label = "Colour by Step"
+    bl_label = "By Step"
     bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return polls.needs(cls, polls.tagged_elements(context))
 
     def execute(self, context):
         untagged = coloring.color_by_step(model_session.current().element_objects(context.scene))
         coloring.use_object_colors(context.scene)
+        legend.show(context.scene, legend.BY_STEP)
         if untagged:
             self.report({"WARNING"}, f"{untagged} elements have no step (magenta)")
         return {"FINISHED"}
@@ -92,12 +115,17 @@ class WORKFACE_OT_highlight_untagged(bpy.types.Operator):
     """Colour untagged elements magenta, tagged ones grey"""
 
     bl_idname = "workface.highlight_untagged"
-    bl_label = "Highlight Untagged"
+    bl_label = "Untagged"
     bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return polls.needs(cls, polls.elements(context))
 
     def execute(self, context):
         untagged = coloring.highlight_untagged(model_session.current().element_objects(context.scene))
         coloring.use_object_colors(context.scene)
+        legend.show(context.scene, legend.UNTAGGED)
         self.report({"INFO"}, f"{untagged} untagged elements")
         return {"FINISHED"}
 
@@ -110,6 +138,10 @@ class WORKFACE_OT_derive_plan(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     source: EnumProperty(name="Source", items=PLAN_SOURCES, default="GEOMETRY")
+
+    @classmethod
+    def poll(cls, context):
+        return polls.needs(cls, polls.elements(context))
 
     def invoke(self, context, event):
         self.source = context.scene.workface.plan_source
@@ -126,6 +158,7 @@ class WORKFACE_OT_derive_plan(bpy.types.Operator):
         except WorkfaceError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
+        step_list.refresh(model_session.current(), scene)
         self.report({"INFO"}, f"{tagged} elements tagged in {step_count} steps")
         return {"FINISHED"}
 
@@ -135,6 +168,10 @@ class WORKFACE_OT_write_work_schedule(bpy.types.Operator):
 
     bl_idname = "workface.write_work_schedule"
     bl_label = "Write Work Schedule"
+
+    @classmethod
+    def poll(cls, context):
+        return polls.needs(cls, polls.tagged_elements(context))
 
     def execute(self, context):
         try:

@@ -1,21 +1,35 @@
-"""The Workface tab of the 3D View sidebar: Model, Plan, Photos, Detect (with its parameters and tasks).
+"""The Workface tab of the 3D View sidebar: Model, Plan, Photos, Detect and Results, each with folding sub-panels.
 
-The panels only draw: the counts come from ``tagging.summarize`` and ``task_states_view``, the
-element objects from the session's model (``model_session.current()``), the job's stage from
-``background_job``.
+The panels only draw: the counts come from ``tagging.summarize``, the step list and legend from
+the scene's properties (``step_list``, ``legend``), the task states from ``task_states_view``, the
+element objects from the session's model (``model_session.current()``), a job's stage from
+``background_job``. Each job shows in its own panel: a detection under Detect, a render under
+Simulate; the other panel says only that a job runs. Labels are short, or wrapped, so that they
+fit Blender's default sidebar width.
 """
 
-import textwrap
+import datetime
 
 import bpy
 
 from workface.core.io.task_chart import STATE_LABELS
+from workface.errors import WorkfaceError
 
-from . import background_job, model_session, results, schedule_progress, tagging, task_states_view
+from . import (
+    background_job,
+    legend,
+    model_session,
+    photos,
+    results,
+    schedule_progress,
+    schedule_status,
+    tagging,
+    task_states_view,
+)
+from .wrapped_labels import draw_wrapped
 
 CATEGORY = "Workface"
-MAX_LISTED_STEPS = 30
-WRAP_CHARACTERS = 26
+STEP_ROWS = 8
 
 
 class _WorkfacePanel:
@@ -24,24 +38,84 @@ class _WorkfacePanel:
     bl_category = CATEGORY
 
 
-def _draw_job_status(layout, props) -> bool:
-    """The running job's stage, or the last job's error; True while a job runs."""
-    if background_job.is_running():
+def _draw_job(layout, props, kind: str, operator: str, icon: str) -> None:
+    """The job of ``kind`` with its stage and Cancel while it runs, else its button and the last outcome."""
+    if background_job.is_running(kind):
         fraction, stage = background_job.current_stage()
-        layout.label(text=f"{stage} ({100 * fraction:.0f} %)", icon="SORTTIME")
+        draw_wrapped(layout, f"{stage} ({100 * fraction:.0f} %)", icon="SORTTIME")
         layout.operator("workface.cancel_job", icon="CANCEL")
-        return True
+        return
+    if background_job.is_running():
+        layout.label(text="Another job runs", icon="SORTTIME")
+    layout.operator(operator, icon=icon)
+    _draw_outcome(layout, props, kind)
+
+
+def _draw_outcome(layout, props, kind: str) -> None:
+    """The last job's error or cancel, under the panel of its kind."""
+    if props.stage_kind != kind:
+        return
     if props.stage.startswith("error"):
-        row = layout.row()
-        row.alert = True
-        row.label(text=props.stage, icon="ERROR")
-    return False
+        column = layout.column(align=True)
+        column.alert = True
+        draw_wrapped(column, props.stage, icon="ERROR")
+    elif props.stage.startswith("cancelled"):
+        draw_wrapped(layout, props.stage, icon="CANCEL")
 
 
-def _draw_wrapped(layout, text: str, icon: str) -> None:
-    """``text`` as labels of a few words each: a sidebar label cuts a long line off."""
-    for index, line in enumerate(textwrap.wrap(text, WRAP_CHARACTERS)):
-        layout.label(text=line, icon=icon if index == 0 else "BLANK1")
+def _draw_legend(layout, props) -> None:
+    """The rows of the colour legend: the exact colour of each kind of element, and what it means."""
+    if not props.legend:
+        return
+    box = layout.box()
+    box.label(text=legend.TITLES.get(props.color_mode, "Colours"), icon="COLOR")
+    column = box.column(align=True)
+    for item in props.legend:
+        row = column.split(factor=0.25, align=True)
+        row.prop(item, "color", text="")
+        row.label(text=item.name)
+
+
+def _draw_step_task(layout, item) -> None:
+    """The chosen step's task and dates, when the schedule has them."""
+    if not item.task_name:
+        return
+    column = layout.column(align=True)
+    draw_wrapped(column, f"Step {item.step}: {item.task_name}", icon="TIME")
+    if item.start or item.finish:
+        column.label(text=f"{item.start or '?'} to {item.finish or '?'}", icon="BLANK1")
+
+
+def _draw_look_ahead(layout, props) -> None:
+    """The steps from the current one on, with their materials, each selectable."""
+    box = layout.box()
+    box.prop(props, "look_ahead")
+    coming = [item for item in props.steps if props.current_step <= item.step < props.current_step + props.look_ahead]
+    for item in coming:
+        row = box.row()
+        row.label(text=f"{item.step}: {item.materials}")
+        row.operator("workface.select_step", text="", icon="RESTRICT_SELECT_OFF").step = item.step
+    if not coming:
+        box.label(text="No steps left")
+
+
+def _draw_schedule(layout, props) -> None:
+    """The tasks against their dates on the capture date: how many are behind, on time, not yet due, ahead."""
+    if not any(task.start or task.finish for task in props.tasks):
+        return
+    box = layout.box()
+    box.label(text="Against the schedule", icon="TIME")
+    box.prop(props, "capture_date")
+    try:
+        date = schedule_progress.capture_date(props.capture_date, datetime.date.today())
+    except WorkfaceError as error:
+        draw_wrapped(box, str(error), icon="ERROR")
+        return
+    column = box.column(align=True)
+    for status, count in schedule_status.counts(schedule_status.statuses(props.tasks, date).values()).items():
+        if count:
+            column.label(text=f"{count} {schedule_status.LABELS[status].lower()}")
+    box.operator("workface.color_by_schedule", icon="COLOR")
 
 
 class WORKFACE_PT_model(_WorkfacePanel, bpy.types.Panel):
@@ -53,14 +127,14 @@ class WORKFACE_PT_model(_WorkfacePanel, bpy.types.Panel):
         props = context.scene.workface
         ifc = model_session.current()
         if ifc.owns_objects:
-            layout.prop(props, "ifc_path")
+            layout.prop(props, "ifc_path", text="")
             layout.operator("workface.open_ifc", icon="IMPORT")
         else:
-            layout.label(text="Working on Bonsai's IFC", icon="LINKED")
-            layout.operator("workface.open_ifc", text="Read Tags from Bonsai", icon="FILE_REFRESH")
+            layout.label(text="Bonsai's IFC", icon="LINKED")
+            layout.operator("workface.open_ifc", text="Read Tags", icon="FILE_REFRESH")
         objects = ifc.element_objects(context.scene)
         if not objects:
-            layout.label(text="No IFC elements in the scene")
+            layout.label(text="No IFC elements yet", icon="INFO")
             return
         summary = tagging.summarize(objects)
         box = layout.box()
@@ -73,59 +147,78 @@ class WORKFACE_PT_model(_WorkfacePanel, bpy.types.Panel):
 
 
 class WORKFACE_PT_plan(_WorkfacePanel, bpy.types.Panel):
+    """Tagging the selection, and colouring by step."""
+
     bl_label = "Plan"
     bl_idname = "WORKFACE_PT_plan"
 
     def draw(self, context):
         layout = self.layout
         props = context.scene.workface
-        objects = model_session.current().element_objects(context.scene)
-
+        if not model_session.current().element_objects(context.scene):
+            layout.label(text="Open an IFC first", icon="INFO")
+            return
         col = layout.column(align=True)
-        col.label(text="Tag selected elements")
-        row = col.row(align=True)
-        row.prop(props, "material_choice", text="")
-        row.prop(props, "new_material", text="")
+        col.label(text="Tag the selection")
+        col.prop(props, "material_choice", text="")
+        col.prop(props, "new_material", text="", icon="ADD")
         col.operator("workface.set_material", icon="MATERIAL")
         row = col.row(align=True)
         sub = row.row(align=True)
         sub.enabled = not props.use_next_step
         sub.prop(props, "step_value")
-        row.prop(props, "use_next_step", toggle=True)
+        row.prop(props, "use_next_step", text="Next", toggle=True)
         col.operator("workface.set_step", icon="SORTSIZE")
-
-        summary = tagging.summarize(objects)
-        box = layout.box()
-        box.label(text="Steps")
-        for step in sorted(summary.by_step)[:MAX_LISTED_STEPS]:
-            row = box.row()
-            row.label(text=f"{step}: {summary.by_step[step]}  ({summary.materials_line(step)})")
-            row.operator("workface.select_step", text="", icon="RESTRICT_SELECT_OFF").step = step
-        if len(summary.by_step) > MAX_LISTED_STEPS:
-            box.label(text=f"... {len(summary.by_step) - MAX_LISTED_STEPS} more steps")
-        if summary.untagged:
-            row = box.row()
-            row.alert = True
-            row.label(text=f"Untagged: {summary.untagged}", icon="ERROR")
-            row.operator("workface.select_step", text="", icon="RESTRICT_SELECT_OFF").step = 0
 
         row = layout.row(align=True)
         row.prop(props, "use_built_through", text="")
         sub = row.row(align=True)
         sub.enabled = props.use_built_through
-        sub.prop(props, "built_through", slider=True)
+        sub.prop(props, "built_through", text="Built to", slider=True)
+        layout.label(text="Colour")
         row = layout.row(align=True)
         row.operator("workface.color_by_step", icon="COLOR")
         row.operator("workface.highlight_untagged", icon="ERROR")
+        if props.color_mode in (legend.BY_STEP, legend.UNTAGGED):
+            _draw_legend(layout, props)
 
-        box = layout.box()
-        box.label(text="Derive plan")
-        box.prop(props, "plan_source")
+
+class WORKFACE_PT_plan_steps(_WorkfacePanel, bpy.types.Panel):
+    """Every step of the plan in a scrolling, filterable list; choosing one selects its elements."""
+
+    bl_label = "Steps"
+    bl_idname = "WORKFACE_PT_plan_steps"
+    bl_parent_id = "WORKFACE_PT_plan"
+
+    def draw(self, context):
+        layout = self.layout
+        props = context.scene.workface
+        layout.label(text=f"{len(props.steps)} steps")
+        layout.template_list("WORKFACE_UL_steps", "", props, "steps", props, "active_step_index", rows=STEP_ROWS)
+        if 0 <= props.active_step_index < len(props.steps):
+            _draw_step_task(layout, props.steps[props.active_step_index])
+        if props.untagged_count:
+            row = layout.row()
+            row.alert = True
+            row.label(text=f"Untagged: {props.untagged_count}", icon="ERROR")
+            row.operator("workface.select_step", text="", icon="RESTRICT_SELECT_OFF").step = 0
+
+
+class WORKFACE_PT_plan_derive(_WorkfacePanel, bpy.types.Panel):
+    bl_label = "Derive Plan"
+    bl_idname = "WORKFACE_PT_plan_derive"
+    bl_parent_id = "WORKFACE_PT_plan"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        props = context.scene.workface
+        layout.prop(props, "plan_source", text="")
         if props.plan_source == "MS_PROJECT":
-            box.prop(props, "msproject_path")
-            box.prop(props, "msproject_map_path")
-        box.operator("workface.derive_plan", icon="SEQ_STRIP_DUPLICATE")
-        box.operator("workface.write_work_schedule", icon="TIME")
+            layout.prop(props, "msproject_path", text="XML")
+            layout.prop(props, "msproject_map_path", text="CSV")
+        layout.operator("workface.derive_plan", icon="SEQ_STRIP_DUPLICATE")
+        layout.operator("workface.write_work_schedule", icon="TIME")
 
 
 class WORKFACE_PT_photos(_WorkfacePanel, bpy.types.Panel):
@@ -135,20 +228,33 @@ class WORKFACE_PT_photos(_WorkfacePanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         props = context.scene.workface
-        layout.prop(props, "photos_dir")
-        layout.prop(props, "cameras_path")
+        layout.label(text="Photos folder")
+        layout.prop(props, "photos_dir", text="")
+        layout.label(text="Cameras (empty: in the folder)")
+        layout.prop(props, "cameras_path", text="")
         layout.operator("workface.import_photos", icon="OUTLINER_OB_CAMERA")
+        if photos.photo_objects(context.scene):
+            layout.label(text="Check the alignment")
+            layout.row(align=True).prop(props, "model_view", expand=True)
+            layout.prop(props, "photo_in_front")
 
-        box = layout.box()
-        box.label(text="Simulate site photos")
-        box.prop(props, "simulate_step")
-        box.prop(props, "use_selected_cameras")
+
+class WORKFACE_PT_photos_simulate(_WorkfacePanel, bpy.types.Panel):
+    bl_label = "Simulate Photos"
+    bl_idname = "WORKFACE_PT_photos_simulate"
+    bl_parent_id = "WORKFACE_PT_photos"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        props = context.scene.workface
+        layout.prop(props, "simulate_step", text="Built to")
+        layout.prop(props, "use_selected_cameras", text="Selected cameras")
         if not props.use_selected_cameras:
-            box.prop(props, "rig_preset")
-        box.prop(props, "render_preset")
-        box.prop(props, "simulate_dir")
-        if not _draw_job_status(box, props):
-            box.operator("workface.render_photos", icon="RENDER_STILL")
+            layout.prop(props, "rig_preset", text="Rig")
+        layout.prop(props, "render_preset", text="Camera")
+        layout.prop(props, "simulate_dir", text="")
+        _draw_job(layout, props, background_job.RENDER, "workface.render_photos", "RENDER_STILL")
 
 
 class WORKFACE_PT_detect(_WorkfacePanel, bpy.types.Panel):
@@ -158,26 +264,9 @@ class WORKFACE_PT_detect(_WorkfacePanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         props = context.scene.workface
-        layout.prop(props, "report_dir")
-        if not _draw_job_status(layout, props):
-            layout.operator("workface.run_detection", icon="VIEWZOOM")
-        if not props.has_result:
-            return
-        box = layout.box()
-        box.label(text=results.describe_current_step(props.current_step, props.step_count), icon="CHECKMARK")
-        if props.deliveries:
-            box.label(text="Deliver next:")
-            for item in props.deliveries:
-                box.label(text=f"{item.count} x {item.material}", icon="PACKAGE")
-        colours = box.column(align=True)
-        colours.operator("workface.color_by_probability", icon="COLOR")
-        if props.tasks:
-            colours.operator("workface.color_by_task_state", icon="COLOR")
-        image = bpy.data.images.get(props.board_image) if props.board_image else None
-        if image is not None:
-            box.label(text=f"Progress board: {image.name}", icon="IMAGE_DATA")
-            if image.preview is not None:
-                box.template_icon(icon_value=image.preview.icon_id, scale=8.0)
+        layout.label(text="Report folder")
+        layout.prop(props, "report_dir", text="")
+        _draw_job(layout, props, background_job.DETECT, "workface.run_detection", "VIEWZOOM")
 
 
 class WORKFACE_PT_detect_parameters(_WorkfacePanel, bpy.types.Panel):
@@ -194,10 +283,61 @@ class WORKFACE_PT_detect_parameters(_WorkfacePanel, bpy.types.Panel):
             layout.prop(parameters, name)
 
 
+class WORKFACE_PT_results(_WorkfacePanel, bpy.types.Panel):
+    """The last detection: the current step, what to deliver, the colours and their legend, the board."""
+
+    bl_label = "Results"
+    bl_idname = "WORKFACE_PT_results"
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene.workface.has_result
+
+    def draw(self, context):
+        layout = self.layout
+        props = context.scene.workface
+        layout.label(text=results.describe_current_step(props.current_step, props.step_count), icon="CHECKMARK")
+        if props.deliveries:
+            box = layout.box()
+            box.label(text="Deliver next")
+            for item in props.deliveries:
+                row = box.row()
+                row.label(text=f"{item.count} x {item.material}", icon="PACKAGE")
+                row.operator("workface.select_delivery", text="", icon="RESTRICT_SELECT_OFF").material = item.material
+        _draw_look_ahead(layout, props)
+        layout.label(text="Colour")
+        row = layout.row(align=True)
+        row.operator("workface.color_by_probability", icon="COLOR")
+        if props.tasks:
+            row.operator("workface.color_by_task_state", icon="COLOR")
+        if props.color_mode in (legend.BY_PROBABILITY, legend.BY_TASK_STATE, legend.BY_SCHEDULE):
+            _draw_legend(layout, props)
+
+
+class WORKFACE_PT_results_board(_WorkfacePanel, bpy.types.Panel):
+    bl_label = "Progress Board"
+    bl_idname = "WORKFACE_PT_results_board"
+    bl_parent_id = "WORKFACE_PT_results"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        props = context.scene.workface
+        return bool(props.board_image) and bpy.data.images.get(props.board_image) is not None
+
+    def draw(self, context):
+        layout = self.layout
+        image = bpy.data.images[context.scene.workface.board_image]
+        draw_wrapped(layout, "White: not visible, grey: not yet placed", icon="INFO")
+        if image.preview is not None:
+            layout.template_icon(icon_value=image.preview.icon_id, scale=10.0)
+        layout.operator("workface.show_board", icon="IMAGE_DATA")
+
+
 class WORKFACE_PT_tasks(_WorkfacePanel, bpy.types.Panel):
     bl_label = "Tasks"
     bl_idname = "WORKFACE_PT_tasks"
-    bl_parent_id = "WORKFACE_PT_detect"
+    bl_parent_id = "WORKFACE_PT_results"
 
     @classmethod
     def poll(cls, context):
@@ -207,7 +347,7 @@ class WORKFACE_PT_tasks(_WorkfacePanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         props = context.scene.workface
-        source = "work schedule" if props.task_graph_source == task_states_view.SCHEDULE else "plan steps"
+        source = "schedule" if props.task_graph_source == task_states_view.SCHEDULE else "plan steps"
         layout.label(text=f"{len(props.tasks)} tasks ({source})")
         counts = task_states_view.state_counts(item.state for item in props.tasks)
         column = layout.column(align=True)
@@ -215,26 +355,30 @@ class WORKFACE_PT_tasks(_WorkfacePanel, bpy.types.Panel):
             column.label(text=f"{count} {STATE_LABELS[state]}", icon=task_states_view.STATE_ICONS[state])
         layout.template_list("WORKFACE_UL_tasks", "", props, "tasks", props, "active_task_index", rows=6)
         layout.label(text="Next to work on", icon=task_states_view.FRONTIER_ICON)
-        layout.operator("workface.select_task_elements", icon="RESTRICT_SELECT_OFF")
+        layout.operator("workface.select_task_elements", text="Select Task", icon="RESTRICT_SELECT_OFF")
 
         row = layout.row()
         row.alert = props.out_of_sequence_count > 0
         row.label(text=f"{props.out_of_sequence_count} out of sequence")
-        sub = row.row()
-        sub.enabled = props.out_of_sequence_count > 0
-        sub.operator("workface.select_out_of_sequence", text="", icon="RESTRICT_SELECT_OFF")
+        row.operator("workface.select_out_of_sequence", text="", icon="RESTRICT_SELECT_OFF")
 
+        _draw_schedule(layout, props)
         layout.operator("workface.write_task_progress", icon="TIME")
         reason = schedule_progress.unavailable_reason(props)
         if reason is not None:
-            _draw_wrapped(layout.column(align=True), reason, icon="INFO")
+            draw_wrapped(layout, reason, icon="INFO")
 
 
 CLASSES = (
     WORKFACE_PT_model,
     WORKFACE_PT_plan,
+    WORKFACE_PT_plan_steps,
+    WORKFACE_PT_plan_derive,
     WORKFACE_PT_photos,
+    WORKFACE_PT_photos_simulate,
     WORKFACE_PT_detect,
     WORKFACE_PT_detect_parameters,
+    WORKFACE_PT_results,
+    WORKFACE_PT_results_board,
     WORKFACE_PT_tasks,
 )

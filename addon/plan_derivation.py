@@ -30,6 +30,13 @@ def steps_from_source(model, source: str, msproject_path: str | None = None,
     return steps
 
 
+def default_source(model) -> str:
+    """The Plan panel's source for ``model``: its work schedule when it has scheduled tasks, else the geometry."""
+    if model is not None and model.by_type("IfcWorkSchedule") and model.by_type("IfcTask"):
+        return "WORK_SCHEDULE"
+    return "GEOMETRY"
+
+
 def derive_plan(ifc, scene, source: str, msproject_path: str | None = None,
                 mapping_path: str | None = None) -> tuple[int, int]:
     """Tag the scene's elements with steps derived from ``source``; return (tagged, step count).

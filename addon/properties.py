@@ -6,6 +6,7 @@ from bpy.props import (
     CollectionProperty,
     EnumProperty,
     FloatProperty,
+    FloatVectorProperty,
     IntProperty,
     PointerProperty,
     StringProperty,
@@ -14,7 +15,7 @@ from bpy.props import (
 from workface.core.detection.task_states import IMPLIED, OBSERVED, TASK_STATES
 from workface.core.io.task_chart import STATE_LABELS
 
-from . import model_session, step_view, tagging, task_states_view
+from . import model_session, photo_overlay, step_list, step_view, tagging, task_states_view
 
 PLAN_SOURCES = (
     ("WORK_SCHEDULE", "Work schedule", "Steps from the IFC's IfcWorkSchedule (task outputs in sequence)"),
@@ -26,6 +27,12 @@ RIG_PRESETS = (
     ("group4", "Group of 4", "The paper's 4-camera group facing the largest wall face"),
     ("around8", "Around 8", "8 cameras at 45 degree intervals"),
     ("tripod12", "Tripod 12", "The paper's 12-image tripod pattern"),
+)
+
+MODEL_VIEWS = (
+    (photo_overlay.SOLID, "Solid", "The model hides the photo behind it"),
+    (photo_overlay.WIREFRAME, "Wire", "Only the model's edges over the photo"),
+    (photo_overlay.SEE_THROUGH, "X-ray", "The model semi-transparent over the photo"),
 )
 
 RENDER_PRESETS = (
@@ -44,6 +51,8 @@ EVIDENCE_ITEMS = (
     (IMPLIED, "Implied", "Precedence gives the state: a later task is complete or started"),
 )
 
+#: The material menu's one item while the IFC has no materials.
+NO_MATERIAL = "NONE"
 # Blender keeps only a pointer to the strings of dynamic enum items: the list must outlive the call.
 _material_items: list[tuple[str, str, str]] = []
 
@@ -51,15 +60,27 @@ _material_items: list[tuple[str, str, str]] = []
 def _ifc_material_items(self, context):
     names = tagging.material_names(model_session.current(), context.scene)
     _material_items[:] = [(name, name, f"IFC material {name}") for name in names] or [
-        ("", "(no materials)", "The IFC has no materials yet: type a new name")
+        (NO_MATERIAL, "(none yet)", "The IFC has no materials yet: type a new name")
     ]
     return _material_items
+
+
+def _select_active_step(self, context):
+    step_list.select_active_step(model_session.current(), context.scene, context.view_layer)
 
 
 def _select_active_task(self, context):
     task = task_states_view.active_task(self)
     if task is not None:
         task_states_view.select_task_elements(model_session.current(), context.scene, context.view_layer, task.id)
+
+
+def _update_model_view(self, context):
+    photo_overlay.show_model_as(self.model_view)
+
+
+def _update_photo_in_front(self, context):
+    photo_overlay.put_photos_in_front(context.scene, self.photo_in_front)
 
 
 def _update_built_through(self, context):
@@ -86,11 +107,29 @@ class WorkfaceObjectProperties(bpy.types.PropertyGroup):
     )
 
 
+class WorkfaceStepProperties(bpy.types.PropertyGroup):
+    """One row of the Plan panel's step list (``name`` is what its filter matches: the step and materials)."""
+
+    step: IntProperty(name="Step")
+    count: IntProperty(name="Elements")
+    materials: StringProperty(name="Materials", description="The step's materials with their counts")
+    task_name: StringProperty(name="Task", description="The schedule's task that builds the step; empty = none")
+    start: StringProperty(name="Start", description="Scheduled start of the step's task (ISO date)")
+    finish: StringProperty(name="Finish", description="Scheduled finish of the step's task (ISO date)")
+
+
+class WorkfaceLegendProperties(bpy.types.PropertyGroup):
+    """One row of the colour legend: what the colour means (``name``) and the colour itself."""
+
+    color: FloatVectorProperty(name="Colour", subtype="COLOR", size=4, min=0.0, max=1.0)
+
+
 class WorkfaceDeliveryItem(bpy.types.PropertyGroup):
     """One line of the delivery list: a material and how many elements of it the next step needs."""
 
     material: StringProperty()
     count: IntProperty()
+    global_ids: StringProperty(description="GlobalIds of the elements to deliver, separated by spaces")
 
 
 class WorkfaceTaskProperties(bpy.types.PropertyGroup):
@@ -105,6 +144,8 @@ class WorkfaceTaskProperties(bpy.types.PropertyGroup):
     )
     element_count: IntProperty(name="Elements")
     frontier: BoolProperty(name="Frontier", description="Not complete, and its predecessors let the crews go on")
+    start: StringProperty(name="Start", description="Scheduled start (ISO date); empty = none")
+    finish: StringProperty(name="Finish", description="Scheduled finish (ISO date); empty = none")
 
 
 class WorkfaceDetectionProperties(bpy.types.PropertyGroup):
@@ -148,6 +189,13 @@ class WorkfaceSceneProperties(bpy.types.PropertyGroup):
     step_value: IntProperty(name="Step", default=1, min=1)
     use_next_step: BoolProperty(name="Next step", description="Tag with the step after the highest step in use")
 
+    steps: CollectionProperty(type=WorkfaceStepProperties)
+    active_step_index: IntProperty(name="Step", update=_select_active_step)
+    untagged_count: IntProperty(name="Untagged")
+
+    color_mode: StringProperty(name="Colours", description="What the element colours show (legend.TITLES)")
+    legend: CollectionProperty(type=WorkfaceLegendProperties)
+
     use_built_through: BoolProperty(name="Show built through step", update=_update_built_through)
     built_through: IntProperty(name="Built through", min=0, default=0, update=_update_built_through)
 
@@ -163,6 +211,10 @@ class WorkfaceSceneProperties(bpy.types.PropertyGroup):
         name="Cameras", subtype="FILE_PATH",
         description="COLMAP model folder or Workface cameras JSON; empty = look in the photos folder",
     )
+    model_view: EnumProperty(name="Model", items=MODEL_VIEWS, default=photo_overlay.SOLID,
+                             update=_update_model_view, description="How the model shows over the photos")
+    photo_in_front: BoolProperty(name="Photo in front", update=_update_photo_in_front,
+                                 description="Draw the photos in front of the model in the camera views")
     simulate_step: IntProperty(name="Built through", min=0, default=1)
     rig_preset: EnumProperty(name="Rig", items=RIG_PRESETS, default="group4")
     render_preset: EnumProperty(name="Camera", items=RENDER_PRESETS, default="test")
@@ -174,10 +226,13 @@ class WorkfaceSceneProperties(bpy.types.PropertyGroup):
     detection: PointerProperty(type=WorkfaceDetectionProperties)
     report_dir: StringProperty(name="Report folder", subtype="DIR_PATH")
     stage: StringProperty(name="Stage")
+    stage_kind: StringProperty(name="Job", description="Which job the stage is of (background_job.DETECT, RENDER)")
     has_result: BoolProperty()
     current_step: IntProperty(name="Current step")
     step_count: IntProperty(name="Steps in plan")
     deliveries: CollectionProperty(type=WorkfaceDeliveryItem)
+    look_ahead: IntProperty(name="Look ahead", default=3, min=1, soft_max=20,
+                            description="How many steps from the current one the Results panel lists")
     board_image: StringProperty(name="Progress board image")
     tasks: CollectionProperty(type=WorkfaceTaskProperties)
     active_task_index: IntProperty(name="Task", update=_select_active_task)
@@ -185,10 +240,14 @@ class WorkfaceSceneProperties(bpy.types.PropertyGroup):
         name="Task graph", description="Where the tasks came from: schedule (the IFC's work schedule) or steps",
     )
     out_of_sequence_count: IntProperty(name="Out of sequence")
+    capture_date: StringProperty(name="Captured", description="Date the photos were taken, YYYY-MM-DD; "
+                                 "empty = today. Tasks are behind, on time or ahead of their dates on it")
 
 
 CLASSES = (
     WorkfaceObjectProperties,
+    WorkfaceStepProperties,
+    WorkfaceLegendProperties,
     WorkfaceDeliveryItem,
     WorkfaceTaskProperties,
     WorkfaceDetectionProperties,

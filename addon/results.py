@@ -40,11 +40,16 @@ def delivery_lines(task_delivery) -> list[tuple[str, int]]:
 
     On a linear plan the one frontier task is the current step, so these are the step's materials.
     """
-    counts: dict[str, int] = {}
+    return [(material, len(ids)) for material, ids in delivery_elements(task_delivery).items()]
+
+
+def delivery_elements(task_delivery) -> dict[str, list[str]]:
+    """Material -> GlobalIds of the elements to deliver next, over the delivery's tasks, materials by name."""
+    ids: dict[str, list[str]] = {}
     for _, materials in task_delivery.tasks:
         for material in materials:
-            counts[material.material] = counts.get(material.material, 0) + material.count
-    return sorted(counts.items())
+            ids.setdefault(material.material, []).extend(element.id for element in material.elements)
+    return dict(sorted(ids.items()))
 
 
 def describe_current_step(current_step: int, step_count: int) -> str:

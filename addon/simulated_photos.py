@@ -16,6 +16,7 @@ from workface.errors import WorkfaceError
 from . import background_job, photos, tag_sync
 
 SNAPSHOT_NAME = ".workface-model.ifc"
+CANCELLED = "cancelled: no photos imported"
 
 
 def blender_camera_of(obj, scene):
@@ -77,12 +78,13 @@ def start(ifc, scene, selected, echo: bool = False) -> None:
     model_path = snapshot_model(ifc, scene, Path(bpy.path.abspath(props.simulate_dir)))
     out_dir = Path(bpy.path.abspath(props.simulate_dir))
     step, preset = props.simulate_step, props.render_preset
-    props.stage = "rendering site photos"
+    props.stage, props.stage_kind = "rendering site photos", background_job.RENDER
     background_job.start(
         lambda progress: render_site(model_path, step, cameras, out_dir, preset=preset, progress=progress),
         on_done=lambda folder: _import_rendered(scene, folder),
         on_error=lambda message: setattr(props, "stage", f"error: {message}"),
-        echo=echo,
+        on_cancel=lambda: setattr(props, "stage", CANCELLED),
+        echo=echo, kind=background_job.RENDER,
     )
 
 

@@ -20,6 +20,8 @@ from workface.core.detection.task_states import (
     TaskStates,
 )
 
+from . import step_view
+
 STATE_ICONS = {COMPLETE: "CHECKMARK", IN_PROGRESS: "SORTTIME", NOT_STARTED: "RADIOBUT_OFF", NOT_VISIBLE: "HIDE_ON"}
 FRONTIER_ICON = "PLAY"
 #: Where the task graph came from (``DetectionResult.task_graph_source``).
@@ -31,7 +33,8 @@ class TaskRow:
     """One line of the Tasks list.
 
     ``built_fraction`` is the detected share of the task's visible elements (1 when complete);
-    ``frontier`` says the crews can work on the task now.
+    ``frontier`` says the crews can work on the task now; ``start`` and ``finish`` are the scheduled
+    dates (ISO), empty when the schedule has none.
     """
 
     id: str
@@ -42,6 +45,8 @@ class TaskRow:
     built_fraction: float
     n_elements: int
     frontier: bool
+    start: str = ""
+    finish: str = ""
 
 
 def task_rows(task_states: TaskStates) -> list[TaskRow]:
@@ -49,8 +54,13 @@ def task_rows(task_states: TaskStates) -> list[TaskRow]:
     frontier = set(task_states.frontier)
     return [TaskRow(id=state.task.id, name=state.task.name, identification=state.task.identification,
                     state=state.state, evidence=state.evidence, built_fraction=state.built_fraction,
-                    n_elements=state.n_elements, frontier=state.task.id in frontier)
+                    n_elements=state.n_elements, frontier=state.task.id in frontier,
+                    start=_iso_date(state.task.start), finish=_iso_date(state.task.finish))
             for state in task_states.states]
+
+
+def _iso_date(moment) -> str:
+    return moment.date().isoformat() if moment is not None else ""
 
 
 def store_task_states(scene, objects_by_global_id: dict, task_states: TaskStates, source: str) -> None:
@@ -62,6 +72,7 @@ def store_task_states(scene, objects_by_global_id: dict, task_states: TaskStates
         item.id, item.name, item.identification = row.id, row.name, row.identification
         item.state, item.evidence, item.built_fraction = row.state, row.evidence, row.built_fraction
         item.element_count, item.frontier = row.n_elements, row.frontier
+        item.start, item.finish = row.start, row.finish
     props.task_graph_source = source
     task_of = {element_id: state.task.id for state in task_states.states for element_id in state.task.element_ids}
     early = set(task_states.out_of_sequence)
@@ -108,18 +119,9 @@ def states_by_task(props) -> dict[str, str]:
 
 def select_task_elements(ifc, scene, view_layer, task_id: str) -> int:
     """Select exactly the element objects of task ``task_id``, one of them active; return how many."""
-    return _select_only(view_layer, [o for o in ifc.element_objects(scene) if o.workface.task_id == task_id])
+    return step_view.select_only(view_layer, [o for o in ifc.element_objects(scene) if o.workface.task_id == task_id])
 
 
 def select_out_of_sequence(ifc, scene, view_layer) -> int:
     """Select exactly the elements detected ahead of their task's predecessors; return how many."""
-    return _select_only(view_layer, [o for o in ifc.element_objects(scene) if o.workface.out_of_sequence])
-
-
-def _select_only(view_layer, objects: list) -> int:
-    members = set(objects)
-    for obj in view_layer.objects:
-        obj.select_set(obj in members)
-    if objects:
-        view_layer.objects.active = objects[0]
-    return len(objects)
+    return step_view.select_only(view_layer, [o for o in ifc.element_objects(scene) if o.workface.out_of_sequence])

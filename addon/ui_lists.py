@@ -1,4 +1,5 @@
-"""The add-on's UI lists: ``WORKFACE_UL_tasks``, the task graph's tasks with their detected state."""
+"""The add-on's UI lists: ``WORKFACE_UL_steps``, the plan's steps, and ``WORKFACE_UL_tasks``, the task graph's
+tasks with their detected state."""
 
 import bpy
 from bpy.props import EnumProperty
@@ -7,6 +8,19 @@ from workface.core.detection.task_states import TASK_STATES
 
 from . import task_states_view
 from .properties import TASK_STATE_ITEMS
+
+
+class WORKFACE_UL_steps(bpy.types.UIList):
+    """Plan steps in order: number and materials with their counts. Filter by step number or material"""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0, flt_flag=0):
+        if self.layout_type == "GRID":
+            layout.label(text=str(item.step))
+            return
+        columns = layout.split(factor=0.22)
+        columns.label(text=str(item.step))
+        # The materials with their counts: "Brick 3, CMU 2" is the step's 5 elements.
+        columns.label(text=item.materials)
 
 
 class WORKFACE_UL_tasks(bpy.types.UIList):
@@ -39,4 +53,4 @@ class WORKFACE_UL_tasks(bpy.types.UIList):
         return [flag if keep else 0 for flag, keep in zip(named, shown)], []
 
 
-CLASSES = (WORKFACE_UL_tasks,)
+CLASSES = (WORKFACE_UL_steps, WORKFACE_UL_tasks)

@@ -58,6 +58,11 @@ def open_ifc(path: str | os.PathLike) -> ifcopenshell.file:
     return model
 
 
+def copy_model(model: ifcopenshell.file) -> ifcopenshell.file:
+    """An independent copy of ``model``, so that a job can read it while the original is edited."""
+    return ifcopenshell.file.from_string(model.to_string())
+
+
 def read_schema_identifier(path: Path) -> str:
     """The schema named in the file's header, e.g. ``"IFC4X3_ADD2"``; WorkfaceError if it is no complete IFC-SPF
     file."""

@@ -90,7 +90,7 @@ def test_set_material_with_a_new_name_adds_an_ifc_material(scene):
     assert chosen[0].data.materials[0].name == "Brick"
 
 
-def test_tagging_nothing_reports_an_error_message_not_a_traceback(scene):
+def test_tagging_nothing_is_refused_with_the_reason_not_a_traceback(scene):
     select(scene, [])
     with pytest.raises(RuntimeError) as raised:
         bpy.ops.workface.set_step()
@@ -228,6 +228,12 @@ def test_detection_colours_each_element_by_its_report_probability(scene, detecti
     assert deliveries == [("CMU", 1)]
     assert [(item.material, item.count) for item in scene.workface.deliveries] == [("CMU", 1)]
     objects = model_session.current().objects_by_global_id(scene)
+    (delivered,) = scene.workface.deliveries[0].global_ids.split()
+    assert objects[delivered].workface.step == 5, "the element to deliver is the current step's"
+    from workface.ifc_tools.progress_pset import read_progress
+
+    saved = model_io.open_ifc(result.out_dir / "model.ifc")
+    assert read_progress(saved.by_guid(delivered)).evaluated_step == 5, "the report's model.ifc has the progress"
     report_rows = result.report["elements"]
     assert len(report_rows) == 5
     for row in report_rows:

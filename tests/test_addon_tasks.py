@@ -120,6 +120,19 @@ def test_after_a_detection_the_tasks_list_holds_every_task_in_plan_order_with_it
     assert {item.evidence for item in props.tasks} == {"observed"}
 
 
+def test_the_tasks_keep_their_scheduled_dates_and_those_due_but_not_built_are_behind(scene):
+    from workface.addon import schedule_status
+
+    props = scene.workface
+    assert [(item.start, item.finish) for item in props.tasks][:2] == [("2025-06-02", "2025-06-02"),
+                                                                        ("2025-06-03", "2025-06-03")]
+    # Captured on the day of step 6 (a Monday): step 5 was due on Friday and is not built, step 6 is under way.
+    statuses = schedule_status.statuses(props.tasks, datetime.date(2025, 6, 9))
+    assert [statuses[item.id] for item in props.tasks] == (
+        [schedule_status.ON_TIME] * 4 + [schedule_status.BEHIND] + [schedule_status.ON_TIME]
+        + [schedule_status.NOT_YET_DUE] * 4)
+
+
 def test_the_frontier_is_marked_on_the_first_task_not_built(scene):
     assert [item.name for item in scene.workface.tasks if item.frontier] == ["Step 5"]
 

@@ -1,14 +1,18 @@
 """Open Blender's real UI with the add-on enabled and the Workface tab showing, then screenshot it.
 
 Run by tests/test_addon_ui.py as ``xvfb-run blender --factory-startup --addons workface_addon
---python ui_check.py -- IFC OUT_DIR`` with BLENDER_USER_SCRIPTS holding ``addons/workface_addon``
+--python ui_check.py -- IFC BIG_IFC PHOTOS OUT_DIR`` with BLENDER_USER_SCRIPTS holding ``addons/workface_addon``
 (a link to the checkout's addon/ folder), so Blender starts with the add-on enabled as a user
 would have it; not ``-b``, because the point is to draw the panels. The script opens the IFC, shows
 the sidebar on the Workface tab, lets the window redraw, and writes OUT_DIR/screenshot.png and
-OUT_DIR/ui.json (which panels drew, and how often, and how a background job ran). Panel draw
-errors go to stderr, where the test looks for them.
+OUT_DIR/ui.json (which panels drew, and how often, and how a background job ran). Then it shows an
+earlier result (colours, report folder), starts a real detection on PHOTOS and cancels it, and
+records what the panel said and what was left; opens BIG_IFC (more steps than a panel has room
+for), scrolls the step list to its last step, colours by step and records the steps and legend
+rows drawn. Panel draw errors go to stderr, where the test looks for them.
 """
 
+import hashlib
 import json
 import runpy
 import sys
@@ -23,12 +27,17 @@ runpy.run_path(str(REPO_ROOT / "addon" / "site_bootstrap.py"), run_name="<run_pa
 import addon_utils  # noqa: E402
 import bpy  # noqa: E402
 
-ifc_path, out_dir = (Path(a) for a in sys.argv[sys.argv.index("--") + 1:])
+ifc_path, big_ifc_path, photos_dir, out_dir = (Path(a) for a in sys.argv[sys.argv.index("--") + 1:])
 out_dir.mkdir(parents=True, exist_ok=True)
 ADDON_MODULE = "workface_addon"
 draw_counts: dict[str, int] = {}
 job: dict = {}
 REDRAWS = 3
+drawn_steps: set[int] = set()
+legend_rows: list[str] = []
+cancel: dict = {}
+shots: list[str] = []
+steps: dict = {}
 
 
 def count_draws(panel_class):
@@ -63,6 +72,15 @@ def click_tabs(region, attempt: int) -> None:
     window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
     window.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
     window.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+
+
+def scroll_sidebar(region, down: bool, notches: int = 60) -> None:
+    """Scroll the sidebar with the mouse wheel, as a user does to reach the panels below."""
+    window = bpy.context.window_manager.windows[0]
+    x, y = region.x + region.width // 2, region.y + region.height // 2
+    window.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    for _ in range(notches):
+        window.event_simulate(type="WHEELDOWNMOUSE" if down else "WHEELUPMOUSE", value="PRESS", x=x, y=y)
 
 
 def start_background_job(job: dict) -> None:
@@ -119,6 +137,89 @@ def show_a_result(scene) -> None:
     item.material, item.count = "CMU", 1
 
 
+def count_drawn_steps(list_class):
+    draw_item = list_class.draw_item
+
+    def counted(self, context, layout, data, item, icon, active_data, active_propname, index=0, flt_flag=0):
+        drawn_steps.add(item.step)
+        draw_item(self, context, layout, data, item, icon, active_data, active_propname, index, flt_flag)
+
+    list_class.draw_item = counted
+
+
+def record_legend_rows():
+    draw_legend = panels._draw_legend
+
+    def recorded(layout, props):
+        legend_rows[:] = [item.name for item in props.legend]
+        draw_legend(layout, props)
+
+    panels._draw_legend = recorded
+
+
+def in_3d_view(call):
+    window = bpy.context.window_manager.windows[0]
+    area = next(a for a in window.screen.areas if a.type == "VIEW_3D")
+    with bpy.context.temp_override(window=window, screen=window.screen, area=area):
+        return call()
+
+
+def scene_state(scene) -> dict:
+    """What a cancelled run must leave as it was: the result, the colours, the report folder's files."""
+    report_dir = Path(scene.workface.report_dir)
+    return {
+        "current_step": scene.workface.current_step, "has_result": scene.workface.has_result,
+        "colours": {o.name: [round(c, 6) for c in o.color]
+                    for o in ADDON.model_session.current().element_objects(scene)},
+        "files": {name: hashlib.sha256((report_dir / name).read_bytes()).hexdigest()
+                  for name in ("model.ifc", "report.json")},
+    }
+
+
+def show_an_earlier_result(scene) -> None:
+    """An earlier run's outcome: probabilities and their colours on the elements, its report folder's files."""
+    from workface.ifc_tools import model_io
+
+    show_a_result(scene)
+    for index, obj in enumerate(sorted(ADDON.model_session.current().element_objects(scene), key=lambda o: o.name)):
+        obj.workface.probability = (index % 4) / 3 if index % 5 else -1.0
+    assert in_3d_view(lambda: bpy.ops.workface.color_by_probability()) == {"FINISHED"}
+    report_dir = out_dir / "report"
+    report_dir.mkdir()
+    model_io.save_ifc_atomic(ADDON.model_session.current().get(scene), report_dir / "model.ifc", backup=False)
+    (report_dir / "report.json").write_text('{"current_step": 4}\n')
+    scene.workface.report_dir = str(report_dir)
+
+
+def start_and_cancel_detection(scene) -> None:
+    """Detect on real photos, press Cancel at once and note what the panel says before the job stops."""
+    scene.workface.photos_dir = str(photos_dir)
+    assert in_3d_view(lambda: bpy.ops.workface.import_photos()) == {"FINISHED"}
+    cancel["before"] = scene_state(scene)
+    assert in_3d_view(lambda: bpy.ops.workface.run_detection()) == {"FINISHED"}
+    cancel["running"] = ADDON.background_job.is_running(ADDON.background_job.DETECT)
+    cancel["shown_as_a_render"] = ADDON.background_job.is_running(ADDON.background_job.RENDER)
+    assert in_3d_view(lambda: bpy.ops.workface.cancel_job()) == {"FINISHED"}
+    cancel["stage_at_once"] = ADDON.background_job.current_stage()[1]
+    cancel["cancel_enabled_while_cancelling"] = in_3d_view(lambda: bpy.ops.workface.cancel_job.poll())
+
+
+def after_cancel(scene) -> None:
+    cancel["stage"] = scene.workface.stage
+    cancel["after"] = scene_state(scene)
+
+
+def open_many_steps(scene) -> None:
+    """Open the model with more steps than the old list showed, colour by step, scroll to the last step."""
+    assert in_3d_view(lambda: bpy.ops.workface.open_ifc(filepath=str(big_ifc_path))) == {"FINISHED"}
+    props = scene.workface
+    steps["count"] = len(props.steps)
+    steps["last"] = props.steps[-1].step
+    steps["plan_source"] = props.plan_source
+    assert in_3d_view(lambda: bpy.ops.workface.color_by_step()) == {"FINISHED"}
+    props.active_step_index = len(props.steps) - 1
+
+
 TAB_PITCH = 12
 MAX_ATTEMPTS = 40
 
@@ -133,7 +234,7 @@ def step():
         return None
 
 
-def advance(state={"ticks": 0, "attempt": 0, "drawn_at": None, "result_at": 0}):
+def advance(state={"ticks": 0, "attempt": 0, "drawn_at": None, "result_at": 0, "phase": "job"}):
     state["ticks"] += 1
     area, region = sidebar()
     if hasattr(region, "active_panel_category"):
@@ -148,23 +249,62 @@ def advance(state={"ticks": 0, "attempt": 0, "drawn_at": None, "result_at": 0}):
         start_background_job(job)
     if drawn and not job.get("done"):
         return 0.3
+    scene = bpy.context.scene
     if drawn and "undo" not in job:
         job["undo"] = tag_and_undo()
-        show_a_result(bpy.context.scene)
+        show_an_earlier_result(bpy.context.scene)
         state["result_at"] = state["ticks"]
     if state["drawn_at"] is None and state["attempt"] < MAX_ATTEMPTS or (
             state["drawn_at"] is not None and state["ticks"] < state["result_at"] + REDRAWS):
         return 0.3
-    window = bpy.context.window_manager.windows[0]
-    with bpy.context.temp_override(window=window, screen=window.screen):
-        bpy.ops.screen.screenshot(filepath=str(out_dir / "screenshot.png"))
+    if state["phase"] == "job":
+        screenshot("screenshot.png")
+        start_and_cancel_detection(scene)
+        scroll_sidebar(region, down=True)
+        state["phase"] = "cancelling"
+        return 0.3
+    if state["phase"] == "cancelling":
+        if ADDON.background_job.is_running():
+            if "cancelling.png" not in shots:
+                # A tick after Cancel the sidebar has redrawn: it shows the detection being cancelled.
+                screenshot("cancelling.png")
+                shots.append("cancelling.png")
+            return 0.3
+        after_cancel(scene)
+        state["phase"], state["result_at"] = "result", state["ticks"]
+        return 0.3
+    if state["phase"] == "result":
+        if state["ticks"] < state["result_at"] + REDRAWS:
+            return 0.3
+        screenshot("result.png")
+        scroll_sidebar(region, down=False)
+        open_many_steps(scene)
+        state["phase"], state["result_at"] = "steps", state["ticks"]
+        return 0.3
+    if state["ticks"] < state["result_at"] + REDRAWS:
+        return 0.3
+    screenshot("steps.png")
     (out_dir / "ui.json").write_text(json.dumps({"draw_counts": draw_counts, "blender": bpy.app.version_string,
                                                  "enabled_as": ADDON.__name__,
                                                  "listed": [m.__name__ for m in addon_utils.modules()
                                                             if m.bl_info.get("name") == "Workface"],
-                                                 "job": job}))
+                                                 "job": job, "cancel": cancel, "steps": steps,
+                                                 "drawn_steps": sorted(drawn_steps), "legend_rows": legend_rows,
+                                                 "sidebar": sidebar_box()}))
     bpy.ops.wm.quit_blender()
     return None
+
+
+def screenshot(name: str) -> None:
+    window = bpy.context.window_manager.windows[0]
+    with bpy.context.temp_override(window=window, screen=window.screen):
+        bpy.ops.screen.screenshot(filepath=str(out_dir / name))
+
+
+def sidebar_box() -> list[int]:
+    """The sidebar's (x, y, width, height) in window pixels, from the bottom left."""
+    _, region = sidebar()
+    return [region.x, region.y, region.width, region.height]
 
 
 assert hasattr(bpy.types, "WORKFACE_PT_model"), "the add-on is not enabled"
@@ -174,6 +314,8 @@ panels = ADDON.panels
 
 for panel in panels.CLASSES:
     count_draws(panel)
+count_drawn_steps(ADDON.ui_lists.WORKFACE_UL_steps)
+record_legend_rows()
 
 # The startup cube would hide the model, which sits at the origin.
 for name in ("Cube",):
