@@ -34,6 +34,7 @@ DEPENDENCIES = (
     "ifcopenshell", "open3d", "pycolmap", "numba", "llvmlite", "networkx", "trimesh", "opencv-python-headless", "scipy",
     "matplotlib", "contourpy", "cycler", "fonttools", "kiwisolver", "pyparsing", "python-dateutil", "pillow",
     "laspy", "lazrs", "pye57", "pyquaternion", "manifold3d", "rtree", "shapely",
+    "ifctester", "xmlschema", "elementpath", "bcf-client", "xsdata",
 )
 PYTHON_VERSION = "3.11"
 #: glibc levels accepted for the linux-x64 platform; open3d 0.20 needs 2.35 (Debian 12 has 2.36).

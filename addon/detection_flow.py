@@ -4,7 +4,8 @@ Split in three so that the middle part can run off the main thread:
 
 1. ``prepare`` (main thread) copies the model with its current tags and gathers paths and
    parameters into a :class:`DetectionInputs` of values only the job reads;
-2. ``run`` (any thread, no bpy) calls ``workface.jobs.reconstruct`` and ``workface.jobs.detect``;
+2. ``run`` (any thread, no bpy) calls ``workface.jobs.reconstruct``, then ``detect`` calls
+   ``workface.jobs.detect`` on the cloud (with the Detect panel's Write BCF, also ``progress.bcf``);
 3. ``apply`` (main thread) writes the verdicts onto the objects, colours them, writes the
    ``Workface_Progress`` pset into the IFC, saves it as the report folder's ``model.ifc``, keeps
    the task states for the Tasks panel and loads the progress board image.
@@ -51,7 +52,8 @@ class DetectionInputs:
     """Everything the detection job needs (safe to hand to a thread: nothing else holds them).
 
     ``model`` is a copy of the session's ``ifcopenshell.file`` with the current tags; ``region``
-    is the (2, 3) float64 world-frame (min, max) box that bounds the stereo search.
+    is the (2, 3) float64 world-frame (min, max) box that bounds the stereo search; ``write_bcf``
+    asks for ``progress.bcf`` in the report folder, its snapshots drawn over the photos.
     """
 
     model: object
@@ -60,6 +62,7 @@ class DetectionInputs:
     out_dir: Path
     parameters: "DetectionParameters"
     region: np.ndarray
+    write_bcf: bool
 
 
 def default_report_dir(ifc, scene) -> str:
@@ -96,6 +99,7 @@ def prepare(ifc, scene, photos_dir: str | os.PathLike, cameras_path: str | os.Pa
         out_dir=Path(out_dir),
         parameters=parameters_from(scene.workface.detection),
         region=model_region(ifc.element_objects(scene), REGION_MARGIN),
+        write_bcf=scene.workface.detection.write_bcf,
     )
 
 
@@ -107,16 +111,26 @@ def model_region(objects, margin: float) -> np.ndarray:
 
 def run(inputs: DetectionInputs, progress: ProgressCallback | None = None):
     """Reconstruct and detect; returns ``workface.jobs.detect.DetectionResult``. Touches no bpy data."""
-    from workface.jobs.detect import run_detection
     from workface.jobs.reconstruct import reconstruct
 
     cloud, cameras = reconstruct(
         inputs.photos_dir, cameras=list(inputs.cameras), progress=subrange(progress, 0.0, RECONSTRUCTION_SHARE),
         region=inputs.region,
     )
+    return detect(inputs, cloud, cameras, progress=subrange(progress, RECONSTRUCTION_SHARE, 1.0))
+
+
+def detect(inputs: DetectionInputs, cloud, cameras, progress: ProgressCallback | None = None):
+    """Detect progress in the as-built ``cloud`` seen by ``cameras`` and write the report folder. Touches no bpy data.
+
+    ``cloud`` is a ``workface.core.io.cloud_files.PointCloud`` with (N, 3) world-frame points; returns
+    ``workface.jobs.detect.DetectionResult``.
+    """
+    from workface.jobs.detect import run_detection
+
     return run_detection(
-        inputs.model, cloud, cameras, inputs.out_dir, inputs.parameters,
-        progress=subrange(progress, RECONSTRUCTION_SHARE, 1.0),
+        inputs.model, cloud, cameras, inputs.out_dir, inputs.parameters, progress=progress,
+        bcf=inputs.write_bcf, photo_dir=inputs.photos_dir if inputs.write_bcf else None,
     )
 
 
@@ -151,6 +165,9 @@ def apply(ifc, scene, result) -> list[tuple[str, int]]:
         item = props.deliveries.add()
         item.material, item.count, item.global_ids = material, len(global_ids), " ".join(global_ids)
     props.board_image = _load_board_image(Path(result.out_dir) / "board.png")
+    bcf = result.report.get("bcf")
+    props.bcf_path = str(Path(result.out_dir) / bcf["file"]) if bcf else ""
+    props.bcf_topic_count = bcf["topics"] if bcf else 0
     return deliveries
 
 

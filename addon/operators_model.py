@@ -1,4 +1,5 @@
-"""Model panel operators: open an IFC (or read the tags of Bonsai's), save it back atomically.
+"""Model panel operators: open an IFC (or read the tags of Bonsai's), save it back atomically, check it
+against ``workface.ids`` and select the elements that fail.
 
 What opening and saving do is the session model's (``model_session.current()``): the add-on's
 own file and objects, or Bonsai's.
@@ -13,7 +14,7 @@ from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from workface.errors import WorkfaceError
 
-from . import model_session, plan_derivation, polls, step_list
+from . import model_check_view, model_session, plan_derivation, polls, step_list
 
 
 def _typed_path(scene) -> Path | None:
@@ -58,6 +59,7 @@ class WORKFACE_OT_open_ifc(bpy.types.Operator, ImportHelper):
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         step_list.refresh(ifc, context.scene)
+        model_check_view.clear(context.scene)
         context.scene.workface.plan_source = plan_derivation.default_source(ifc.get(context.scene))
         message = f"{count} elements"
         if without_geometry:
@@ -99,4 +101,53 @@ class WORKFACE_OT_save_ifc(bpy.types.Operator, ExportHelper):
         return {"FINISHED"}
 
 
-CLASSES = (WORKFACE_OT_open_ifc, WORKFACE_OT_save_ifc)
+class WORKFACE_OT_check_model(bpy.types.Operator):
+    """Check that every element has what detection needs: body geometry, a material, and a plan step (1 or more)
+    or a task output (workface.ids, run with ifctester)"""
+
+    bl_idname = "workface.check_model"
+    bl_label = "Check Model"
+
+    @classmethod
+    def poll(cls, context):
+        return polls.needs(cls, polls.model_open(context))
+
+    def execute(self, context):
+        try:
+            result = model_check_view.check(model_session.current(), context.scene)
+        except WorkfaceError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        for line in result.summary_lines():
+            self.report({"INFO"}, line)
+        self.report({"INFO"} if result.passed else {"WARNING"},
+                    f"the model {model_check_view.verdict(context.scene)} of workface.ids")
+        return {"FINISHED"}
+
+
+class WORKFACE_OT_select_check_failures(bpy.types.Operator):
+    """Select the elements that fail the model check (of one specification, or of any)"""
+
+    bl_idname = "workface.select_check_failures"
+    bl_label = "Select Failing"
+    bl_options = {"REGISTER", "UNDO"}
+
+    specification: StringProperty(name="Specification", description="The specification's name; empty = any")
+
+    @classmethod
+    def poll(cls, context):
+        return polls.needs(cls, polls.check_failures(context))
+
+    def execute(self, context):
+        failing = len(model_check_view.failing_global_ids(context.scene, self.specification))
+        count = model_check_view.select_failures(model_session.current(), context.scene, context.view_layer,
+                                                 self.specification)
+        message = f"{failing} elements fail {self.specification or 'the check'}"
+        if count < failing:
+            # Elements without body geometry have no object to select.
+            message += f"; {failing - count} of them have no object in the scene"
+        self.report({"INFO"}, message)
+        return {"FINISHED"}
+
+
+CLASSES = (WORKFACE_OT_open_ifc, WORKFACE_OT_save_ifc, WORKFACE_OT_check_model, WORKFACE_OT_select_check_failures)

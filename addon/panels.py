@@ -18,6 +18,7 @@ from workface.errors import WorkfaceError
 from . import (
     background_job,
     legend,
+    model_check_view,
     model_session,
     photos,
     results,
@@ -146,6 +147,45 @@ class WORKFACE_PT_model(_WorkfacePanel, bpy.types.Panel):
         layout.operator("workface.save_ifc", icon="FILE_TICK")
 
 
+class WORKFACE_PT_model_check(_WorkfacePanel, bpy.types.Panel):
+    """The IDS check of what detection needs: each specification passed, or how many elements fail it."""
+
+    bl_label = "Check"
+    bl_idname = "WORKFACE_PT_model_check"
+    bl_parent_id = "WORKFACE_PT_model"
+
+    @classmethod
+    def poll(cls, context):
+        return bool(model_session.current().element_objects(context.scene))
+
+    def draw(self, context):
+        layout = self.layout
+        props = context.scene.workface
+        layout.operator("workface.check_model", icon="VIEWZOOM")
+        if not props.model_checked:
+            return
+        failing = [item for item in props.model_check if item.failure_count]
+        draw_wrapped(layout, f"The model {model_check_view.verdict(context.scene)}",
+                     icon="ERROR" if failing else "CHECKMARK")
+        if model_check_view.is_stale(model_session.current(), context.scene):
+            draw_wrapped(layout, "The tags changed since: check again", icon="INFO")
+        for item in props.model_check:
+            column = layout.column(align=True)
+            if not item.failure_count:
+                draw_wrapped(column, f"{item.name}: {item.applicable}", icon="CHECKMARK")
+                continue
+            column.alert = True
+            draw_wrapped(column, item.name, icon="ERROR")
+            row = column.row()
+            row.label(text=f"{item.failure_count} of {item.applicable} fail", icon="BLANK1")
+            select = row.operator("workface.select_check_failures", text="", icon="RESTRICT_SELECT_OFF")
+            select.specification = item.name
+        for item in failing:
+            draw_wrapped(layout, f"{item.name}: {item.instructions or item.reason}", icon="INFO")
+        if failing:
+            layout.operator("workface.select_check_failures", icon="RESTRICT_SELECT_OFF").specification = ""
+
+
 class WORKFACE_PT_plan(_WorkfacePanel, bpy.types.Panel):
     """Tagging the selection, and colouring by step."""
 
@@ -266,6 +306,7 @@ class WORKFACE_PT_detect(_WorkfacePanel, bpy.types.Panel):
         props = context.scene.workface
         layout.label(text="Report folder")
         layout.prop(props, "report_dir", text="")
+        layout.prop(props.detection, "write_bcf")
         _draw_job(layout, props, background_job.DETECT, "workface.run_detection", "VIEWZOOM")
 
 
@@ -305,6 +346,10 @@ class WORKFACE_PT_results(_WorkfacePanel, bpy.types.Panel):
                 row.label(text=f"{item.count} x {item.material}", icon="PACKAGE")
                 row.operator("workface.select_delivery", text="", icon="RESTRICT_SELECT_OFF").material = item.material
         _draw_look_ahead(layout, props)
+        if props.bcf_path:
+            count = props.bcf_topic_count
+            draw_wrapped(layout, f"{count} BCF topic{'' if count == 1 else 's'} written: {props.bcf_path}",
+                         icon="FILE_TEXT")
         layout.label(text="Colour")
         row = layout.row(align=True)
         row.operator("workface.color_by_probability", icon="COLOR")
@@ -371,6 +416,7 @@ class WORKFACE_PT_tasks(_WorkfacePanel, bpy.types.Panel):
 
 CLASSES = (
     WORKFACE_PT_model,
+    WORKFACE_PT_model_check,
     WORKFACE_PT_plan,
     WORKFACE_PT_plan_steps,
     WORKFACE_PT_plan_derive,

@@ -18,11 +18,14 @@ def no_job() -> str | None:
     return "a Workface job is running" if background_job.is_running() else None
 
 
+def model_open(context) -> str | None:
+    """The scene has IFC element objects."""
+    return None if model_session.current().element_objects(context.scene) else "open an IFC first"
+
+
 def elements(context) -> str | None:
     """The scene has IFC element objects (and no job is changing them)."""
-    if not model_session.current().element_objects(context.scene):
-        return "open an IFC first"
-    return no_job()
+    return model_open(context) or no_job()
 
 
 def selected_elements(context) -> str | None:
@@ -43,6 +46,14 @@ def tagged_elements(context) -> str | None:
     if not any(obj.workface.step for obj in model_session.current().element_objects(context.scene)):
         return "tag the elements or derive the plan first"
     return None
+
+
+def check_failures(context) -> str | None:
+    """The last model check found elements that fail it."""
+    props = context.scene.workface
+    if not props.model_checked:
+        return "check the model first"
+    return None if any(item.failure_count for item in props.model_check) else "no element fails the check"
 
 
 def photos_folder(context) -> str | None:

@@ -148,6 +148,16 @@ class WorkfaceTaskProperties(bpy.types.PropertyGroup):
     finish: StringProperty(name="Finish", description="Scheduled finish (ISO date); empty = none")
 
 
+class WorkfaceCheckProperties(bpy.types.PropertyGroup):
+    """One specification of the last model check (``name`` is the specification's) and the elements failing it."""
+
+    applicable: IntProperty(name="Elements", description="How many elements the specification applies to")
+    failure_count: IntProperty(name="Failing", description="How many of them fail it")
+    global_ids: StringProperty(description="GlobalIds of the failing elements, separated by spaces")
+    reason: StringProperty(name="Why", description="ifctester's reason for the first failure")
+    instructions: StringProperty(name="Fix", description="What the specification asks the modeller to do")
+
+
 class WorkfaceDetectionProperties(bpy.types.PropertyGroup):
     """The method's parameters, with the paper's defaults."""
 
@@ -177,10 +187,18 @@ class WorkfaceDetectionProperties(bpy.types.PropertyGroup):
         description="Beyond the paper: an as-built point counts only for the placed element whose planned surface is "
                     "nearest to it, so a built unit's edge does not make the unbuilt unit above it look occupied",
     )
+    write_bcf: BoolProperty(
+        name="Write BCF",
+        description="Also write progress.bcf into the report folder: the elements built out of sequence as BCF "
+                    "topics, each with a view from the nearest photo",
+    )
 
 
 class WorkfaceSceneProperties(bpy.types.PropertyGroup):
     ifc_path: StringProperty(name="IFC file", subtype="FILE_PATH")
+    model_checked: BoolProperty(description="The model was checked since it was opened")
+    model_check: CollectionProperty(type=WorkfaceCheckProperties)
+    model_check_tags: StringProperty(description="Digest of the element tags the last check saw")
 
     material_choice: EnumProperty(name="Material", items=_ifc_material_items, description="A material of the IFC")
     new_material: StringProperty(
@@ -234,6 +252,8 @@ class WorkfaceSceneProperties(bpy.types.PropertyGroup):
     look_ahead: IntProperty(name="Look ahead", default=3, min=1, soft_max=20,
                             description="How many steps from the current one the Results panel lists")
     board_image: StringProperty(name="Progress board image")
+    bcf_path: StringProperty(name="BCF", description="The last detection's progress.bcf; empty = none written")
+    bcf_topic_count: IntProperty(name="BCF topics")
     tasks: CollectionProperty(type=WorkfaceTaskProperties)
     active_task_index: IntProperty(name="Task", update=_select_active_task)
     task_graph_source: StringProperty(
@@ -250,6 +270,7 @@ CLASSES = (
     WorkfaceLegendProperties,
     WorkfaceDeliveryItem,
     WorkfaceTaskProperties,
+    WorkfaceCheckProperties,
     WorkfaceDetectionProperties,
     WorkfaceSceneProperties,
 )

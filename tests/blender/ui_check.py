@@ -135,6 +135,7 @@ def show_a_result(scene) -> None:
     props.has_result, props.current_step, props.step_count = True, 4, 10
     item = props.deliveries.add()
     item.material, item.count = "CMU", 1
+    props.bcf_path, props.bcf_topic_count = str(out_dir / "report" / "progress.bcf"), 1
 
 
 def count_drawn_steps(list_class):
@@ -253,6 +254,8 @@ def advance(state={"ticks": 0, "attempt": 0, "drawn_at": None, "result_at": 0, "
     if drawn and "undo" not in job:
         job["undo"] = tag_and_undo()
         show_an_earlier_result(bpy.context.scene)
+        # The Model panel's check then draws its verdict, not only its button.
+        assert in_3d_view(lambda: bpy.ops.workface.check_model()) == {"FINISHED"}
         state["result_at"] = state["ticks"]
     if state["drawn_at"] is None and state["attempt"] < MAX_ATTEMPTS or (
             state["drawn_at"] is not None and state["ticks"] < state["result_at"] + REDRAWS):

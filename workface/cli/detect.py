@@ -22,9 +22,21 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--cameras", type=Path, required=True, metavar="CAMERAS", help=CAMERAS_HELP)
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
     add_task_graph_arguments(parser)
+    add_bcf_argument(parser)
+    parser.add_argument("--photos", type=Path, metavar="PHOTO_DIR",
+                        help="the site photos the cameras' image names refer to, drawn behind the BCF snapshots "
+                             "(--bcf); without them the snapshots show the model in grey")
     add_parameter_arguments(parser)
     add_force_argument(parser)
     parser.set_defaults(func=run)
+
+
+def add_bcf_argument(parser: argparse.ArgumentParser) -> None:
+    """``--bcf``: write the capture's issues as BCF topics into the report."""
+    parser.add_argument("--bcf", action="store_true",
+                        help="also write REPORT_DIR/progress.bcf (BCF 2.1): a topic for each task with elements "
+                             "built out of sequence and, with --date, for each task behind schedule, each with a "
+                             "viewpoint from the nearest capture camera and a snapshot")
 
 
 def add_force_argument(parser: argparse.ArgumentParser) -> None:
@@ -121,11 +133,14 @@ def run(args: argparse.Namespace) -> int:
     from workface.jobs.detect import DetectionWarning, run_detection
 
     parameters = parameters_from_args(args)
+    if args.photos is not None and not args.bcf:
+        raise WorkfaceError("--photos are drawn behind the BCF snapshots: give --bcf too")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DetectionWarning)
         with ProgressBar("detect") as progress:
             result = run_detection(args.model, args.cloud, args.cameras, args.output, parameters, progress=progress,
-                                   task_graph=args.task_graph, schedule_name=args.schedule, capture_date=args.date)
+                                   task_graph=args.task_graph, schedule_name=args.schedule, capture_date=args.date,
+                                   bcf=args.bcf, photo_dir=args.photos)
     for warning in caught:
         if issubclass(warning.category, DetectionWarning):
             print(f"workface: warning: {warning.message}", file=sys.stderr)
@@ -150,4 +165,12 @@ def print_result(result) -> None:
             print(f"{len(result.task_states.out_of_sequence)} elements are built out of sequence "
                   "(see out_of_sequence in report.json)")
         print(result.task_delivery.summary())
+    if "bcf" in result.report:
+        print(bcf_summary(result.report["bcf"]))
     print(f"Report written to {result.out_dir}")
+
+
+def bcf_summary(entry: dict) -> str:
+    """The line saying what report.json's ``bcf`` entry holds."""
+    return (f"BCF: {entry['topics']} topics ({entry['out_of_sequence']} out of sequence, "
+            f"{entry['behind_schedule']} behind schedule) in {entry['file']}")

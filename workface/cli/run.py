@@ -2,7 +2,12 @@
 
 from pathlib import Path
 
-from workface.cli.detect import add_force_argument, add_parameter_arguments, add_task_graph_arguments
+from workface.cli.detect import (
+    add_bcf_argument,
+    add_force_argument,
+    add_parameter_arguments,
+    add_task_graph_arguments,
+)
 
 
 def add_parser(subparsers) -> None:
@@ -20,6 +25,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--quality", choices=("low", "high"), default="low", help="reconstruction quality")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="REPORT_DIR", help="report folder")
     add_task_graph_arguments(parser)
+    add_bcf_argument(parser)
     add_parameter_arguments(parser)
     add_force_argument(parser)
     parser.set_defaults(func=run)
@@ -27,7 +33,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     from workface.cli._progress import ProgressBar
-    from workface.cli.detect import check_evidence, parameters_from_args
+    from workface.cli.detect import bcf_summary, check_evidence, parameters_from_args
     from workface.jobs.reconstruct import quiet_colmap_logging
     from workface.jobs.run import run_pipeline
 
@@ -35,7 +41,8 @@ def run(args) -> int:
     with ProgressBar("run") as progress:
         result = run_pipeline(args.model, args.photos, args.output, args.cameras, args.dense, args.quality,
                               parameters=parameters_from_args(args), progress=progress, rig_config=args.rig_config,
-                              task_graph=args.task_graph, schedule_name=args.schedule, capture_date=args.date)
+                              task_graph=args.task_graph, schedule_name=args.schedule, capture_date=args.date,
+                              bcf=args.bcf)
     check_evidence(result.detection, args.force)
     alignment = result.alignment
     board = result.detection.board
@@ -45,4 +52,6 @@ def run(args) -> int:
     if not result.detection.task_plan.is_chain():
         print(f"tasks: {counts['complete']} complete, {counts['in_progress']} in progress, "
               f"{counts['not_started']} not started, {counts['not_visible']} not visible")
+    if "bcf" in result.detection.report:
+        print(bcf_summary(result.detection.report["bcf"]))
     return 0

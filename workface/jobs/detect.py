@@ -56,6 +56,8 @@ UNKNOWN_MATERIAL = "unknown material"
 TASK_GRAPH_CHOICES = ("auto", "schedule", "steps")
 #: The copy of the model with the capture's progress in its schedule, in the report folder.
 MODEL_COPY_NAME = "model.ifc"
+#: The capture's issues as BCF topics, in the report folder.
+BCF_NAME = "progress.bcf"
 
 
 class DetectionWarning(UserWarning):
@@ -191,7 +193,8 @@ def load_planned_elements(model, progress: ProgressCallback | None = None) -> li
 def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | os.PathLike | Sequence[Camera],
                   out_dir: str | os.PathLike, parameters: DetectionParameters = DetectionParameters(),
                   progress: ProgressCallback | None = None, task_graph: str = "auto",
-                  schedule_name: str | None = None, capture_date: datetime.date | None = None) -> DetectionResult:
+                  schedule_name: str | None = None, capture_date: datetime.date | None = None, bcf: bool = False,
+                  photo_dir: str | os.PathLike | None = None) -> DetectionResult:
     """Detect the current step of ``model`` from an as-built cloud and write the report folder.
 
     Parameters
@@ -213,6 +216,11 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
     capture_date : datetime.date, optional
         When given, ``out_dir/model.ifc`` is written: the model with the detected progress in its
         tasks' IfcTaskTime (needs a task graph from the schedule).
+    bcf : bool
+        Also write ``out_dir/progress.bcf``: the out-of-sequence elements and, with ``capture_date``, the
+        tasks behind schedule as BCF topics (:mod:`workface.ifc_tools.bcf_topics`).
+    photo_dir : path-like, optional
+        The photos the cameras' image names refer to, drawn behind the BCF snapshots.
 
     Returns
     -------
@@ -221,6 +229,8 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
     from workface.ifc_tools.model_io import open_ifc
 
     check_output_folder(out_dir, "report folder")
+    if photo_dir is not None and not Path(photo_dir).is_dir():
+        raise WorkfaceError(f"photo folder not found: {photo_dir}")
     timer = StageTimer()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DetectionWarning)
@@ -256,12 +266,19 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
             states = find_task_states(scene, plan, plan_board=board, progress=subrange(progress, 0.8, 0.92))
         with timer.stage("evidence"):
             evidence = assess_evidence(board, scene.elements, cloud.points, cameras)
+        topics = None
+        if bcf:
+            with timer.stage("bcf"):
+                topics = _progress_bcf(ifc, model, elements, plan, states, cameras, capture_date, photo_dir,
+                                       subrange(progress, 0.92, 0.95))
     delivery = plan_delivery(elements, board.current_step, n_steps(board))
     task_delivery = plan_task_delivery(elements, [plan.task(task_id) for task_id in states.frontier])
     more_files = {}
     if capture_date is not None:
         # A file of the report, so that it changes together with the others.
         more_files[MODEL_COPY_NAME] = lambda path: _write_model_copy(ifc, states, capture_date, path)
+    if topics is not None:
+        more_files[BCF_NAME] = topics.write
     report(progress, 0.95, "writing the report")
     content = write_report(out_dir, board, elements, delivery, task_states=states, task_delivery=task_delivery,
                            capture_date=capture_date, more_files=more_files, extra={
@@ -272,6 +289,7 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
                        "chain": plan.is_chain(), "evaluations": states.passes, "counts": states.counts(),
                        "capture_date": capture_date.isoformat() if capture_date else None},
         "confidence": evidence.to_dict(),
+        **({"bcf": {"file": BCF_NAME, **topics.summary()}} if topics is not None else {}),
         "warnings": [str(warning.message) for warning in caught if issubclass(warning.category, DetectionWarning)],
         "timings": timer.timings,
     })
@@ -282,6 +300,17 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
     return DetectionResult(board=board, report=content, out_dir=Path(out_dir), delivery=delivery, elements=elements,
                            task_plan=plan, task_states=states, task_delivery=task_delivery, task_graph_source=source,
                            evidence=evidence)
+
+
+def _progress_bcf(ifc, model, elements, plan, states, cameras, capture_date, photo_dir, progress):
+    """The capture's BCF topics (:func:`workface.ifc_tools.bcf_topics.progress_bcf`); its notes become warnings."""
+    from workface.ifc_tools.bcf_topics import progress_bcf
+
+    model_file = Path(model).name if isinstance(model, (str, os.PathLike)) else None
+    topics = progress_bcf(ifc, elements, plan, states, cameras, capture_date, photo_dir, model_file, progress)
+    for note in topics.notes:
+        warnings.warn(note, DetectionWarning, stacklevel=3)
+    return topics
 
 
 def _write_model_copy(ifc, states: TaskStates, capture_date: datetime.date, path: Path) -> None:

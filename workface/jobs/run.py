@@ -162,34 +162,65 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
                  cameras: str | os.PathLike | None = None, dense: str = "sgbm", quality: str = "low",
                  parameters=None, progress: ProgressCallback | None = None,
                  rig_config: str | os.PathLike | None = None, task_graph: str = "auto",
-                 schedule_name: str | None = None, capture_date=None) -> RunResult:
+                 schedule_name: str | None = None, capture_date=None, bcf: bool = False) -> RunResult:
     """Reconstruct the photos, align the cloud to the model, detect progress, write everything to ``out_dir``.
 
     ``out_dir`` receives ``asbuilt.ply`` (+ sparse model and cameras next to it), ``alignment.json``
     and the detection report; a sparse model folder there that holds the user's files is refused
     before reconstructing. With known cameras the alignment is the verified identity; without,
     it is automatic, and the cameras follow the cloud into the BIM frame. ``rig_config``: see
-    :func:`workface.jobs.reconstruct.run_reconstruction`. ``task_graph``, ``schedule_name`` and
-    ``capture_date``: see :func:`workface.jobs.detect.run_detection`.
+    :func:`workface.jobs.reconstruct.run_reconstruction`. ``task_graph``, ``schedule_name``,
+    ``capture_date`` and ``bcf`` (the photos are drawn behind its snapshots): see
+    :func:`workface.jobs.detect.run_detection`. The three stages are also
+    callable one by one (:func:`reconstruct_stage`, :func:`align_stage`, then ``run_detection``), as
+    ``workface batch`` runs them.
     """
     from workface.core.detection.pipeline import DetectionParameters
     from workface.ifc_tools.model_io import open_ifc
     from workface.jobs.detect import run_detection
-    from workface.jobs.reconstruct import check_reconstruction_output, run_reconstruction, write_reconstruction
+
+    model = open_ifc(model_path)
+    reconstruction = reconstruct_stage(model, photo_dir, out_dir, cameras, dense, quality,
+                                       subrange(progress, 0.0, 0.6), rig_config)
+    reconstruction, alignment = align_stage(reconstruction, model, out_dir, parameters, subrange(progress, 0.6, 0.7))
+    detection = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, out_dir,
+                              parameters or DetectionParameters(), progress=subrange(progress, 0.7, 1.0),
+                              task_graph=task_graph, schedule_name=schedule_name, capture_date=capture_date,
+                              bcf=bcf, photo_dir=photo_dir)
+    report(progress, 1.0, f"written to {out_dir}")
+    return RunResult(reconstruction, alignment, detection)
+
+
+def reconstruct_stage(model, photo_dir: str | os.PathLike, out_dir: str | os.PathLike,
+                      cameras: str | os.PathLike | None = None, dense: str = "sgbm", quality: str = "low",
+                      progress: ProgressCallback | None = None, rig_config: str | os.PathLike | None = None):
+    """The first stage of ``workface run``: the ``ReconstructionResult`` of the photos, not yet written.
+
+    ``model`` (path-like or ``ifcopenshell.file``) bounds the stereo search by its box; ``out_dir`` is
+    checked first (:func:`~workface.jobs.reconstruct.check_reconstruction_output`), so that minutes of
+    reconstruction are not lost to a folder :func:`align_stage` could not write.
+    """
+    from workface.ifc_tools.model_io import open_ifc
+    from workface.jobs.reconstruct import check_reconstruction_output, run_reconstruction
 
     out_dir = check_output_folder(out_dir)
     check_reconstruction_output(out_dir / ASBUILT_NAME)
-    model = open_ifc(model_path)
-    reconstruction = run_reconstruction(photo_dir, cameras, dense, quality, subrange(progress, 0.0, 0.6),
-                                        region=model_box(model), rig_config=rig_config)
-    reconstruction, alignment = register_to_plan(reconstruction, model, parameters, subrange(progress, 0.6, 0.7))
-    paths = write_reconstruction(reconstruction, out_dir / ASBUILT_NAME)
-    write_alignment(alignment, out_dir / "alignment.json")
-    detection = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, out_dir,
-                              parameters or DetectionParameters(), progress=subrange(progress, 0.7, 1.0),
-                              task_graph=task_graph, schedule_name=schedule_name, capture_date=capture_date)
-    report(progress, 1.0, f"written to {paths['cloud'].parent}")
-    return RunResult(reconstruction, alignment, detection)
+    model = open_ifc(model) if isinstance(model, (str, os.PathLike)) else model
+    return run_reconstruction(photo_dir, cameras, dense, quality, progress, region=model_box(model),
+                              rig_config=rig_config)
+
+
+def align_stage(reconstruction, model, out_dir: str | os.PathLike, parameters=None,
+                progress: ProgressCallback | None = None):
+    """The second stage of ``workface run``: ``reconstruction`` moved into the plan's frame
+    (:func:`register_to_plan`) and written to ``out_dir`` (``asbuilt.ply`` with its sparse model and
+    cameras, ``alignment.json``); returns the moved ``ReconstructionResult`` and the ``AlignmentResult``."""
+    from workface.jobs.reconstruct import write_reconstruction
+
+    reconstruction, alignment = register_to_plan(reconstruction, model, parameters, progress)
+    write_reconstruction(reconstruction, Path(out_dir) / ASBUILT_NAME)
+    write_alignment(alignment, Path(out_dir) / "alignment.json")
+    return reconstruction, alignment
 
 
 def model_box(model) -> np.ndarray:
