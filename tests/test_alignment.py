@@ -39,9 +39,8 @@ def random_similarity(rng: np.random.Generator) -> Similarity:
     return Similarity(float(np.exp(rng.uniform(np.log(0.5), np.log(2.0)))), rotation, translation)
 
 
-@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.extended),
-                                  pytest.param(2, marks=pytest.mark.extended)])
-@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.extended
 def test_automatic_alignment_recovers_a_perturbed_cloud(site, seed):
     vertices, faces, cloud = site
     perturbation = random_similarity(np.random.default_rng(seed))
@@ -184,7 +183,7 @@ def test_similarity_moves_cameras_with_the_scene():
     np.testing.assert_allclose(moved.centre_world, transform.apply(camera.centre_world[None])[0], atol=1e-9)
 
 
-@pytest.mark.slow
+@pytest.mark.extended
 def test_a_metric_cloud_reaching_the_horizon_is_registered_on_what_its_cameras_saw():
     vertices, faces = corner_site()
     rng = np.random.default_rng(3)
