@@ -15,7 +15,7 @@ from pathlib import Path
 import ifcopenshell
 
 from workface.core.io.atomic_files import write_text_atomic
-from workface.errors import WorkfaceError
+from workface.errors import WorkfaceError, first_line
 
 #: The specification ``workface check`` runs.
 WORKFACE_IDS = Path(__file__).with_name("workface.ids")
@@ -120,7 +120,7 @@ def _open_ids(path: Path):
     try:
         return ifctester.ids.open(str(path), validate=True)
     except Exception as error:  # ifctester raises XML, schema and parser errors of several kinds
-        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        message = first_line(error)
         raise WorkfaceError(f"{path}: not a valid IDS file: {message}") from error
 
 

@@ -25,7 +25,7 @@ import ifcopenshell
 import ifcopenshell.ifcopenshell_wrapper
 
 from workface.core.io.staged_names import process_is_alive
-from workface.errors import WorkfaceError
+from workface.errors import WorkfaceError, first_line
 
 SUPPORTED_SCHEMAS = ("IFC2X3", "IFC4", "IFC4X3")
 _STEP_MAGIC = b"ISO-10303-21;"
@@ -52,7 +52,7 @@ def open_ifc(path: str | os.PathLike) -> ifcopenshell.file:
     try:
         model = ifcopenshell.open(str(path))
     except Exception as error:  # ifcopenshell raises several unrelated types for unreadable files
-        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        message = first_line(error)
         raise WorkfaceError(f"{path}: cannot read IFC file: {message}") from error
     _check_entities_in_schema(path, model.schema_identifier)
     return model

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import ifcopenshell
 
-from workface.errors import WorkfaceError
+from workface.errors import WorkfaceError, first_line
 from workface.ifc_tools.msproject import TaskMapping, import_msproject, read_task_mapping
 from workface.ifc_tools.schedule_graph import read_ifc_schedule
 from workface.ifc_tools.task_graph import Link, TaskSchedule
@@ -193,7 +193,7 @@ def _converter_errors(path: Path, format_name: str):
     except WorkfaceError:
         raise
     except Exception as error:  # ifc4d's parsers raise whatever a malformed file makes them meet
-        detail = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        detail = first_line(error)
         raise WorkfaceError(f"{path}: ifc4d cannot read this {format_name} file: {detail}") from error
 
 

@@ -26,3 +26,13 @@ class EvidenceInsufficient(WorkfaceError):
     """
 
     exit_code = 3
+
+
+def first_line(error: BaseException) -> str:
+    """The first line of ``error``'s message, or its type's name when it has none.
+
+    Parsers of other libraries (ifcopenshell, ifc4d, ifctester, libE57Format) raise messages of many
+    lines of context; the first says what failed.
+    """
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__

@@ -17,7 +17,7 @@ import numpy as np
 
 from workface.core.io.atomic_files import staged_path
 from workface.core.io.ply_files import read_ply_points
-from workface.errors import WorkfaceError
+from workface.errors import WorkfaceError, first_line
 
 #: Suffixes read and written through Open3D.
 OPEN3D_SUFFIXES = (".ply", ".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts")
@@ -221,9 +221,7 @@ def _read_e57(path: Path) -> PointCloud:
         with pye57.E57(str(path)) as e57:
             scans = [_read_e57_scan(e57, index) for index in range(e57.scan_count)]
     except (pye57.libe57.E57Exception, ValueError) as error:
-        # libE57Format's messages run to many lines of debug context; the first says what failed.
-        first_line = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise WorkfaceError(f"{path}: cannot read the E57 file: {first_line}") from error
+        raise WorkfaceError(f"{path}: cannot read the E57 file: {first_line(error)}") from error
     if not scans:
         return PointCloud(np.empty((0, 3)))
     points = np.concatenate([points for points, _ in scans])
