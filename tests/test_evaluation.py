@@ -33,6 +33,33 @@ def test_the_grid_has_the_papers_reconstruction_counts():
     assert len(keys) == len(set(keys))
 
 
+def test_the_unknown_pose_grid_photographs_every_step_count_with_every_rig_preset_under_every_lighting():
+    from workface.core.cameras.rigs import RIG_PRESETS
+
+    cases = grid.unknown_pose_cases()
+    assert {(case.rig, case.lighting) for case in cases} == {
+        (rig, lighting) for rig in RIG_PRESETS for lighting in ("morning", "noon", "evening")}
+    steps = {(case.rig, case.lighting): [] for case in cases}
+    for case in cases:
+        steps[case.rig, case.lighting].append(case.built_through)
+    assert all(len(set(built)) >= 5 and built[-1] == grid.CMU_CORNER_STEPS for built in steps.values())
+    assert not any(case.known_poses for case in cases)
+    assert set(cases) <= set(grid.full_grid(physical_preset="test"))
+
+
+@pytest.mark.parametrize(("rig", "count"), [("group4", 4), ("around8", 8)])
+def test_a_rig_preset_case_is_photographed_by_that_preset_aimed_at_the_work_face(sample_dir, rig, count):
+    from workface.core.cameras.rigs import rig_preset
+    from workface.evaluation.capture import elements_bbox
+
+    elements = planned_elements(load_elements(sample_dir / "cmu_corner.ifc"))
+    case = grid.EvaluationCase("unknown poses", "cmu_corner", 6, rig=rig, preset="test", known_poses=False)
+    cameras = case_cameras(case, elements)
+    expected = rig_preset(rig, elements_bbox(elements), elements_bbox(work_face(elements, 6))).cameras("test")
+    assert len(cameras) == count
+    np.testing.assert_allclose([c.centre_world for c in cameras], [c.centre_world for c in expected])
+
+
 @pytest.mark.parametrize("per_setting", [1, 2, 5])
 def test_a_subset_keeps_that_many_cases_of_each_setting_including_its_last(per_setting):
     cases = grid.physical_cases()
@@ -182,7 +209,7 @@ def test_included_cases_join_the_report_once_and_this_runs_own_record_of_a_case_
 
 def test_sets_without_poses_report_how_far_their_registered_cameras_are_from_the_rendered_ones():
     def registered(camera_error, warnings=(), **symmetry):
-        return _record("physical noon", "cmu_corner", [0.9], False) | {
+        return _unposed_record("physical noon", "tripod12") | {
             "registration": {"fitness": 0.9, "rmse": 0.01, "warnings": list(warnings), "camera_error_m": camera_error,
                              **symmetry}}
 
@@ -191,19 +218,48 @@ def test_sets_without_poses_report_how_far_their_registered_cameras_are_from_the
                                        "plan order (fit 2.82, against 1.06 ...)"], symmetric_turns_deg=[180.0]),
                       registered(0.02), _record("simulation", "foundation", [0.5], False)])
     physical, simulation = rows
-    assert physical["registration"] == {"sets": 3, "in_place": 2, "median_camera_error_m": 0.02,
-                                        "chosen_by_plan_order": 1, "checked_for_symmetry": 2, "symmetric": 1}
+    assert physical["registration"] == {"sets": 3, "not_registered": 0, "images": None, "registered_images": None,
+                                        "in_place": 2, "median_camera_error_m": 0.02, "chosen_by_plan_order": 1,
+                                        "checked_for_symmetry": 2, "symmetric": 1}
     assert "registration" not in simulation
     text = markdown(rows, margins_by_method([], 0.25), 1.0, [], "workface evaluate")
-    assert "| physical noon | 3 | 2 | 0.02 | 1 | 1 of 2 |" in text
+    assert "| physical noon | 3 | 0 | – | 2 | 0.02 | 1 | 1 of 2 |" in text
 
 
 def test_sets_registered_before_the_symmetry_check_are_not_counted_as_checked():
-    record = _record("physical noon", "cmu_corner", [0.9], False) | {
+    record = _unposed_record("physical noon", "tripod12") | {
         "registration": {"fitness": 0.9, "rmse": 0.01, "warnings": [], "camera_error_m": 0.01}}
     rows = aggregate([record])
     assert rows[0]["registration"]["checked_for_symmetry"] == 0
-    assert "| physical noon | 1 | 1 | 0.01 | 0 | – |" in markdown(rows, margins_by_method([], 0.25), 1.0, [], "x")
+    assert "| physical noon | 1 | 0 | – | 1 | 0.01 | 0 | – |" in markdown(rows, margins_by_method([], 0.25), 1.0, [],
+                                                                       "x")
+
+
+def test_sets_without_poses_that_fail_to_register_count_as_not_registered_beside_the_images_registered():
+    def registered(registered_images):
+        return _unposed_record("unknown poses, around8, noon", "around8") | {
+            "registration": {"images": 8, "registered_images": registered_images, "fitness": 0.9, "rmse": 0.01,
+                             "warnings": [], "camera_error_m": 0.01, "symmetric_turns_deg": []}}
+
+    failed = _unposed_record("unknown poses, around8, noon", "around8", mistaken=True) | {
+        "failed": "structure from motion failed: fewer than 2 images could be registered"}
+    rows = aggregate([registered(8), registered(6), failed])
+    summary = rows[0]["registration"]
+    counts = (summary["sets"], summary["not_registered"], summary["registered_images"], summary["images"])
+    assert counts == (3, 1, 14, 16)
+    assert rows[0]["mistaken_steps"] == 1
+    text = markdown(rows, margins_by_method([], 0.25), 1.0, [], "workface evaluate")
+    assert "| unknown poses, around8, noon | 3 | 1 | 14 of 16 | 2 | 0.01 | 0 | 0 of 2 |" in text
+
+
+def test_sets_with_the_rendered_poses_have_no_registration_summary():
+    rows = aggregate([_record("quick", "cmu_corner", [0.9], False)])
+    assert "registration" not in rows[0]
+
+
+def _unposed_record(setting, rig, mistaken=False):
+    record = _record(setting, "cmu_corner", [0.9], mistaken)
+    return record | {"case": record["case"] | {"rig": rig, "known_poses": rig == "tripod12"}}
 
 
 def test_margins_report_both_distributions_against_the_threshold():

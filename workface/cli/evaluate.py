@@ -19,7 +19,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--preset", choices=RENDER_PRESETS, default="sim-2048",
                         help="camera preset of the foundation rows (default: sim-2048)")
     parser.add_argument("--physical-preset", choices=RENDER_PRESETS, default="zed2i",
-                        help="camera preset of the physical analogue's tripod sets (default: zed2i)")
+                        help="camera preset of the cmu_corner sets: the physical analogue's tripod sets "
+                             "and the sets without poses (default: zed2i)")
     parser.add_argument("--subset", type=int, metavar="N",
                         help="run at most N cases of each setting, spread over its steps (the full grid takes hours)")
     parser.add_argument("--new", type=int, metavar="N",

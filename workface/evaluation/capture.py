@@ -44,9 +44,12 @@ def case_cameras(case: EvaluationCase, elements: Sequence[PlannedElement]) -> li
 
 
 def case_rig(case: EvaluationCase, elements: Sequence[PlannedElement]) -> rigs.Rig:
-    """The rig that photographs ``case``: a tripod station of the stereo camera, or a group at the work face."""
+    """The rig that photographs ``case``: a tripod station of the stereo camera, a rig preset aimed at the
+    work face, or a group at the work face."""
     model_bbox = elements_bbox(elements)
     centre = model_bbox.mean(axis=0)
+    if case.rig in ("group4", "around8"):
+        return rigs.rig_preset(case.rig, model_bbox, elements_bbox(work_face(elements, case.built_through)))
     if case.rig == "tripod12":
         azimuth = np.radians(TRIPOD_AZIMUTHS[case.position % len(TRIPOD_AZIMUTHS)])
         direction = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])

@@ -15,6 +15,9 @@ CMU_CORNER_STEPS = 10
 #: physical sets had (8 morning, 18 afternoon, 8 evening), spread over the plan.
 LIGHTING_STEP_COUNTS = {"morning": 8, "noon": 18, "evening": 8}
 
+#: Steps of cmu_corner each rig photographs without poses, under each lighting.
+UNKNOWN_POSE_STEP_COUNT = 5
+
 #: The paper's occluded simulations failed at step 23; we add steps on other faces.
 OCCLUDED_STEPS = (12, 23, 35, 48)
 
@@ -32,8 +35,9 @@ class EvaluationCase:
     built_through : int
         Last plan step whose elements are placed in the rendered scene.
     rig : str
-        ``workface`` (a 4-camera group aimed at the work face of the next step) or
-        ``tripod12`` (the physical sets' 12-image tripod pattern).
+        ``workface`` (a 4-camera group aimed at the work face of the next step),
+        ``tripod12`` (the physical sets' 12-image tripod pattern), or the ``group4`` and
+        ``around8`` rig presets of ``workface simulate --rig-preset``.
     position : int
         Which of the tripod's 4 positions around the model (0 for other rigs).
     lighting : str
@@ -45,6 +49,10 @@ class EvaluationCase:
         Detect with Workface's occlusion-aware mode instead of the paper's method.
     nearest_surface : bool
         Detect with Workface's nearest-surface attribution of the as-built points.
+    known_poses : bool
+        Reconstruct with the rendered cameras' poses; without them, the photos are put through
+        structure from motion and registered to the plan, as a phone's walk-around would be. The
+        stereo camera's sets (``tripod12``) are always reconstructed without poses.
     """
 
     setting: str
@@ -58,6 +66,7 @@ class EvaluationCase:
     seed: int = 0
     occlusion_aware: bool = False
     nearest_surface: bool = False
+    known_poses: bool = True
 
     @property
     def key(self) -> str:
@@ -129,29 +138,42 @@ def nearest_surface_cases(preset: str = "sim-2048") -> list[EvaluationCase]:
             for case in simulation_cases(preset) + lighting_cases(preset)]
 
 
+def unknown_pose_cases(preset: str = "test") -> list[EvaluationCase]:
+    """``cmu_corner`` photographed by every rig preset under every lighting, reconstructed without poses."""
+    from workface.core.cameras.rigs import RIG_PRESETS
+
+    return [EvaluationCase(f"unknown poses, {rig}, {lighting}", "cmu_corner", k, rig=rig, lighting=lighting,
+                           preset=preset, known_poses=False)
+            for rig in RIG_PRESETS
+            for lighting in ("morning", "noon", "evening")
+            for k in spread_steps(UNKNOWN_POSE_STEP_COUNT, CMU_CORNER_STEPS)]
+
+
 def full_grid(preset: str = "sim-2048", physical_preset: str = "zed2i") -> list[EvaluationCase]:
     """Every row of Table 2, and Workface's rows beyond the paper's method."""
     return (simulation_cases(preset) + lighting_cases(preset) + physical_cases(physical_preset)
-            + occluded_cases(preset) + nearest_surface_cases(preset))
+            + occluded_cases(preset) + nearest_surface_cases(preset) + unknown_pose_cases(physical_preset))
 
 
 #: The grids ``workface evaluate --grid`` runs, by name.
-GRID_NAMES = ("full", "simulation", "lighting", "physical", "occluded", "nearest-surface")
+GRID_NAMES = ("full", "simulation", "lighting", "physical", "occluded", "nearest-surface", "unknown-poses")
 
 
 def named_grids(names: Sequence[str], preset: str = "sim-2048", physical_preset: str = "zed2i",
                 per_setting: int | None = None) -> list[EvaluationCase]:
     """The cases of the grids ``names`` (of :data:`GRID_NAMES`), one grid after the other.
 
-    ``preset`` photographs the foundation rows, ``physical_preset`` the physical analogue's tripod
-    sets; with ``per_setting``, at most that many cases of each setting are kept (:func:`subset`).
+    ``preset`` photographs the foundation rows, ``physical_preset`` the cmu_corner sets (the physical
+    analogue's tripod sets and the sets without poses); with ``per_setting``, at most that many cases
+    of each setting are kept (:func:`subset`).
     """
     choose = {"full": lambda: full_grid(preset, physical_preset),
               "simulation": lambda: simulation_cases(preset),
               "lighting": lambda: lighting_cases(preset),
               "occluded": lambda: occluded_cases(preset),
               "nearest-surface": lambda: nearest_surface_cases(preset),
-              "physical": lambda: physical_cases(physical_preset)}
+              "physical": lambda: physical_cases(physical_preset),
+              "unknown-poses": lambda: unknown_pose_cases(physical_preset)}
     cases = [case for name in names for case in choose[name]()]
     return cases if per_setting is None else subset(cases, per_setting)
 

@@ -72,12 +72,16 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
 
     with timer.stage("reconstruct"):
         try:
-            reconstruction, alignment = _reconstruct_in_plan_frame(photo_dir, rig_config, elements, model_path)
+            reconstruction, alignment = _reconstruct_in_plan_frame(photo_dir, rig_config, case.known_poses,
+                                                                   elements, model_path)
         except WorkfaceError as error:
             reconstruction, alignment, record["failed"] = None, None, str(error)
     if alignment is not None:
         # The rendered cameras are read only now, to score the registration.
-        record["registration"] = {"fitness": alignment.fitness, "rmse": alignment.rmse,
+        sfm = reconstruction.sparse.stats
+        record["registration"] = {"images": sfm.num_images, "registered_images": len(sfm.registered_images),
+                                  "reprojection_error_px": sfm.mean_reprojection_error,
+                                  "fitness": alignment.fitness, "rmse": alignment.rmse,
                                   "warnings": list(alignment.warnings),
                                   "symmetric_turns_deg": alignment.symmetric_turns_deg(),
                                   "camera_error_m": camera_error(reconstruction.cameras,
@@ -114,20 +118,22 @@ def detection_record(case: EvaluationCase, reconstruction, model_path: Path, rep
     return {"score": score_case(result.board, materials, case.built_through).to_dict()}
 
 
-def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, elements, model_path: Path):
+def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, known_poses: bool, elements,
+                               model_path: Path):
     """The case's ``ReconstructionResult`` in the plan's frame, and the ``AlignmentResult`` that put it
     there (None for known poses); raises WorkfaceError when that fails.
 
-    A set with known poses is in the plan's frame by construction and is not put through the
+    A set with ``known_poses`` is in the plan's frame by construction and is not put through the
     quality gate, as the paper's detection was not: the row then measures detection alone. A
     stereo camera's set (the tripod sets, with their ``rig_config``) is reconstructed without
-    poses, as the ZED's photos would be; the rig makes it metric before registration.
+    poses, as the ZED's photos would be; the rig makes it metric before registration. Any other set
+    without poses is reconstructed as a phone's photos would be: unknown intrinsics, no scale.
     """
     from workface.core.planned import plan_bbox
     from workface.jobs.reconstruct import run_reconstruction
     from workface.jobs.run import register_to_plan
 
-    known_poses = rig_config is None
+    known_poses = known_poses and rig_config is None
     # The model's box bounds the stereo search, as in ``workface run``.
     reconstruction = run_reconstruction(photo_dir, cameras=photo_dir / "cameras.json" if known_poses else None,
                                         dense="sgbm", quality="low" if known_poses else "high",

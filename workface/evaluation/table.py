@@ -85,10 +85,15 @@ def _row(setting: str, model: str, group: list[dict]) -> dict:
         "capture": capture(group[0]["case"]),
         "paper": paper_row(setting),
     }
-    registered = [r["registration"] for r in group if "registration" in r]
-    if registered:
-        row["registration"] = registration_summary(registered)
+    unposed = [r for r in group if without_poses(r["case"])]
+    if unposed:
+        row["registration"] = registration_summary(unposed)
     return row
+
+
+def without_poses(case: dict) -> bool:
+    """Whether a case (a case record's ``case``) was reconstructed without the rendered poses."""
+    return case["rig"] == "tripod12" or not case.get("known_poses", True)
 
 
 def seconds_per_case(group: Sequence[dict]) -> dict:
@@ -104,14 +109,23 @@ def capture(case: dict) -> dict:
     return {"rig": case["rig"], "width": width, "height": height}
 
 
-def registration_summary(registrations: Sequence[dict]) -> dict:
-    """How a setting's sets without poses were registered (``registration`` records of ``runner.run_case``)."""
+def registration_summary(group: Sequence[dict]) -> dict:
+    """How a setting's sets without poses were registered.
+
+    ``group``: their case records (``runner.run_case``); those without a ``registration`` failed to
+    reconstruct or to register. The image counts cover the records that hold them.
+    """
+    registrations = [r["registration"] for r in group if "registration" in r]
     errors = np.array([r["camera_error_m"] for r in registrations], dtype=np.float64)
+    counted = [r for r in registrations if "images" in r]
     # A record without symmetric turns was not checked for symmetry: it counts as unchecked.
     checked = [r["symmetric_turns_deg"] for r in registrations if "symmetric_turns_deg" in r]
-    return {"sets": len(registrations),
+    return {"sets": len(group),
+            "not_registered": len(group) - len(registrations),
+            "images": sum(r["images"] for r in counted) if counted else None,
+            "registered_images": sum(r["registered_images"] for r in counted) if counted else None,
             "in_place": int((errors <= IN_PLACE_CAMERA_ERROR).sum()),
-            "median_camera_error_m": _rounded(np.median(errors)),
+            "median_camera_error_m": _rounded(np.median(errors)) if errors.size else None,
             "chosen_by_plan_order": sum(any("plan order" in w for w in r["warnings"]) for r in registrations),
             "checked_for_symmetry": len(checked),
             "symmetric": sum(bool(turns) for turns in checked)}
@@ -270,16 +284,24 @@ def markdown(rows: Sequence[dict], margin_by_method: dict[str, dict], total_seco
                   "registered elsewhere with its step right is a symmetric built part's turn (a lone block, a "
                   "straight row). The plan order chose against the geometric ranking where counted. Symmetric: "
                   "the sets whose registration reported that a turn lays the cloud on the same elements, of "
-                  "those checked (records made before that check are not).", "",
-                  "| setting | sets | in place | median camera error (m) | chosen by plan order | symmetric |",
-                  "|---|---|---|---|---|---|"]
-        lines += [f"| {row_label(row, rows)} | {row['registration']['sets']} | {row['registration']['in_place']} "
-                  f"| {row['registration']['median_camera_error_m']:g} "
-                  f"| {row['registration']['chosen_by_plan_order']} | {_symmetric_cell(row['registration'])} |"
-                  for row in registered]
+                  "those checked (records made before that check are not). Not registered: the sets whose "
+                  "reconstruction or registration to the plan failed (they count as mistaken steps above). "
+                  "Images: registered of taken, in the registered sets (– where the records predate the count).",
+                  "",
+                  "| setting | sets | not registered | images | in place | median camera error (m) "
+                  "| chosen by plan order | symmetric |",
+                  "|---|---|---|---|---|---|---|---|"]
+        lines += [_registration_line(row_label(row, rows), row["registration"]) for row in registered]
         lines.append("")
     lines += [f"![{Path(figure).stem}]({figure})" for figure in figures]
     return "\n".join(lines) + "\n"
+
+
+def _registration_line(label: str, summary: dict) -> str:
+    images = "–" if summary["images"] is None else f"{summary['registered_images']} of {summary['images']}"
+    error = "–" if summary["median_camera_error_m"] is None else f"{summary['median_camera_error_m']:g}"
+    return (f"| {label} | {summary['sets']} | {summary['not_registered']} | {images} | {summary['in_place']} "
+            f"| {error} | {summary['chosen_by_plan_order']} | {_symmetric_cell(summary)} |")
 
 
 def _symmetric_cell(summary: dict) -> str:
