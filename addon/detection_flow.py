@@ -79,7 +79,8 @@ def parameters_from(props):
 
     return DetectionParameters(
         voxel_size=props.voxel_size, density=props.density, threshold=props.threshold, max_distance=props.max_distance,
-        occlusion_aware=props.occlusion_aware, nearest_surface=props.nearest_surface,
+        max_distance_from_cameras=props.distance_from_cameras, occlusion_aware=props.occlusion_aware,
+        nearest_surface=props.nearest_surface,
     )
 
 

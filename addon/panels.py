@@ -320,7 +320,8 @@ class WORKFACE_PT_detect_parameters(_WorkfacePanel, bpy.types.Panel):
         layout = self.layout
         parameters = context.scene.workface.detection
         layout.use_property_split = True
-        for name in ("voxel_size", "density", "threshold", "max_distance", "occlusion_aware", "nearest_surface"):
+        for name in ("voxel_size", "density", "threshold", "max_distance", "distance_from_cameras", "occlusion_aware",
+                     "nearest_surface"):
             layout.prop(parameters, name)
 
 

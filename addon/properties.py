@@ -177,6 +177,11 @@ class WorkfaceDetectionProperties(bpy.types.PropertyGroup):
         name="Distance", default=4.0, min=0.1, soft_max=50.0, unit="LENGTH",
         description="Voxels farther than this from a camera count as blocked for that image",
     )
+    distance_from_cameras: BoolProperty(
+        name="Farther for far cameras", default=True,
+        description="Take the distance as the least: cameras that stand farther from the model (a drone, a "
+                    "scanner) get a limit that reaches what they see, and the report says so",
+    )
     occlusion_aware: BoolProperty(
         name="Occlusion-aware",
         description="Beyond the paper: pixels hidden by unplanned objects in the cloud block the voxels behind them, "

@@ -219,6 +219,16 @@ def test_the_detect_panels_switches_beyond_the_paper_reach_the_method_parameters
     assert (chosen.occlusion_aware, chosen.nearest_surface) == (True, True)
 
 
+def test_the_detect_panels_distance_is_the_least_limit_unless_the_planner_turns_that_off(scene):
+    from workface.addon.detection_flow import parameters_from
+
+    props = scene.workface.detection
+    assert parameters_from(props).max_distance_from_cameras
+    props.distance_from_cameras = False
+    assert not parameters_from(props).max_distance_from_cameras
+    props.distance_from_cameras = True
+
+
 def test_detection_colours_each_element_by_its_report_probability(scene, detection_built_through_4):
     from workface.addon import detection_flow
 

@@ -10,8 +10,10 @@ from test_cli_detect import ring_of_cameras
 
 from workface.cli import main
 from workface.core.cameras.rigs import around
-from workface.core.detection.visibility_limit import camera_visibility_limit
+from workface.core.detection.pipeline import DetectionParameters, detect_progress
+from workface.core.detection.visibility_limit import camera_visibility_limit, with_visibility_limit
 from workface.core.io.camera_files import write_cameras_json
+from workface.core.synthetic.cloud import synthesize_cloud
 from workface.ifc_tools.elements import load_elements
 
 
@@ -29,6 +31,48 @@ def test_cameras_25_m_up_get_a_limit_that_reaches_the_far_side():
     assert limit.source == "cameras" and 24.0 < limit.camera_distance < 25.5
     assert limit.metres == np.ceil(1.5 * limit.camera_distance)
     assert "--max-distance" in limit.explanation()
+
+
+def test_parameters_that_take_the_limit_as_given_are_left_as_they_are():
+    elements = wall_courses((0.0, 0.0, 0.0), 1.0, 3)
+    cameras = around(np.array([0.5, 0.05, 0.1]), 3.0, 25.0, count=8).cameras("test")
+    given = DetectionParameters(max_distance=6.0)
+    parameters, limit = with_visibility_limit(given, cameras, elements)
+    assert parameters is given and (limit.metres, limit.source) == (6.0, "parameters")
+
+
+def test_a_limit_chosen_from_the_cameras_is_kept_when_chosen_again():
+    elements = wall_courses((0.0, 0.0, 0.0), 1.0, 3)
+    cameras = around(np.array([0.5, 0.05, 0.1]), 3.0, 25.0, count=8).cameras("test")
+    chosen, limit = with_visibility_limit(DetectionParameters(max_distance_from_cameras=True), cameras, elements)
+    assert limit.source == "cameras" and chosen.max_distance == limit.metres > 25.0
+    again, _ = with_visibility_limit(chosen, cameras, elements)
+    assert again.max_distance == chosen.max_distance
+
+
+def test_the_engine_chooses_the_limit_for_cameras_25_m_up_when_asked_to():
+    elements = wall_courses((0.0, 0.0, 0.0), 1.0, 3)
+    cameras = around(np.array([0.5, 0.05, 0.1]), 3.0, 25.0, count=4).cameras("test")
+    cloud = synthesize_cloud(elements, cameras, built_through=2).points
+    fixed = detect_progress(elements, cameras, cloud, DetectionParameters(voxel_size=0.05, density=2000.0))
+    chosen = detect_progress(elements, cameras, cloud, DetectionParameters(voxel_size=0.05, density=2000.0,
+                                                                           max_distance_from_cameras=True))
+    assert fixed.current_step == 1
+    assert chosen.current_step == 3
+
+
+@pytest.mark.parametrize("command", ["detect", "run", "batch"])
+def test_commands_choose_the_limit_from_the_cameras_unless_a_distance_is_given(command, tmp_path):
+    from workface.cli import build_parser
+    from workface.cli.detect import parameters_from_args
+
+    arguments = {"detect": ["detect", "m.ifc", "--cloud", "c.ply", "--cameras", "c.json", "-o", "r"],
+                 "run": ["run", "m.ifc", "--photos", "p", "-o", "r"],
+                 "batch": ["batch", "captures.csv", "-o", "r"]}[command]
+    parser = build_parser()
+    assert parameters_from_args(parser.parse_args(arguments)).max_distance_from_cameras
+    given = parameters_from_args(parser.parse_args(arguments + ["--max-distance", "4"]))
+    assert not given.max_distance_from_cameras and given.max_distance == 4.0
 
 
 @pytest.mark.slow

@@ -99,6 +99,11 @@ class DetectionParameters:
         count as complete (:func:`~workface.core.detection.plan_traversal.implied_columns`). False
         is the paper's traversal, for which an unseen step is never complete. The two agree
         whenever the last placed step is in view, as the paper requires.
+    max_distance_from_cameras : bool
+        False (the default): ``max_distance`` is taken as given. True: it is the least limit, and the
+        cameras' distances from the planned surfaces choose a farther one where the capture calls
+        for it, a drone's or a scanner's (:func:`~workface.core.detection.visibility_limit.with_visibility_limit`).
+        The CLI, the batch and the add-on set it when the user gives no distance.
     """
 
     voxel_size: float = 0.0254
@@ -111,6 +116,7 @@ class DetectionParameters:
     occlusion_aware: bool = False
     nearest_surface: bool = False
     implied_unseen_steps: bool = True
+    max_distance_from_cameras: bool = False
 
     def __post_init__(self):
         for name in ("voxel_size", "density", "threshold", "max_distance", "min_distance"):
@@ -133,6 +139,7 @@ class DetectionParameters:
         object.__setattr__(self, "occlusion_aware", bool(self.occlusion_aware))
         object.__setattr__(self, "nearest_surface", bool(self.nearest_surface))
         object.__setattr__(self, "implied_unseen_steps", bool(self.implied_unseen_steps))
+        object.__setattr__(self, "max_distance_from_cameras", bool(self.max_distance_from_cameras))
         if self.bounds is not None:
             bounds = np.array(self.bounds, dtype=np.float64)
             if bounds.shape != (2, 3) or not np.all(np.isfinite(bounds)) or np.any(bounds[0] >= bounds[1]):
@@ -153,6 +160,7 @@ class DetectionParameters:
             "occlusion_aware": self.occlusion_aware,
             "nearest_surface": self.nearest_surface,
             "implied_unseen_steps": self.implied_unseen_steps,
+            "max_distance_from_cameras": self.max_distance_from_cameras,
         }
 
 
@@ -339,6 +347,9 @@ def detect_progress(elements: Sequence[PlannedElement], cameras: Sequence[Camera
     -------
     ProgressBoard
     """
+    from workface.core.detection.visibility_limit import with_visibility_limit
+
+    parameters, _ = with_visibility_limit(parameters, cameras, elements)
     scene = prepare_scene(elements, cameras, cloud, parameters, subrange(progress, 0.0, 0.1))
     steps = np.array([element.step for element in scene.elements], dtype=np.int64)
     return board_for_steps(scene, steps, subrange(progress, 0.1, 1.0))

@@ -9,7 +9,7 @@ the far side of what they look at.
 """
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -25,7 +25,8 @@ FAR_SIDE_FACTOR = 1.5
 
 @dataclass(frozen=True)
 class VisibilityLimit:
-    """The limit in metres, and how it was chosen (``"given"``, ``"paper"`` or ``"cameras"``)."""
+    """The limit in metres, and how it was chosen (``"parameters"``: as given, ``"paper"``: the least
+    limit, which the cameras did not need to pass, or ``"cameras"``)."""
 
     metres: float
     source: str
@@ -60,3 +61,16 @@ def camera_visibility_limit(cameras: Sequence[Camera], elements: Sequence[Planne
     if reach <= paper_limit:
         return VisibilityLimit(paper_limit, "paper", reach)
     return VisibilityLimit(float(np.ceil(FAR_SIDE_FACTOR * reach)), "cameras", reach)
+
+
+def with_visibility_limit(parameters, cameras: Sequence[Camera], elements: Sequence[PlannedElement]):
+    """``parameters`` (a ``DetectionParameters``) with the visibility limit the capture calls for, and that limit.
+
+    Where ``parameters.max_distance_from_cameras`` is set, ``max_distance`` is the least limit and
+    :func:`camera_visibility_limit` chooses; the parameters returned take the choice as given, so
+    a second call keeps it. Otherwise ``parameters`` are returned as they are.
+    """
+    if not parameters.max_distance_from_cameras:
+        return parameters, VisibilityLimit(parameters.max_distance, "parameters")
+    limit = camera_visibility_limit(cameras, elements, parameters.max_distance)
+    return replace(parameters, max_distance=limit.metres, max_distance_from_cameras=False), limit

@@ -83,7 +83,8 @@ def add_parameter_arguments(parser: argparse.ArgumentParser) -> None:
                         help="as-planned sampling density ρ (default 15500)")
     parser.add_argument("--threshold", type=float, metavar="P", help="progress threshold on P = O/(O+E) (default 0.25)")
     parser.add_argument("--max-distance", type=float, metavar="METRES",
-                        help="voxels farther than this from a camera are blocked for it (default 4)")
+                        help="voxels farther than this from a camera are blocked for it (default: the paper's 4, "
+                             "or farther when the cameras stand farther from the model, as a drone's do)")
     parser.add_argument("--min-distance", type=float, metavar="METRES",
                         help="voxels nearer than this to a camera are blocked for it (default 0)")
     parser.add_argument("--pixel-stride", type=int, metavar="N",
@@ -116,7 +117,8 @@ def parameters_from_args(args: argparse.Namespace):
         ("max_distance", args.max_distance), ("min_distance", args.min_distance),
         ("pixel_stride", args.pixel_stride), ("occlusion_aware", args.occlusion_aware or None),
         ("nearest_surface", args.nearest_surface or None),
-        ("implied_unseen_steps", False if args.paper_traversal else None)) if value is not None}
+        ("implied_unseen_steps", False if args.paper_traversal else None),
+        ("max_distance_from_cameras", args.max_distance is None)) if value is not None}
     if args.bounds is not None:
         bounds = np.array(args.bounds, dtype=np.float64).reshape(2, 3)
         if np.any(bounds[0] >= bounds[1]):
@@ -149,8 +151,7 @@ def run(args: argparse.Namespace) -> int:
         with ProgressBar("detect") as progress:
             result = run_detection(args.model, args.cloud, cameras, args.output, parameters, progress=progress,
                                    task_graph=args.task_graph, schedule_name=args.schedule, capture_date=args.date,
-                                   bcf=args.bcf, photo_dir=args.photos, started=STARTED,
-                                   max_distance_given=args.max_distance is not None)
+                                   bcf=args.bcf, photo_dir=args.photos, started=STARTED)
     for warning in caught:
         if issubclass(warning.category, DetectionWarning):
             print(f"workface: warning: {warning.message}", file=sys.stderr)

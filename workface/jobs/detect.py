@@ -24,7 +24,7 @@ import os
 import time
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +43,7 @@ from workface.core.detection.input_checks import (
 from workface.core.detection.mesh_sampling import sample_mesh_points
 from workface.core.detection.pipeline import DetectionParameters, ProgressBoard, board_for_steps, prepare_scene
 from workface.core.detection.task_states import TaskStates, find_task_states
-from workface.core.detection.visibility_limit import VisibilityLimit, camera_visibility_limit
+from workface.core.detection.visibility_limit import with_visibility_limit
 from workface.core.io.camera_files import read_cameras
 from workface.core.io.cloud_files import PointCloud, read_cloud
 from workface.core.io.mesh_files import is_mesh_file, read_mesh
@@ -211,8 +211,7 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
                   progress: ProgressCallback | None = None, task_graph: str = "auto",
                   schedule_name: str | None = None, capture_date: datetime.date | None = None, bcf: bool = False,
                   photo_dir: str | os.PathLike | None = None, started: float | None = None,
-                  earlier_timings: Mapping[str, float] | None = None,
-                  max_distance_given: bool = True) -> DetectionResult:
+                  earlier_timings: Mapping[str, float] | None = None) -> DetectionResult:
     """Detect the current step of ``model`` from an as-built cloud and write the report folder.
 
     Parameters
@@ -226,6 +225,8 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
     out_dir : path-like
         Report folder (report.json, board.csv, board.png, voxels.ply).
     parameters : DetectionParameters
+        With ``max_distance_from_cameras`` the cameras' distances choose the visibility limit
+        (:mod:`workface.core.detection.visibility_limit`); report.json's ``visibility_limit`` says how.
     progress : ProgressCallback, optional
     task_graph : str
         Where the task graph comes from, one of :data:`TASK_GRAPH_CHOICES`.
@@ -239,10 +240,6 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
         tasks behind schedule as BCF topics (:mod:`workface.ifc_tools.bcf_topics`).
     photo_dir : path-like, optional
         The photos the cameras' image names refer to, drawn behind the BCF snapshots.
-    max_distance_given : bool
-        False when the user gave no visibility limit: the cameras' distances then choose it
-        (:mod:`workface.core.detection.visibility_limit`), and report.json's ``visibility_limit``
-        says how.
     started : float, optional
         ``time.perf_counter()`` when the run began (the command gives its process's start): report.json's
         ``timings`` then hold ``start_up``, the seconds before the first stage that ``earlier_timings`` do not
@@ -284,12 +281,9 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
             cameras = read_cameras(cameras) if isinstance(cameras, (str, os.PathLike)) else list(cameras)
 
         with timer.stage("input_checks"):
-            limit = VisibilityLimit(parameters.max_distance, "parameters")
-            if not max_distance_given:
-                limit = camera_visibility_limit(cameras, elements, parameters.max_distance)
-                parameters = replace(parameters, max_distance=limit.metres)
-                if limit.explanation():
-                    warnings.warn(limit.explanation(), DetectionWarning, stacklevel=2)
+            parameters, limit = with_visibility_limit(parameters, cameras, elements)
+            if limit.explanation():
+                warnings.warn(limit.explanation(), DetectionWarning, stacklevel=2)
             check_cloud_points(cloud.points)
             # The whole model's box, not --bounds: a site cloud is expected to reach beyond a focus region.
             near_fraction = check_cloud_alignment(cloud.points, model_bounds,
