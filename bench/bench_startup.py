@@ -8,14 +8,17 @@ environment, in a fresh process); the table shows medians:
 - ``workface detect`` on ``cmu_corner.ifc`` (8 test-preset cameras, 640 x 480, of the ``around8`` rig, the cloud
   built through step 5) and on ``foundation.ifc`` (the 4 cameras of the shipped demo photos, the cloud built
   through step 23, as ``make demo`` captures it): the process's wall time beside report.json's ``timings``:
-  ``start_up`` (the process's imports and argument parsing before the first stage), ``report`` (writing the
-  report folder) and ``run`` (from the process's start to report.json). The engine is the run without the two:
-  reading the inputs, checking them, the scene, the board, the task states and the evidence. The overhead is the
-  process's wall time minus the engine's.
+  ``start_up`` (from the process's start: the interpreter's, the imports and the argument parsing before the
+  first stage), ``report`` (writing the report folder) and ``run`` (from the process's start to report.json).
+  The engine is the run without the two: reading the inputs, checking them, the scene, the board, the task
+  states and the evidence. The overhead is the process's wall time minus the engine's; ``untimed`` is the part
+  of it report.json cannot see, the process's wall time minus ``run``: the exit after the report (and the
+  system's 10 ms steps in the process's start time).
 
 The CPU column is the process's user + system time (its threads', summed), steadier than wall time on a busy
 machine. Then one more cmu_corner detection runs under ``python -X importtime``: the packages that take longest to
-import, each at its outermost import (what ``start_up`` is made of).
+import, each at its outermost import: most of ``start_up``, and what loads later (numba's first kernel loads
+SciPy's linear algebra in the voxelization, the report loads Pillow).
 
 The baseline, measured in the same run, is the bare interpreter (``python -c pass``). The clouds come from
 ``workface synth-cloud`` (noise 2 mm, ground on) into a temporary folder, made once before the timed runs.
@@ -87,13 +90,14 @@ def time_detection(model: Path, cloud: Path, cameras: Path, report_dir: Path, ru
     """Median process wall and CPU time, engine time and report.json stage times of ``runs`` detections."""
     command = [*workface_command(), "detect", str(model), "--cloud", str(cloud), "--cameras", str(cameras),
                "-o", str(report_dir)]
-    figures = {name: [] for name in ("wall", "cpu", "engine", *REPORT_STAGES)}
+    figures = {name: [] for name in ("wall", "cpu", "engine", "untimed", *REPORT_STAGES)}
     for _ in range(runs):
         wall, cpu = timed_run(command)
         timings = json.loads((report_dir / "report.json").read_text())["timings"]
         figures["wall"].append(wall)
         figures["cpu"].append(cpu)
         figures["engine"].append(timings["run"] - timings["start_up"] - timings["report"])
+        figures["untimed"].append(wall - timings["run"])
         for name in REPORT_STAGES:
             figures[name].append(timings[name])
     return {name: statistics.median(values) for name, values in figures.items()}
@@ -134,16 +138,16 @@ def main(argv: list[str] | None = None) -> int:
         imports = heaviest_imports(["-m", "workface", "detect", str(model), "--cloud", str(cloud), "--cameras",
                                     str(cameras), "-o", str(Path(folder) / "report_imports")])
     print(f"Medians of {args.runs} runs, seconds (engine = report.json's run - start_up - report; "
-          "overhead = process wall - engine)\n")
-    print("| command | process wall | process CPU | engine | overhead | start_up | report |")
-    print("|---|---|---|---|---|---|---|")
+          "overhead = process wall - engine; untimed = process wall - run)\n")
+    print("| command | process wall | process CPU | engine | overhead | start_up | report | untimed |")
+    print("|---|---|---|---|---|---|---|---|")
     for label, figures in rows:
         cells = [f"{figures['wall']:.2f}", f"{figures['cpu']:.2f}"]
         if "engine" in figures:
             cells += [f"{figures['engine']:.2f}", f"{figures['wall'] - figures['engine']:.2f}",
-                      f"{figures['start_up']:.2f}", f"{figures['report']:.2f}"]
+                      f"{figures['start_up']:.2f}", f"{figures['report']:.2f}", f"{figures['untimed']:.2f}"]
         else:
-            cells += ["", "", "", ""]
+            cells += ["", "", "", "", ""]
         print(f"| {label} | " + " | ".join(cells) + " |")
     print("\nSlowest imports of workface detect cmu_corner.ifc (python -X importtime, cumulative seconds):\n")
     print("| package | seconds |")

@@ -1,8 +1,10 @@
 """The ``workface`` command's start-up: what it loads before a job needs it, and what report.json says of it.
 
-Each case runs a fresh interpreter, as the user's command does: what a process has imported is the point.
+The cases run a fresh interpreter, as the user's command does: what a process has imported is the point.
+Only the garbage collector's settings are checked in this process, which runs commands as the tests do.
 """
 
+import gc
 import json
 import subprocess
 import sys
@@ -10,6 +12,7 @@ import time
 
 import pytest
 
+from workface.cli import main
 from workface.core.cameras.rigs import rig_preset
 from workface.core.io.camera_files import write_cameras_json
 from workface.core.io.cloud_files import read_cloud
@@ -17,16 +20,40 @@ from workface.ifc_tools.elements import load_elements
 
 #: Modules no command loads for ``--help`` or ``info``: the engine's, the add-on's and the batch runner's.
 NOT_FOR_INFO = ("bpy", "dask", "distributed", "matplotlib", "open3d", "pycolmap", "scipy", "cv2", "numba")
+#: Modules a detection with the default options does without: its report draws no chart with matplotlib, and
+#: only the options and errors that search neighbours need SciPy's KD-tree.
+NOT_FOR_DETECT = ("bpy", "dask", "distributed", "matplotlib", "scipy.spatial")
 #: Report stages and aggregates, in seconds.
 STAGES = ("start_up", "load_model", "load_cloud_and_cameras", "input_checks", "voxelization", "cloud_index",
           "ownership", "visibility", "labels_and_board", "task_states", "evidence", "report")
 
 
 def loaded_modules(code: str) -> set[str]:
-    """The top-level modules a fresh interpreter has loaded after running ``code``."""
-    script = f"import sys\n{code}\nprint('\\nloaded:', *sorted({{name.split('.')[0] for name in sys.modules}}))"
+    """The modules, packages and their submodules, that a fresh interpreter has loaded after running ``code``."""
+    script = f"import sys\n{code}\nprint('\\nloaded:', *sorted(sys.modules))"
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     return set(result.stdout.rsplit("\nloaded:", 1)[1].split())
+
+
+def top_level(modules: set[str]) -> set[str]:
+    return {name.split(".")[0] for name in modules}
+
+
+@pytest.fixture(scope="module")
+def corner_detection_inputs(sample_dir, tmp_path_factory):
+    """cmu_corner with the 8 test-preset cameras of the around8 rig and a cloud built through step 4."""
+    folder = tmp_path_factory.mktemp("corner")
+    model = sample_dir / "cmu_corner.ifc"
+    cameras = write_cameras_json(rig_preset("around8", load_elements(model).bbox).cameras("test"),
+                                 folder / "cameras.json")
+    subprocess.run([sys.executable, "-m", "workface", "synth-cloud", str(model), "--built-through", "4", "--cameras",
+                    str(cameras), "-o", str(folder / "cloud.ply")], check=True, capture_output=True)
+    return model, folder / "cloud.ply", cameras
+
+
+def detect_arguments(inputs, report_dir) -> list[str]:
+    model, cloud, cameras = inputs
+    return ["detect", str(model), "--cloud", str(cloud), "--cameras", str(cameras), "-o", str(report_dir)]
 
 
 def test_help_and_info_load_neither_the_engine_nor_blender_nor_dask(sample_dir):
@@ -36,9 +63,27 @@ def test_help_and_info_load_neither_the_engine_nor_blender_nor_dask(sample_dir):
                                 f"    main({arguments!r})\n"
                                 "except SystemExit:\n"
                                 "    pass")
-        assert loaded.isdisjoint(NOT_FOR_INFO), (arguments, loaded & set(NOT_FOR_INFO))
+        assert top_level(loaded).isdisjoint(NOT_FOR_INFO), (arguments, top_level(loaded) & set(NOT_FOR_INFO))
 
 
+@pytest.mark.slow
+def test_a_detection_and_its_report_load_neither_matplotlib_nor_scipys_spatial_package(corner_detection_inputs,
+                                                                                     tmp_path):
+    arguments = detect_arguments(corner_detection_inputs, tmp_path / "report")
+    loaded = loaded_modules(f"from workface.cli import main\nassert main({arguments!r}) == 0")
+    assert (tmp_path / "report" / "tasks.png").stat().st_size > 0
+    assert {"open3d", "numba", "ifcopenshell", "PIL"} <= top_level(loaded)
+    assert loaded.isdisjoint(NOT_FOR_DETECT), loaded & set(NOT_FOR_DETECT)
+
+
+def test_a_command_run_in_process_leaves_the_garbage_collector_as_it_found_it():
+    before = gc.get_threshold()
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert gc.get_threshold() == before
+
+
+@pytest.mark.slow
 def test_open3d_loads_its_plotly_viewer_only_when_it_is_used():
     loaded = loaded_modules("from workface.cli._deferred_imports import defer_open3d_plotting\n"
                             "defer_open3d_plotting()\n"
@@ -65,16 +110,10 @@ def test_sigterm_reaches_the_command_after_pycolmap_loads():
 
 
 @pytest.mark.slow
-def test_report_timings_cover_the_whole_run_and_state_the_voxel_count(sample_dir, tmp_path):
-    model = sample_dir / "cmu_corner.ifc"
-    cameras = write_cameras_json(rig_preset("around8", load_elements(model).bbox).cameras("test"),
-                                 tmp_path / "cameras.json")
-    workface = [sys.executable, "-m", "workface"]
-    subprocess.run([*workface, "synth-cloud", str(model), "--built-through", "4", "--cameras", str(cameras),
-                    "-o", str(tmp_path / "cloud.ply")], check=True, capture_output=True)
+def test_report_timings_cover_the_whole_run_and_state_the_voxel_count(corner_detection_inputs, tmp_path):
     started = time.perf_counter()
-    subprocess.run([*workface, "detect", str(model), "--cloud", str(tmp_path / "cloud.ply"), "--cameras",
-                    str(cameras), "-o", str(tmp_path / "report")], check=True, capture_output=True)
+    subprocess.run([sys.executable, "-m", "workface", *detect_arguments(corner_detection_inputs, tmp_path / "report")],
+                   check=True, capture_output=True)
     wall = time.perf_counter() - started
     report = json.loads((tmp_path / "report" / "report.json").read_text())
     timings = report["timings"]

@@ -12,7 +12,6 @@ only some cameras is returned as warning text for the caller to show.
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from workface.core.cameras.camera import Camera, within_reach
 from workface.core.planned import PlannedElement
@@ -136,6 +135,9 @@ def check_cloud_alignment(points: np.ndarray, bounds: np.ndarray, camera_centres
 def _out_of_reach_message(points: np.ndarray, bounds: np.ndarray, camera_centres: np.ndarray, reach: float) -> str:
     """Why no point is within ``reach`` of a camera: cameras standing back from an aligned cloud, or a cloud
     elsewhere."""
+    # SciPy's spatial package takes a quarter of a second to load: only this failure needs it.
+    from scipy.spatial import cKDTree
+
     margin = near_model_margin(bounds)
     on_model = np.all((points >= bounds[0] - margin) & (points <= bounds[1] + margin), axis=1).mean()
     nearest = cKDTree(np.asarray(camera_centres, dtype=np.float64).reshape(-1, 3)).query(points)[0]

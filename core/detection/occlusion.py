@@ -26,7 +26,6 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 import open3d as o3d
-from scipy.spatial import cKDTree
 
 from workface.core.cameras.camera import Camera
 from workface.core.planned import PlannedElement, merged_surface
@@ -86,6 +85,9 @@ def unplanned_points(surface: PlannedSurface, cloud: np.ndarray, margin: float,
     margin : float
     min_neighbours : int
     """
+    # SciPy's spatial package takes a quarter of a second to load: only the occlusion-aware option needs it.
+    from scipy.spatial import cKDTree
+
     unplanned = np.zeros(len(cloud), dtype=bool)
     far = np.flatnonzero(surface.distance(cloud) > margin)
     if len(far) <= min_neighbours:

@@ -15,10 +15,14 @@ over an interval of step columns, and each (voxel, element) pair is occupied for
 below one bound, as in :func:`workface.core.detection.voxel_labels.occupied_until`.
 """
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.spatial import cKDTree
 
 from workface.core.detection.voxel_grid import FACE_OFFSETS, VoxelGrid, cells_of, pack_cells
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 #: Points farther than this many voxel widths from every planned surface support nothing.
 SURFACE_TOLERANCE = 0.5
@@ -53,6 +57,9 @@ def supported_intervals(points: np.ndarray, samples: np.ndarray, sample_element:
         Point ``point[i]`` supports element row ``element[i]`` for columns ``start[i] <= j < end[i]``:
         from the element's column until the first later column at which a nearer element joins.
     """
+    # SciPy's spatial package takes a quarter of a second to load: only the nearest-surface option needs it.
+    from scipy.spatial import cKDTree
+
     tree = cKDTree(samples)
     parts = [_supported_chunk(tree, points[first:first + _CHUNK], first, sample_element, element_column, radius,
                               n_columns) for first in range(0, len(points), _CHUNK)]
@@ -61,7 +68,7 @@ def supported_intervals(points: np.ndarray, samples: np.ndarray, sample_element:
     return tuple(np.concatenate(column) for column in zip(*parts))
 
 
-def _supported_chunk(tree: cKDTree, points: np.ndarray, first: int, sample_element: np.ndarray,
+def _supported_chunk(tree: "cKDTree", points: np.ndarray, first: int, sample_element: np.ndarray,
                      element_column: np.ndarray, radius: float, n_columns: int) -> tuple[np.ndarray, ...]:
     distance, index = tree.query(points, k=min(_NEIGHBOURS, tree.n), distance_upper_bound=radius, workers=-1)
     distance, index = distance.reshape(len(points), -1), index.reshape(len(points), -1)

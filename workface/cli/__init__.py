@@ -6,6 +6,7 @@ Each public module in this package is one subcommand. It defines
 
 import argparse
 import atexit
+import contextlib
 import gc
 import importlib
 import os
@@ -19,9 +20,27 @@ from workface.cli._deferred_imports import defer_open3d_plotting, keep_sigterm_h
 from workface.cli._interrupts import forget_stop_request, stop_was_requested
 from workface.errors import WorkfaceError
 
-#: ``time.perf_counter()`` when the command started (the ``workface`` script imports this package first), so that
-#: reports can count the process's start-up.
-STARTED = time.perf_counter()
+
+def _process_started() -> float:
+    """``time.perf_counter()`` at the process's start, as the system recorded it (to 10 ms on Linux), so that the
+    interpreter's own start counts too; where the system does not say, the moment this package loads (the
+    ``workface`` script imports it first)."""
+    loaded = time.perf_counter()
+    try:
+        with open("/proc/self/stat", "rb") as stat:
+            # The command name (field 2) is in parentheses and may hold spaces: field 3 comes after the last ")".
+            fields = stat.read().rsplit(b")", 1)[1].split()
+        age = time.clock_gettime(time.CLOCK_BOOTTIME) - int(fields[19]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, AttributeError, ValueError, IndexError):
+        return loaded
+    # A process older than a minute did not start for this command (the tests run commands in their own process).
+    return loaded - age if 0.0 <= age < 60.0 else loaded
+
+
+#: ``time.perf_counter()`` when the command's process started, so that reports can count the process's start-up.
+STARTED = _process_started()
+#: Allocations between the garbage collector's young-generation passes while a command runs (Python's is 700).
+COLLECTION_THRESHOLD = 50_000
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -103,7 +122,29 @@ def _skip_collecting_at_exit() -> None:
     atexit.register(gc.freeze)
 
 
+@contextlib.contextmanager
+def _collecting_less_often():
+    """Look for reference cycles every :data:`COLLECTION_THRESHOLD` allocations until the block ends.
+
+    Loading Open3D, numba, networkx and ifcopenshell allocates hundreds of thousands of objects that live as long
+    as the process; at Python's threshold the collector walks them again and again, 0.3 s of a small detection's
+    start-up. Garbage is still collected, in fewer passes. The thresholds before are put back at the
+    end, for callers that run commands in their own process (the tests).
+    """
+    before = gc.get_threshold()
+    gc.set_threshold(max(COLLECTION_THRESHOLD, before[0]), *before[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*before)
+
+
 def main(argv: list[str] | None = None) -> int:
+    with _collecting_less_often():
+        return _run_command(argv)
+
+
+def _run_command(argv: list[str] | None) -> int:
     defer_open3d_plotting()
     _skip_collecting_at_exit()
     parser = build_parser()
