@@ -12,9 +12,13 @@ drone
     A 20 x 20 m road tile (a 0.3 m pavement in 4 slabs, kerbs, two 2.5 m retaining walls, a
     culvert box) seen from 25 m by 78 cameras at 1024 x 768 (the ``sim-1024`` preset) on a
     nadir grid and an oblique ring, detected with ``max_distance=40``.
+foundation
+    The paper's masonry foundation (447 box-mesh units in 57 steps, ``bench_detection.py``'s
+    workload) seen by its 4 cameras at 1024 x 768 (the ``sim-1024`` preset), the cloud built
+    through step 23 as in ``bench_detection.py``.
 
-The as-built cloud is :func:`~workface.core.synthetic.cloud.synthesize_cloud` of the elements built
-through the middle step, from the same cameras. Each run is a fresh process (so its peak
+For the house and the drone tile, the as-built cloud is :func:`~workface.core.synthetic.cloud.synthesize_cloud`
+of the elements built through the middle step, from the same cameras. Each run is a fresh process (so its peak
 memory is its own): it builds the scene, then runs :func:`~workface.core.detection.pipeline.detect_progress`
 with a progress callback that closes a stage whenever the pipeline reports the next one, reads
 the process's peak resident memory of that stage (``VmHWM``) and resets it. The table gives
@@ -27,7 +31,7 @@ from each image's camera centre to the centre of each voxel within the visibilit
 voxel-image pairs the visibility pass has to decide), against the planned meshes, on all cores;
 the ratio is the visibility stage's wall time over that floor.
 
-Run ``.venv/bin/python bench/bench_house_detect.py [--case house|drone] [--repeats 3]``.
+Run ``.venv/bin/python bench/bench_house_detect.py [--case house|drone|foundation] [--repeats 3]``.
 """
 
 import argparse
@@ -37,6 +41,7 @@ import sys
 import time
 from pathlib import Path
 
+import bench_detection
 import numpy as np
 
 from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
@@ -61,6 +66,9 @@ SLAB = 0.25
 TILE_SIDE = 20.0
 FLYING_HEIGHT = 25.0
 DRONE_MAX_DISTANCE = 40.0
+#: The paper's foundation: its units and cameras.
+FOUNDATION_UNITS = 447
+FOUNDATION_IMAGES = 4
 
 
 def _element(name: str, step: int, low, high, material: str) -> PlannedElement:
@@ -178,7 +186,12 @@ def drone_cameras() -> list:
 
 
 def workload(case: str):
-    """Elements, cameras, as-built cloud (built through the middle step) and parameters of a case."""
+    """Elements, cameras, as-built cloud and parameters of a case."""
+    if case == "foundation":
+        elements = bench_detection.masonry_site(FOUNDATION_UNITS)
+        cameras = bench_detection.site_cameras(elements, FOUNDATION_IMAGES, "sim-1024")
+        cloud = bench_detection.as_built_cloud(elements, bench_detection.BUILT_THROUGH)
+        return elements, cameras, cloud, DetectionParameters()
     if case == "house":
         elements, cameras, parameters = house_elements(), house_cameras(), DetectionParameters()
     else:
@@ -301,7 +314,7 @@ def table(case: str, runs: list[dict]) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--case", choices=("house", "drone"), nargs="+", default=["house"],
+    parser.add_argument("--case", choices=("house", "drone", "foundation"), nargs="+", default=["house"],
                         help="workloads to run (default: the house)")
     parser.add_argument("--repeats", type=int, default=3, help="runs per case, each in a fresh process (medians)")
     args = parser.parse_args(argv)

@@ -132,7 +132,7 @@ def test_parameters_reject_nonsense_and_round_trip_to_a_dict():
                                     "max_distance": 4.0, "min_distance": 0.0,
                                     "bounds": [[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]], "pixel_stride": 1,
                                     "occlusion_aware": False, "nearest_surface": False,
-                                    "implied_unseen_steps": True}
+                                    "implied_unseen_steps": True, "max_distance_from_cameras": False}
 
 
 def test_the_board_reports_progress_and_owners_per_step():

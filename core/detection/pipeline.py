@@ -583,7 +583,8 @@ def blocked_columns(grid: VoxelGrid, birth: np.ndarray, cameras: Sequence[Camera
         camera = cameras[index]
         view = ImageView.of(camera, parameters.pixel_stride)
         near = nearby.within(camera.centre_world, parameters.max_distance, view, grid.voxel_size)
-        return near, visible_until(view, grid.origin, box_min[near],
+        # np.take: several times faster than fancy indexing of the (V, 3) corners.
+        return near, visible_until(view, grid.origin, np.take(box_min, near, axis=0),
                                    grid.voxel_size, birth[near], n_columns, parameters.max_distance,
                                    parameters.min_distance, None if covered is None else covered[index])
 

@@ -35,17 +35,20 @@ stops being first on that ray, and ``c_i(v)`` is the latest such column over the
 (a compiled loop, :mod:`workface.core.detection.footprint_raster`). Exact shortcuts keep the work down:
 voxels beyond ``max_distance``, behind the camera or outside the image cannot hide the others
 and are skipped (whole chunks of them first, then single voxels by a frustum test on their
-bounding spheres, before their corners are projected), and a voxel that every ray reaches only
-through nearer voxels born no later than itself (found by a sweep over the grid cells,
-:func:`shielded_from`, where :func:`shield_worthwhile`) is covered from birth and is not rasterised.
-Memory grows with the voxels an image can see, not with the volume of their bounding block.
+bounding spheres, before their corners are projected), as are voxels whose pixel range holds no
+pixel (only the others are sorted), and a voxel that every ray reaches only through nearer voxels
+born no later than itself (found by a sweep over the grid cells, :func:`shielded_from`, where
+:func:`shield_worthwhile`) is covered from birth and is not rasterised. Corners are projected in
+compiled loops, the first time keeping only each cube's pixel range. Memory grows with the
+voxels an image can see, not with the volume of their bounding block.
 """
 
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 from workface.core.cameras.camera import Camera
 from workface.core.detection.footprint_raster import raster_footprints
@@ -154,24 +157,53 @@ class ImageView:
         return inside
 
     def projected_corners(self, box_min: np.ndarray, voxel_size: float) -> np.ndarray:
-        """``(n, 8, 2) float64`` pixel coordinates (with distortion) of the cubes' corners."""
+        """``(n, 8, 2) float64`` pixel coordinates (with distortion) of the cubes' corners.
+
+        The same numbers as ``camera.project`` of the corners, without its ``(8n, 3)`` temporaries.
+        """
+        box_min = np.ascontiguousarray(box_min, dtype=np.float64).reshape(-1, 3)
+        camera = self.camera
+        if self.margin == 0:
+            (fx, fy), (cx, cy) = camera.focal_lengths, camera.principal_point
+            pixels = np.empty((len(box_min), 8, 2))
+            _project_pinhole_corners(box_min, voxel_size, camera.cam_from_world.rotation,
+                                     camera.cam_from_world.translation, fx, fy, cx, cy, pixels)
+            return pixels
         pixels = np.empty((len(box_min), 8, 2))
-        # In slices, so that the temporaries of a large site stay small.
+        # In slices, so that the temporaries of the distortion on a large site stay small.
         for start in range(0, len(box_min), _CUBES_PER_SLICE):
             part = box_min[start:start + _CUBES_PER_SLICE]
-            corners = (part[:, None, :] + voxel_size * _UNIT_CORNERS[None]).reshape(-1, 3)
-            pixels[start:start + len(part)] = self.camera.project(corners)[0].reshape(-1, 8, 2)
+            corners_cam = np.empty((len(part), 8, 3))
+            _cam_corners(part, voxel_size, camera.cam_from_world.rotation, camera.cam_from_world.translation,
+                         corners_cam)
+            pixels[start:start + len(part)] = camera.img_from_cam(corners_cam.reshape(-1, 3)).reshape(-1, 8, 2)
         return pixels
 
-    def raster_input(self, box_min: np.ndarray, voxel_size: float) -> "RasterInput":
+    def pixel_ranges(self, box_min: np.ndarray, voxel_size: float) -> np.ndarray:
+        """``(n, 4) int64`` the cubes' sampled pixel ranges (:func:`_pixel_ranges`), as in :meth:`raster_input`."""
+        box_min = np.ascontiguousarray(box_min, dtype=np.float64).reshape(-1, 3)
+        camera = self.camera
+        if self.margin > 0:
+            return _pixel_ranges(self.projected_corners(box_min, voxel_size), self.margin, camera.width,
+                                 camera.height, self.stride)
+        (fx, fy), (cx, cy) = camera.focal_lengths, camera.principal_point
+        boxes = np.empty((len(box_min), 4), dtype=np.int64)
+        _pinhole_pixel_ranges(box_min, voxel_size, camera.cam_from_world.rotation, camera.cam_from_world.translation,
+                              fx, fy, cx, cy, camera.width, camera.height, self.stride, boxes)
+        return boxes
+
+    def raster_input(self, box_min: np.ndarray, voxel_size: float, boxes: np.ndarray | None = None) -> "RasterInput":
         """What :func:`~workface.core.detection.footprint_raster.raster_footprints` needs for cubes in front of
-        the camera."""
+        the camera; ``boxes``, the cubes' :meth:`pixel_ranges` when they are known already."""
         box_min = np.asarray(box_min, dtype=np.float64).reshape(-1, 3)
+        if self.margin > 0:
+            if boxes is None:
+                boxes = self.pixel_ranges(box_min, voxel_size)
+            return RasterInput(np.zeros((0, 8, 2)), box_min - self.centre, boxes, self.inverse_rays)
         pixels = self.projected_corners(box_min, voxel_size)
-        boxes = _pixel_ranges(pixels, self.margin, self.camera.width, self.camera.height, self.stride)
-        if self.margin == 0:
-            return RasterInput(pixels, np.zeros((len(box_min), 3)), boxes, np.zeros((0, 3)))
-        return RasterInput(np.zeros((0, 8, 2)), box_min - self.centre, boxes, self.inverse_rays)
+        if boxes is None:
+            boxes = _pixel_ranges(pixels, self.margin, self.camera.width, self.camera.height, self.stride)
+        return RasterInput(pixels, np.zeros((len(box_min), 3)), boxes, np.zeros((0, 3)))
 
     def footprints(self, box_min: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
         """All (pixel, cube) pairs of the cubes' footprints.
@@ -229,8 +261,10 @@ class RasterInput:
 
     def take(self, index: np.ndarray) -> "RasterInput":
         """The cubes ``index``, in that order."""
-        corners = self.corners[index] if len(self.corners) else self.corners
-        return RasterInput(corners, self.low[index], self.boxes[index], self.inverse_rays)
+        # np.take along the first axis: several times faster than fancy indexing on these shapes.
+        corners = np.take(self.corners, index, axis=0) if len(self.corners) else self.corners
+        return RasterInput(corners, np.take(self.low, index, axis=0), np.take(self.boxes, index, axis=0),
+                           self.inverse_rays)
 
 
 def _pixel_ranges(pixels: np.ndarray, margin: int, width: int, height: int, stride: int = 1) -> np.ndarray:
@@ -249,23 +283,31 @@ def _pixel_ranges(pixels: np.ndarray, margin: int, width: int, height: int, stri
 @njit(cache=True, nogil=True)
 def _fill_pixel_ranges(pixels, margin, width, height, stride, boxes):
     """Fill ``boxes`` as :func:`_pixel_ranges` describes (a compiled loop: about 10 numpy passes otherwise)."""
+    for cube in range(pixels.shape[0]):
+        _cube_pixel_range(pixels, cube, margin, width, height, stride, boxes, cube)
+
+
+@njit(cache=True, nogil=True)
+def _cube_pixel_range(pixels, source, margin, width, height, stride, boxes, cube):
+    """Write row ``cube`` of ``boxes``: the range of :func:`_pixel_ranges` of the corners ``pixels[source]``."""
     offset = stride // 2
     sizes = (width - 1, height - 1)
-    for cube in range(pixels.shape[0]):
-        on_plane = np.isnan(pixels[cube]).any()
-        for axis in range(2):
-            low, high = pixels[cube, 0, axis], pixels[cube, 0, axis]
-            for corner in range(1, pixels.shape[1]):
-                low = min(low, pixels[cube, corner, axis])
-                high = max(high, pixels[cube, corner, axis])
-            size = sizes[axis]
-            if on_plane:
-                first, last = np.int64(size + 1), np.int64(-1)
-            else:
-                first = np.int64(min(max(np.ceil(low - 0.5 - margin), 0.0), size + 1.0))
-                last = np.int64(min(max(np.floor(high - 0.5 + margin), -1.0), float(size)))
-            boxes[cube, axis] = first + (offset - first) % stride
-            boxes[cube, 2 + axis] = last - (last - offset) % stride
+    on_plane = False
+    for corner in range(pixels.shape[1]):
+        on_plane |= np.isnan(pixels[source, corner, 0]) or np.isnan(pixels[source, corner, 1])
+    for axis in range(2):
+        low, high = pixels[source, 0, axis], pixels[source, 0, axis]
+        for corner in range(1, pixels.shape[1]):
+            low = min(low, pixels[source, corner, axis])
+            high = max(high, pixels[source, corner, axis])
+        size = sizes[axis]
+        if on_plane:
+            first, last = np.int64(size + 1), np.int64(-1)
+        else:
+            first = np.int64(min(max(np.ceil(low - 0.5 - margin), 0.0), size + 1.0))
+            last = np.int64(min(max(np.floor(high - 0.5 + margin), -1.0), float(size)))
+        boxes[cube, axis] = first + (offset - first) % stride
+        boxes[cube, 2 + axis] = last - (last - offset) % stride
 
 
 def _samples(boxes: np.ndarray, stride: int) -> np.ndarray:
@@ -275,10 +317,81 @@ def _samples(boxes: np.ndarray, stride: int) -> np.ndarray:
     return np.where((boxes[:, 2] >= boxes[:, 0]) & (boxes[:, 3] >= boxes[:, 1]), columns * rows, 0)
 
 
-#: Cubes whose corners are projected at a time.
+#: Cubes whose corners are distorted at a time.
 _CUBES_PER_SLICE = 65_536
 #: Corners of the unit cube; corner index = 4x + 2y + z.
 _UNIT_CORNERS = np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
+
+
+@intrinsic
+def _fused_multiply_add(typing_context, factor, other, addend):
+    """``factor * other + addend`` rounded once (LLVM's ``fma``, in software where the CPU has none)."""
+    signature = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, arguments):
+        return builder.fma(*arguments)
+
+    return signature, codegen
+
+
+@njit(cache=True, nogil=True)
+def _corner_cam(box_min, cube, corner, voxel_size, rotation, translation, axis):
+    """Camera-frame coordinate ``axis`` of corner ``corner`` of cube ``cube``.
+
+    ``rotation @ corner + translation`` rounded as OpenBLAS's matrix product (on x86-64 with FMA)
+    rounds the ``points @ rotation.T`` of :meth:`Camera.project`: fused multiply-adds over x, y,
+    z, then the translation. There the corners are Camera.project's to the bit, and footprints
+    agree with any drawn from Camera.project's corners.
+    """
+    x = box_min[cube, 0] + voxel_size * _UNIT_CORNERS[corner, 0]
+    y = box_min[cube, 1] + voxel_size * _UNIT_CORNERS[corner, 1]
+    z = box_min[cube, 2] + voxel_size * _UNIT_CORNERS[corner, 2]
+    product = _fused_multiply_add(z, rotation[axis, 2],
+                                  _fused_multiply_add(y, rotation[axis, 1], x * rotation[axis, 0]))
+    return product + translation[axis]
+
+
+@njit(cache=True, nogil=True)
+def _cam_corners(box_min, voxel_size, rotation, translation, corners_cam):
+    """Fill ``(n, 8, 3)`` ``corners_cam`` with the camera-frame corners of the ``(n, 3)`` cubes."""
+    for cube in range(box_min.shape[0]):
+        for corner in range(8):
+            for axis in range(3):
+                corners_cam[cube, corner, axis] = _corner_cam(box_min, cube, corner, voxel_size, rotation,
+                                                              translation, axis)
+
+
+@njit(cache=True, nogil=True)
+def _project_pinhole_corners(box_min, voxel_size, rotation, translation, fx, fy, cx, cy, pixels):
+    """Fill ``(n, 8, 2)`` ``pixels`` with the corners' pixels for a camera without distortion (NaN at z <= 0)."""
+    for cube in range(box_min.shape[0]):
+        _project_pinhole_cube(box_min, cube, voxel_size, rotation, translation, fx, fy, cx, cy, pixels, cube)
+
+
+@njit(cache=True, nogil=True)
+def _pinhole_pixel_ranges(box_min, voxel_size, rotation, translation, fx, fy, cx, cy, width, height, stride, boxes):
+    """Fill ``(n, 4)`` ``boxes`` with the cubes' :func:`_pixel_ranges` (no distortion), keeping no corners."""
+    pixels = np.empty((1, 8, 2))
+    for cube in range(box_min.shape[0]):
+        _project_pinhole_cube(box_min, cube, voxel_size, rotation, translation, fx, fy, cx, cy, pixels, 0)
+        _cube_pixel_range(pixels, 0, 0, width, height, stride, boxes, cube)
+
+
+@njit(cache=True, nogil=True)
+def _project_pinhole_cube(box_min, cube, voxel_size, rotation, translation, fx, fy, cx, cy, pixels, target):
+    """Write ``pixels[target]``: the 8 corners' pixels of cube ``cube`` (no distortion; NaN at z <= 0)."""
+    for corner in range(8):
+        x = _corner_cam(box_min, cube, corner, voxel_size, rotation, translation, 0)
+        y = _corner_cam(box_min, cube, corner, voxel_size, rotation, translation, 1)
+        z = _corner_cam(box_min, cube, corner, voxel_size, rotation, translation, 2)
+        if z > 0:
+            pixels[target, corner, 0] = fx * (x / z) + cx
+            pixels[target, corner, 1] = fy * (y / z) + cy
+        else:
+            pixels[target, corner, 0] = np.nan
+            pixels[target, corner, 1] = np.nan
+
+
 class NearbyVoxels:
     """Voxels grouped into cubic chunks, to find those near a camera without touching the others.
 
@@ -472,18 +585,21 @@ def visible_until(view: ImageView, origin: np.ndarray, box_min: np.ndarray, voxe
     # Only voxels in front, within range and with pixels in the image can be seen or hide others;
     # the frustum test on centres spares projecting the corners of most of the others.
     candidate = np.flatnonzero(view.may_reach_image(box_min, voxel_size) & (distance <= max_distance))
-    # Traversal order (nearest first; candidates ascend, so a stable sort breaks ties by index).
-    candidate = candidate[np.argsort(distance[candidate], kind="stable")]
-    raster = view.raster_input(box_min[candidate], voxel_size)
-    samples = _samples(raster.boxes, view.stride)
-    # Cubes without pixels in the image stay in the pass: their empty footprints change nothing.
-    in_image = np.flatnonzero(samples > 0)
-    cells = np.rint((box_min[candidate[in_image]] - origin) / voxel_size).astype(np.int64)
+    boxes = view.pixel_ranges(np.take(box_min, candidate, axis=0), voxel_size)
+    samples = _samples(boxes, view.stride)
+    # Cubes without pixels in the image can neither be seen nor hide others: only the rest is sorted and drawn.
+    drawn = np.flatnonzero(samples > 0)
+    cells = np.rint((np.take(box_min, candidate[drawn], axis=0) - origin) / voxel_size).astype(np.int64)
     if shield_worthwhile(cells, int(samples.sum())):
-        shield = shielded_from(cells, voxel_size, origin, view.centre, birth[candidate[in_image]],
-                               np.ones(len(in_image), dtype=bool), n_columns)
-        drawn = in_image[shield > birth[candidate[in_image]]]
-        candidate, raster = candidate[drawn], raster.take(drawn)
+        drawn_birth = birth[candidate[drawn]]
+        shield = shielded_from(cells, voxel_size, origin, view.centre, drawn_birth,
+                               np.ones(len(drawn), dtype=bool), n_columns)
+        drawn = drawn[shield > drawn_birth]
+    # Traversal order (nearest first; candidates ascend, so a stable sort breaks ties by index).
+    drawn = drawn[np.argsort(distance[candidate[drawn]], kind="stable")]
+    candidate = candidate[drawn]
+    # Projected again in traversal order: cheaper than gathering the corners of a first projection.
+    raster = view.raster_input(np.take(box_min, candidate, axis=0), voxel_size, np.take(boxes, drawn, axis=0))
     until = birth.copy()
     until[candidate] = np.maximum(birth[candidate], _columns_first_on_ray(
         view, raster, voxel_size, birth[candidate], n_columns, covered_pixels))
