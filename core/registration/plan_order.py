@@ -22,7 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from workface.core.cameras.camera import Camera
-from workface.core.detection.pipeline import DetectionParameters, detect_progress
+from workface.core.detection.pipeline import DetectionParameters, ProgressBoard, detect_progress
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.registration.alignment import AlignmentResult, meets_quality, require_quality, verify_alignment
@@ -36,6 +36,7 @@ from workface.core.registration.levelled_search import ground_level, ground_plan
 from workface.core.registration.prefixes import register_to_prefixes
 from workface.core.registration.symmetry import symmetric_poses
 from workface.core.transforms import Similarity
+from workface.errors import WorkfaceError
 
 #: A pose that stands the cloud's ground (its dominant plane) further than this from level is not
 #: chosen while another one keeps it nearer: sites slope, but they are not built on cliffs.
@@ -45,6 +46,23 @@ MAX_GROUND_TILT_DEG = 30.0
 #: cmu_corner, half turns of the built row fit 0.91 to 0.98 of the chosen pose; a 102-degree
 #: turn of the built L through step 6 that lies on two thirds of the same elements fits 0.37.
 SYMMETRIC_FIT_SHORTFALL = 0.2
+#: A restart of the chosen pose (:func:`_restarted`) whose fit to the whole plan has at most this
+#: share of the chosen pose's RMSE, at a fitness as high (:data:`FITNESS_TOLERANCE`), is that pose
+#: found more precisely, and is taken whatever its board reads: on a group4 SfM set of cmu_corner
+#: built through step 6, the chosen prefix pose stands 18 cm along a wall (RMSE 10.2 mm, fitness
+#: 0.985) and its board reads step 3 for 7 with a plan-order fit of 2.54, more than the truth's 2.06
+#: (a built block hidden behind later ones reads absent there), while its restart reaches the truth
+#: (4.0 mm, 0.999; cameras 5 mm off).
+REFINED_RMSE_RATIO = 0.8
+#: Fitnesses this close are alike (a pose laid on the plan's faces a few millimetres more loosely keeps
+#: nearly every point within the fitness's distance).
+FITNESS_TOLERANCE = 0.01
+#: A pose whose board reads another step than the chosen one's rivals it when its plan-order fit falls
+#: short of the chosen one's by at most this share (:func:`_step_rival_warnings`). On the tripod sets of
+#: cmu_corner the right pose leads the best pose reading another step by 7 to 13 % (2.63 against 2.45
+#: built through step 1, 3.57 against 3.11 through step 3); on a group4 SfM set built through step 6
+#: the pose taken (step 4 for 7, RMSE 15.8 mm) led a half turn reading step 3 by 2 % (2.57 against 2.52).
+RIVAL_FIT_SHORTFALL = 0.05
 
 
 def register_by_plan_order(points: np.ndarray, cameras: Sequence[Camera], metric: bool,
@@ -110,8 +128,12 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
     more than :data:`MAX_GROUND_TILT_DEG` off level are left out while another one remains. A winner
     other than the geometric best (whose registration restarted it already) is refined again from
     shifted starts (:func:`_restarted`), and the refined pose taken if its board follows the plan
-    order better. A plan without elements keeps the geometric choice. When no pose passes the gate,
-    it raises WorkfaceError about the geometric best.
+    order better or it fits the plan clearly more closely (:func:`fits_more_precisely`: a pose a few
+    centimetres off can read built blocks absent, which a board credits as much as present ones). A
+    plan without elements keeps the geometric choice. When no pose passes the gate, it raises
+    WorkfaceError about the geometric best. Another pose whose board reads another step and follows
+    the plan order as well, or fits the plan clearly more closely, is warned about, or refused
+    where the chosen pose does not fit the plan clearly more closely than it (:func:`_step_rival_warnings`).
 
     Parameters
     ----------
@@ -150,25 +172,29 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
     if min(tilts) <= MAX_GROUND_TILT_DEG:
         candidates = [candidate for candidate, tilt in zip(candidates, tilts) if tilt <= MAX_GROUND_TILT_DEG]
 
-    def order_fit(bim_from_cloud: Similarity) -> float:
-        return pose_plan_order_fit(elements, points, cameras, bim_from_cloud, parameters)
+    def board(bim_from_cloud: Similarity) -> ProgressBoard:
+        return pose_board(elements, points, cameras, bim_from_cloud, parameters)
 
-    fits = []
+    boards = []
     for number, candidate in enumerate(candidates):
         report(progress, 0.8 * number / len(candidates),
                f"alignment: plan order of pose {number + 1} of {len(candidates)}")
-        fits.append(order_fit(candidate.bim_from_cloud))
+        boards.append(board(candidate.bim_from_cloud))
+    fits = [candidate_board.plan_order_fit() for candidate_board in boards]
     best = int(np.argmax(fits))
     if candidates[best] is not alignment and plane is not None:
         report(progress, 0.8, "alignment: restarting the chosen pose from shifted starts")
         restarted = _restarted(points, cameras, metric, vertices, faces, candidates[best], plane)
         if restarted is not None:
-            restarted_fit = order_fit(restarted.bim_from_cloud)
-            if restarted_fit > fits[best]:
-                candidates[best], fits[best] = restarted, restarted_fit
+            restarted_board = board(restarted.bim_from_cloud)
+            restarted_fit = restarted_board.plan_order_fit()
+            if restarted_fit > fits[best] or fits_more_precisely(restarted, candidates[best]):
+                candidates[best], boards[best], fits[best] = restarted, restarted_board, restarted_fit
     report(progress, 1.0, "alignment: plan order compared")
+    rival_warnings = _step_rival_warnings(candidates, boards, best)
     if candidates[best] is alignment:
-        return replace(alignment, alternatives=(), plan_order_fit=fits[best])
+        return replace(alignment, warnings=(*alignment.warnings, *rival_warnings), alternatives=(),
+                       plan_order_fit=fits[best])
     if candidates[0] is alignment:
         note = (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
                 f"{fits[0]:.2f} for the best geometric fit)")
@@ -180,7 +206,50 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
         note = (f"chose an alternative pose: the best geometric fit to the whole plan failed the quality gate "
                 f"(fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm); this one's detections "
                 f"follow the plan order best (fit {fits[best]:.2f})")
-    return replace(candidates[best], warnings=(*alignment.warnings, note), alternatives=(), plan_order_fit=fits[best])
+    return replace(candidates[best], warnings=(*alignment.warnings, note, *rival_warnings), alternatives=(),
+                   plan_order_fit=fits[best])
+
+
+def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence[ProgressBoard],
+                         best: int) -> tuple[str, ...]:
+    """Warnings about the poses whose boards read another current step than the chosen one's (``best``);
+    WorkfaceError when the evidence cannot tell the step.
+
+    Such a pose is a rival when its board follows the plan order as well (:data:`RIVAL_FIT_SHORTFALL`) or it
+    fits the plan clearly more closely than the chosen pose (:func:`fits_more_precisely`). A rival the chosen
+    pose fits the plan clearly more closely than is named in a warning; any other one refuses the alignment.
+    With few photos the fits are close, and built blocks hidden behind later ones read absent under the true
+    pose: on group4 SfM sets of cmu_corner, built through step 6 a pose turned half way round reads step 4 at a
+    fit of 2.25 against the true pose's 2.06, told apart only by its RMSE (8.4 mm, against 4.0); built through
+    step 8, a half turn reads step 4 at a fit of 3.05, against 2.21 for the true pose, which fits the plan far
+    more closely (4.6 mm against 8.2) but reads step 8 for 9.
+    """
+    chosen, chosen_board = candidates[best], boards[best]
+    chosen_fit = chosen_board.plan_order_fit()
+    least_fit = chosen_fit - RIVAL_FIT_SHORTFALL * abs(chosen_fit)
+    notes = []
+    for candidate, candidate_board in zip(candidates, boards):
+        fit = candidate_board.plan_order_fit()
+        closer = fits_more_precisely(candidate, chosen)
+        if candidate_board.current_step == chosen_board.current_step or (fit < least_fit and not closer):
+            continue
+        angle = (candidate.bim_from_cloud @ chosen.bim_from_cloud.inverse()).rotation_angle_deg()
+        rival = (f"a pose {angle:.0f} degrees from the chosen one reads step {candidate_board.current_step} "
+                 f"(plan-order fit {fit:.2f}, RMSE {candidate.rmse * 1000:.1f} mm) where the chosen one reads step "
+                 f"{chosen_board.current_step} (fit {chosen_fit:.2f}, RMSE {chosen.rmse * 1000:.1f} mm)")
+        if not fits_more_precisely(chosen, candidate):
+            why = ("it fits the plan clearly more closely" if closer
+                   else "neither fits the plan clearly more closely")
+            raise WorkfaceError(f"the automatic alignment cannot tell the current step: {rival}, and {why}; give "
+                                f"--transform, or add photos from other sides")
+        notes.append(f"the step rests on the fit to the plan: {rival}")
+    return tuple(notes)
+
+
+def fits_more_precisely(first: AlignmentResult, second: AlignmentResult) -> bool:
+    """Whether ``first`` fits the plan clearly more closely than ``second``: an RMSE at most
+    :data:`REFINED_RMSE_RATIO` of its, at a fitness at most :data:`FITNESS_TOLERANCE` lower."""
+    return first.fitness >= second.fitness - FITNESS_TOLERANCE and first.rmse <= REFINED_RMSE_RATIO * second.rmse
 
 
 def _restarted(points: np.ndarray, cameras: Sequence[Camera], metric: bool, vertices: np.ndarray,
@@ -242,9 +311,15 @@ def pose_plan_order_fit(elements: Sequence[PlannedElement], points: np.ndarray, 
     """How well a built prefix of the plan explains the progress board of the ``(n, 3)`` cloud and its
     cameras (both in the cloud's own frame) moved onto the plan by ``bim_from_cloud``
     (:meth:`~workface.core.detection.pipeline.ProgressBoard.plan_order_fit`)."""
-    board = detect_progress(elements, [c.in_frame(bim_from_cloud) for c in cameras],
-                            bim_from_cloud.apply(points), parameters or DetectionParameters())
-    return board.plan_order_fit()
+    return pose_board(elements, points, cameras, bim_from_cloud, parameters).plan_order_fit()
+
+
+def pose_board(elements: Sequence[PlannedElement], points: np.ndarray, cameras: Sequence[Camera],
+               bim_from_cloud: Similarity, parameters: DetectionParameters | None = None) -> ProgressBoard:
+    """The progress board of the ``(n, 3)`` cloud and its cameras (both in the cloud's own frame) moved onto
+    the plan by ``bim_from_cloud``."""
+    return detect_progress(elements, [c.in_frame(bim_from_cloud) for c in cameras],
+                           bim_from_cloud.apply(points), parameters or DetectionParameters())
 
 
 def with_symmetric_poses(alignment: AlignmentResult, points: np.ndarray, elements: Sequence[PlannedElement],

@@ -1,0 +1,145 @@
+"""Photos without poses: a mapping that cannot start says why, and a registration the evidence cannot
+settle says so instead of reporting a confident step."""
+
+from dataclasses import replace
+
+import numpy as np
+import pycolmap
+import pytest
+
+from workface.core.cameras.rigs import rig_preset, workface_bbox
+from workface.core.reconstruction.sfm import map_unknown_poses, unmapped_error
+from workface.core.registration.alignment import AlignmentResult
+from workface.core.registration.plan_order import (
+    REFINED_RMSE_RATIO,
+    RIVAL_FIT_SHORTFALL,
+    _step_rival_warnings,
+    fits_more_precisely,
+    pose_board,
+)
+from workface.core.synthetic.cloud import synthesize_cloud
+from workface.core.transforms import Similarity
+from workface.errors import WorkfaceError
+from workface.jobs.detect import load_planned_elements
+
+IMAGE_SIZE = (640, 480)
+
+
+def _database_of_pairs(path, pairs: dict[tuple[int, int], tuple[pycolmap.TwoViewGeometryConfiguration, int]],
+                       num_images: int = 4):
+    """A COLMAP database of ``num_images`` photos with 200 scattered keypoints each, whose verified pairs are
+    ``pairs``: (first, second) image numbers -> (configuration, inlier matches)."""
+    rng = np.random.default_rng(0)
+    with pycolmap.Database.open(path) as database:
+        camera = pycolmap.Camera.create_from_model_id(0, pycolmap.CameraModelId.SIMPLE_RADIAL, 480.0, *IMAGE_SIZE)
+        camera_id = database.write_camera(camera)
+        image_ids = []
+        for number in range(num_images):
+            image_id = database.write_image(pycolmap.Image(name=f"cam_{number:02d}.png", camera_id=camera_id))
+            image_ids.append(image_id)
+            keypoints = rng.uniform([0, 0], IMAGE_SIZE, (200, 2)).astype(np.float32)
+            database.write_keypoints(image_id, keypoints)
+        for (first, second), (config, count) in pairs.items():
+            matches = np.column_stack([rng.permutation(200)[:count], rng.permutation(200)[:count]]).astype(np.uint32)
+            database.write_matches(image_ids[first], image_ids[second], matches)
+            geometry = pycolmap.TwoViewGeometry()
+            geometry.config = config
+            geometry.inlier_matches = matches
+            database.write_two_view_geometry(image_ids[first], image_ids[second], geometry)
+    return path
+
+
+PLANAR = pycolmap.TwoViewGeometryConfiguration.PLANAR_OR_PANORAMIC
+UNCALIBRATED = pycolmap.TwoViewGeometryConfiguration.UNCALIBRATED
+
+
+def test_a_failed_mapping_counts_the_matched_pairs_and_those_matched_on_one_plane(tmp_path):
+    database = _database_of_pairs(tmp_path / "database.db", {(0, 2): (PLANAR, 62), (1, 3): (PLANAR, 53),
+                                                             (0, 1): (UNCALIBRATED, 17)})
+    message = str(unmapped_error(database, 4))
+    assert "verified 3 of the 6 image pairs" in message
+    assert "at most 62 matches a pair, 2 of the pairs only on one plane" in message
+
+
+def test_a_failed_mapping_advises_photos_closer_together(tmp_path):
+    message = str(unmapped_error(_database_of_pairs(tmp_path / "database.db", {}), 4))
+    assert "verified 0 of the 6 image pairs;" in message
+    assert "too far apart" in message and "every 10-15 degrees" in message
+
+
+def test_photos_too_far_apart_to_start_a_model_fail_mapping_with_the_reason(tmp_path):
+    # Ten matches a pair, on one plane: too few for the mapper to start from any pair.
+    database = _database_of_pairs(tmp_path / "database.db", {(0, 1): (PLANAR, 10), (1, 2): (PLANAR, 10)},
+                                  num_images=3)
+    with pytest.raises(WorkfaceError, match="verified 2 of the 3 image pairs .* every 10-15 degrees"):
+        map_unknown_poses(3, tmp_path, database, tmp_path / "sparse")
+
+
+def _fit(fitness: float, rmse: float) -> AlignmentResult:
+    return AlignmentResult(Similarity.identity(), fitness, rmse, "automatic", 0.05)
+
+
+def test_a_pose_fits_more_precisely_with_a_clearly_smaller_rmse_at_a_fitness_as_high():
+    assert fits_more_precisely(_fit(0.999, 0.0040), _fit(0.985, 0.0102))
+    assert not fits_more_precisely(_fit(0.985, 0.0102), _fit(0.999, 0.0040))
+
+
+def test_a_few_per_cent_smaller_rmse_or_a_lost_share_of_points_is_no_closer_fit():
+    assert not fits_more_precisely(_fit(0.99, 0.0050 * REFINED_RMSE_RATIO * 1.05), _fit(0.99, 0.0050))
+    assert not fits_more_precisely(_fit(0.95, 0.0030), _fit(0.99, 0.0060))
+
+
+@pytest.fixture(scope="module")
+def boards_of_two_steps(cmu_corner_ifc):
+    """Progress boards of cmu_corner seen by the group4 rig, built through step 3 and through step 6."""
+    elements = load_planned_elements(cmu_corner_ifc)
+    boxes = np.array([[e.vertices.min(axis=0), e.vertices.max(axis=0)] for e in elements])
+    steps = np.array([e.step for e in elements])
+    model_box = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
+    cameras = rig_preset("group4", model_box, workface_bbox(boxes, steps, 6)).cameras("test")
+    boards = [pose_board(elements, synthesize_cloud(elements, cameras, built).points, cameras, Similarity.identity())
+              for built in (3, 6)]
+    assert [board.current_step for board in boards] == [4, 7]
+    # The lower fit is the chosen one's, so the other follows the plan order at least as well.
+    return sorted(boards, key=lambda board: board.plan_order_fit())
+
+
+@pytest.mark.slow
+def test_a_pose_reading_another_step_that_fits_the_plan_as_closely_is_refused(boards_of_two_steps):
+    chosen, rival = _fit(0.99, 0.0050), _fit(0.99, 0.0052)
+    with pytest.raises(WorkfaceError, match="cannot tell the current step: .* reads step"):
+        _step_rival_warnings([chosen, rival], boards_of_two_steps, 0)
+
+
+@pytest.mark.slow
+def test_a_pose_reading_another_step_that_fits_the_plan_clearly_less_closely_is_warned_about(boards_of_two_steps):
+    chosen, rival = _fit(0.999, 0.0040), _fit(0.908, 0.0084)
+    rival_step = boards_of_two_steps[1].current_step
+    warnings = _step_rival_warnings([chosen, rival], boards_of_two_steps, 0)
+    assert len(warnings) == 1 and f"reads step {rival_step} (plan-order fit" in warnings[0]
+    assert "RMSE 8.4 mm" in warnings[0] and "RMSE 4.0 mm" in warnings[0]
+
+
+@pytest.mark.slow
+def test_poses_reading_the_same_step_are_no_rivals(boards_of_two_steps):
+    chosen, rival = _fit(0.99, 0.0050), _fit(0.99, 0.0050)
+    same = [boards_of_two_steps[0], replace(boards_of_two_steps[0])]
+    assert _step_rival_warnings([chosen, rival], same, 0) == ()
+
+
+@pytest.mark.slow
+def test_a_pose_reading_another_step_that_fits_the_plan_clearly_more_closely_is_refused(boards_of_two_steps):
+    # The chosen pose's board follows the plan order best, but the geometry clearly prefers the other.
+    chosen, rival = _fit(0.931, 0.0082), _fit(1.0, 0.0046)
+    with pytest.raises(WorkfaceError, match="reads step .* and it fits the plan clearly more closely"):
+        _step_rival_warnings([rival, chosen], boards_of_two_steps, 1)
+
+
+@pytest.mark.slow
+def test_a_pose_reading_another_step_whose_detections_follow_the_plan_clearly_less_well_is_no_rival(
+        boards_of_two_steps):
+    # As on the tripod sets, where the right pose leads the best one reading another step by 7 to 13 %.
+    low, high = boards_of_two_steps
+    assert low.plan_order_fit() < (1 - RIVAL_FIT_SHORTFALL) * high.plan_order_fit()
+    chosen, rival = _fit(0.99, 0.0069), _fit(0.99, 0.0088)
+    assert _step_rival_warnings([rival, chosen], boards_of_two_steps, 1) == ()
