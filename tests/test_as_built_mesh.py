@@ -8,7 +8,7 @@ import trimesh
 from test_cli_detect import ring_of_cameras
 
 from workface.cli import main
-from workface.core.detection.mesh_sampling import sample_mesh_points
+from workface.core.detection.mesh_sampling import sample_mesh_evenly, sample_mesh_points
 from workface.core.io.camera_files import write_cameras_json
 from workface.core.io.mesh_files import is_mesh_file, read_mesh
 from workface.core.registration.alignment import mesh_distances
@@ -81,3 +81,56 @@ def test_detect_reads_a_mesh_of_what_is_built_as_the_as_built(sample_dir, tmp_pa
                  "-o", str(tmp_path / "report")]) == 0
     report = json.loads((tmp_path / "report" / "report.json").read_text())
     assert (report["last_completed_step"], report["current_step"]) == (3, 4)
+
+
+def test_a_whole_mesh_is_sampled_evenly_into_about_the_points_asked_for():
+    vertices, faces = box_mesh(np.zeros(3), np.array([300.0, 200.0, 10.0]))
+    points = sample_mesh_evenly(vertices, faces, 50_000)
+    assert abs(len(points) - 50_000) < 4 * np.sqrt(50_000)
+    assert np.all(points.min(axis=0) >= -1e-9) and np.all(points.max(axis=0) <= np.array([300.0, 200.0, 10.0]) + 1e-9)
+
+
+def _built_mesh(model, through: int) -> trimesh.Trimesh:
+    built = [element for element in load_elements(model) if element.step <= through]
+    return trimesh.util.concatenate([trimesh.Trimesh(element.vertices, element.faces, process=False)
+                                     for element in built])
+
+
+@pytest.mark.slow
+def test_align_moves_a_mesh_into_the_models_frame_and_writes_it_as_a_mesh(sample_dir, tmp_path, capsys):
+    model = sample_dir / "cmu_corner.ifc"
+    mesh = _built_mesh(model, 10)
+    shifted = mesh.copy()
+    shifted.apply_translation([5.0, -2.0, 0.0])
+    shifted.export(tmp_path / "shifted.obj")
+    (tmp_path / "back.json").write_text(json.dumps({"matrix": [[1, 0, 0, -5.0], [0, 1, 0, 2.0], [0, 0, 1, 0],
+                                                               [0, 0, 0, 1]]}))
+    assert main(["align", str(tmp_path / "shifted.obj"), str(model), "--transform", str(tmp_path / "back.json"),
+                 "-o", str(tmp_path / "aligned.ply")]) == 0
+    vertices, faces = read_mesh(tmp_path / "aligned.ply")
+    np.testing.assert_allclose(vertices, mesh.vertices, atol=1e-9)
+    assert len(faces) == len(mesh.faces)
+    assert json.loads((tmp_path / "aligned.alignment.json").read_text())["fitness"] > 0.9
+    capsys.readouterr()
+    assert main(["align", str(tmp_path / "shifted.obj"), str(model), "--transform", str(tmp_path / "back.json"),
+                 "-o", str(tmp_path / "aligned.xyz")]) == 2
+    assert "aligned mesh is written as .obj or .ply" in capsys.readouterr().err
+    assert not (tmp_path / "aligned.xyz").exists()
+
+
+def test_a_batch_capture_of_a_mesh_is_sampled_at_the_methods_density_near_the_model(sample_dir, tmp_path):
+    from workface.batch.manifest import Capture
+    from workface.batch.stages import BatchSettings, Staged, align
+    from workface.core.detection.pipeline import DetectionParameters
+
+    model = sample_dir / "cmu_corner.ifc"
+    mesh = _built_mesh(model, 4)
+    mesh.export(tmp_path / "asbuilt.obj")
+    cameras = write_cameras_json(ring_of_cameras(load_elements(model).bbox.mean(axis=0), 2.0, 1.0),
+                                 tmp_path / "cameras.json")
+    capture = Capture("mesh", model, None, tmp_path / "asbuilt.obj", cameras, None)
+    staged = align(None, capture, tmp_path / "out", BatchSettings(DetectionParameters(density=2000.0)))
+    assert isinstance(staged, Staged)
+    cloud = staged.value[0]
+    assert abs(len(cloud) - mesh.area * 2000.0) < 4 * np.sqrt(mesh.area * 2000.0)
+    assert (tmp_path / "out" / "alignment.json").is_file()

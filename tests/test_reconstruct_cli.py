@@ -147,6 +147,8 @@ def test_run_goes_from_photos_to_a_progress_report(cmu_corner_photos, cmu_corner
     report = json.loads((out / "report.json").read_text())
     assert report["inputs"]["n_cameras"] == 4
     assert report["parameters"]["nearest_surface"] is True
+    assert (report["registration"]["poses"], report["registration"]["registered"]) == ("given", 4)
+    assert "registered 4 of 4 images" in printed
     assert (out / "asbuilt.ply").is_file() and (out / "alignment.json").is_file()
 
 

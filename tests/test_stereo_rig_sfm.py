@@ -44,6 +44,14 @@ def test_every_stereo_shot_registers(stereo_run):
     assert summary["sfm"]["num_registered"] == 12
 
 
+def test_the_report_says_the_stereo_shots_registered_in_metres_with_the_rigs_focal_lengths(stereo_run):
+    _, out, _ = stereo_run
+    registration = json.loads((out / "report.json").read_text())["registration"]
+    assert (registration["poses"], registration["registered"], registration["not_registered"]) == ("sfm", 12, [])
+    assert registration["metric"] is True and registration["alignment"]["scale"] == pytest.approx(1.0)
+    assert {camera["focal_length_from"] for camera in registration["cameras"]} == {"given"}
+
+
 def test_the_registration_lands_within_a_voxel_of_the_truth_or_of_its_turn_by_the_built_rows_symmetry(
         stereo_run, cmu_corner_ifc):
     # Built through step 3, cmu_corner is a straight row of three blocks: turned 180 degrees about

@@ -52,6 +52,16 @@ def sample_mesh_points(vertices: np.ndarray, faces: np.ndarray, density: float, 
     return np.concatenate(chunks)
 
 
+def sample_mesh_evenly(vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
+    """About ``count`` random points spread evenly over the whole mesh (``(n, 3) float64`` vertices,
+    ``(m, 3) int64`` faces); returns ``(p, 3) float64``."""
+    _, areas = _near_triangles(vertices, faces, None)
+    area = float(areas.sum())
+    if area <= 0.0:
+        raise WorkfaceError("the as-built mesh has no area: every triangle is degenerate")
+    return sample_mesh_points(vertices, faces, count / area, seed=seed)
+
+
 def _near_triangles(vertices: np.ndarray, faces: np.ndarray, box: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """``(t,) int64`` indices of the faces whose bounding boxes meet ``box`` (all if None), and their ``(t,) float64``
     areas, a chunk of faces at a time."""

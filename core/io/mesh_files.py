@@ -9,11 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
+from workface.core.io.atomic_files import staged_path
 from workface.core.io.ply_files import declared_element_counts
 from workface.errors import WorkfaceError
 
 #: Suffixes always read as meshes; a ``.ply`` is a mesh when its header declares faces.
 MESH_SUFFIXES = (".obj",)
+#: Suffixes a mesh is written with.
+WRITTEN_MESH_SUFFIXES = (".obj", ".ply")
 #: Coordinates beyond this many metres are no site on Earth: the file is corrupt.
 _FARTHEST_COORDINATE = 1e8
 
@@ -58,3 +61,17 @@ def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise WorkfaceError(f"{path}: the mesh has faces that index no vertex (a corrupt file?)")
     return vertices, faces
+
+
+def write_mesh(path: str | Path, vertices: np.ndarray, faces: np.ndarray) -> Path:
+    """Write the ``(n, 3) float64`` vertices and ``(m, 3) int64`` faces as an OBJ or a binary PLY, by
+    ``path``'s suffix, through a temporary file renamed over ``path``; returns ``path``."""
+    import trimesh
+
+    path = Path(path)
+    if path.suffix.lower() not in WRITTEN_MESH_SUFFIXES:
+        raise WorkfaceError(f"{path}: a mesh is written as {' or '.join(WRITTEN_MESH_SUFFIXES)}")
+    mesh = trimesh.Trimesh(vertices=np.asarray(vertices, dtype=np.float64), faces=np.asarray(faces), process=False)
+    with staged_path(path) as temporary:
+        mesh.export(str(temporary), file_type=path.suffix.lower().lstrip("."))
+    return path

@@ -34,6 +34,20 @@ MAX_EXHAUSTIVE_IMAGES = 60
 #: Longest image side fed to SIFT, per quality.
 MAX_IMAGE_SIZE = {"low": 1600, "high": 4096}
 MAX_FEATURES = {"low": 8192, "high": 16384}
+#: Focal lengths, in pixels per pixel of the longest image side, that a photo's EXIF is believed for: outside,
+#: the field of view would be wider than about 136 degrees or narrower than about 3, so the tag is wrong.
+PLAUSIBLE_FOCAL_RATIO = (0.2, 20.0)
+#: Where a COLMAP camera's focal length comes from: the cameras given (or the rig config), the photos' EXIF
+#: (a prior that bundle adjustment refines), or structure from motion alone.
+FOCAL_SOURCES = ("given", "exif", "estimated")
+#: Verified pairs whose matches lie on one plane, or that turned on the spot: no relative pose with depth.
+PLANAR_CONFIGURATIONS = (pycolmap.TwoViewGeometryConfiguration.PLANAR,
+                         pycolmap.TwoViewGeometryConfiguration.PANORAMIC,
+                         pycolmap.TwoViewGeometryConfiguration.PLANAR_OR_PANORAMIC)
+#: Pairs whose matches verified no geometry between the photos.
+UNMATCHED_CONFIGURATIONS = (pycolmap.TwoViewGeometryConfiguration.UNDEFINED,
+                            pycolmap.TwoViewGeometryConfiguration.DEGENERATE,
+                            pycolmap.TwoViewGeometryConfiguration.WATERMARK)
 
 
 @dataclass(frozen=True)
@@ -101,6 +115,33 @@ class SparseModel:
                            transform.apply(self.points), self.colors, self.track_lengths, self.stats)
 
 
+@dataclass(frozen=True)
+class CameraGroup:
+    """Images that become one COLMAP camera, and where its focal length comes from.
+
+    Attributes
+    ----------
+    reader : pycolmap.ImageReaderOptions
+        How COLMAP sets the camera up.
+    image_names : list[str]
+    focal_source : str
+        One of :data:`FOCAL_SOURCES`.
+    exif_focal_length : float or None
+        Pixels: the EXIF focal length the images carry (the prior with ``focal_source == "exif"``,
+        one found implausible and ignored with ``"estimated"``), None without one.
+    """
+
+    reader: pycolmap.ImageReaderOptions
+    image_names: list[str]
+    focal_source: str
+    exif_focal_length: float | None = None
+
+    @property
+    def implausible_exif(self) -> bool:
+        """Whether the images' EXIF focal length was ignored as implausible."""
+        return self.focal_source == "estimated" and self.exif_focal_length is not None
+
+
 def list_images(photo_dir: str | os.PathLike) -> list[str]:
     """Names of the image files in ``photo_dir`` (not recursive), sorted."""
     photo_dir = Path(photo_dir)
@@ -125,7 +166,7 @@ def read_image(path: Path) -> np.ndarray:
 def check_images(photo_dir: Path, image_names: list[str], cameras: list[Camera] | None) -> dict[str, tuple[int, int]]:
     """Check every image decodes and its size fits its camera; returns ``{name: (width, height)}``.
 
-    Without cameras, all images go under one camera and so must share one size.
+    Without cameras, images share cameras (one per EXIF focal length, :func:`camera_groups`) and so must share one size.
     """
     sizes = {}
     for name in image_names:
@@ -163,7 +204,7 @@ def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Pa
     """SIFT features and verified matches for ``image_names`` into a new COLMAP database.
 
     With known ``cameras`` their intrinsics are given to COLMAP (one COLMAP camera per distinct intrinsics);
-    without, all images share one SIMPLE_RADIAL camera whose focal length is estimated. With
+    without, the images share a SIMPLE_RADIAL camera per EXIF focal length (:func:`camera_groups`). With
     ``rig_configs`` (:func:`workface.core.cameras.sensor_rig.read_rig_config`) each sensor is its own
     camera, with the config's intrinsics where it gives them, and the images are grouped into the
     rig's shots.
@@ -175,12 +216,14 @@ def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Pa
     extraction.max_image_size = MAX_IMAGE_SIZE[quality]
     extraction.sift.max_num_features = MAX_FEATURES[quality]
     extraction.num_threads = 2
-    groups = _extraction_groups(cameras, image_names, rig_configs)
-    for index, (reader, names) in enumerate(groups):
+    groups = camera_groups(photo_dir, image_names, cameras, rig_configs)
+    for index, group in enumerate(groups):
         report(progress, 0.5 * index / len(groups), f"features: SIFT, camera {index + 1} of {len(groups)}")
-        pycolmap.extract_features(database_path, photo_dir, image_names=names,
-                                  camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
+        pycolmap.extract_features(database_path, photo_dir, image_names=group.image_names,
+                                  camera_mode=pycolmap.CameraMode.SINGLE, reader_options=group.reader,
                                   extraction_options=extraction, device=pycolmap.Device.cpu)
+        if group.implausible_exif:
+            _drop_focal_prior(database_path, group)
     report(progress, 0.5, "features: matching")
     # Geometric verification is RANSAC: seeded, the same pairs verify alike on every run, as far as the
     # matching threads' share of the pairs allows (COLMAP seeds each worker thread on its own).
@@ -201,25 +244,75 @@ def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Pa
     report(progress, 1.0, "features: done")
 
 
-def _extraction_groups(cameras: list[Camera] | None, image_names: list[str],
-                       rig_configs: list[pycolmap.RigConfig] | None
-                       ) -> list[tuple[pycolmap.ImageReaderOptions, list[str]]]:
-    """The image groups that each become one COLMAP camera, with the reader options that set it up."""
+def camera_groups(photo_dir: Path, image_names: list[str], cameras: list[Camera] | None = None,
+                  rig_configs: list[pycolmap.RigConfig] | None = None) -> list[CameraGroup]:
+    """The image groups that each become one COLMAP camera, with the reader options that set it up.
+
+    Known ``cameras`` give their intrinsics (a group per distinct intrinsics). A rig gives a group
+    per sensor, with the config's intrinsics where it has them. Otherwise the images are grouped by
+    their EXIF focal length (:func:`exif_focal_lengths`), so that photos zoomed differently get
+    cameras of their own: COLMAP takes a shared camera's prior from its first image. Without EXIF, or
+    with an implausible one (:func:`plausible_focal_length`), SfM estimates the focal length.
+    """
     if cameras is not None:
-        return [(_reader(camera.model, camera.params), names)
+        return [CameraGroup(_reader(camera.model, camera.params), names, "given")
                 for camera, names in _images_by_intrinsics(cameras, image_names)]
     if not rig_configs:
-        return [(pycolmap.ImageReaderOptions(), list(image_names))]
+        readings = exif_focal_lengths(photo_dir, image_names)
+        by_focal: dict[float | None, list[str]] = {}
+        for name in image_names:
+            focal = readings[name][0]
+            by_focal.setdefault(None if focal is None else round(focal, 1), []).append(name)
+        return [_exif_group(names, *readings[names[0]]) for names in by_focal.values()]
     from workface.core.cameras.sensor_rig import images_by_sensor
 
     sensors = [camera for config in rig_configs for camera in config.cameras]
     groups = []
     for index, names in enumerate(images_by_sensor(rig_configs, image_names)):
         intrinsics = sensors[index].camera if index < len(sensors) else None
-        reader = (pycolmap.ImageReaderOptions() if intrinsics is None
-                  else _reader(intrinsics.model.name, intrinsics.params))
-        groups.append((reader, names))
+        if intrinsics is None:
+            groups.append(_exif_group(names, *exif_focal_lengths(photo_dir, names[:1])[names[0]]))
+        else:
+            groups.append(CameraGroup(_reader(intrinsics.model.name, intrinsics.params), names, "given"))
     return groups
+
+
+def exif_focal_lengths(photo_dir: Path, image_names: list[str]) -> dict[str, tuple[float | None, int]]:
+    """Each image's focal length in pixels from its EXIF, as COLMAP reads it (the 35 mm equivalent, or the
+    focal length with the focal plane resolution or the sensor width of a known camera), None without one;
+    with the image's longest side in pixels."""
+    readings = {}
+    for name in image_names:
+        bitmap = pycolmap.Bitmap.read(str(photo_dir / name), as_rgb=False)
+        readings[name] = ((None, 0) if bitmap is None
+                          else (bitmap.exif_focal_length(), max(bitmap.width, bitmap.height)))
+    return readings
+
+
+def plausible_focal_length(focal_length: float, longest_side: int) -> bool:
+    """Whether a focal length (pixels) fits a photo of ``longest_side`` pixels (:data:`PLAUSIBLE_FOCAL_RATIO`)."""
+    low, high = PLAUSIBLE_FOCAL_RATIO
+    return bool(low * longest_side <= focal_length <= high * longest_side)
+
+
+def _exif_group(names: list[str], focal_length: float | None, longest_side: int) -> CameraGroup:
+    """A camera of unknown intrinsics, its focal length from ``focal_length`` (EXIF) when plausible."""
+    if focal_length is None:
+        return CameraGroup(pycolmap.ImageReaderOptions(), names, "estimated")
+    source = "exif" if plausible_focal_length(focal_length, longest_side) else "estimated"
+    return CameraGroup(pycolmap.ImageReaderOptions(), names, source, float(focal_length))
+
+
+def _drop_focal_prior(database_path: Path, group: CameraGroup) -> None:
+    """Give the group's camera COLMAP's start for an unknown focal length instead of its implausible EXIF one."""
+    reader = pycolmap.ImageReaderOptions()
+    with pycolmap.Database.open(database_path) as database:
+        camera = database.read_camera(database.read_image_with_name(group.image_names[0]).camera_id)
+        params = np.array(camera.params)
+        params[camera.focal_length_idxs()] = reader.default_focal_length_factor * max(camera.width, camera.height)
+        camera.params = params
+        camera.has_prior_focal_length = False
+        database.update_camera(camera)
 
 
 def _reader(model: str, params) -> pycolmap.ImageReaderOptions:
@@ -334,13 +427,37 @@ def map_unknown_poses(num_images: int, photo_dir: Path, database_path: Path, mod
     if raised:
         raise raised[0]
     if not models:
-        raise WorkfaceError("structure from motion failed: fewer than 2 images could be registered "
-                            "(too little overlap or texture between the photos)")
+        raise unmapped_error(database_path, num_images)
     reconstruction = max(models.values(), key=lambda r: r.num_reg_images())
     if reconstruction.num_reg_images() < 2:
         raise WorkfaceError(f"structure from motion registered only {reconstruction.num_reg_images()} image(s); need 2")
     report(progress, 1.0, "sparse: done")
     return sparse_model(reconstruction, num_images)
+
+
+def unmapped_error(database_path: Path, num_images: int) -> WorkfaceError:
+    """Why incremental mapping started no model, from the verified image pairs in the database: how many
+    pairs matched, the most matches a pair has, how many matched on one plane only, and what photos would do.
+
+    A pair matched on one plane only (:data:`PLANAR_CONFIGURATIONS`) starts no model here: on 8 photos
+    of cmu_corner 45 degrees apart around it at 640 x 480, 2 of the 8 neighbouring pairs match 17 and 18
+    points (the ground at a grazing view changes shape with the direction, and the blocks are plain),
+    photos 135 degrees apart match 45 to 66 points of the ground between them, and no third photo sees
+    those points.
+    """
+    with pycolmap.Database.open(database_path) as database:
+        _, geometries = database.read_two_view_geometries()
+    matched = [geometry for geometry in geometries
+               if geometry.config not in UNMATCHED_CONFIGURATIONS and len(geometry.inlier_matches)]
+    planar = sum(geometry.config in PLANAR_CONFIGURATIONS for geometry in matched)
+    most = max((len(geometry.inlier_matches) for geometry in matched), default=0)
+    found = (f"feature matching verified {len(matched)} of the {num_images * (num_images - 1) // 2} image pairs"
+             + (f" (at most {most} matches a pair, {planar} of the pairs only on one plane such as the ground)"
+                if matched else ""))
+    return WorkfaceError(f"structure from motion failed: fewer than 2 images could be registered: {found}; "
+                         f"neighbouring photos are too far apart, or see too little texture, to share points. "
+                         f"Take a photo every 10-15 degrees around the work (or every metre along it), each "
+                         f"overlapping the last by most of the frame, or give the cameras (--cameras)")
 
 
 def sparse_model(reconstruction: pycolmap.Reconstruction, num_images: int,

@@ -82,7 +82,8 @@ def reconstruct(capture: Capture, out_dir: Path, settings: BatchSettings) -> Sta
 
 def align(previous: Staged | StageFailure | None, capture: Capture, out_dir: Path,
           settings: BatchSettings) -> Staged | StageFailure:
-    """The cloud and cameras in the plan's frame, ``(PointCloud, list[Camera])``, and ``alignment.json`` written.
+    """The cloud and cameras in the plan's frame with report.json's ``registration`` (None for a cloud),
+    ``(PointCloud, list[Camera], dict | None)``, and ``alignment.json`` written.
 
     ``previous`` is the reconstruct stage's output for photos and None for a cloud, whose cameras
     stand in the model's frame already (as ``workface detect`` takes them): the identity is verified.
@@ -90,28 +91,31 @@ def align(previous: Staged | StageFailure | None, capture: Capture, out_dir: Pat
     if isinstance(previous, StageFailure):
         return previous
     if previous is None:
-        return _timed("align", None, lambda: _align_cloud(capture, out_dir))
+        return _timed("align", None, lambda: _align_cloud(capture, out_dir, settings))
     return _timed("align", previous, lambda: _align_reconstruction(previous.value, capture, out_dir, settings))
 
 
 def _align_reconstruction(reconstruction, capture: Capture, out_dir: Path, settings: BatchSettings):
-    from workface.jobs.run import align_stage
+    from workface.jobs.run import align_stage, registration_summary
 
-    reconstruction, _ = align_stage(reconstruction, capture.model, out_dir, settings.parameters)
-    return reconstruction.cloud, reconstruction.cameras
+    aligned, alignment = align_stage(reconstruction, capture.model, out_dir, settings.parameters)
+    registration = registration_summary(reconstruction, alignment, capture.photos, capture.cameras is not None)
+    return aligned.cloud, aligned.cameras, registration
 
 
-def _align_cloud(capture: Capture, out_dir: Path):
+def _align_cloud(capture: Capture, out_dir: Path, settings: BatchSettings):
     from workface.core.io.camera_files import read_cameras
-    from workface.core.io.cloud_files import read_cloud
     from workface.core.io.output_folders import check_output_folder
-    from workface.jobs.run import align_to_model, write_alignment
+    from workface.jobs.as_built import read_as_built
+    from workface.jobs.run import align_to_model, model_box, write_alignment
 
     check_output_folder(out_dir, "capture folder")
     cameras = read_cameras(capture.cameras)
-    cloud, alignment = align_to_model(read_cloud(capture.cloud), capture.model)
+    # A mesh is sampled as detection samples it: the identity verified is then the detection's input.
+    as_built = read_as_built(capture.cloud, settings.parameters.density, model_box(capture.model))
+    cloud, alignment = align_to_model(as_built, capture.model)
     write_alignment(alignment, out_dir / "alignment.json")
-    return cloud, cameras
+    return cloud, cameras, None
 
 
 def detect(previous: Staged | StageFailure, capture: Capture, out_dir: Path, settings: BatchSettings,
@@ -135,11 +139,12 @@ def detect(previous: Staged | StageFailure, capture: Capture, out_dir: Path, set
 def _detect(aligned, capture: Capture, out_dir: Path, settings: BatchSettings) -> dict:
     from workface.jobs.detect import DetectionWarning, run_detection
 
-    cloud, cameras = aligned
+    cloud, cameras, registration = aligned
     with warnings.catch_warnings():
         # report.json lists them; a worker's stderr is read by nobody.
         warnings.simplefilter("ignore", DetectionWarning)
-        result = run_detection(capture.model, cloud, cameras, out_dir, settings.parameters, capture_date=capture.date)
+        result = run_detection(capture.model, cloud, cameras, out_dir, settings.parameters, capture_date=capture.date,
+                               registration=registration)
     if not (result.evidence.sufficient or settings.force):
         raise WorkfaceError(f"evidence insufficient: {'; '.join(result.evidence.shortfalls)} (see report.json, "
                             "section confidence; --force reports the state anyway)")

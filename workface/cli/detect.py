@@ -1,6 +1,9 @@
 """``workface detect``: the current step of an IFC plan from an as-built point cloud, and what to deliver."""
 
 import argparse
+import contextlib
+import sys
+import warnings
 from pathlib import Path
 
 from workface.cli.cameras import CAMERAS_HELP
@@ -49,8 +52,6 @@ def check_evidence(result, force: bool) -> None:
     """Raise :class:`EvidenceInsufficient` (exit code 3) when the cloud cannot support ``result``'s detected
     state, unless ``force``; then print a warning. The report is written either way and says why
     (report.json's ``confidence``)."""
-    import sys
-
     evidence = result.evidence
     if evidence.sufficient:
         return
@@ -130,14 +131,25 @@ def parameters_from_args(args: argparse.Namespace):
         raise WorkfaceError(f"invalid detection parameters: {error}") from error
 
 
-def run(args: argparse.Namespace) -> int:
-    import sys
-    import warnings
+@contextlib.contextmanager
+def detection_warnings_printed():
+    """Print the detection's warnings as ``workface: warning:`` lines once the block has run (after its progress
+    bar); the other warnings raised in it are not shown."""
+    from workface.jobs.detect import DetectionWarning
 
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DetectionWarning)
+        yield
+    for warning in caught:
+        if issubclass(warning.category, DetectionWarning):
+            print(f"workface: warning: {warning.message}", file=sys.stderr)
+
+
+def run(args: argparse.Namespace) -> int:
     from workface.cli import STARTED
     from workface.cli._progress import ProgressBar
     from workface.cli.cameras import read_cameras_argument
-    from workface.jobs.detect import DetectionWarning, run_detection
+    from workface.jobs.detect import run_detection
 
     parameters = parameters_from_args(args)
     if args.photos is not None and not args.bcf:
@@ -146,15 +158,10 @@ def run(args: argparse.Namespace) -> int:
         raise WorkfaceError(f"photo folder not found: {args.photos}")
     # Before the model: a broken cameras file is refused in a second, not after minutes of meshing.
     cameras = read_cameras_argument(args.cameras, args.photos)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", DetectionWarning)
-        with ProgressBar("detect") as progress:
-            result = run_detection(args.model, args.cloud, cameras, args.output, parameters, progress=progress,
-                                   task_graph=args.task_graph, schedule_name=args.schedule, capture_date=args.date,
-                                   bcf=args.bcf, photo_dir=args.photos, started=STARTED)
-    for warning in caught:
-        if issubclass(warning.category, DetectionWarning):
-            print(f"workface: warning: {warning.message}", file=sys.stderr)
+    with detection_warnings_printed(), ProgressBar("detect") as progress:
+        result = run_detection(args.model, args.cloud, cameras, args.output, parameters, progress=progress,
+                               task_graph=args.task_graph, schedule_name=args.schedule, capture_date=args.date,
+                               bcf=args.bcf, photo_dir=args.photos, started=STARTED)
     check_evidence(result, args.force)
     print_result(result)
     return 0

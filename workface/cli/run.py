@@ -1,5 +1,6 @@
 """``workface run``: photos to progress report in one command (reconstruct, align, detect)."""
 
+import sys
 from pathlib import Path
 
 from workface.cli.cameras import CAMERAS_HELP
@@ -36,22 +37,24 @@ def run(args) -> int:
     from workface.cli import STARTED
     from workface.cli._progress import ProgressBar
     from workface.cli.cameras import read_cameras_argument
-    from workface.cli.detect import bcf_summary, check_evidence, parameters_from_args
+    from workface.cli.detect import bcf_summary, check_evidence, detection_warnings_printed, parameters_from_args
     from workface.jobs.reconstruct import quiet_colmap_logging
     from workface.jobs.run import run_pipeline
 
     # Before the model: a broken cameras file is refused in a second, not after minutes of meshing.
     cameras = None if args.cameras is None else read_cameras_argument(args.cameras, args.photos)
     quiet_colmap_logging()
-    with ProgressBar("run") as progress:
+    with detection_warnings_printed(), ProgressBar("run") as progress:
         result = run_pipeline(args.model, args.photos, args.output, cameras, args.dense, args.quality,
                               parameters=parameters_from_args(args), progress=progress, rig_config=args.rig_config,
                               task_graph=args.task_graph, schedule_name=args.schedule, capture_date=args.date,
                               bcf=args.bcf, started=STARTED)
+    # Before the evidence verdict: a photo set registered wrongly is the likeliest reason it fails.
+    for warning in result.registration["warnings"]:
+        print(f"workface: warning: {warning}", file=sys.stderr)
+    print(registration_line(result.registration))
     check_evidence(result.detection, args.force)
-    alignment = result.alignment
     board = result.detection.board
-    print(f"alignment ({alignment.method}): fitness {alignment.fitness:.3f}, RMSE {alignment.rmse * 1000:.1f} mm")
     print(f"current step {board.current_step} (last completed {board.last_completed_step}) -> {args.output}")
     counts = result.detection.task_states.counts()
     if not result.detection.task_plan.is_chain():
@@ -60,3 +63,12 @@ def run(args) -> int:
     if "bcf" in result.detection.report:
         print(bcf_summary(result.detection.report["bcf"]))
     return 0
+
+
+def registration_line(registration: dict) -> str:
+    """How well the photos registered and the cloud fitted the plan, in one line
+    (:func:`workface.jobs.run.registration_summary`)."""
+    alignment = registration["alignment"]
+    return (f"registered {registration['registered']} of {registration['images']} images, reprojection "
+            f"{registration['reprojection_error_px']:.2f} px; alignment ({alignment['method']}): fitness "
+            f"{alignment['fitness']:.3f}, RMSE {alignment['rmse_m'] * 1000:.1f} mm")

@@ -38,15 +38,12 @@ from workface.core.detection.input_checks import (
     check_cloud_alignment,
     check_cloud_points,
     check_plan,
-    near_model_margin,
 )
-from workface.core.detection.mesh_sampling import sample_mesh_points
 from workface.core.detection.pipeline import DetectionParameters, ProgressBoard, board_for_steps, prepare_scene
 from workface.core.detection.task_states import TaskStates, find_task_states
 from workface.core.detection.visibility_limit import with_visibility_limit
 from workface.core.io.camera_files import read_cameras
-from workface.core.io.cloud_files import PointCloud, read_cloud
-from workface.core.io.mesh_files import is_mesh_file, read_mesh
+from workface.core.io.cloud_files import PointCloud
 from workface.core.io.output_folders import check_output_folder
 from workface.core.io.report import n_steps, write_report
 from workface.core.planned import PlannedElement
@@ -54,6 +51,7 @@ from workface.core.planning.task_plan import TaskPlan, chain_of_steps
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.stage_timer import StageTimer
 from workface.errors import WorkfaceError, listing
+from workface.jobs.as_built import read_as_built
 
 #: Material of elements whose model gives none; they are still delivered, under this name.
 UNKNOWN_MATERIAL = "unknown material"
@@ -211,7 +209,8 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
                   progress: ProgressCallback | None = None, task_graph: str = "auto",
                   schedule_name: str | None = None, capture_date: datetime.date | None = None, bcf: bool = False,
                   photo_dir: str | os.PathLike | None = None, started: float | None = None,
-                  earlier_timings: Mapping[str, float] | None = None) -> DetectionResult:
+                  earlier_timings: Mapping[str, float] | None = None,
+                  registration: Mapping | None = None) -> DetectionResult:
     """Detect the current step of ``model`` from an as-built cloud and write the report folder.
 
     Parameters
@@ -247,6 +246,9 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
         Without it ``run`` counts from this call.
     earlier_timings : mapping of str to float, optional
         Seconds of the stages run before detection (a reconstruction), put first in report.json's ``timings``.
+    registration : mapping, optional
+        How the photos registered and the cloud fitted the plan (:func:`workface.jobs.run.registration_summary`):
+        report.json's ``registration``.
 
     Returns
     -------
@@ -329,6 +331,7 @@ def run_detection(model, cloud: str | os.PathLike | PointCloud, cameras: str | o
         "task_graph": {"source": source, "n_tasks": len(plan.order), "n_links": plan.graph.number_of_edges(),
                        "chain": plan.is_chain(), "evaluations": states.passes, "counts": states.counts(),
                        "capture_date": capture_date.isoformat() if capture_date else None},
+        **({"registration": dict(registration)} if registration is not None else {}),
         "confidence": evidence.to_dict(),
         "visibility_limit": limit.to_dict(),
         **({"bcf": {"file": BCF_NAME, **topics.summary()}} if topics is not None else {}),
@@ -375,17 +378,6 @@ def _element_names(elements) -> list[str]:
 
 def _warn(message: str, names: Sequence[str]) -> None:
     warnings.warn(f"{message}: {listing(names)}", DetectionWarning, stacklevel=3)
-
-
-def read_as_built(path: str | os.PathLike, density: float, model_bounds: np.ndarray) -> PointCloud:
-    """The as-built cloud in ``path``; a mesh (an OBJ, a PLY with faces) is sampled at ``density`` points
-    per m² where it comes near the model's ``(2, 3)`` box (see :mod:`workface.core.detection.mesh_sampling`)."""
-    if not is_mesh_file(path):
-        return read_cloud(path)
-    vertices, faces = read_mesh(path)
-    margin = near_model_margin(model_bounds)
-    box = np.stack([model_bounds[0] - margin, model_bounds[1] + margin])
-    return PointCloud(sample_mesh_points(vertices, faces, density, box))
 
 
 def _elements_bounds(elements: Sequence[PlannedElement]) -> np.ndarray:

@@ -26,7 +26,7 @@ from workface.core.registration.plan_order import (
 )
 from workface.core.stage_timer import StageTimer
 from workface.core.transforms import Similarity
-from workface.errors import WorkfaceError
+from workface.errors import WorkfaceError, listing
 
 #: The as-built cloud in ``workface run``'s folder (its sparse model, cameras and summary beside it).
 ASBUILT_NAME = "asbuilt.ply"
@@ -34,11 +34,13 @@ ASBUILT_NAME = "asbuilt.ply"
 
 @dataclass
 class RunResult:
-    """What ``workface run`` produced: the reconstruction summary, the alignment and the detection."""
+    """What ``workface run`` produced: the reconstruction, the alignment, the detection, and report.json's
+    ``registration`` (:func:`registration_summary`)."""
 
     reconstruction: object
     alignment: AlignmentResult
     detection: object
+    registration: dict
 
 
 def plan_surface(model, element_set=None) -> tuple[np.ndarray, np.ndarray]:
@@ -168,7 +170,8 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
     """Reconstruct the photos, align the cloud to the model, detect progress, write everything to ``out_dir``.
 
     ``out_dir`` receives ``asbuilt.ply`` (+ sparse model and cameras next to it), ``alignment.json``
-    and the detection report; a sparse model folder there that holds the user's files is refused
+    and the detection report, whose ``registration`` says how well the photos registered and the cloud
+    fitted the plan (:func:`registration_summary`); a sparse model folder there that holds the user's files is refused
     before reconstructing. With known cameras the alignment is the verified identity; without,
     it is automatic, and the cameras follow the cloud into the BIM frame. ``rig_config``: see
     :func:`workface.jobs.reconstruct.run_reconstruction`. ``task_graph``, ``schedule_name``,
@@ -188,14 +191,17 @@ def run_pipeline(model_path: str | os.PathLike, photo_dir: str | os.PathLike, ou
         reconstruction = reconstruct_stage(model, photo_dir, out_dir, cameras, dense, quality,
                                            subrange(progress, 0.0, 0.6), rig_config)
     with timer.stage("align"):
+        reconstructed = reconstruction
         reconstruction, alignment = align_stage(reconstruction, model, out_dir, parameters,
                                                 subrange(progress, 0.6, 0.7))
+        registration = registration_summary(reconstructed, alignment, photo_dir, cameras is not None, rig_config)
     detection = run_detection(model_path, reconstruction.cloud, reconstruction.cameras, out_dir,
                               parameters or DetectionParameters(), progress=subrange(progress, 0.7, 1.0),
                               task_graph=task_graph, schedule_name=schedule_name, capture_date=capture_date,
-                              bcf=bcf, photo_dir=photo_dir, started=started, earlier_timings=timer.timings)
+                              bcf=bcf, photo_dir=photo_dir, started=started, earlier_timings=timer.timings,
+                              registration=registration)
     report(progress, 1.0, f"written to {out_dir}")
-    return RunResult(reconstruction, alignment, detection)
+    return RunResult(reconstruction, alignment, detection, registration)
 
 
 def reconstruct_stage(model, photo_dir: str | os.PathLike, out_dir: str | os.PathLike,
@@ -228,6 +234,87 @@ def align_stage(reconstruction, model, out_dir: str | os.PathLike, parameters=No
     write_reconstruction(reconstruction, Path(out_dir) / ASBUILT_NAME)
     write_alignment(alignment, Path(out_dir) / "alignment.json")
     return reconstruction, alignment
+
+
+def registration_summary(reconstruction, alignment: AlignmentResult, photo_dir: str | os.PathLike,
+                         known_poses: bool, rig_config: str | os.PathLike | None = None) -> dict:
+    """report.json's ``registration``: how well the photos registered and the cloud fitted the plan.
+
+    Parameters
+    ----------
+    reconstruction : ReconstructionResult
+        As reconstructed, before the alignment moved it (its ``metric`` says whether SfM came out in metres).
+    alignment : AlignmentResult
+        What moved it into the plan's frame.
+    photo_dir : path-like
+        The photos, for their EXIF focal lengths.
+    known_poses : bool
+        Whether the photos came with cameras (their intrinsics are then given).
+    rig_config : path-like, optional
+        The rig config the photos were reconstructed with.
+
+    Returns
+    -------
+    dict
+        ``poses`` (``given`` or ``sfm``), ``images`` and ``registered`` (counts), ``not_registered`` (names),
+        ``reprojection_error_px`` (mean), ``sparse_points``, ``metric``, ``cameras`` (per COLMAP camera of the
+        model: ``camera_id``, ``images`` (its registered photos), ``focal_length_from`` (``given``, ``exif`` or
+        ``estimated``), the refined ``focal_length_px`` and the ``exif_focal_length_px`` read from the photos),
+        ``alignment`` (``method``, ``fitness``, ``rmse_m``, ``scale``, ``plan_order_fit``, ``symmetric_turns_deg``)
+        and ``warnings``.
+    """
+    from workface.core.reconstruction import sfm
+
+    stats = reconstruction.sparse.stats
+    if known_poses:
+        not_registered = []
+    else:
+        registered = set(stats.registered_images)
+        not_registered = [name for name in sfm.list_images(photo_dir) if name not in registered]
+    cameras, warnings = _focal_lengths(reconstruction.sparse.reconstruction, Path(photo_dir), known_poses,
+                                       rig_config)
+    if not_registered:
+        warnings.insert(0, f"{len(not_registered)} of {stats.num_images} photos did not register: "
+                           f"{listing(not_registered)}")
+    return {"poses": "given" if known_poses else "sfm", "images": stats.num_images,
+            "registered": len(stats.registered_images), "not_registered": not_registered,
+            "reprojection_error_px": stats.mean_reprojection_error, "sparse_points": stats.num_points,
+            "metric": reconstruction.metric, "cameras": cameras,
+            "alignment": {"method": alignment.method, "fitness": alignment.fitness, "rmse_m": alignment.rmse,
+                          "scale": alignment.bim_from_cloud.scale, "plan_order_fit": alignment.plan_order_fit,
+                          "symmetric_turns_deg": alignment.symmetric_turns_deg()},
+            "warnings": warnings + list(alignment.warnings)}
+
+
+def _focal_lengths(colmap_model, photo_dir: Path, known_poses: bool,
+                   rig_config: str | os.PathLike | None) -> tuple[list[dict], list[str]]:
+    """Per COLMAP camera of ``colmap_model`` where its focal length came from
+    (:func:`~workface.core.reconstruction.sfm.camera_groups`), and the warnings of EXIF focal lengths ignored."""
+    from workface.core.cameras.sensor_rig import read_rig_config
+    from workface.core.reconstruction import sfm
+
+    names_of: dict[int, list[str]] = {}
+    for image in colmap_model.images.values():
+        names_of.setdefault(image.camera_id, []).append(image.name)
+    group_of = {}
+    if not known_poses:
+        rig_configs = read_rig_config(rig_config) if rig_config is not None else None
+        names = sorted(name for names in names_of.values() for name in names)
+        group_of = {name: group for group in sfm.camera_groups(photo_dir, names, None, rig_configs)
+                    for name in group.image_names}
+    entries, warnings = [], []
+    for camera_id, names in sorted(names_of.items()):
+        camera, names = colmap_model.cameras[camera_id], sorted(names)
+        group = group_of.get(names[0])
+        entries.append({"camera_id": int(camera_id), "images": len(names),
+                        "focal_length_from": "given" if group is None else group.focal_source,
+                        "focal_length_px": float(camera.mean_focal_length()),
+                        "exif_focal_length_px": None if group is None else group.exif_focal_length})
+        if group is not None and group.implausible_exif:
+            warnings.append(f"the EXIF focal length of {listing(names)}, {group.exif_focal_length:.1f} px for a "
+                            f"longest side of {max(camera.width, camera.height)} px, is implausible: structure "
+                            "from motion estimated it instead")
+    return entries, warnings
 
 
 def model_box(model) -> np.ndarray:
