@@ -3,6 +3,7 @@
 import numpy as np
 
 from workface.core.cameras.camera import Camera, cam_from_world_look_at
+from workface.core.cameras.rigs import rig_preset, workface_bbox
 from workface.core.detection.pipeline import DetectionParameters
 from workface.core.detection.surface_sampling import sample_meshes
 from workface.core.planned import PlannedElement
@@ -71,3 +72,12 @@ def work_face_scene():
     built = [e for e in elements if e.step <= 6] + step_7[::2]
     cloud = sample_meshes([(e.vertices, e.faces) for e in built], 8000.0)[0]
     return elements, cameras, cloud
+
+
+def group4_at_the_work_face(elements, built_through):
+    """The group4 rig preset's cameras (``test`` preset) aimed at the work face of a plan built through
+    ``built_through``, and the model's ``(2, 3)`` box."""
+    boxes = np.array([[e.vertices.min(axis=0), e.vertices.max(axis=0)] for e in elements])
+    steps = np.array([e.step for e in elements])
+    model_box = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
+    return rig_preset("group4", model_box, workface_bbox(boxes, steps, built_through)).cameras("test"), model_box

@@ -6,9 +6,9 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from detection_scenes import group4_at_the_work_face
 from scipy.spatial.transform import Rotation
 
-from workface.core.cameras.rigs import rig_preset, workface_bbox
 from workface.core.io.camera_files import read_cameras
 from workface.core.io.cloud_files import PointCloud, read_cloud
 from workface.core.registration.alignment import MAX_RMSE, verify_alignment
@@ -27,10 +27,7 @@ BUILT_THROUGH = 6
 def corner_scene(cmu_corner_ifc):
     """cmu_corner built through step 6, its cloud and cameras moved into an arbitrary SfM-like frame."""
     elements = load_planned_elements(cmu_corner_ifc)
-    boxes = np.array([[e.vertices.min(axis=0), e.vertices.max(axis=0)] for e in elements])
-    steps = np.array([e.step for e in elements])
-    model_box = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
-    cameras = rig_preset("group4", model_box, workface_bbox(boxes, steps, BUILT_THROUGH)).cameras("test")
+    cameras, model_box = group4_at_the_work_face(elements, BUILT_THROUGH)
     cloud = synthesize_cloud(elements, cameras, BUILT_THROUGH).points
     sfm_from_bim = Similarity(1.0, Rotation.from_rotvec([0.1, -0.2, 0.7]).as_matrix(), np.array([3.0, -1.0, 0.5]))
     reconstruction = SimpleNamespace(cloud=PointCloud(sfm_from_bim.apply(cloud)),

@@ -6,8 +6,8 @@ from dataclasses import replace
 import numpy as np
 import pycolmap
 import pytest
+from detection_scenes import group4_at_the_work_face
 
-from workface.core.cameras.rigs import rig_preset, workface_bbox
 from workface.core.reconstruction.sfm import map_unknown_poses, unmapped_error
 from workface.core.registration.alignment import AlignmentResult
 from workface.core.registration.plan_order import (
@@ -93,10 +93,7 @@ def test_a_few_per_cent_smaller_rmse_or_a_lost_share_of_points_is_no_closer_fit(
 def boards_of_two_steps(cmu_corner_ifc):
     """Progress boards of cmu_corner seen by the group4 rig, built through step 3 and through step 6."""
     elements = load_planned_elements(cmu_corner_ifc)
-    boxes = np.array([[e.vertices.min(axis=0), e.vertices.max(axis=0)] for e in elements])
-    steps = np.array([e.step for e in elements])
-    model_box = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
-    cameras = rig_preset("group4", model_box, workface_bbox(boxes, steps, 6)).cameras("test")
+    cameras, _ = group4_at_the_work_face(elements, 6)
     boards = [pose_board(elements, synthesize_cloud(elements, cameras, built).points, cameras, Similarity.identity())
               for built in (3, 6)]
     assert [board.current_step for board in boards] == [4, 7]
