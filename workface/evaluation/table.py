@@ -192,7 +192,9 @@ def _timing_lines(rows: Sequence[dict]) -> list[str]:
     lines = ["## Time per case", "",
              "Medians over a row's cases, in seconds; photos to materials list is reconstruct + detect (the renders "
              "stand in for the site photos). Rigs: `workface`, 4 cameras facing the work face with known poses; "
-             "`tripod12`, a stereo camera at 6 heights on one tripod, 12 photos without poses.", "",
+             "`tripod12`, a stereo camera at 6 heights on one tripod, 12 photos without poses; `group4` and "
+             "`around8`, the rig presets (4 photos facing the work face 17.5° apart, 8 photos around the model "
+             "45° apart), without poses.", "",
              "| setting | rig, images | render | reconstruct | detect | photos to materials list |",
              "|---|---|---|---|---|---|"]
     for row in rows:
