@@ -101,8 +101,10 @@ def test_with_schedule_dates_the_bars_span_them_and_the_capture_is_a_dashed_line
     # Four days long, starting two days apart.
     assert np.ptp(widths) <= 1 and np.all(np.abs(np.diff(lefts) - widths[0] / 2) <= 1)
     # The capture, seven days after the first start: a black column broken into dashes, between the bars' rows.
+    # Within 2 px: the bars' ends and the line are each rounded to whole pixels.
     x = round(lefts[0] + widths[0] * 7 / 4)
-    column = np.all(picture.pixels[picture.bars[:, 1].min():picture.bars[:, 3].max(), x] == BLACK, axis=1)
-    assert 0.4 < column.mean() < 0.9
+    rows = slice(picture.bars[:, 1].min(), picture.bars[:, 3].max())
+    dashed = max(np.all(picture.pixels[rows, column] == BLACK, axis=1).mean() for column in range(x - 2, x + 3))
+    assert 0.4 < dashed < 0.9
     path = write_task_chart(tmp_path / "tasks.png", states, capture)
     assert np.array_equal(np.asarray(Image.open(path).convert("RGB")), picture.pixels)

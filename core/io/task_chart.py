@@ -248,7 +248,9 @@ def _font(size: int):
     if path is None or not path.is_file():
         raise WorkfaceError("tasks.png needs the DejaVu Sans font that matplotlib installs: reinstall Workface's "
                             "dependencies (make setup)")
-    return ImageFont.truetype(str(path), size)
+    # Pillow's basic layout, not Raqm's: inside Blender's process Raqm measures text about 1e5 times too wide
+    # (it meets the libraries Blender links), and the basic layout draws the same on every machine.
+    return ImageFont.truetype(str(path), size, layout_engine=ImageFont.Layout.BASIC)
 
 
 def _rgb(color: tuple[float, float, float]) -> tuple[int, int, int]:
