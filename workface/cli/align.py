@@ -53,13 +53,13 @@ def run(args) -> int:
     if mesh and args.output.suffix.lower() not in WRITTEN_MESH_SUFFIXES:
         raise WorkfaceError(f"{args.cloud} is a mesh, and the aligned mesh is written as "
                             f"{' or '.join(WRITTEN_MESH_SUFFIXES)}: name the output so")
-    cloud = read_as_built_to_align(args.cloud)
+    cloud, mesh_read = read_as_built_to_align(args.cloud)
     with ProgressBar("align") as progress:
         aligned, result = align_to_model(cloud, args.model, args.transform, args.auto, not args.metric,
                                          args.max_distance, args.min_fitness, args.max_rmse,
                                          camera_centres=centres, progress=progress)
     if mesh:
-        write_moved_mesh(args.cloud, result.bim_from_cloud, args.output)
+        write_moved_mesh(mesh_read, result.bim_from_cloud, args.output)
         write_alignment(result, args.output.with_suffix(".alignment.json"))
     else:
         write_aligned(aligned, result, args.output)

@@ -31,16 +31,18 @@ def read_as_built(path: str | os.PathLike, density: float, model_bounds: np.ndar
     return PointCloud(sample_mesh_points(vertices, faces, density, box))
 
 
-def read_as_built_to_align(path: str | os.PathLike) -> PointCloud:
-    """The as-built cloud in ``path``, in its own frame; a mesh is sampled evenly into about
-    :data:`ALIGNMENT_SAMPLES` points over its whole surface."""
+def read_as_built_to_align(path: str | os.PathLike) -> tuple[PointCloud, tuple[np.ndarray, np.ndarray] | None]:
+    """The as-built cloud in ``path``, in its own frame, and the mesh it was sampled from (``(n, 3) float64``
+    vertices, ``(m, 3) int64`` faces) or None: a mesh is sampled evenly into about :data:`ALIGNMENT_SAMPLES`
+    points over its whole surface."""
     if not is_mesh_file(path):
-        return read_cloud(path)
+        return read_cloud(path), None
     vertices, faces = read_mesh(path)
-    return PointCloud(sample_mesh_evenly(vertices, faces, ALIGNMENT_SAMPLES))
+    return PointCloud(sample_mesh_evenly(vertices, faces, ALIGNMENT_SAMPLES)), (vertices, faces)
 
 
-def write_moved_mesh(source: str | os.PathLike, bim_from_mesh: Similarity, output: str | os.PathLike) -> None:
-    """Write the mesh in ``source`` moved by ``bim_from_mesh`` to ``output`` (an OBJ or a PLY)."""
-    vertices, faces = read_mesh(source)
+def write_moved_mesh(mesh: tuple[np.ndarray, np.ndarray], bim_from_mesh: Similarity,
+                     output: str | os.PathLike) -> None:
+    """Write the mesh (vertices, faces) moved by ``bim_from_mesh`` to ``output`` (an OBJ or a PLY)."""
+    vertices, faces = mesh
     write_mesh(output, bim_from_mesh.apply(vertices), faces)
