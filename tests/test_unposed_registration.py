@@ -13,6 +13,7 @@ from workface.core.registration.alignment import AlignmentResult
 from workface.core.registration.plan_order import (
     REFINED_RMSE_RATIO,
     RIVAL_FIT_SHORTFALL,
+    _most_precise_rival,
     _step_rival_warnings,
     fits_more_precisely,
     pose_board,
@@ -140,3 +141,24 @@ def test_a_pose_reading_another_step_whose_detections_follow_the_plan_clearly_le
     assert low.plan_order_fit() < (1 - RIVAL_FIT_SHORTFALL) * high.plan_order_fit()
     chosen, rival = _fit(0.99, 0.0069), _fit(0.99, 0.0088)
     assert _step_rival_warnings([rival, chosen], boards_of_two_steps, 1) == ()
+
+
+@pytest.mark.slow
+def test_a_pose_reading_another_step_that_fits_the_plan_clearly_more_closely_is_taken(boards_of_two_steps):
+    # The board following the plan order best is the second, but the first pose lies on the plan's faces.
+    closer, chosen = _fit(1.0, 0.0046), _fit(0.995, 0.0082)
+    assert _most_precise_rival([closer, chosen], boards_of_two_steps, 1) == 0
+
+
+@pytest.mark.slow
+def test_of_several_poses_fitting_more_closely_the_closest_is_taken(boards_of_two_steps):
+    chosen, close, closest = _fit(0.99, 0.0090), _fit(0.99, 0.0060), _fit(0.99, 0.0045)
+    low, high = boards_of_two_steps
+    assert _most_precise_rival([close, chosen, closest], [low, high, replace(low)], 1) == 2
+
+
+@pytest.mark.slow
+def test_a_pose_reading_the_same_step_or_fitting_hardly_more_closely_is_not_taken(boards_of_two_steps):
+    low, high = boards_of_two_steps
+    assert _most_precise_rival([_fit(1.0, 0.0046), _fit(0.99, 0.0082)], [replace(high), high], 1) is None
+    assert _most_precise_rival([_fit(0.99, 0.0075), _fit(0.99, 0.0082)], [low, high], 1) is None

@@ -131,9 +131,10 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
     order better or it fits the plan clearly more closely (:func:`fits_more_precisely`: a pose a few
     centimetres off can read built blocks absent, which a board credits as much as present ones). A
     plan without elements keeps the geometric choice. When no pose passes the gate, it raises
-    WorkfaceError about the geometric best. Another pose whose board reads another step and follows
-    the plan order as well, or fits the plan clearly more closely, is warned about, or refused
-    where the chosen pose does not fit the plan clearly more closely than it (:func:`_step_rival_warnings`).
+    WorkfaceError about the geometric best. A pose whose board reads another step and that fits the plan
+    clearly more closely is taken instead (:func:`_most_precise_rival`). Another pose whose board reads
+    another step and follows the plan order as well is warned about, or refused where the chosen pose
+    does not fit the plan clearly more closely than it (:func:`_step_rival_warnings`).
 
     Parameters
     ----------
@@ -191,23 +192,35 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
             if restarted_fit > fits[best] or fits_more_precisely(restarted, candidates[best]):
                 candidates[best], boards[best], fits[best] = restarted, restarted_board, restarted_fit
     report(progress, 1.0, "alignment: plan order compared")
-    rival_warnings = _step_rival_warnings(candidates, boards, best)
-    if candidates[best] is alignment:
-        return replace(alignment, warnings=(*alignment.warnings, *rival_warnings), alternatives=(),
-                       plan_order_fit=fits[best])
-    if candidates[0] is alignment:
-        note = (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
+    precise = _most_precise_rival(candidates, boards, best)
+    notes = _step_rival_warnings(candidates, boards, best if precise is None else precise)
+    if precise is not None:
+        notes = (f"chose the pose that fits the plan clearly more closely (RMSE {candidates[precise].rmse * 1000:.1f} "
+                 f"mm, reading step {boards[precise].current_step}) over one whose detections follow the plan order "
+                 f"better (fit {fits[best]:.2f} against {fits[precise]:.2f}, RMSE {candidates[best].rmse * 1000:.1f} "
+                 f"mm, reading step {boards[best].current_step})", *notes)
+        best = precise
+    elif candidates[best] is not alignment:
+        notes = (_plan_order_note(alignment, candidates[0] is alignment, fits, best, geometric_tilt), *notes)
+    return replace(candidates[best], warnings=(*alignment.warnings, *notes), alternatives=(),
+                   plan_order_fit=fits[best])
+
+
+def _plan_order_note(alignment: AlignmentResult, geometric_best_passed: bool, fits: Sequence[float], best: int,
+                     geometric_tilt: float | None) -> str:
+    """Why the pose whose board follows the plan order best (``best``) was taken over the geometric best
+    ``alignment``: it passed the quality gate (``geometric_best_passed``) with the plan-order fit ``fits[0]``,
+    stood the ground ``geometric_tilt`` degrees off level, or failed the gate."""
+    if geometric_best_passed:
+        return (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
                 f"{fits[0]:.2f} for the best geometric fit)")
-    elif geometric_tilt is not None:
-        note = (f"chose an alternative pose: the best geometric fit to the whole plan stood the site's ground "
+    if geometric_tilt is not None:
+        return (f"chose an alternative pose: the best geometric fit to the whole plan stood the site's ground "
                 f"{geometric_tilt:.0f} degrees off horizontal; this one's detections follow the plan order best "
                 f"(fit {fits[best]:.2f})")
-    else:
-        note = (f"chose an alternative pose: the best geometric fit to the whole plan failed the quality gate "
-                f"(fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm); this one's detections "
-                f"follow the plan order best (fit {fits[best]:.2f})")
-    return replace(candidates[best], warnings=(*alignment.warnings, note, *rival_warnings), alternatives=(),
-                   plan_order_fit=fits[best])
+    return (f"chose an alternative pose: the best geometric fit to the whole plan failed the quality gate "
+            f"(fitness {alignment.fitness:.2f}, RMSE {alignment.rmse * 1000:.1f} mm); this one's detections "
+            f"follow the plan order best (fit {fits[best]:.2f})")
 
 
 def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence[ProgressBoard],
@@ -220,9 +233,7 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
     pose fits the plan clearly more closely than is named in a warning; any other one refuses the alignment.
     With few photos the fits are close, and built blocks hidden behind later ones read absent under the true
     pose: on group4 SfM sets of cmu_corner, built through step 6 a pose turned half way round reads step 4 at a
-    fit of 2.25 against the true pose's 2.06, told apart only by its RMSE (8.4 mm, against 4.0); built through
-    step 8, a half turn reads step 4 at a fit of 3.05, against 2.21 for the true pose, which fits the plan far
-    more closely (4.6 mm against 8.2) but reads step 8 for 9.
+    fit of 2.25 against the true pose's 2.06, told apart only by its RMSE (8.4 mm, against 4.0).
     """
     chosen, chosen_board = candidates[best], boards[best]
     chosen_fit = chosen_board.plan_order_fit()
@@ -244,6 +255,24 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
                                 f"--transform, or add photos from other sides")
         notes.append(f"the step rests on the fit to the plan: {rival}")
     return tuple(notes)
+
+
+def _most_precise_rival(candidates: Sequence[AlignmentResult], boards: Sequence[ProgressBoard],
+                        best: int) -> int | None:
+    """The index of the pose to take instead of the one whose board follows the plan order best (``best``):
+    of the poses whose boards read another step and that fit the plan clearly more closely
+    (:func:`fits_more_precisely`), the one of least RMSE; None when there is none.
+
+    The plan-order fit favours a pose a few centimetres off or turned: under the true pose, built blocks
+    hidden behind later ones read absent, which the fit counts against it, while a close fit to the
+    plan's faces is only reached in place. On group4 SfM sets of cmu_corner, in every case where the two
+    disagreed (built through step 6 twice and through step 8), the pose fitting the plan more closely
+    (RMSE 4.1 to 5.6 mm against 8.3 to 9.7 mm) read the true step.
+    """
+    chosen, chosen_step = candidates[best], boards[best].current_step
+    closer = [number for number, (candidate, board) in enumerate(zip(candidates, boards))
+              if board.current_step != chosen_step and fits_more_precisely(candidate, chosen)]
+    return min(closer, key=lambda number: candidates[number].rmse) if closer else None
 
 
 def fits_more_precisely(first: AlignmentResult, second: AlignmentResult) -> bool:
