@@ -7,6 +7,8 @@ preset (640 x 480, 8 samples), noon light, with the depth pass. The folder holds
 ``cmu_corner_stereo_photos`` is the same scene taken as the paper's physical sets were: the
 ``tripod12`` rig (a stereo camera, 6 column heights), with the stereo camera's
 ``rig_config.json``; ``cmu_corner_lone_block_stereo_photos`` takes it built through step 1 only.
+``cmu_corner_around8_photos`` is cmu_corner built through step 6 seen by the ``around8`` rig: 8
+photos 45 degrees apart around it, as a planner walking round the site might take them.
 
 Renders are cached in pytest's cache folder (``.pytest_cache``), so re-runs take seconds;
 ``pytest --cache-clear`` renders afresh.
@@ -23,7 +25,7 @@ CMU_CORNER_BUILT_THROUGH = 3
 #: The fixtures here that render (the cache's users render on a cold cache). conftest.py marks ``slow``
 #: every test that requests one, directly or through another fixture, so the fast tier never renders.
 SLOW_FIXTURES = frozenset({"render_cache_dir", "cmu_corner_photos", "cmu_corner_stereo_photos",
-                           "cmu_corner_lone_block_stereo_photos"})
+                           "cmu_corner_lone_block_stereo_photos", "cmu_corner_around8_photos"})
 
 
 def photos_without_cameras(photos: Path, folder: Path) -> list:
@@ -95,3 +97,10 @@ def cmu_corner_lone_block_stereo_photos(cmu_corner_ifc, render_cache_dir, tmp_pa
     """The tripod set of cmu_corner built through step 1: one block on the site, beside the site's pallets."""
     return render_rig_photos(cmu_corner_ifc, 1, tmp_path_factory.mktemp("cmu_corner_lone_block_stereo_photos"),
                              render_cache_dir, rig_name="tripod12")
+
+
+@pytest.fixture(scope="session")
+def cmu_corner_around8_photos(cmu_corner_ifc, render_cache_dir, tmp_path_factory) -> Path:
+    """Folder of 8 PNG photos 45 degrees apart + cameras.json of cmu_corner built through step 6."""
+    return render_rig_photos(cmu_corner_ifc, 6, tmp_path_factory.mktemp("cmu_corner_around8_photos"),
+                             render_cache_dir, rig_name="around8")

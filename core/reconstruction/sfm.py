@@ -14,7 +14,7 @@ The COLMAP database and models live in a work folder the caller owns.
 """
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import cv2
@@ -23,7 +23,8 @@ import pycolmap
 
 from workface.core.cameras.camera import Camera
 from workface.core.io.camera_files import cameras_from_reconstruction
-from workface.core.progress import ProgressCallback, report
+from workface.core.progress import ProgressCallback, report, subrange
+from workface.core.reconstruction.affine_sift import affine_sift_matching, write_affine_sift
 from workface.core.registration.alignment import similarity_umeyama
 from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
@@ -66,6 +67,9 @@ class SfmStats:
     mean_track_length : float
     track_length_histogram : dict[int, int]
         Number of points per track length.
+    features : str
+        What the images were matched by: ``sift``, or ``affine-sift`` for photos too far apart for SIFT
+        (:func:`map_photos_without_poses`).
     """
 
     num_images: int
@@ -74,13 +78,15 @@ class SfmStats:
     mean_reprojection_error: float
     mean_track_length: float
     track_length_histogram: dict[int, int] = field(default_factory=dict)
+    features: str = "sift"
 
     def to_dict(self) -> dict:
         return {"num_images": self.num_images, "registered_images": self.registered_images,
                 "num_registered": len(self.registered_images), "num_points": self.num_points,
                 "mean_reprojection_error_px": self.mean_reprojection_error,
                 "mean_track_length": self.mean_track_length,
-                "track_length_histogram": {str(k): v for k, v in sorted(self.track_length_histogram.items())}}
+                "track_length_histogram": {str(k): v for k, v in sorted(self.track_length_histogram.items())},
+                "features": self.features}
 
 
 @dataclass(frozen=True)
@@ -225,15 +231,7 @@ def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Pa
         if group.implausible_exif:
             _drop_focal_prior(database_path, group)
     report(progress, 0.5, "features: matching")
-    # Geometric verification is RANSAC: seeded, the same pairs verify alike on every run, as far as the
-    # matching threads' share of the pairs allows (COLMAP seeds each worker thread on its own).
-    pycolmap.set_random_seed(0)
-    matching = pycolmap.FeatureMatchingOptions()
-    matching.num_threads = 2
-    if len(image_names) <= MAX_EXHAUSTIVE_IMAGES:
-        pycolmap.match_exhaustive(database_path, matching_options=matching, device=pycolmap.Device.cpu)
-    else:
-        pycolmap.match_sequential(database_path, matching_options=matching, device=pycolmap.Device.cpu)
+    match_features(database_path, len(image_names), pycolmap.FeatureMatchingOptions())
     with pycolmap.Database.open(database_path) as database:
         if database.num_keypoints() == 0:
             raise WorkfaceError("no features found in the images (blank or textureless photos?)")
@@ -242,6 +240,19 @@ def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Pa
         if rig_configs:
             pycolmap.apply_rig_config(_without_intrinsics(rig_configs), database)
     report(progress, 1.0, "features: done")
+
+
+def match_features(database_path: Path, num_images: int, matching: pycolmap.FeatureMatchingOptions) -> None:
+    """Match the database's features and verify the pairs: every pair of up to :data:`MAX_EXHAUSTIVE_IMAGES`
+    images, neighbours in name order beyond."""
+    # Geometric verification is RANSAC: seeded, the same pairs verify alike on every run, as far as the
+    # matching threads' share of the pairs allows (COLMAP seeds each worker thread on its own).
+    pycolmap.set_random_seed(0)
+    matching.num_threads = 2
+    if num_images <= MAX_EXHAUSTIVE_IMAGES:
+        pycolmap.match_exhaustive(database_path, matching_options=matching, device=pycolmap.Device.cpu)
+    else:
+        pycolmap.match_sequential(database_path, matching_options=matching, device=pycolmap.Device.cpu)
 
 
 def camera_groups(photo_dir: Path, image_names: list[str], cameras: list[Camera] | None = None,
@@ -435,6 +446,40 @@ def map_unknown_poses(num_images: int, photo_dir: Path, database_path: Path, mod
     return sparse_model(reconstruction, num_images)
 
 
+def map_photos_without_poses(num_images: int, photo_dir: Path, database_path: Path, model_dir: Path,
+                             progress: ProgressCallback | None = None,
+                             rig_configs: list[pycolmap.RigConfig] | None = None) -> SparseModel:
+    """Incremental SfM on the database's SIFT matches (:func:`map_unknown_poses`) and, where that leaves
+    photos out, again on affine SIFT's (:mod:`workface.core.reconstruction.affine_sift`): the model that
+    registers more photos, its ``stats.features`` naming the features it was mapped from.
+
+    Photos far apart around the work (45 degrees, say) share too few SIFT matches to start a model, and
+    ASIFT costs about 13 SIFTs, so it is only run where SIFT fell short. The database is left with the
+    features the mapping last ran on. Raises WorkfaceError, saying why, when neither registers 2 photos.
+    """
+    try:
+        sift = map_unknown_poses(num_images, photo_dir, database_path, model_dir / "sift", subrange(progress, 0.0, 0.3),
+                                 rig_configs)
+    except WorkfaceError:
+        sift = None
+    if sift is not None and len(sift.stats.registered_images) == num_images:
+        report(progress, 1.0, "sparse: done")
+        return sift
+    report(progress, 0.3, "sparse: photos left out; matching them again with affine SIFT")
+    write_affine_sift(database_path, photo_dir, subrange(progress, 0.3, 0.7))
+    match_features(database_path, num_images, affine_sift_matching())
+    try:
+        affine = map_unknown_poses(num_images, photo_dir, database_path, model_dir / "affine-sift",
+                                   subrange(progress, 0.8, 1.0), rig_configs)
+    except WorkfaceError:
+        if sift is None:
+            raise
+        return sift
+    if sift is not None and len(sift.stats.registered_images) >= len(affine.stats.registered_images):
+        return sift
+    return replace(affine, stats=replace(affine.stats, features="affine-sift"))
+
+
 def unmapped_error(database_path: Path, num_images: int) -> WorkfaceError:
     """Why incremental mapping started no model, from the verified image pairs in the database: how many
     pairs matched, the most matches a pair has, how many matched on one plane only, and what photos would do.
@@ -443,7 +488,7 @@ def unmapped_error(database_path: Path, num_images: int) -> WorkfaceError:
     of cmu_corner 45 degrees apart around it at 640 x 480, 2 of the 8 neighbouring pairs match 17 and 18
     points (the ground at a grazing view changes shape with the direction, and the blocks are plain),
     photos 135 degrees apart match 45 to 66 points of the ground between them, and no third photo sees
-    those points.
+    those points; affine SIFT (:func:`map_photos_without_poses`) matches such photos.
     """
     with pycolmap.Database.open(database_path) as database:
         _, geometries = database.read_two_view_geometries()

@@ -178,8 +178,8 @@ def _reconstruct(photo_dir, cameras, dense, quality, progress, region, camera_ce
             model = sfm.triangulate_known_poses(known, photo_dir, database, work / "sparse", sparse_progress)
             frame = "bim"
         else:
-            model = sfm.map_unknown_poses(len(image_names), photo_dir, database, work / "sparse", sparse_progress,
-                                          rig_configs)
+            model = sfm.map_photos_without_poses(len(image_names), photo_dir, database, work / "sparse",
+                                                 sparse_progress, rig_configs)
             model, frame = _to_bim_frame(model, camera_centres, control_points)
     if model.stats.num_points == 0:
         raise WorkfaceError("no 3D points could be triangulated: the photos do not overlap enough, or they were "
