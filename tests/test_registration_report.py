@@ -178,3 +178,9 @@ def test_known_cameras_give_every_focal_length_and_every_photo_registers(photo_d
 def test_the_terminal_line_gives_the_registered_share_the_reprojection_error_and_the_residual(summary):
     line = registration_line(summary | {"reprojection_error_px": 0.614})
     assert line == "registered 4 of 6 images, reprojection 0.61 px; alignment (automatic): fitness 0.930, RMSE 10.2 mm"
+
+
+def test_the_terminal_line_says_when_the_photos_registered_on_affine_sift(summary):
+    assert summary["features"] == "sift"
+    line = registration_line(summary | {"features": "affine-sift"})
+    assert line.startswith("registered 4 of 6 images on affine SIFT, reprojection")

@@ -80,7 +80,7 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
         # The rendered cameras are read only now, to score the registration.
         sfm = reconstruction.sparse.stats
         record["registration"] = {"images": sfm.num_images, "registered_images": len(sfm.registered_images),
-                                  "reprojection_error_px": sfm.mean_reprojection_error,
+                                  "reprojection_error_px": sfm.mean_reprojection_error, "features": sfm.features,
                                   "fitness": alignment.fitness, "rmse": alignment.rmse,
                                   "warnings": list(alignment.warnings),
                                   "symmetric_turns_deg": alignment.symmetric_turns_deg(),

@@ -257,7 +257,8 @@ def registration_summary(reconstruction, alignment: AlignmentResult, photo_dir: 
     -------
     dict
         ``poses`` (``given`` or ``sfm``), ``images`` and ``registered`` (counts), ``not_registered`` (names),
-        ``reprojection_error_px`` (mean), ``sparse_points``, ``metric``, ``cameras`` (per COLMAP camera of the
+        ``reprojection_error_px`` (mean), ``sparse_points``, ``features`` (``sift``, or ``affine-sift`` for
+        photos too far apart for SIFT), ``metric``, ``cameras`` (per COLMAP camera of the
         model: ``camera_id``, ``images`` (its registered photos), ``focal_length_from`` (``given``, ``exif`` or
         ``estimated``), the refined ``focal_length_px`` and the ``exif_focal_length_px`` read from the photos),
         ``alignment`` (``method``, ``fitness``, ``rmse_m``, ``scale``, ``plan_order_fit``, ``symmetric_turns_deg``)
@@ -279,7 +280,7 @@ def registration_summary(reconstruction, alignment: AlignmentResult, photo_dir: 
     return {"poses": "given" if known_poses else "sfm", "images": stats.num_images,
             "registered": len(stats.registered_images), "not_registered": not_registered,
             "reprojection_error_px": stats.mean_reprojection_error, "sparse_points": stats.num_points,
-            "metric": reconstruction.metric, "cameras": cameras,
+            "features": stats.features, "metric": reconstruction.metric, "cameras": cameras,
             "alignment": {"method": alignment.method, "fitness": alignment.fitness, "rmse_m": alignment.rmse,
                           "scale": alignment.bim_from_cloud.scale, "plan_order_fit": alignment.plan_order_fit,
                           "symmetric_turns_deg": alignment.symmetric_turns_deg()},
