@@ -17,7 +17,7 @@ import pytest
 from workface.cli import main
 from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
 from workface.core.cameras.rigs import rig_preset
-from workface.core.detection.evidence import EvidenceThresholds, assess_evidence, shortfalls
+from workface.core.detection.evidence import Evidence, EvidenceThresholds, assess_evidence, shortfalls
 from workface.core.detection.pipeline import detect_progress
 from workface.core.io.camera_files import read_cameras, write_cameras_json
 from workface.core.io.cloud_files import PointCloud, read_cloud, write_cloud
@@ -292,3 +292,21 @@ def test_a_kept_reconstruction_shifted_0_3_m_is_insufficient(data_dir, corner):
     kept = KeptReconstruction(data_dir, "tripod_k06")
     pose = Similarity(1.0, np.eye(3), np.array([0.3, 0.0, 0.0])) @ kept.pose("chosen_bim_from_cloud")
     assert not evidence_under(corner, kept.cloud, kept.cameras, pose).sufficient
+
+
+@pytest.mark.parametrize("changes, explained", [
+    ({}, True),
+    ({"near_share": 0.59}, False),
+    ({"residual": 0.0153}, False),
+    ({"n_placed": 0, "near_share": None, "n_judged_points": 1200}, False),
+    ({"n_placed": 0, "near_share": None, "n_judged_points": 1000}, True),
+    # Blocks hidden behind later ones, few seen elements, the ground: the state, not the cloud, is in doubt.
+    ({"n_built_detected": 4}, True),
+    ({"n_seen": 0}, True),
+    ({"ground_offset": -0.052}, True),
+])
+def test_a_state_explains_the_cloud_when_the_points_in_the_box_lie_on_what_it_places(changes, explained):
+    thresholds = EvidenceThresholds()
+    evidence = Evidence(**figures(**changes), thresholds=thresholds,
+                        shortfalls=shortfalls(thresholds, **figures(**changes)))
+    assert evidence.explains_cloud is explained

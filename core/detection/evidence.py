@@ -151,6 +151,15 @@ class Evidence:
         return not self.shortfalls
 
     @property
+    def explains_cloud(self) -> bool:
+        """Whether the detected state accounts for the points standing in the model's box: they lie on what
+        it places (near share and residual), and, with nothing placed, hardly any stand there
+        (:func:`cloud_shortfalls`)."""
+        return not cloud_shortfalls(self.thresholds, n_reach_points=self.n_reach_points,
+                                    n_judged_points=self.n_judged_points, near_share=self.near_share,
+                                    residual=self.residual, n_placed=self.n_placed, voxel_size=self.voxel_size)
+
+    @property
     def standing_share(self) -> float | None:
         return self.n_judged_points / self.n_reach_points if self.n_reach_points else None
 
@@ -290,6 +299,29 @@ def shortfalls(thresholds: EvidenceThresholds, *, n_reach_points: int, n_judged_
                n_built_seen: int, n_built_detected: int, n_answer: int, n_seen: int,
                voxel_size: float) -> tuple[str, ...]:
     """One sentence per figure short of its threshold (see :class:`Evidence` for the figures)."""
+    found = list(cloud_shortfalls(thresholds, n_reach_points=n_reach_points, n_judged_points=n_judged_points,
+                                  near_share=near_share, residual=residual, n_placed=n_placed, voxel_size=voxel_size))
+    if n_built_seen and n_built_detected < thresholds.min_built_detected_share * n_built_seen:
+        found.append(f"only {n_built_detected} of the {n_built_seen} seen elements of the completed steps are "
+                     f"detected (need {100 * thresholds.min_built_detected_share:.0f}%): the cloud is "
+                     "misregistered, or the site is not built in the plan's order")
+    if n_answer and n_seen < thresholds.min_seen_share * n_answer:
+        found.append(f"the cameras see only {n_seen} of the {n_answer} elements placed by the current step "
+                     f"(need {100 * thresholds.min_seen_share:.0f}%)")
+    max_offset = thresholds.max_ground_offset_voxels * voxel_size
+    if ground_offset is not None and abs(ground_offset) > max_offset:
+        where = "above" if ground_offset > 0 else "below"
+        found.append(f"the ground around the model lies {100 * abs(ground_offset):.1f} cm {where} its base (at most "
+                     f"{100 * max_offset:.1f} cm, from {n_ground_points} points): the cloud is shifted"
+                     + (", or elements are buried where no camera sees them" if ground_offset > 0 else ""))
+    return tuple(found)
+
+
+def cloud_shortfalls(thresholds: EvidenceThresholds, *, n_reach_points: int, n_judged_points: int,
+                     near_share: float | None, residual: float | None, n_placed: int,
+                     voxel_size: float) -> tuple[str, ...]:
+    """The shortfalls of the figures that say whether the detected state accounts for the cloud: the near
+    share, the residual and, with nothing placed, the standing share (see :class:`Evidence`)."""
     found = []
     near_cm = 100 * NEAR_VOXELS * voxel_size
     if near_share is not None and near_share < thresholds.min_near_share:
@@ -305,19 +337,6 @@ def shortfalls(thresholds: EvidenceThresholds, *, n_reach_points: int, n_judged_
         found.append(f"nothing is detected as built, yet {100 * n_judged_points / n_reach_points:.0f}% of the cloud "
                      f"points within reach of the cameras stand in the model's box (at most "
                      f"{100 * thresholds.max_standing_share_unbuilt:.0f}%): is the cloud registered to the model?")
-    if n_built_seen and n_built_detected < thresholds.min_built_detected_share * n_built_seen:
-        found.append(f"only {n_built_detected} of the {n_built_seen} seen elements of the completed steps are "
-                     f"detected (need {100 * thresholds.min_built_detected_share:.0f}%): the cloud is "
-                     "misregistered, or the site is not built in the plan's order")
-    if n_answer and n_seen < thresholds.min_seen_share * n_answer:
-        found.append(f"the cameras see only {n_seen} of the {n_answer} elements placed by the current step "
-                     f"(need {100 * thresholds.min_seen_share:.0f}%)")
-    max_offset = thresholds.max_ground_offset_voxels * voxel_size
-    if ground_offset is not None and abs(ground_offset) > max_offset:
-        where = "above" if ground_offset > 0 else "below"
-        found.append(f"the ground around the model lies {100 * abs(ground_offset):.1f} cm {where} its base (at most "
-                     f"{100 * max_offset:.1f} cm, from {n_ground_points} points): the cloud is shifted"
-                     + (", or elements are buried where no camera sees them" if ground_offset > 0 else ""))
     return tuple(found)
 
 

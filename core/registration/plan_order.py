@@ -22,6 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from workface.core.cameras.camera import Camera
+from workface.core.detection.evidence import assess_evidence
 from workface.core.detection.pipeline import DetectionParameters, ProgressBoard, detect_progress
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report, subrange
@@ -125,7 +126,8 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
     progress board is computed, and the pose whose board a built prefix of the plan explains best
     (:meth:`~workface.core.detection.pipeline.ProgressBoard.plan_order_fit`) wins; ties go to the earlier
     pose (the geometric ranking first, then the prefixes' poses). Poses that stand the cloud's ground
-    more than :data:`MAX_GROUND_TILT_DEG` off level are left out while another one remains. A winner
+    more than :data:`MAX_GROUND_TILT_DEG` off level are left out while another one remains, and so are
+    poses whose board does not account for the cloud (:func:`pose_explains_cloud`). A winner
     other than the geometric best (whose registration restarted it already) is refined again from
     shifted starts (:func:`_restarted`), and the refined pose taken if its board follows the plan
     order better or it fits the plan clearly more closely (:func:`fits_more_precisely`: a pose a few
@@ -181,6 +183,13 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
         report(progress, 0.8 * number / len(candidates),
                f"alignment: plan order of pose {number + 1} of {len(candidates)}")
         boards.append(board(candidate.bim_from_cloud))
+    explained = [pose_explains_cloud(candidate_board, elements, points, cameras, candidate.bim_from_cloud)
+                 for candidate, candidate_board in zip(candidates, boards)]
+    geometric_unexplained = False
+    if any(explained) and not all(explained):
+        geometric_unexplained = candidates[0] is alignment and not explained[0]
+        candidates = [candidate for candidate, keep in zip(candidates, explained) if keep]
+        boards = [candidate_board for candidate_board, keep in zip(boards, explained) if keep]
     fits = [candidate_board.plan_order_fit() for candidate_board in boards]
     best = int(np.argmax(fits))
     if candidates[best] is not alignment and plane is not None:
@@ -201,16 +210,37 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
                  f"mm, reading step {boards[best].current_step})", *notes)
         best = precise
     elif candidates[best] is not alignment:
-        notes = (_plan_order_note(alignment, candidates[0] is alignment, fits, best, geometric_tilt), *notes)
+        notes = (_plan_order_note(alignment, candidates[0] is alignment, fits, best, geometric_tilt,
+                                  geometric_unexplained), *notes)
     return replace(candidates[best], warnings=(*alignment.warnings, *notes), alternatives=(),
                    plan_order_fit=fits[best])
 
 
+def pose_explains_cloud(board: ProgressBoard, elements: Sequence[PlannedElement], points: np.ndarray,
+                        cameras: Sequence[Camera], bim_from_cloud: Similarity) -> bool:
+    """Whether the state ``board`` reads under ``bim_from_cloud`` accounts for the ``(n, 3)`` cloud (in its own
+    frame) standing in the model's box (:attr:`~workface.core.detection.evidence.Evidence.explains_cloud`).
+
+    A board's plan-order fit credits every visible element read absent, so a pose that shrinks the cloud
+    or turns the cameras away from what is built can follow the plan order as well as the truth: on 8
+    SfM photos around cmu_corner built through step 3, a pose at a quarter of the true scale read nothing
+    built at a fit of 1.99, against 1.91 for the true pose, while three quarters of the points it put
+    within the cameras' reach stood in the model's box on nothing placed.
+    """
+    return assess_evidence(board, elements, bim_from_cloud.apply(points),
+                           [camera.in_frame(bim_from_cloud) for camera in cameras]).explains_cloud
+
+
 def _plan_order_note(alignment: AlignmentResult, geometric_best_passed: bool, fits: Sequence[float], best: int,
-                     geometric_tilt: float | None) -> str:
+                     geometric_tilt: float | None, geometric_unexplained: bool = False) -> str:
     """Why the pose whose board follows the plan order best (``best``) was taken over the geometric best
     ``alignment``: it passed the quality gate (``geometric_best_passed``) with the plan-order fit ``fits[0]``,
-    stood the ground ``geometric_tilt`` degrees off level, or failed the gate."""
+    its board did not account for the cloud (``geometric_unexplained``), it stood the ground
+    ``geometric_tilt`` degrees off level, or it failed the gate."""
+    if geometric_unexplained:
+        return (f"chose an alternative pose: the state detected under the best geometric fit to the whole plan does "
+                f"not account for the cloud standing in the model's box; this one's detections follow the plan "
+                f"order best (fit {fits[best]:.2f})")
     if geometric_best_passed:
         return (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
                 f"{fits[0]:.2f} for the best geometric fit)")
