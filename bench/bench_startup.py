@@ -17,23 +17,28 @@ environment, in a fresh process); the table shows medians:
 
 The CPU column is the process's user + system time (its threads', summed), steadier than wall time on a busy
 machine. Then one more cmu_corner detection runs under ``python -X importtime``: the packages that take longest to
-import, each at its outermost import: most of ``start_up``, and what loads later (numba's first kernel loads
-SciPy's linear algebra in the voxelization, the report loads Pillow).
+import, each at its outermost import: most of ``start_up``, and what loads later (numba's compiler in the
+voxelization, as its first kernel loads, and Pillow in the report).
 
-The baseline, measured in the same run, is the bare interpreter (``python -c pass``). The clouds come from
-``workface synth-cloud`` (noise 2 mm, ground on) into a temporary folder, made once before the timed runs.
+The baseline, measured in the same run, is the bare interpreter (``python -c pass``). With ``--baseline CHECKOUT``
+(another clone of the repository, such as the last commit's), each command also runs with that checkout's
+Workface, alternating with this one's run by run, and the table shows both. The clouds come from
+``workface synth-cloud`` (noise 2 mm, ground on) into a temporary folder, made once before the timed runs; each
+detection runs once untimed first, so that numba's kernel cache is written (a fresh clone compiles them once).
 
-Run: ``.venv/bin/python bench/bench_startup.py [--runs 5]``
+Run: ``.venv/bin/python bench/bench_startup.py [--runs 5] [--baseline CHECKOUT]``
 """
 
 import argparse
 import json
+import os
 import resource
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -51,20 +56,51 @@ def workface_command() -> list[str]:
     return [str(script)]
 
 
-def timed_run(command: list[str]) -> tuple[float, float]:
+def checkout_environment(checkout: Path, folder: Path) -> dict[str, str]:
+    """The environment in which this interpreter runs ``checkout``'s Workface: its packages laid out in
+    ``folder`` as its ``pyproject.toml`` maps them (``workface.core`` is ``core/``, ...), first on the path."""
+    package_dirs = tomllib.loads((checkout / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
+    package = folder / "workface"
+    package.mkdir(parents=True)
+    for entry in (checkout / package_dirs["workface"]).iterdir():
+        (package / entry.name).symlink_to(entry.resolve())
+    for name, source in package_dirs.items():
+        if name != "workface":
+            (package / name.removeprefix("workface.")).symlink_to((checkout / source).resolve())
+    return {**os.environ, "PYTHONPATH": str(folder)}
+
+
+def timed_run(command: list[str], environment: dict[str, str] | None = None) -> tuple[float, float]:
     """Wall and CPU seconds of one run of ``command``; its output is discarded, a failure stops the bench."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
-    subprocess.run(command, cwd=REPO, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(command, cwd=REPO, env=environment, check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL)
     wall = time.perf_counter() - started
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def time_command(command: list[str], runs: int) -> dict[str, float]:
-    """Median wall and CPU seconds of ``runs`` runs of ``command``."""
-    walls, cpus = zip(*(timed_run(command) for _ in range(runs)))
-    return {"wall": statistics.median(walls), "cpu": statistics.median(cpus)}
+def alternating(measure, environments: dict[str, dict | None], runs: int) -> dict[str, dict[str, float]]:
+    """``{label: medians}`` of ``runs`` calls of ``measure(environment) -> {figure: value}`` in each of
+    ``environments``, taking them in turn (in reverse order every other run), so that a change of the machine's
+    load falls on all of them alike."""
+    figures = {label: [] for label in environments}
+    for run in range(runs):
+        order = list(environments) if run % 2 == 0 else list(environments)[::-1]
+        for label in order:
+            figures[label].append(measure(environments[label]))
+    return {label: {name: statistics.median(values[name] for values in measured) for name in measured[0]}
+            for label, measured in figures.items()}
+
+
+def time_command(command: list[str], environments: dict[str, dict | None], runs: int) -> dict[str, dict]:
+    """Median wall and CPU seconds of ``runs`` runs of ``command`` in each of ``environments``."""
+    def measure(environment):
+        wall, cpu = timed_run(command, environment)
+        return {"wall": wall, "cpu": cpu}
+
+    return alternating(measure, environments, runs)
 
 
 def make_inputs(folder: Path) -> dict[str, tuple[Path, Path, Path]]:
@@ -86,21 +122,23 @@ def make_inputs(folder: Path) -> dict[str, tuple[Path, Path, Path]]:
     return inputs
 
 
-def time_detection(model: Path, cloud: Path, cameras: Path, report_dir: Path, runs: int) -> dict[str, float]:
-    """Median process wall and CPU time, engine time and report.json stage times of ``runs`` detections."""
+def time_detection(model: Path, cloud: Path, cameras: Path, report_dir: Path, environments: dict[str, dict | None],
+                   runs: int) -> dict[str, dict]:
+    """Median process wall and CPU time, engine time, overhead and report.json stage times of ``runs``
+    detections in each of ``environments``, after one untimed detection in each."""
     command = [*workface_command(), "detect", str(model), "--cloud", str(cloud), "--cameras", str(cameras),
                "-o", str(report_dir)]
-    figures = {name: [] for name in ("wall", "cpu", "engine", "untimed", *REPORT_STAGES)}
-    for _ in range(runs):
-        wall, cpu = timed_run(command)
+
+    def measure(environment):
+        wall, cpu = timed_run(command, environment)
         timings = json.loads((report_dir / "report.json").read_text())["timings"]
-        figures["wall"].append(wall)
-        figures["cpu"].append(cpu)
-        figures["engine"].append(timings["run"] - timings["start_up"] - timings["report"])
-        figures["untimed"].append(wall - timings["run"])
-        for name in REPORT_STAGES:
-            figures[name].append(timings[name])
-    return {name: statistics.median(values) for name, values in figures.items()}
+        engine = timings["run"] - timings["start_up"] - timings["report"]
+        return {"wall": wall, "cpu": cpu, "engine": engine, "overhead": wall - engine,
+                "untimed": wall - timings["run"], **{name: timings[name] for name in REPORT_STAGES}}
+
+    for environment in environments.values():
+        timed_run(command, environment)
+    return alternating(measure, environments, runs)
 
 
 def heaviest_imports(command: list[str], most: int = 12) -> list[tuple[str, float]]:
@@ -123,17 +161,27 @@ def heaviest_imports(command: list[str], most: int = 12) -> list[tuple[str, floa
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=5, help="runs per command; the table shows medians")
+    parser.add_argument("--baseline", type=Path, metavar="CHECKOUT",
+                        help="another clone of the repository (the last commit's, say) whose Workface runs each "
+                             "command too, alternating with this one")
     args = parser.parse_args(argv)
     workface = workface_command()
-    rows = [("python -c pass (baseline)", time_command([sys.executable, "-c", "pass"], args.runs))]
-    for label, arguments in (("workface --help", ["--help"]),
-                             ("workface info cmu_corner.ifc", ["info", str(SAMPLES / "cmu_corner.ifc")])):
-        rows.append((label, time_command([*workface, *arguments], args.runs)))
+    rows = []
     with tempfile.TemporaryDirectory(prefix="bench-startup-") as folder:
+        environments = {"": None}
+        if args.baseline is not None:
+            environments[" (--baseline)"] = checkout_environment(args.baseline.resolve(), Path(folder) / "baseline")
+        rows.append(("python -c pass (baseline)", time_command([sys.executable, "-c", "pass"], {"": None},
+                                                               args.runs)[""]))
+        for label, arguments in (("workface --help", ["--help"]),
+                                 ("workface info cmu_corner.ifc", ["info", str(SAMPLES / "cmu_corner.ifc")])):
+            for which, figures in time_command([*workface, *arguments], environments, args.runs).items():
+                rows.append((label + which, figures))
         inputs = make_inputs(Path(folder))
         for name, (model, cloud, cameras) in inputs.items():
-            rows.append((f"workface detect {model.name}",
-                         time_detection(model, cloud, cameras, Path(folder) / f"report_{name}", args.runs)))
+            measured = time_detection(model, cloud, cameras, Path(folder) / f"report_{name}", environments, args.runs)
+            for which, figures in measured.items():
+                rows.append((f"workface detect {model.name}{which}", figures))
         model, cloud, cameras = inputs["cmu_corner"]
         imports = heaviest_imports(["-m", "workface", "detect", str(model), "--cloud", str(cloud), "--cameras",
                                     str(cameras), "-o", str(Path(folder) / "report_imports")])
@@ -142,12 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     print("| command | process wall | process CPU | engine | overhead | start_up | report | untimed |")
     print("|---|---|---|---|---|---|---|---|")
     for label, figures in rows:
-        cells = [f"{figures['wall']:.2f}", f"{figures['cpu']:.2f}"]
-        if "engine" in figures:
-            cells += [f"{figures['engine']:.2f}", f"{figures['wall'] - figures['engine']:.2f}",
-                      f"{figures['start_up']:.2f}", f"{figures['report']:.2f}", f"{figures['untimed']:.2f}"]
-        else:
-            cells += ["", "", "", "", ""]
+        names = ("wall", "cpu", "engine", "overhead", "start_up", "report", "untimed")
+        cells = [f"{figures[name]:.2f}" if name in figures else "" for name in names]
         print(f"| {label} | " + " | ".join(cells) + " |")
     print("\nSlowest imports of workface detect cmu_corner.ifc (python -X importtime, cumulative seconds):\n")
     print("| package | seconds |")

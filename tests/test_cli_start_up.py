@@ -20,9 +20,10 @@ from workface.ifc_tools.elements import load_elements
 
 #: Modules no command loads for ``--help`` or ``info``: the engine's, the add-on's and the batch runner's.
 NOT_FOR_INFO = ("bpy", "dask", "distributed", "matplotlib", "open3d", "pycolmap", "scipy", "cv2", "numba")
-#: Modules a detection with the default options does without: its report draws no chart with matplotlib, and
-#: only the options and errors that search neighbours need SciPy's KD-tree.
-NOT_FOR_DETECT = ("bpy", "dask", "distributed", "matplotlib", "scipy.spatial")
+#: Modules a detection with the default options does without: its report draws no chart with matplotlib, only
+#: the options and errors that search neighbours need SciPy's KD-tree, cameras JSON needs no pycolmap, and no
+#: kernel calls SciPy's linear algebra (numba takes only its compiled BLAS module).
+NOT_FOR_DETECT = ("bpy", "dask", "distributed", "matplotlib", "scipy.spatial", "pycolmap", "scipy.linalg._basic")
 #: Report stages and aggregates, in seconds.
 STAGES = ("start_up", "load_model", "load_cloud_and_cameras", "input_checks", "voxelization", "cloud_index",
           "ownership", "visibility", "labels_and_board", "task_states", "evidence", "report")
@@ -67,7 +68,7 @@ def test_help_and_info_load_neither_the_engine_nor_blender_nor_dask(sample_dir):
 
 
 @pytest.mark.slow
-def test_a_detection_and_its_report_load_neither_matplotlib_nor_scipys_spatial_package(corner_detection_inputs,
+def test_a_detection_with_a_cameras_json_loads_only_what_its_stages_use(corner_detection_inputs,
                                                                                      tmp_path):
     arguments = detect_arguments(corner_detection_inputs, tmp_path / "report")
     loaded = loaded_modules(f"from workface.cli import main\nassert main({arguments!r}) == 0")
@@ -93,6 +94,21 @@ def test_open3d_loads_its_plotly_viewer_only_when_it_is_used():
                             "figure = open3d.visualization.get_plotly_fig([cloud])\n"
                             "assert not loaded_with_open3d and type(figure).__name__ == 'Figure'")
     assert {"open3d", "dash", "plotly"} <= loaded
+
+
+@pytest.mark.slow
+def test_scipys_linear_algebra_loads_when_it_is_used_not_when_numba_looks_for_a_blas():
+    loaded = loaded_modules("import numpy as np\n"
+                            "from numba import njit\n"
+                            "from workface.cli._deferred_imports import defer_scipy_linalg\n"
+                            "defer_scipy_linalg()\n"
+                            "product = njit(lambda a, b: np.dot(a, b))(np.eye(2), np.array([1.0, 2.0]))\n"
+                            "loaded_with_numba = 'scipy.linalg._basic' in sys.modules\n"
+                            "from scipy.linalg import solve\n"
+                            "solved = solve(np.diag([2.0, 4.0]), np.array([1.0, 2.0]))\n"
+                            "assert not loaded_with_numba and product.tolist() == [1.0, 2.0]\n"
+                            "assert solved.tolist() == [0.5, 0.5]")
+    assert {"numba", "scipy.linalg.cython_blas", "scipy.linalg._basic"} <= loaded
 
 
 def test_sigterm_reaches_the_command_after_pycolmap_loads():

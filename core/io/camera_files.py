@@ -6,7 +6,8 @@ registration CSV and XMP sidecars (:mod:`~workface.core.io.realitycapture_camera
 (``.bin``, read by :mod:`~workface.core.io.colmap_binary_cameras`, or ``.txt``, read by pycolmap) or
 RealityCapture sidecars; a file opening with ``{`` (JSON), ``<document>...<chunk>`` (Metashape),
 RealityCapture's ``xcr`` namespace (XMP) or ``#name,`` (CSV); a COLMAP model's own ``cameras``/``images`` file
-stands for its folder.
+stands for its folder. pycolmap (0.1 to 0.4 s to load) is imported only to read or write a COLMAP text model, so
+that reading the other formats does not load it.
 
 Workface cameras JSON::
 
@@ -33,9 +34,9 @@ import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pycolmap
 
 from workface.core.cameras.camera import Camera
 from workface.core.io.atomic_files import write_json_atomic
@@ -50,6 +51,9 @@ from workface.core.io.realitycapture_cameras import (
 )
 from workface.core.transforms import Rigid3
 from workface.errors import WorkfaceError
+
+if TYPE_CHECKING:
+    import pycolmap
 
 JSON_FORMAT = "workface-cameras"
 JSON_VERSION = 1
@@ -165,7 +169,7 @@ def _image_names(folder: Path, image_folder) -> list[str]:
         raise WorkfaceError(f"cannot list the photo folder {folder}: {error.strerror or error}") from error
 
 
-def cameras_from_reconstruction(reconstruction: pycolmap.Reconstruction) -> list[Camera]:
+def cameras_from_reconstruction(reconstruction: "pycolmap.Reconstruction") -> list[Camera]:
     """The posed images of a ``pycolmap.Reconstruction`` as :class:`Camera` objects, sorted by name."""
     cameras = []
     for image in reconstruction.images.values():
@@ -185,11 +189,13 @@ def cameras_from_reconstruction(reconstruction: pycolmap.Reconstruction) -> list
     return sorted(cameras, key=lambda camera: camera.image_name)
 
 
-def reconstruction_from_cameras(cameras: list[Camera]) -> pycolmap.Reconstruction:
+def reconstruction_from_cameras(cameras: list[Camera]) -> "pycolmap.Reconstruction":
     """A ``pycolmap.Reconstruction`` with one camera and one posed image per :class:`Camera`.
 
     Cameras with identical intrinsics share one COLMAP camera, as they would in a COLMAP database.
     """
+    import pycolmap
+
     reconstruction = pycolmap.Reconstruction()
     camera_ids: dict[tuple, int] = {}
     for image_id, camera in enumerate(cameras, start=1):
@@ -244,7 +250,7 @@ def write_cameras_json(cameras: list[Camera], path: str | os.PathLike) -> Path:
     return write_json_atomic(path, cameras_to_json(cameras))
 
 
-def _read_text_reconstruction(folder: Path) -> pycolmap.Reconstruction:
+def _read_text_reconstruction(folder: Path) -> "pycolmap.Reconstruction":
     """The text model in ``folder``; without its points3D.txt (cameras need none), read from a copy with an
     empty one, since pycolmap reads a model only whole."""
     if (folder / "points3D.txt").is_file():
@@ -260,7 +266,9 @@ def _read_text_reconstruction(folder: Path) -> pycolmap.Reconstruction:
             raise WorkfaceError(str(error).replace(temporary, str(folder))) from error
 
 
-def _read_reconstruction(folder: Path) -> pycolmap.Reconstruction:
+def _read_reconstruction(folder: Path) -> "pycolmap.Reconstruction":
+    import pycolmap
+
     try:
         return pycolmap.Reconstruction(str(folder))
     except Exception as error:  # pycolmap raises plain RuntimeError/ValueError on corrupt models

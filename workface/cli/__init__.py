@@ -16,7 +16,7 @@ import sys
 import time
 
 from workface import __version__
-from workface.cli._deferred_imports import defer_open3d_plotting, keep_sigterm_handler_over_colmap
+from workface.cli._deferred_imports import defer_open3d_plotting, defer_scipy_linalg, keep_sigterm_handler_over_colmap
 from workface.cli._interrupts import forget_stop_request, stop_was_requested
 from workface.errors import WorkfaceError
 
@@ -146,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run_command(argv: list[str] | None) -> int:
     defer_open3d_plotting()
+    defer_scipy_linalg()
     _skip_collecting_at_exit()
     parser = build_parser()
     args = parser.parse_args(argv)
