@@ -29,7 +29,7 @@ probabilities, traversal).
 The ray-cast floor is the time Open3D's ``RaycastingScene.cast_rays`` takes to cast one ray
 from each image's camera centre to the centre of each voxel within the visibility limit (the
 voxel-image pairs the visibility pass has to decide), against the planned meshes, on all cores;
-the ratio is the visibility stage's wall time over that floor.
+the ratio is the visibility stage's wall time over that floor (the medians' ratio, and each run's own).
 
 Run ``.venv/bin/python bench/bench_house_detect.py [--case house|drone|foundation] [--repeats 3]``.
 """
@@ -304,9 +304,12 @@ def table(case: str, runs: list[dict]) -> str:
     lines.append(f"{'total':<14} {wall:>8.2f} {peak:>12.2f}")
     visibility = np.median([run["seconds"]["visibility"] for run in runs])
     floor = np.median([run["floor"] for run in runs])
+    # Each run's own ratio too: its floor is cast in the same process, under the same load.
+    ratios = [run["seconds"]["visibility"] / run["floor"] for run in runs]
     lines.append(f"visibility per image {1000 * visibility / first['images']:.0f} ms; ray-cast floor "
-                 f"{floor:.2f} s for {first['pairs']:,} (voxel, image) pairs within the visibility limit; "
-                 f"ratio {visibility / floor:.1f}")
+                 f"{floor:.3f} s for {first['pairs']:,} (voxel, image) pairs within the visibility limit; "
+                 f"ratio {visibility / floor:.1f} (per run {min(ratios):.1f}-{max(ratios):.1f}, "
+                 f"median {np.median(ratios):.1f})")
     if len({run["board_digest"] for run in runs}) != 1:
         lines.append("WARNING: the runs' boards differ")
     return "\n".join(lines)

@@ -10,7 +10,8 @@ Two ways of finding a footprint, chosen by the caller:
 
 Hull rows (no lens distortion)
     Each pixel row crosses the convex hull of the 8 projected corners in one interval, whose
-    ends are the extreme crossings of the row with the 12 projected cube edges.
+    ends are the extreme crossings of the row with the 12 projected cube edges (their inverse
+    slopes found once per cube).
 Ray test (distortion)
     Each candidate pixel's ray, through the undistorted pixel centre, is slab-tested against
     the cube.
@@ -28,23 +29,40 @@ EDGE_END = np.array([corner | bit for corner in range(8) for bit in (4, 2, 1) if
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _hull_row(corners, voxel, row, stride, column_low, column_high):
-    """First and last sampled column of a pixel row inside the hull of ``corners[voxel]`` (last < first: none)."""
+def _hull_edges(corners, cube, edges):
+    """Fill ``(4, 12)`` ``edges`` with the projected edges of cube ``cube``, once for all its rows.
+
+    Per edge: the start's y, ``1 / (end y - start y)``, the start's x and ``end x - start x``.
+    """
+    for edge in range(12):
+        start, end = EDGE_START[edge], EDGE_END[edge]
+        start_y = corners[cube, start, 1]
+        start_x = corners[cube, start, 0]
+        edges[0, edge] = start_y
+        edges[1, edge] = 1.0 / (corners[cube, end, 1] - start_y)
+        edges[2, edge] = start_x
+        edges[3, edge] = corners[cube, end, 0] - start_x
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _hull_row(edges, row, stride, column_low, column_high):
+    """First and last sampled column of a pixel row inside the hull of the :func:`_hull_edges` ``edges``
+    (last < first: none)."""
     y = row + 0.5
     x_low, x_high = np.inf, -np.inf
     for edge in range(12):
-        start, end = EDGE_START[edge], EDGE_END[edge]
-        start_y = corners[voxel, start, 1]
-        fraction = (y - start_y) * (1.0 / (corners[voxel, end, 1] - start_y))
+        fraction = (y - edges[0, edge]) * edges[1, edge]
         if fraction >= 0.0 and fraction <= 1.0:
-            start_x = corners[voxel, start, 0]
-            x = start_x + fraction * (corners[voxel, end, 0] - start_x)
+            x = edges[2, edge] + fraction * edges[3, edge]
             x_low = min(x_low, x)
             x_high = max(x_high, x)
     if not np.isfinite(x_low):
         return 0, -1
     first = max(np.int64(np.ceil(x_low - 0.5)), column_low)
     last = min(np.int64(np.floor(x_high - 0.5)), column_high)
+    if stride == 1:
+        # Every column is sampled: two integer divisions per row spared.
+        return first, last
     offset = stride // 2
     return first + (offset - first) % stride, last - (last - offset) % stride
 
@@ -67,13 +85,13 @@ def _ray_meets_cube(low, voxel, inverse_rays, pixel, voxel_size):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def raster_footprints(corners, low, boxes, inverse_rays, width, stride, voxel_size,
+def raster_footprints(corners, low, boxes, inverse_rays, visit, width, stride, voxel_size,
                       birth, nearest_birth, until, pixel_out, voxel_out):
-    """Visit every pixel of every footprint, voxels in the given order.
+    """Visit every pixel of the footprints of cubes ``visit``, in that order.
 
-    With ``pixel_out`` empty this is the traversal pass: for each voxel, ``until`` receives the
+    With ``pixel_out`` empty this is the traversal pass: for each cube, ``until`` receives the
     largest ``nearest_birth`` over its pixels (0 when it has none), and then each of its pixels'
-    ``nearest_birth`` is lowered to the voxel's birth. Otherwise the (pixel, voxel) pairs are
+    ``nearest_birth`` is lowered to the cube's birth. Otherwise the (pixel, cube) pairs are
     written to ``pixel_out`` and ``voxel_out``.
 
     Parameters
@@ -86,46 +104,78 @@ def raster_footprints(corners, low, boxes, inverse_rays, width, stride, voxel_si
         Inclusive sampled pixel ranges ``(col_low, row_low, col_high, row_high)`` to search.
     inverse_rays : (height * width, 3) float64
         Component-wise inverse of each pixel's world ray (ray test), else unused.
+    visit : (m,) int64
+        The cubes to visit, in traversal order.
     width, stride : int
     voxel_size : float
     birth : (n,) int32
     nearest_birth : (height * width,) int32
-        Per pixel, the earliest birth among the voxels already visited on its ray; updated.
+        Per pixel, the earliest birth among the cubes already visited on its ray; updated.
     until : (n,) int32
-        Output of the traversal pass.
+        Output of the traversal pass, for the cubes visited.
     pixel_out, voxel_out : (capacity,) int64
-        Pair outputs, capacity at least the total area of ``boxes``; empty for the pass.
+        Pair outputs, capacity at least the total area of the visited ``boxes``; empty for the pass.
 
     Returns
     -------
     int
-        Number of pairs visited.
+        Number of pairs written (0 for the traversal pass).
     """
     by_rays = corners.shape[0] == 0
     emit = pixel_out.shape[0] > 0
+    edges = np.empty((4, 12))
     count = 0
-    for voxel in range(boxes.shape[0]):
-        column_low, row_low, column_high, row_high = boxes[voxel, 0], boxes[voxel, 1], boxes[voxel, 2], boxes[voxel, 3]
-        latest = 0
-        own_birth = birth[voxel]
-        for row in range(row_low, row_high + 1, stride):
-            if by_rays:
-                first, last = column_low, column_high
-            else:
-                first, last = _hull_row(corners, voxel, row, stride, column_low, column_high)
-            for column in range(first, last + 1, stride):
-                pixel = row * width + column
-                if by_rays and not _ray_meets_cube(low, voxel, inverse_rays, pixel, voxel_size):
-                    continue
-                if emit:
-                    pixel_out[count] = pixel
-                    voxel_out[count] = voxel
-                else:
-                    earliest = nearest_birth[pixel]
-                    latest = max(latest, earliest)
-                    if own_birth < earliest:
-                        nearest_birth[pixel] = own_birth
-                count += 1
+    for cube in visit:
+        if by_rays:
+            latest, count = _ray_cube(low, boxes, inverse_rays, cube, width, stride, voxel_size, birth[cube],
+                                      nearest_birth, pixel_out, voxel_out, emit, count)
+        else:
+            _hull_edges(corners, cube, edges)
+            latest, count = _hull_cube(edges, boxes, cube, width, stride, birth[cube], nearest_birth,
+                                       pixel_out, voxel_out, emit, count)
         if not emit:
-            until[voxel] = latest
+            until[cube] = latest
     return count
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _hull_cube(edges, boxes, cube, width, stride, own_birth, nearest_birth, pixel_out, voxel_out, emit, count):
+    """:func:`raster_footprints` for one cube by hull rows; returns its ``until`` and the pairs written so far."""
+    column_low, row_low, column_high, row_high = boxes[cube, 0], boxes[cube, 1], boxes[cube, 2], boxes[cube, 3]
+    latest = np.int32(0)
+    for row in range(row_low, row_high + 1, stride):
+        first, last = _hull_row(edges, row, stride, column_low, column_high)
+        base = row * width
+        if emit:
+            for pixel in range(base + first, base + last + 1, stride):
+                pixel_out[count] = pixel
+                voxel_out[count] = cube
+                count += 1
+        else:
+            for pixel in range(base + first, base + last + 1, stride):
+                earliest = nearest_birth[pixel]
+                latest = max(latest, earliest)
+                # Stored unconditionally: no branch to mispredict.
+                nearest_birth[pixel] = min(earliest, own_birth)
+    return latest, count
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _ray_cube(low, boxes, inverse_rays, cube, width, stride, voxel_size, own_birth, nearest_birth,
+              pixel_out, voxel_out, emit, count):
+    """:func:`raster_footprints` for one cube by the ray test; returns its ``until`` and the pairs written so far."""
+    column_low, row_low, column_high, row_high = boxes[cube, 0], boxes[cube, 1], boxes[cube, 2], boxes[cube, 3]
+    latest = np.int32(0)
+    for row in range(row_low, row_high + 1, stride):
+        for pixel in range(row * width + column_low, row * width + column_high + 1, stride):
+            if not _ray_meets_cube(low, cube, inverse_rays, pixel, voxel_size):
+                continue
+            if emit:
+                pixel_out[count] = pixel
+                voxel_out[count] = cube
+                count += 1
+            else:
+                earliest = nearest_birth[pixel]
+                latest = max(latest, earliest)
+                nearest_birth[pixel] = min(earliest, own_birth)
+    return latest, count

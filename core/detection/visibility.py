@@ -36,11 +36,12 @@ stops being first on that ray, and ``c_i(v)`` is the latest such column over the
 voxels beyond ``max_distance``, behind the camera or outside the image cannot hide the others
 and are skipped (whole chunks of them first, then single voxels by a frustum test on their
 bounding spheres, before their corners are projected), as are voxels whose pixel range holds no
-pixel (only the others are sorted), and a voxel that every ray reaches only through nearer voxels
-born no later than itself (found by a sweep over the grid cells, :func:`shielded_from`, where
-:func:`shield_worthwhile`) is covered from birth and is not rasterised. Corners are projected in
-compiled loops, the first time keeping only each cube's pixel range. Memory grows with the
-voxels an image can see, not with the volume of their bounding block.
+pixel, and a voxel that every ray reaches only through nearer voxels born no later than itself
+(found by a sweep over the grid cells, :func:`shielded_from`, where :func:`shield_worthwhile`)
+is covered from birth and is not rasterised. The voxels left by the frustum test are sorted
+first, then their corners are projected once, in traversal order, by a compiled loop that keeps
+those with pixels for the pass to read in sequence. Memory grows with the voxels an image can
+see, not with the volume of their bounding block.
 """
 
 from dataclasses import dataclass
@@ -163,12 +164,6 @@ class ImageView:
         """
         box_min = np.ascontiguousarray(box_min, dtype=np.float64).reshape(-1, 3)
         camera = self.camera
-        if self.margin == 0:
-            (fx, fy), (cx, cy) = camera.focal_lengths, camera.principal_point
-            pixels = np.empty((len(box_min), 8, 2))
-            _project_pinhole_corners(box_min, voxel_size, camera.cam_from_world.rotation,
-                                     camera.cam_from_world.translation, fx, fy, cx, cy, pixels)
-            return pixels
         pixels = np.empty((len(box_min), 8, 2))
         # In slices, so that the temporaries of the distortion on a large site stay small.
         for start in range(0, len(box_min), _CUBES_PER_SLICE):
@@ -180,30 +175,70 @@ class ImageView:
         return pixels
 
     def pixel_ranges(self, box_min: np.ndarray, voxel_size: float) -> np.ndarray:
-        """``(n, 4) int64`` the cubes' sampled pixel ranges (:func:`_pixel_ranges`), as in :meth:`raster_input`."""
-        box_min = np.ascontiguousarray(box_min, dtype=np.float64).reshape(-1, 3)
-        camera = self.camera
-        if self.margin > 0:
-            return _pixel_ranges(self.projected_corners(box_min, voxel_size), self.margin, camera.width,
-                                 camera.height, self.stride)
-        (fx, fy), (cx, cy) = camera.focal_lengths, camera.principal_point
-        boxes = np.empty((len(box_min), 4), dtype=np.int64)
-        _pinhole_pixel_ranges(box_min, voxel_size, camera.cam_from_world.rotation, camera.cam_from_world.translation,
-                              fx, fy, cx, cy, camera.width, camera.height, self.stride, boxes)
-        return boxes
+        """``(n, 4) int64`` the cubes' sampled pixel ranges (:func:`_pixel_ranges`), as in :meth:`drawn_cubes`."""
+        return _pixel_ranges(self.projected_corners(box_min, voxel_size), self.margin, self.camera.width,
+                             self.camera.height, self.stride)
 
-    def raster_input(self, box_min: np.ndarray, voxel_size: float, boxes: np.ndarray | None = None) -> "RasterInput":
-        """What :func:`~workface.core.detection.footprint_raster.raster_footprints` needs for cubes in front of
-        the camera; ``boxes``, the cubes' :meth:`pixel_ranges` when they are known already."""
-        box_min = np.asarray(box_min, dtype=np.float64).reshape(-1, 3)
+    def near_cubes(self, box_min: np.ndarray, voxel_size: float, max_distance: float = np.inf,
+                   frustum: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """The cubes within ``max_distance`` that :meth:`may_reach_image` (with ``frustum``; else those
+        :meth:`in_front`).
+
+        Returns
+        -------
+        distance : (n,) float64
+            :func:`distances` of every cube's centre.
+        near : (m,) int64
+            Ascending indices of the cubes.
+        """
+        box_min = np.ascontiguousarray(box_min, dtype=np.float64).reshape(-1, 3)
         if self.margin > 0:
-            if boxes is None:
-                boxes = self.pixel_ranges(box_min, voxel_size)
-            return RasterInput(np.zeros((0, 8, 2)), box_min - self.centre, boxes, self.inverse_rays)
-        pixels = self.projected_corners(box_min, voxel_size)
-        if boxes is None:
-            boxes = _pixel_ranges(pixels, self.margin, self.camera.width, self.camera.height, self.stride)
-        return RasterInput(pixels, np.zeros((len(box_min), 3)), boxes, np.zeros((0, 3)))
+            distance = distances(box_min + 0.5 * voxel_size, self.camera)
+            reach = self.may_reach_image(box_min, voxel_size) if frustum else self.in_front(box_min, voxel_size)
+            return distance, np.flatnonzero(reach & (distance <= max_distance))
+        camera = self.camera
+        (fx, fy), (cx, cy) = camera.focal_lengths, camera.principal_point
+        # The planes of _in_frustum, each as: axis, focal length, principal - edge, sign, normal length.
+        planes = np.array([(axis, focal, principal - edge, sign, np.hypot(focal, principal - edge))
+                           for axis, focal, principal, size in ((0, fx, cx, camera.width), (1, fy, cy, camera.height))
+                           for edge, sign in ((0.0, 1.0), (float(size), -1.0))])
+        rotation = camera.cam_from_world.rotation
+        distance, near = np.empty(len(box_min)), np.empty(len(box_min), dtype=np.int64)
+        # Depth margin and sphere radius as _centre_depth_in_front and _in_frustum round them.
+        count = _near_pinhole_cubes(box_min, voxel_size, self.centre, rotation, camera.cam_from_world.translation,
+                                    0.5 * voxel_size * np.abs(rotation[2]).sum(), planes if frustum else planes[:0],
+                                    0.5 * np.sqrt(3.0) * voxel_size * (1.0 + 1e-6), max_distance, distance, near)
+        return distance, near[:count]
+
+    def drawn_cubes(self, box_min: np.ndarray, cubes: np.ndarray,
+                    voxel_size: float) -> tuple["RasterInput", np.ndarray]:
+        """The cubes ``box_min[cubes]`` (in front of the camera) with sampled pixels in the image, in that order.
+
+        Without distortion their corners are projected once, for the pixel ranges and the hull rows alike.
+
+        Returns
+        -------
+        raster : RasterInput
+            The m cubes with pixels.
+        drawn : (m,) int64
+            Their positions in ``cubes``.
+        """
+        box_min = np.ascontiguousarray(box_min, dtype=np.float64).reshape(-1, 3)
+        if self.margin > 0:
+            chosen = np.take(box_min, cubes, axis=0)
+            boxes = self.pixel_ranges(chosen, voxel_size)
+            drawn = np.flatnonzero(_samples(boxes, self.stride) > 0)
+            return RasterInput(np.zeros((0, 8, 2)), np.take(chosen, drawn, axis=0) - self.centre,
+                               np.take(boxes, drawn, axis=0), self.inverse_rays), drawn
+        camera = self.camera
+        (fx, fy), (cx, cy) = camera.focal_lengths, camera.principal_point
+        # Sized for every cube; only the rows of the drawn ones are written (and take memory).
+        corners, boxes = np.empty((len(cubes), 8, 2)), np.empty((len(cubes), 4), dtype=np.int64)
+        drawn = np.empty(len(cubes), dtype=np.int64)
+        count = _project_drawn_pinhole_cubes(box_min, cubes, voxel_size, camera.cam_from_world.rotation,
+                                             camera.cam_from_world.translation, fx, fy, cx, cy, camera.width,
+                                             camera.height, self.stride, corners, boxes, drawn)
+        return RasterInput(corners[:count], np.zeros((0, 3)), boxes[:count], np.zeros((0, 3))), drawn[:count]
 
     def footprints(self, box_min: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
         """All (pixel, cube) pairs of the cubes' footprints.
@@ -225,16 +260,16 @@ class ImageView:
         cube : (p,) int64
             Index into ``box_min``; pairs come grouped by cube, cubes in increasing order.
         """
-        box_min = np.asarray(box_min, dtype=np.float64).reshape(-1, 3)
-        front = np.flatnonzero(self.in_front(box_min, voxel_size))
-        raster = self.raster_input(box_min[front], voxel_size)
+        _, front = self.near_cubes(box_min, voxel_size, frustum=False)
+        raster, drawn = self.drawn_cubes(box_min, front, voxel_size)
         # At least 1: empty pair outputs would select the kernel's traversal pass instead.
         capacity = max(int(_samples(raster.boxes, self.stride).sum()), 1)
         pixel, cube = np.empty(capacity, dtype=np.int64), np.empty(capacity, dtype=np.int64)
-        none = np.zeros(len(front), dtype=np.int32)
-        count = raster_footprints(raster.corners, raster.low, raster.boxes, raster.inverse_rays, self.camera.width,
-                                  self.stride, voxel_size, none, np.zeros(0, dtype=np.int32), none, pixel, cube)
-        return pixel[:count], front[cube[:count]]
+        none = np.zeros(len(drawn), dtype=np.int32)
+        count = raster_footprints(raster.corners, raster.low, raster.boxes, raster.inverse_rays, np.arange(len(drawn)),
+                                  self.camera.width, self.stride, voxel_size, none, np.zeros(0, dtype=np.int32), none,
+                                  pixel, cube)
+        return pixel[:count], front[drawn[cube[:count]]]
 
 
 @dataclass(frozen=True)
@@ -247,7 +282,7 @@ class RasterInput:
     corners : (m, 8, 2) float64
         Projected corners without distortion; shape (0, 8, 2) with distortion, where the ray test is used.
     low : (m, 3) float64
-        Minimum corners relative to the camera centre (used by the ray test).
+        Minimum corners relative to the camera centre, for the ray test; shape (0, 3) without distortion.
     boxes : (m, 4) int64
         Sampled pixel ranges to search (:func:`_pixel_ranges`).
     inverse_rays : (height * width, 3) float64
@@ -258,13 +293,6 @@ class RasterInput:
     low: np.ndarray
     boxes: np.ndarray
     inverse_rays: np.ndarray
-
-    def take(self, index: np.ndarray) -> "RasterInput":
-        """The cubes ``index``, in that order."""
-        # np.take along the first axis: several times faster than fancy indexing on these shapes.
-        corners = np.take(self.corners, index, axis=0) if len(self.corners) else self.corners
-        return RasterInput(corners, np.take(self.low, index, axis=0), np.take(self.boxes, index, axis=0),
-                           self.inverse_rays)
 
 
 def _pixel_ranges(pixels: np.ndarray, margin: int, width: int, height: int, stride: int = 1) -> np.ndarray:
@@ -306,8 +334,12 @@ def _cube_pixel_range(pixels, source, margin, width, height, stride, boxes, cube
         else:
             first = np.int64(min(max(np.ceil(low - 0.5 - margin), 0.0), size + 1.0))
             last = np.int64(min(max(np.floor(high - 0.5 + margin), -1.0), float(size)))
-        boxes[cube, axis] = first + (offset - first) % stride
-        boxes[cube, 2 + axis] = last - (last - offset) % stride
+        if stride == 1:
+            # Every pixel is sampled: integer divisions spared.
+            boxes[cube, axis], boxes[cube, 2 + axis] = first, last
+        else:
+            boxes[cube, axis] = first + (offset - first) % stride
+            boxes[cube, 2 + axis] = last - (last - offset) % stride
 
 
 def _samples(boxes: np.ndarray, stride: int) -> np.ndarray:
@@ -336,19 +368,15 @@ def _fused_multiply_add(typing_context, factor, other, addend):
 
 @njit(cache=True, nogil=True)
 def _corner_cam(box_min, cube, corner, voxel_size, rotation, translation, axis):
-    """Camera-frame coordinate ``axis`` of corner ``corner`` of cube ``cube``.
+    """Camera-frame coordinate ``axis`` of corner ``corner`` of cube ``cube`` (:func:`_point_cam`).
 
-    ``rotation @ corner + translation`` rounded as OpenBLAS's matrix product (on x86-64 with FMA)
-    rounds the ``points @ rotation.T`` of :meth:`Camera.project`: fused multiply-adds over x, y,
-    z, then the translation. There the corners are Camera.project's to the bit, and footprints
-    agree with any drawn from Camera.project's corners.
+    The corners are Camera.project's to the bit, and footprints agree with any drawn from
+    Camera.project's corners.
     """
     x = box_min[cube, 0] + voxel_size * _UNIT_CORNERS[corner, 0]
     y = box_min[cube, 1] + voxel_size * _UNIT_CORNERS[corner, 1]
     z = box_min[cube, 2] + voxel_size * _UNIT_CORNERS[corner, 2]
-    product = _fused_multiply_add(z, rotation[axis, 2],
-                                  _fused_multiply_add(y, rotation[axis, 1], x * rotation[axis, 0]))
-    return product + translation[axis]
+    return _point_cam(x, y, z, rotation, translation, axis)
 
 
 @njit(cache=True, nogil=True)
@@ -362,19 +390,71 @@ def _cam_corners(box_min, voxel_size, rotation, translation, corners_cam):
 
 
 @njit(cache=True, nogil=True)
-def _project_pinhole_corners(box_min, voxel_size, rotation, translation, fx, fy, cx, cy, pixels):
-    """Fill ``(n, 8, 2)`` ``pixels`` with the corners' pixels for a camera without distortion (NaN at z <= 0)."""
+def _near_pinhole_cubes(box_min, voxel_size, centre, rotation, translation, half_depth, planes, radius, max_distance,
+                        distance, near):
+    """:meth:`ImageView.near_cubes` without distortion: fills ``(n,)`` ``distance`` and the first rows of ``(n,)``
+    ``near``; returns the number of cubes near.
+
+    The tests round as their numpy forms do (:func:`distances`, :meth:`ImageView.may_reach_image`).
+    """
+    count = 0
     for cube in range(box_min.shape[0]):
-        _project_pinhole_cube(box_min, cube, voxel_size, rotation, translation, fx, fy, cx, cy, pixels, cube)
+        x = box_min[cube, 0] + 0.5 * voxel_size
+        y = box_min[cube, 1] + 0.5 * voxel_size
+        z = box_min[cube, 2] + 0.5 * voxel_size
+        offset_x, offset_y, offset_z = x - centre[0], y - centre[1], z - centre[2]
+        distance[cube] = np.sqrt((offset_x * offset_x + offset_y * offset_y) + offset_z * offset_z)
+        if distance[cube] <= max_distance and _sphere_may_reach(x, y, z, rotation, translation, half_depth, planes,
+                                                                radius):
+            near[count] = cube
+            count += 1
+    return count
 
 
 @njit(cache=True, nogil=True)
-def _pinhole_pixel_ranges(box_min, voxel_size, rotation, translation, fx, fy, cx, cy, width, height, stride, boxes):
-    """Fill ``(n, 4)`` ``boxes`` with the cubes' :func:`_pixel_ranges` (no distortion), keeping no corners."""
-    pixels = np.empty((1, 8, 2))
-    for cube in range(box_min.shape[0]):
-        _project_pinhole_cube(box_min, cube, voxel_size, rotation, translation, fx, fy, cx, cy, pixels, 0)
-        _cube_pixel_range(pixels, 0, 0, width, height, stride, boxes, cube)
+def _project_drawn_pinhole_cubes(box_min, cubes, voxel_size, rotation, translation, fx, fy, cx, cy, width, height,
+                                 stride, corners, boxes, drawn):
+    """Project cubes ``box_min[cubes]`` (no distortion); keep those with sampled pixels, return their number.
+
+    Their corners, :func:`_pixel_ranges` and positions in ``cubes`` go to the first rows of ``(n, 8, 2)``
+    ``corners``, ``(n, 4)`` ``boxes`` and ``(n,)`` ``drawn``, in the order of ``cubes``.
+    """
+    count = 0
+    for position in range(cubes.shape[0]):
+        _project_pinhole_cube(box_min, cubes[position], voxel_size, rotation, translation, fx, fy, cx, cy,
+                              corners, count)
+        _cube_pixel_range(corners, count, 0, width, height, stride, boxes, count)
+        if boxes[count, 2] >= boxes[count, 0] and boxes[count, 3] >= boxes[count, 1]:
+            drawn[count] = position
+            count += 1
+    return count
+
+
+@njit(cache=True, nogil=True)
+def _sphere_may_reach(x, y, z, rotation, translation, half_depth, planes, radius):
+    """Whether the cube centred on world point (x, y, z) has every corner in front and its bounding sphere of
+    ``radius`` is not wholly outside one of the ``planes`` (rows: axis, focal, principal - edge, sign, norm)."""
+    depth = _point_cam(x, y, z, rotation, translation, 2)
+    if not depth - half_depth > 0:
+        return False
+    for plane in range(planes.shape[0]):
+        coordinate = _point_cam(x, y, z, rotation, translation, np.int64(planes[plane, 0]))
+        signed = planes[plane, 3] * (planes[plane, 1] * coordinate + planes[plane, 2] * depth) / planes[plane, 4]
+        if not signed >= -radius:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _point_cam(x, y, z, rotation, translation, axis):
+    """Camera-frame coordinate ``axis`` of world point (x, y, z).
+
+    ``rotation @ point + translation`` rounded as OpenBLAS's matrix product (on x86-64 with FMA)
+    rounds the ``points @ rotation.T`` of :meth:`Rigid3.apply`: fused multiply-adds over x, y, z,
+    then the translation.
+    """
+    partial = _fused_multiply_add(y, rotation[axis, 1], x * rotation[axis, 0])
+    return _fused_multiply_add(z, rotation[axis, 2], partial) + translation[axis]
 
 
 @njit(cache=True, nogil=True)
@@ -475,13 +555,17 @@ def shielded_from(cells: np.ndarray, voxel_size: float, origin: np.ndarray, cent
     """
     if len(cells) == 0:
         return np.zeros(0, dtype=np.int64)
-    low = cells.min(axis=0)
-    shape = cells.max(axis=0) - low + 1
+    low, high = _cell_bounds(cells)
+    shape = high - low + 1
     camera_cell = np.floor((centre - origin) / voxel_size).astype(np.int64) - low
     dense_birth = np.full(int(np.prod(shape)), n_columns, dtype=np.int32)
     flat = np.ravel_multi_index((cells - low).T, shape)
     dense_birth[flat[occluder]] = birth[occluder]
-    shield = _shield_sweep(shape, camera_cell, dense_birth, n_columns)
+    strides = (int(shape[1] * shape[2]), int(shape[2]), 1)
+    orders, steps, kinds = zip(*(_camera_faces(int(shape[axis]), int(camera_cell[axis]), strides[axis])
+                                 for axis in range(3)))
+    shield = np.empty(len(dense_birth), dtype=np.int32)
+    _shield_sweep(orders, steps, kinds, strides, dense_birth, n_columns, shield)
     return shield[flat].astype(np.int64)
 
 
@@ -494,8 +578,16 @@ def shield_worthwhile(cells: np.ndarray, pixel_visits: int) -> bool:
     """
     if len(cells) == 0:
         return False
-    block = int(np.prod(cells.max(axis=0) - cells.min(axis=0) + 1))
+    low, high = _cell_bounds(cells)
+    block = int(np.prod(high - low + 1))
     return block <= _SHIELD_CELLS_PER_VOXEL * len(cells) and block * _SWEEP_COST_PER_CELL <= pixel_visits
+
+
+def _cell_bounds(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(3,) int64`` lowest and highest index on each axis of ``(n, 3) int64`` cells (n > 0)."""
+    # Column by column: a reduction along the first axis of an (n, 3) array is ten times slower.
+    return (np.array([cells[:, axis].min() for axis in range(3)]),
+            np.array([cells[:, axis].max() for axis in range(3)]))
 
 
 #: Largest bounding block swept, in cells per voxel (two int32 arrays over the block).
@@ -504,53 +596,58 @@ _SHIELD_CELLS_PER_VOXEL = 32
 _SWEEP_COST_PER_CELL = 2
 
 
-@njit(cache=True, nogil=True)
-def _outward(size, start):
-    """``(size,) int64`` indices 0..size-1 ordered by non-decreasing distance from ``start`` on each side."""
-    order = np.empty(size, dtype=np.int64)
-    first = min(max(start, 0), size - 1)
-    count = 0
-    for index in range(first, -1, -1):
-        order[count] = index
-        count += 1
-    for index in range(first + 1, size):
-        order[count] = index
-        count += 1
-    return order
+def _camera_faces(size: int, camera: int, stride: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The layers ``0..size-1`` of the block along one axis, for :func:`_shield_sweep`.
+
+    Returns
+    -------
+    order : (size,) int64
+        The layers by non-decreasing distance from the camera's layer on each side.
+    steps : (size,) int64
+        Per layer, the flat-index step to the camera-facing neighbour.
+    kinds : (size,) int64
+        Per layer, that face's kind: ``_NO_FACE`` (the camera's layer), ``_FACE_IN_BLOCK`` or ``_FACE_OUTSIDE``.
+    """
+    first = min(max(camera, 0), size - 1)
+    order = np.concatenate([np.arange(first, -1, -1), np.arange(first + 1, size)])
+    layer = np.arange(size)
+    step = np.where(layer > camera, -1, 1)
+    kinds = np.where((layer + step >= 0) & (layer + step < size), _FACE_IN_BLOCK, _FACE_OUTSIDE)
+    kinds[layer == camera] = _NO_FACE
+    return order, step * stride, kinds
+
+
+#: Kinds of a cell's camera-facing face on one axis: none (the camera's layer), a neighbour in the block, outside.
+_NO_FACE, _FACE_IN_BLOCK, _FACE_OUTSIDE = 0, 1, 2
 
 
 @njit(cache=True, nogil=True)
-def _shield_sweep(shape, camera_cell, dense_birth, n_columns):
-    """``(prod(shape),) int32`` G of every cell of the block (see :func:`shielded_from`)."""
-    shield = np.empty(dense_birth.shape[0], dtype=np.int32)
-    strides = (shape[1] * shape[2], shape[2], 1)
-    orders = (_outward(shape[0], camera_cell[0]), _outward(shape[1], camera_cell[1]),
-              _outward(shape[2], camera_cell[2]))
-    coordinate = np.empty(3, dtype=np.int64)
+def _shield_sweep(orders, steps, kinds, strides, dense_birth, n_columns, shield):
+    """Fill ``(prod(shape),) int32`` ``shield`` with G of every cell of the block (see :func:`shielded_from`).
+
+    ``orders``, ``steps`` and ``kinds`` hold :func:`_camera_faces` of the three axes; which face a
+    layer has towards the camera depends on that layer alone.
+    """
     for a in orders[0]:
-        coordinate[0] = a
         for b in orders[1]:
-            coordinate[1] = b
+            row = a * strides[0] + b * strides[1]
             for c in orders[2]:
-                coordinate[2] = c
-                index = a * strides[0] + b * strides[1] + c
-                value = -1
-                any_face = False
-                for axis in range(3):
-                    offset = coordinate[axis] - camera_cell[axis]
-                    if offset == 0:
-                        continue
-                    any_face = True
-                    step = -1 if offset > 0 else 1
-                    neighbour_coordinate = coordinate[axis] + step
-                    if 0 <= neighbour_coordinate < shape[axis]:
-                        neighbour = index + step * strides[axis]
-                        through = min(dense_birth[neighbour], shield[neighbour])
-                    else:
-                        through = n_columns
-                    value = max(value, through)
+                index = row + c
+                value = max(max(_through_face(kinds[0][a], steps[0][a], index, dense_birth, shield, n_columns),
+                                _through_face(kinds[1][b], steps[1][b], index, dense_birth, shield, n_columns)),
+                            _through_face(kinds[2][c], steps[2][c], index, dense_birth, shield, n_columns))
+                any_face = kinds[0][a] != _NO_FACE or kinds[1][b] != _NO_FACE or kinds[2][c] != _NO_FACE
                 shield[index] = value if any_face else n_columns
-    return shield
+
+
+@njit(cache=True, nogil=True)
+def _through_face(kind, step, index, dense_birth, shield, n_columns):
+    """The recurrence's term for one face of cell ``index`` (-1 where there is no face, so ``max`` ignores it)."""
+    if kind == _FACE_IN_BLOCK:
+        return min(dense_birth[index + step], shield[index + step])
+    if kind == _FACE_OUTSIDE:
+        return n_columns
+    return -1
 
 
 def visible_until(view: ImageView, origin: np.ndarray, box_min: np.ndarray, voxel_size: float,
@@ -581,45 +678,45 @@ def visible_until(view: ImageView, origin: np.ndarray, box_min: np.ndarray, voxe
         ``c``: the voxel is not blocked in this image exactly for columns ``birth <= j < c``
         (``c == birth`` means always blocked).
     """
-    distance = distances(box_min + 0.5 * voxel_size, view.camera)
     # Only voxels in front, within range and with pixels in the image can be seen or hide others;
     # the frustum test on centres spares projecting the corners of most of the others.
-    candidate = np.flatnonzero(view.may_reach_image(box_min, voxel_size) & (distance <= max_distance))
-    boxes = view.pixel_ranges(np.take(box_min, candidate, axis=0), voxel_size)
-    samples = _samples(boxes, view.stride)
-    # Cubes without pixels in the image can neither be seen nor hide others: only the rest is sorted and drawn.
-    drawn = np.flatnonzero(samples > 0)
-    cells = np.rint((np.take(box_min, candidate[drawn], axis=0) - origin) / voxel_size).astype(np.int64)
-    if shield_worthwhile(cells, int(samples.sum())):
-        drawn_birth = birth[candidate[drawn]]
-        shield = shielded_from(cells, voxel_size, origin, view.centre, drawn_birth,
-                               np.ones(len(drawn), dtype=bool), n_columns)
-        drawn = drawn[shield > drawn_birth]
-    # Traversal order (nearest first; candidates ascend, so a stable sort breaks ties by index).
-    drawn = drawn[np.argsort(distance[candidate[drawn]], kind="stable")]
-    candidate = candidate[drawn]
-    # Projected again in traversal order: cheaper than gathering the corners of a first projection.
-    raster = view.raster_input(np.take(box_min, candidate, axis=0), voxel_size, np.take(boxes, drawn, axis=0))
+    distance, candidate = view.near_cubes(box_min, voxel_size, max_distance)
+    # Traversal order (nearest first; candidates ascend, so a stable sort breaks ties by index), before the
+    # corners are projected: they are then kept in the order the pass reads them.
+    candidate = candidate[np.argsort(distance[candidate], kind="stable")]
+    # Cubes without pixels in the image can neither be seen nor hide others: only the rest is drawn.
+    raster, drawn = view.drawn_cubes(box_min, candidate, voxel_size)
+    drawn_voxel = candidate[drawn]
+    drawn_birth = birth[drawn_voxel]
+    visit = np.arange(len(drawn))
+    cells = np.rint((np.take(box_min, drawn_voxel, axis=0) - origin) / voxel_size).astype(np.int64)
+    if shield_worthwhile(cells, int(_samples(raster.boxes, view.stride).sum())):
+        shield = shielded_from(cells, voxel_size, origin, view.centre, drawn_birth, np.ones(len(drawn), dtype=bool),
+                               n_columns)
+        visit = np.flatnonzero(shield > drawn_birth)
     until = birth.copy()
-    until[candidate] = np.maximum(birth[candidate], _columns_first_on_ray(
-        view, raster, voxel_size, birth[candidate], n_columns, covered_pixels))
+    visited = drawn_voxel[visit]
+    until[visited] = np.maximum(birth[visited], _columns_first_on_ray(
+        view, raster, visit, voxel_size, drawn_birth, n_columns, covered_pixels)[visit])
     too_near = distance < min_distance
     until[too_near] = birth[too_near]
     return until
 
 
-def _columns_first_on_ray(view: ImageView, raster: RasterInput, voxel_size: float, birth: np.ndarray,
-                          n_columns: int, covered_pixels: np.ndarray | None = None) -> np.ndarray:
+def _columns_first_on_ray(view: ImageView, raster: RasterInput, visit: np.ndarray, voxel_size: float,
+                          birth: np.ndarray, n_columns: int, covered_pixels: np.ndarray | None = None) -> np.ndarray:
     """Per voxel (given in traversal order), the column until which it is first along one of its pixel rays.
 
-    One compiled pass visits the voxels nearest first; ``nearest_birth`` holds, per pixel, the
-    earliest birth among the voxels visited so far on that pixel's ray.
+    One compiled pass visits the voxels ``visit``, nearest first; ``nearest_birth`` holds, per
+    pixel, the earliest birth among the voxels visited so far on that pixel's ray.
 
     Parameters
     ----------
     view : ImageView
     raster : RasterInput
         The n voxels, nearest first.
+    visit : (m,) int64
+        Ascending positions of the voxels to visit.
     voxel_size : float
     birth : (n,) int64
     n_columns : int
@@ -629,7 +726,7 @@ def _columns_first_on_ray(view: ImageView, raster: RasterInput, voxel_size: floa
     Returns
     -------
     (n,) int64
-        For each voxel, the maximum over its pixels of the earliest birth among the nearer
+        For each voxel visited, the maximum over its pixels of the earliest birth among the nearer
         voxels on that pixel (``n_columns`` if none is nearer); 0 for voxels without pixels.
     """
     nearest_birth = np.full(view.camera.width * view.camera.height, n_columns, dtype=np.int32)
@@ -638,6 +735,6 @@ def _columns_first_on_ray(view: ImageView, raster: RasterInput, voxel_size: floa
         nearest_birth[covered_pixels] = 0
     until = np.zeros(len(birth), dtype=np.int32)
     no_pairs = np.zeros(0, dtype=np.int64)
-    raster_footprints(raster.corners, raster.low, raster.boxes, raster.inverse_rays, view.camera.width, view.stride,
-                      voxel_size, birth.astype(np.int32), nearest_birth, until, no_pairs, no_pairs)
+    raster_footprints(raster.corners, raster.low, raster.boxes, raster.inverse_rays, visit, view.camera.width,
+                      view.stride, voxel_size, birth.astype(np.int32), nearest_birth, until, no_pairs, no_pairs)
     return until.astype(np.int64)
