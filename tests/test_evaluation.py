@@ -220,10 +220,11 @@ def test_sets_without_poses_report_how_far_their_registered_cameras_are_from_the
     physical, simulation = rows
     assert physical["registration"] == {"sets": 3, "not_registered": 0, "images": None, "registered_images": None,
                                         "in_place": 2, "median_camera_error_m": 0.02, "chosen_by_plan_order": 1,
-                                        "checked_for_symmetry": 2, "symmetric": 1}
+                                        "checked_for_symmetry": 2, "symmetric": 1, "mistaken_registered": 0,
+                                        "flagged": 0}
     assert "registration" not in simulation
     text = markdown(rows, margins_by_method([], 0.25), 1.0, [], "workface evaluate")
-    assert "| physical noon | 3 | 0 | – | 2 | 0.02 | 1 | 1 of 2 |" in text
+    assert "| physical noon | 3 | 0 | – | 2 | 0.02 | 1 | 1 of 2 | 0 (0 flagged) |" in text
 
 
 def test_sets_registered_before_the_symmetry_check_are_not_counted_as_checked():
@@ -231,8 +232,8 @@ def test_sets_registered_before_the_symmetry_check_are_not_counted_as_checked():
         "registration": {"fitness": 0.9, "rmse": 0.01, "warnings": [], "camera_error_m": 0.01}}
     rows = aggregate([record])
     assert rows[0]["registration"]["checked_for_symmetry"] == 0
-    assert "| physical noon | 1 | 0 | – | 1 | 0.01 | 0 | – |" in markdown(rows, margins_by_method([], 0.25), 1.0, [],
-                                                                       "x")
+    text = markdown(rows, margins_by_method([], 0.25), 1.0, [], "x")
+    assert "| physical noon | 1 | 0 | – | 1 | 0.01 | 0 | – | 0 (0 flagged) |" in text
 
 
 def test_sets_without_poses_that_fail_to_register_count_as_not_registered_beside_the_images_registered():
@@ -249,7 +250,22 @@ def test_sets_without_poses_that_fail_to_register_count_as_not_registered_beside
     assert counts == (3, 1, 14, 16)
     assert rows[0]["mistaken_steps"] == 1
     text = markdown(rows, margins_by_method([], 0.25), 1.0, [], "workface evaluate")
-    assert "| unknown poses, around8, noon | 3 | 1 | 14 of 16 | 2 | 0.01 | 0 | 0 of 2 |" in text
+    assert "| unknown poses, around8, noon | 3 | 1 | 14 of 16 | 2 | 0.01 | 0 | 0 of 2 | 0 (0 flagged) |" in text
+
+
+def test_mistaken_registered_sets_count_those_the_report_flagged_apart_from_confident_ones():
+    def registered(mistaken, verdict=None):
+        record = _unposed_record("unknown poses, group4, noon", "group4", mistaken=mistaken) | {
+            "registration": {"fitness": 0.9, "rmse": 0.01, "warnings": [], "camera_error_m": 0.01}}
+        return record | ({} if verdict is None else {"verdict": verdict})
+
+    rows = aggregate([registered(True, "insufficient"), registered(True, "sufficient"),
+                      registered(False, "sufficient")])
+    assert (rows[0]["registration"]["mistaken_registered"], rows[0]["registration"]["flagged"]) == (2, 1)
+    assert "| 2 (1 flagged) |" in markdown(rows, margins_by_method([], 0.25), 1.0, [], "x")
+    older = aggregate([registered(True), registered(True, "insufficient")])
+    assert older[0]["registration"]["flagged"] is None
+    assert "| 2 (–) |" in markdown(older, margins_by_method([], 0.25), 1.0, [], "x")
 
 
 def test_sets_with_the_rendered_poses_have_no_registration_summary():

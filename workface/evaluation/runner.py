@@ -37,7 +37,8 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
 
     Returns
     -------
-    dict with ``case``, ``key``, ``score`` (see :class:`scoring.CaseScore`), ``seconds`` per
+    dict with ``case``, ``key``, ``score`` (see :class:`scoring.CaseScore`), ``verdict`` (the evidence check of
+    the detection's report, where it ran), ``seconds`` per
     stage (the registration of a set without poses counts in ``reconstruct``), ``report_dir``,
     ``failed`` (the error message) where the reconstruction, its registration or the detection
     refused the case, and for a set registered automatically ``registration``: fitness, RMSE,
@@ -99,7 +100,8 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
 
 def detection_record(case: EvaluationCase, reconstruction, model_path: Path, report_dir: Path,
                      materials: dict[str, str]) -> dict:
-    """``{"score": ...}`` of the detection on the case's reconstruction (in the plan's frame), or
+    """``{"score": ..., "verdict": ...}`` of the detection on the case's reconstruction (in the plan's frame; the
+    verdict is the report's evidence check, ``sufficient`` or ``insufficient``), or
     ``{"failed": message}`` where the detection's input checks refuse it (a cloud far off the model,
     cameras that see none of it).
 
@@ -115,7 +117,8 @@ def detection_record(case: EvaluationCase, reconstruction, model_path: Path, rep
                                                    nearest_surface=case.nearest_surface))
     except WorkfaceError as error:
         return {"failed": str(error)}
-    return {"score": score_case(result.board, materials, case.built_through).to_dict()}
+    return {"score": score_case(result.board, materials, case.built_through).to_dict(),
+            "verdict": "sufficient" if result.evidence.sufficient else "insufficient"}
 
 
 def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, known_poses: bool, elements,

@@ -113,13 +113,17 @@ def registration_summary(group: Sequence[dict]) -> dict:
     """How a setting's sets without poses were registered.
 
     ``group``: their case records (``runner.run_case``); those without a ``registration`` failed to
-    reconstruct or to register. The image counts cover the records that hold them.
+    reconstruct or to register. The image counts cover the records that hold them. ``flagged`` counts
+    the registered sets with a mistaken step whose report's evidence check was insufficient (None where
+    a record predates the verdict).
     """
     registrations = [r["registration"] for r in group if "registration" in r]
     errors = np.array([r["camera_error_m"] for r in registrations], dtype=np.float64)
     counted = [r for r in registrations if "images" in r]
     # A record without symmetric turns was not checked for symmetry: it counts as unchecked.
     checked = [r["symmetric_turns_deg"] for r in registrations if "symmetric_turns_deg" in r]
+    mistaken = [r for r in group if "registration" in r and r["score"]["mistaken"]]
+    judged = [r for r in mistaken if "verdict" in r]
     return {"sets": len(group),
             "not_registered": len(group) - len(registrations),
             "images": sum(r["images"] for r in counted) if counted else None,
@@ -128,7 +132,10 @@ def registration_summary(group: Sequence[dict]) -> dict:
             "median_camera_error_m": _rounded(np.median(errors)) if errors.size else None,
             "chosen_by_plan_order": sum(any("plan order" in w for w in r["warnings"]) for r in registrations),
             "checked_for_symmetry": len(checked),
-            "symmetric": sum(bool(turns) for turns in checked)}
+            "symmetric": sum(bool(turns) for turns in checked),
+            "mistaken_registered": len(mistaken),
+            "flagged": (sum(r["verdict"] == "insufficient" for r in judged)
+                        if len(judged) == len(mistaken) else None)}
 
 
 def _rounded(value: float) -> float:
@@ -288,11 +295,14 @@ def markdown(rows: Sequence[dict], margin_by_method: dict[str, dict], total_seco
                   "the sets whose registration reported that a turn lays the cloud on the same elements, of "
                   "those checked (records made before that check are not). Not registered: the sets whose "
                   "reconstruction or registration to the plan failed (they count as mistaken steps above). "
-                  "Images: registered of taken, in the registered sets (– where the records predate the count).",
+                  "Images: registered of taken, in the registered sets (– where the records predate the count). "
+                  "Mistaken: the registered sets whose step was mistaken, and of them those the report flagged "
+                  "(its evidence check insufficient, so `workface detect` exits with code 3); the others are "
+                  "confident mistakes.",
                   "",
                   "| setting | sets | not registered | images | in place | median camera error (m) "
-                  "| chosen by plan order | symmetric |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "| chosen by plan order | symmetric | mistaken (flagged) |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         lines += [_registration_line(row_label(row, rows), row["registration"]) for row in registered]
         lines.append("")
     lines += [f"![{Path(figure).stem}]({figure})" for figure in figures]
@@ -303,7 +313,12 @@ def _registration_line(label: str, summary: dict) -> str:
     images = "–" if summary["images"] is None else f"{summary['registered_images']} of {summary['images']}"
     error = "–" if summary["median_camera_error_m"] is None else f"{summary['median_camera_error_m']:g}"
     return (f"| {label} | {summary['sets']} | {summary['not_registered']} | {images} | {summary['in_place']} "
-            f"| {error} | {summary['chosen_by_plan_order']} | {_symmetric_cell(summary)} |")
+            f"| {error} | {summary['chosen_by_plan_order']} | {_symmetric_cell(summary)} | {_mistaken_cell(summary)} |")
+
+
+def _mistaken_cell(summary: dict) -> str:
+    flagged = "–" if summary["flagged"] is None else f"{summary['flagged']} flagged"
+    return f"{summary['mistaken_registered']} ({flagged})"
 
 
 def _symmetric_cell(summary: dict) -> str:
