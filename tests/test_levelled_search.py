@@ -3,12 +3,14 @@
 import numpy as np
 import pytest
 from plan_meshes import corner_site
+from scipy import fft, ndimage
 from scipy.spatial.transform import Rotation
 
 from workface.core.registration.alignment import surface_samples
-from workface.core.registration.automatic import feature_voxel_size
+from workface.core.registration.automatic import _grown, feature_voxel_size
 from workface.core.registration.levelled_search import (
     YAW_STEP_DEG,
+    _cells_in_box,
     ground_level,
     ground_plane,
     ground_tilt_deg,
@@ -90,3 +92,23 @@ def test_a_pose_settled_a_few_centimetres_off_the_slab_has_its_ground_on_the_sla
     # The slab's top is at 0, its bottom (the plan's) at -0.2.
     assert ground_level(lowered(0.04), plane, vertices, faces) == 0.0
     assert ground_level(lowered(0.17), plane, vertices, faces) == -0.2
+
+
+def test_a_grid_grown_by_two_cells_is_the_five_cell_maximum_filter():
+    rng = np.random.default_rng(3)
+    for shape in ((40, 31, 9), (5, 5, 5), (64, 3, 12)):
+        occupied = rng.random(shape) < 0.03
+        expected = ndimage.maximum_filter(occupied.astype(np.float32), size=5) > 0
+        assert np.array_equal(_grown(occupied, 2), expected)
+
+
+def test_the_cells_in_the_plans_box_are_the_correlation_of_the_grid_with_the_box():
+    rng = np.random.default_rng(4)
+    side, box, depth = 37, np.array([11, 8]), 5
+    source = (rng.random((depth, side, side)) < 0.1).astype(np.float32)
+    shape = (fft.next_fast_len(side + box[0], real=True), fft.next_fast_len(side + box[1], real=True))
+    ones = np.ones((depth, *box), dtype=np.float64)
+    spectrum = fft.rfft2(ones, s=shape, axes=(1, 2)) * fft.rfft2(source[:, ::-1, ::-1].astype(np.float64), s=shape,
+                                                                 axes=(1, 2))
+    expected = np.rint(fft.irfft2(spectrum.sum(axis=0), s=shape))
+    assert np.array_equal(_cells_in_box(source.sum(axis=0), box, shape), expected)

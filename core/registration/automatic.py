@@ -50,6 +50,8 @@ RESTARTED_HYPOTHESES = 2
 RESTART_SHIFT = 2.0
 #: The shift search scores this many occupied cells of each grid (a random sample) per shift.
 SHIFT_SAMPLES = 20_000
+#: The shift search scores this many shifts at once (a batch's lookups take some 20 MB).
+SHIFT_BATCH = 128
 #: Point-to-plane fits use at most this many points (a fixed random sample): seven unknowns need no
 #: more, and a tripod set's registration runs some 60 fits of up to 15 steps each.
 FIT_SAMPLES = 20_000
@@ -320,10 +322,18 @@ def _pose_scorer(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, ta
     """
     # The facing faces are sampled as densely as the whole plan, so coverages compare.
     density = surface_sample_density(vertices, faces)
+    # Nearby poses turn the same faces to the cameras: they share those faces' samples and KD-tree.
+    samples_by_faces: dict[bytes, np.ndarray] = {}
 
     def score(transform: Similarity) -> float:
-        seen = (None if camera_centres is None
-                else _facing_samples(vertices, faces, transform.apply(camera_centres), density))
+        seen = None
+        if camera_centres is not None:
+            facing = _facing_faces(vertices, faces, transform.apply(camera_centres))
+            key = np.packbits(facing).tobytes()
+            if key not in samples_by_faces:
+                samples_by_faces[key] = (sample_surface(vertices, faces[facing], density) if facing.any()
+                                         else np.empty((0, 3)))
+            seen = samples_by_faces[key]
         return _hypothesis_score(transform.apply(points), target, voxel_size, seen)
 
     return score
@@ -337,7 +347,7 @@ def _fpfh_hypothesis(points: np.ndarray, target: np.ndarray, voxel_size: float, 
     scales = initial_scale * np.array([1.0, 0.8, 1.25, 0.64, 1.5625]) if estimate_scale else np.array([1.0])
     best = None
     for scale in scales:
-        coarse = _coarse_registration(points * scale, target, voxel_size, seed)
+        coarse = _coarse_registration(points, scale, target, voxel_size, seed)
         coarse = Similarity(coarse.scale * scale, coarse.rotation, coarse.translation)
         fitness, _ = _cloud_fit(coarse.apply(points), target, 1.5 * voxel_size)
         if best is None or fitness > best[0]:
@@ -451,8 +461,6 @@ def _best_shift(points: np.ndarray, target: np.ndarray, transform: Similarity, v
     so its height moves one cell at most: searched wider, a spurious peak a centimetre up beat the
     true sideways shift on one SfM cloud.
     """
-    from scipy import ndimage
-
     cell = 0.125 * voxel_size
     moved = transform.apply(points)
     moved = moved[_near_plan(moved, target, voxel_size)]
@@ -463,20 +471,24 @@ def _best_shift(points: np.ndarray, target: np.ndarray, transform: Similarity, v
     low = np.minimum(moved.min(axis=0), target.min(axis=0)) - (reach + 3) * cell
     shape = np.ceil((np.maximum(moved.max(axis=0), target.max(axis=0)) + (reach + 3) * cell - low) / cell).astype(int)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
-    plan_near = ndimage.maximum_filter(occupancy_grid(target, low, cell, tuple(shape)), size=5).ravel() > 0
-    cloud_near = ndimage.maximum_filter(occupancy_grid(moved, low, cell, tuple(shape)), size=5).ravel() > 0
+    plan_near = _grown(occupancy_grid(target, low, cell, tuple(shape), dtype=bool), 2).ravel()
+    cloud_near = _grown(occupancy_grid(moved, low, cell, tuple(shape), dtype=bool), 2).ravel()
     rng = np.random.default_rng(0)
     cloud_cells, counts = np.unique(np.floor((moved - low) / cell).astype(np.int64) @ strides, return_counts=True)
-    kept = rng.permutation(len(cloud_cells))[:SHIFT_SAMPLES]
+    # The samples are taken in cell order: the lookups of each shift then walk the grids forwards.
+    kept = np.sort(rng.permutation(len(cloud_cells))[:SHIFT_SAMPLES])
     cloud_cells, counts = cloud_cells[kept], counts[kept]
     plan_cells = np.unique(np.floor((target - low) / cell).astype(np.int64) @ strides)
-    plan_cells = plan_cells[rng.permutation(len(plan_cells))[:SHIFT_SAMPLES]]
+    plan_cells = plan_cells[np.sort(rng.permutation(len(plan_cells))[:SHIFT_SAMPLES])]
 
     def scores(steps: np.ndarray) -> np.ndarray:
+        offsets = steps @ strides
         values = np.empty(len(steps))
-        for number, offset in enumerate(steps @ strides):
-            precision = counts[plan_near[cloud_cells + offset]].sum() / counts.sum()
-            values[number] = cloud_near[plan_cells - offset].mean() * precision ** 2
+        for first in range(0, len(offsets), SHIFT_BATCH):
+            batch = offsets[first:first + SHIFT_BATCH, None]
+            precision = plan_near[cloud_cells + batch] @ counts / counts.sum()
+            values[first:first + SHIFT_BATCH] = (np.count_nonzero(cloud_near[plan_cells - batch], axis=1)
+                                                 / len(plan_cells) * precision ** 2)
         return values
 
     coarse = np.stack(np.meshgrid(*[np.arange(-r, r + 1, 2) for r in reach], indexing="ij"), axis=-1).reshape(-1, 3)
@@ -484,6 +496,25 @@ def _best_shift(points: np.ndarray, target: np.ndarray, transform: Similarity, v
     steps = np.vstack([np.zeros((1, 3), dtype=np.int64), around])
     values = scores(steps)
     return steps[np.argmax(values)] * cell
+
+
+def _grown(occupied: np.ndarray, cells: int) -> np.ndarray:
+    """The ``occupied`` grid (bool, any shape) grown by ``cells`` cells along every axis: a cell is set when
+    one within ``cells`` of it along each axis is (a cube of side ``2 * cells + 1``).
+
+    The same as a maximum filter of that size, a few times faster on a boolean grid: one shifted
+    ``or`` per axis and offset.
+    """
+    grown = occupied
+    for axis in range(occupied.ndim):
+        source, grown = grown, grown.copy()
+        for offset in range(1, cells + 1):
+            ahead = [slice(None)] * occupied.ndim
+            behind = [slice(None)] * occupied.ndim
+            ahead[axis], behind[axis] = slice(offset, None), slice(None, -offset)
+            grown[tuple(ahead)] |= source[tuple(behind)]
+            grown[tuple(behind)] |= source[tuple(ahead)]
+    return grown
 
 
 def _ground_target(seen_from_above: np.ndarray, target: np.ndarray, ground: float,
@@ -541,17 +572,12 @@ def _scaled_point_to_plane(points: np.ndarray, target: _IcpTarget, initial: Simi
     return transform
 
 
-def _facing_samples(vertices: np.ndarray, faces: np.ndarray, camera_centres: np.ndarray,
-                    density: float) -> np.ndarray:
-    """Surface samples ``(p, 3)``, ``density`` per m², of the faces whose outward side faces one of
-    the ``(k, 3)`` cameras."""
+def _facing_faces(vertices: np.ndarray, faces: np.ndarray, camera_centres: np.ndarray) -> np.ndarray:
+    """``(m,) bool``: the ``(m, 3)`` faces whose outward side faces one of the ``(k, 3)`` cameras."""
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
     normals = np.cross(b - a, c - a)
     towards = camera_centres[None, :, :] - ((a + b + c) / 3.0)[:, None, :]
-    facing = np.any(np.einsum("mj,mkj->mk", normals, towards) > 0, axis=1)
-    if not np.any(facing):
-        return np.empty((0, 3))
-    return sample_surface(vertices, faces[facing], density)
+    return np.any(np.einsum("mj,mkj->mk", normals, towards) > 0, axis=1)
 
 
 def faces_not_facing_down(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -653,16 +679,15 @@ def _point_cloud(points: np.ndarray, voxel_size: float):
     return cloud
 
 
-def _coarse_registration(points: np.ndarray, target: np.ndarray, voxel_size: float, seed: int) -> Similarity:
-    """FPFH features + fast global registration, RANSAC if that fits poorly; rigid (``points`` are scaled already)."""
+def _coarse_registration(points: np.ndarray, scale: float, target: np.ndarray, voxel_size: float,
+                         seed: int) -> Similarity:
+    """FPFH features + fast global registration, RANSAC if that fits poorly, of ``points * scale``; rigid."""
     import open3d as o3d
 
     registration = o3d.pipelines.registration
     o3d.utility.random.seed(seed)
-    source_cloud, target_cloud = _point_cloud(points, voxel_size), _point_cloud(target, voxel_size)
-    feature_parameters = o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel_size, max_nn=100)
-    source_features = registration.compute_fpfh_feature(source_cloud, feature_parameters)
-    target_features = registration.compute_fpfh_feature(target_cloud, feature_parameters)
+    source_cloud, source_features = _source_features(points, scale, voxel_size)
+    target_cloud, target_features = _fpfh_features(target, voxel_size)
     # Open3D warns on the terminal whenever few features survive its mutual filter, which is
     # routine for a cloud mostly of ground; the hypothesis is scored like any other.
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
@@ -679,13 +704,54 @@ def _coarse_registration(points: np.ndarray, target: np.ndarray, voxel_size: flo
     return Similarity.from_matrix(result.transformation)
 
 
+def _fpfh_features(points: np.ndarray, voxel_size: float) -> tuple:
+    """The Open3D cloud of ``(n, 3)`` points thinned to ``voxel_size``, with normals, and its FPFH features."""
+    import open3d as o3d
+
+    cloud = _point_cloud(points, voxel_size)
+    parameters = o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel_size, max_nn=100)
+    return cloud, o3d.pipelines.registration.compute_fpfh_feature(cloud, parameters)
+
+
+#: The last cloud :func:`_source_features` described, with its scale, feature scale and description.
+_LAST_SOURCE_FEATURES: list[tuple[np.ndarray, float, float, tuple]] = []
+
+
+def _source_features(points: np.ndarray, scale: float, voxel_size: float) -> tuple:
+    """:func:`_fpfh_features` of ``points * scale``, kept for the next call on the same array: a metric
+    cloud is described alike for the whole plan and each built prefix."""
+    for cached, cached_scale, cached_voxel, features in tuple(_LAST_SOURCE_FEATURES):
+        if cached is points and cached_scale == scale and cached_voxel == voxel_size:
+            return features
+    features = _fpfh_features(points * scale, voxel_size)
+    _LAST_SOURCE_FEATURES[:] = [(points, scale, voxel_size, features)]
+    return features
+
+
+#: KD-trees of the last :data:`TARGET_TREES_KEPT` targets :func:`_target_tree` was asked for, with the
+#: targets themselves.
+_TARGET_TREES: list[tuple[np.ndarray, object]] = []
+TARGET_TREES_KEPT = 4
+
+
+def _target_tree(target: np.ndarray):
+    """A KD-tree of the ``(k, 3)`` ``target``, kept for the next calls on the same array: a registration
+    scores its poses against one plan sample over and over (the arrays are never changed in place)."""
+    from scipy.spatial import cKDTree
+
+    for cached, tree in tuple(_TARGET_TREES):
+        if cached is target:
+            return tree
+    tree = cKDTree(target)
+    _TARGET_TREES[:] = [*_TARGET_TREES[-(TARGET_TREES_KEPT - 1):], (target, tree)]
+    return tree
+
+
 def _cloud_fit(points: np.ndarray, target: np.ndarray, distance: float) -> tuple[float, float]:
     """The share of ``(n, 3)`` points within ``distance`` of ``(k, 3)`` target points and their RMS distance,
     judged on :data:`SCORE_SAMPLES` of them at most (:func:`fixed_sample`)."""
-    from scipy.spatial import cKDTree
-
     points = fixed_sample(points, SCORE_SAMPLES)
-    nearest, _ = cKDTree(target).query(points, distance_upper_bound=distance, workers=QUERY_WORKERS)
+    nearest, _ = _target_tree(target).query(points, distance_upper_bound=distance, workers=QUERY_WORKERS)
     inliers = np.isfinite(nearest)
     if not inliers.any():
         return 0.0, float("nan")

@@ -6,6 +6,8 @@ surfaces matched to the plan's upward faces; yaw and plan position are then sear
 by correlating occupancy grids. :mod:`workface.core.registration.automatic` refines what this finds.
 """
 
+from functools import cached_property
+
 import numpy as np
 
 from workface.core.progress import ProgressCallback, report
@@ -22,6 +24,8 @@ SCALE_RANGE = 8.0
 YAW_STEP_DEG = 3.0
 MAX_SEARCH_CELLS = 400
 LEVELLED_HYPOTHESES = 6
+#: Threads of each grid transform: the engine runs with two (as COLMAP does here).
+FFT_WORKERS = 2
 
 
 def levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, target: np.ndarray,
@@ -50,18 +54,15 @@ def levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         The best :data:`LEVELLED_HYPOTHESES` poses (cloud to BIM frame), each with the plan level its
         ground was put on; none when the cloud has no dominant plane.
     """
-    tolerance = LEVEL_TOLERANCE * spread(points)
-    normal, offset, fraction = _dominant_plane(points, tolerance, seed)
-    if fraction < MIN_GROUND_FRACTION:
+    cloud = _levelled_cloud(points, seed)
+    if cloud.fraction < MIN_GROUND_FRACTION:
         return []
-    level = _levelling(normal, offset)
-    levelled = level.apply(points)
+    tolerance, level, levelled = cloud.tolerance, cloud.level, cloud.levelled
     ground_levels, face_levels = _plan_levels(vertices, faces)
     candidates = [(ground, 1.0) for ground in ground_levels]
     if estimate_scale:
-        guess = spread(target) / spread(points)
-        peaks = _height_peaks(_horizontal_heights(levelled, tolerance), tolerance)
-        candidates = _scale_candidates(ground_levels, face_levels, peaks, guess)
+        guess = spread(target) / cloud.spread
+        candidates = _scale_candidates(ground_levels, face_levels, cloud.peaks, guess)
     top = float(vertices[:, 2].max())
     found = []
     for number, (ground, scale) in enumerate(candidates):
@@ -77,6 +78,47 @@ def levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
             found.append((score, horizontal @ pre, ground))
     found.sort(key=lambda item: -item[0])
     return [(transform, ground) for _, transform, ground in found[:LEVELLED_HYPOTHESES]]
+
+
+class _LevelledCloud:
+    """What the levelled search takes of a cloud ``(n, 3)`` alone, the same whatever plan it is searched
+    against: its spread, dominant plane (``normal``, ``offset``, the ``fraction`` of points on it), the
+    rigid motion ``level`` that lays that plane on z = 0, the cloud so levelled, and the heights of its
+    horizontal surfaces (``peaks``, :func:`_height_peaks`)."""
+
+    def __init__(self, points: np.ndarray, seed: int):
+        self.points = points
+        self.spread = spread(points)
+        self.tolerance = LEVEL_TOLERANCE * self.spread
+        self.normal, self.offset, self.fraction = _dominant_plane(points, self.tolerance, seed)
+
+    @cached_property
+    def level(self) -> Similarity:
+        return _levelling(self.normal, self.offset)
+
+    @cached_property
+    def levelled(self) -> np.ndarray:
+        return self.level.apply(self.points)
+
+    @cached_property
+    def peaks(self) -> list[float]:
+        return _height_peaks(_horizontal_heights(self.levelled, self.tolerance), self.tolerance)
+
+
+#: The last cloud :func:`_levelled_cloud` levelled, with its seed: the plan-order registration searches one
+#: cloud (the same array) against the whole plan and each of its built prefixes.
+_LAST_LEVELLED: list[tuple[np.ndarray, int, _LevelledCloud]] = []
+
+
+def _levelled_cloud(points: np.ndarray, seed: int) -> _LevelledCloud:
+    """The :class:`_LevelledCloud` of ``points``, kept for the next search of the same array (which the
+    registration never changes in place)."""
+    for cached, cached_seed, cloud in tuple(_LAST_LEVELLED):
+        if cached is points and cached_seed == seed:
+            return cloud
+    cloud = _LevelledCloud(points, seed)
+    _LAST_LEVELLED[:] = [(points, seed, cloud)]
+    return cloud
 
 
 def ground_plane(points: np.ndarray, seed: int = 0) -> tuple[np.ndarray, float] | None:
@@ -211,7 +253,8 @@ def _yaw_translation_search(objects: np.ndarray, target: np.ndarray, ground: flo
 
     Both clouds are levelled and at one scale, with z in the BIM frame, so only a rotation about z
     and a shift in x, y remain. For each yaw the grids' correlation (FFT) counts, for every shift,
-    the occupied object cells landing on plan cells (``matched``) and in the plan's box (``inside``).
+    the occupied object cells landing on plan cells (``matched``), and sums over rectangles the
+    occupied object cells landing in the plan's box (``inside``, :func:`_cells_in_box`).
 
     Parameters
     ----------
@@ -231,27 +274,33 @@ def _yaw_translation_search(objects: np.ndarray, target: np.ndarray, ground: flo
     low = target.min(axis=0) - 2 * cell
     low[2] = ground
     target_shape = np.ceil((target.max(axis=0) + 2 * cell - low) / cell).astype(int)
-    target_grid = occupancy_grid(target, low, cell, target_shape)
+    # Heights first: each height's plane is then one contiguous block for the transforms.
+    target_grid = occupancy_grid(target[:, [2, 0, 1]], low[[2, 0, 1]], cell, target_shape[[2, 0, 1]])
     centre = np.array([*np.median(objects[:, :2], axis=0), 0.0])
     reach = float(np.max(np.linalg.norm(objects[:, :2] - centre[:2], axis=1))) + cell
     side = int(np.ceil(2 * reach / cell)) + 1
     if side > MAX_SEARCH_CELLS:
         return []
-    shape = (side + target_shape[0], side + target_shape[1])
-    target_spectrum = fft.rfft2(target_grid, s=shape, axes=(0, 1))
-    box_spectrum = fft.rfft2(np.ones_like(target_grid), s=shape, axes=(0, 1))
-    source_low = np.array([-reach, -reach, ground])
+    # Padding past side + target cells only adds shifts at which the grids do not overlap; lengths
+    # with small prime factors transform several times faster.
+    shape = (fft.next_fast_len(side + target_shape[0], real=True), fft.next_fast_len(side + target_shape[1], real=True))
+    target_spectrum = fft.rfft2(target_grid, s=shape, axes=(1, 2), workers=FFT_WORKERS)
+    source_low = np.array([ground, -reach, -reach])
     by_yaw = []
     for yaw in np.radians(np.arange(0.0, 360.0, YAW_STEP_DEG)):
         rotation = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
-        source_grid = occupancy_grid((objects - centre) @ rotation.T, source_low, cell, (side, side, target_shape[2]))
-        source_spectrum = fft.rfft2(source_grid[::-1, ::-1], s=shape, axes=(0, 1))
-        matched = fft.irfft2((target_spectrum * source_spectrum).sum(axis=2), s=shape)
-        inside = fft.irfft2((box_spectrum * source_spectrum).sum(axis=2), s=shape)
+        source_grid = occupancy_grid(((objects - centre) @ rotation.T)[:, [2, 0, 1]], source_low, cell,
+                                     (target_shape[2], side, side))
+        source_spectrum = fft.rfft2(source_grid[:, ::-1, ::-1], s=shape, axes=(1, 2), workers=FFT_WORKERS)
+        # Both are counts of cells: rounded, they are exact, and the best shift does not depend on the
+        # transforms' rounding errors.
+        matched = np.rint(fft.irfft2(np.einsum("zij,zij->ij", target_spectrum, source_spectrum), s=shape,
+                                     workers=FFT_WORKERS)).astype(np.float64)
+        inside = _cells_in_box(source_grid.sum(axis=0), target_shape[:2], shape)
         score = matched ** 2 / np.maximum(inside, 1.0)
         best = np.unravel_index(np.argmax(score), score.shape)
         # Source cell v lands on target cell v + best - (side - 1).
-        shift = (np.array(best) - (side - 1)) * cell + low[:2] - source_low[:2]
+        shift = (np.array(best) - (side - 1)) * cell + low[:2] - source_low[1:]
         translation = np.array([shift[0], shift[1], 0.0]) - rotation @ centre
         by_yaw.append((float(score[best]), yaw, Similarity(1.0, rotation, translation)))
     by_yaw.sort(key=lambda item: -item[0])
@@ -260,17 +309,34 @@ def _yaw_translation_search(objects: np.ndarray, target: np.ndarray, ground: flo
     return [(score, transform) for score, _, transform in ([first] + ([second] if second else []))]
 
 
+def _cells_in_box(columns: np.ndarray, box: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``shape`` float64: for each shift of :func:`_yaw_translation_search`'s correlation, how many of the
+    source's occupied cells (``columns``, ``(side, side)`` counts per column) land in the plan's
+    ``box`` ``(2,)`` of cells; exact, by sums over rectangles of the counts' integral image.
+
+    Shift ``b`` lays source column ``v`` on plan column ``v + b - (side - 1)``.
+    """
+    side = columns.shape[0]
+    integral = np.zeros((side + 1, side + 1), dtype=np.int64)
+    integral[1:, 1:] = columns.astype(np.int64).cumsum(axis=0).cumsum(axis=1)
+    first = [np.clip(side - 1 - np.arange(length), 0, side) for length in shape]
+    last = [np.clip(side - 1 - np.arange(length) + size, 0, side) for length, size in zip(shape, box)]
+    return (integral[np.ix_(last[0], last[1])] - integral[np.ix_(first[0], last[1])]
+            - integral[np.ix_(last[0], first[1])] + integral[np.ix_(first[0], first[1])]).astype(np.float64)
+
+
 def _thinned(points: np.ndarray, spacing: float) -> np.ndarray:
     """One point per ``spacing`` voxel: the grids only need occupancy, and the yaw loop gets faster."""
     return np.unique(np.floor(points / spacing), axis=0) * spacing + spacing / 2
 
 
-def occupancy_grid(points: np.ndarray, low: np.ndarray, cell: float, shape) -> np.ndarray:
-    """``shape`` float32 grid, 1 where a point falls, origin ``low``, cubic cells of side ``cell``."""
+def occupancy_grid(points: np.ndarray, low: np.ndarray, cell: float, shape, dtype=np.float32) -> np.ndarray:
+    """``shape`` grid of ``dtype`` (float32 unless told), 1 where a point falls, origin ``low``, cubic cells of
+    side ``cell``."""
     index = np.floor((points - low) / cell).astype(np.int64)
     keep = np.all((index >= 0) & (index < np.asarray(shape)), axis=1)
-    grid = np.zeros(shape, dtype=np.float32)
-    grid[tuple(index[keep].T)] = 1.0
+    grid = np.zeros(shape, dtype=dtype)
+    grid[tuple(index[keep].T)] = 1
     return grid
 
 
