@@ -213,7 +213,9 @@ def test_sets_without_poses_report_how_far_their_registered_cameras_are_from_the
             "registration": {"fitness": 0.9, "rmse": 0.01, "warnings": list(warnings), "camera_error_m": camera_error,
                              **symmetry}}
 
-    rows = aggregate([registered(0.01, symmetric_turns_deg=[]),
+    rows = aggregate([registered(0.01, ["chose the pose that fits the plan clearly more closely (RMSE 4.1 mm, "
+                                        "reading step 7) over one whose detections follow the plan order better"],
+                                 symmetric_turns_deg=[]),
                       registered(3.0, ["chose an alternative pose: its detections follow the "
                                        "plan order (fit 2.82, against 1.06 ...)"], symmetric_turns_deg=[180.0]),
                       registered(0.02), _record("simulation", "foundation", [0.5], False)])

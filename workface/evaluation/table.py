@@ -34,6 +34,9 @@ PAPER_ROW_OF_SETTING = {
 STAGES = ("render", "reconstruct", "detect")
 #: A set's registered cameras this close (m) to the rendered ones count as registered in place.
 IN_PLACE_CAMERA_ERROR = 0.05
+#: How the registration's warning begins where the plan order chose a pose against the geometric ranking (a pose
+#: taken for its clearly closer fit to the plan is the geometry's choice).
+PLAN_ORDER_CHOICE = "chose an alternative pose"
 ROW_KEYS = ("setting", "model", "reconstructions", "min_p", "avg_p", "max_p", "mistaken_steps",
             "bricks_not_selected", "cmus_not_selected", "seconds")
 
@@ -130,7 +133,8 @@ def registration_summary(group: Sequence[dict]) -> dict:
             "registered_images": sum(r["registered_images"] for r in counted) if counted else None,
             "in_place": int((errors <= IN_PLACE_CAMERA_ERROR).sum()),
             "median_camera_error_m": _rounded(np.median(errors)) if errors.size else None,
-            "chosen_by_plan_order": sum(any("plan order" in w for w in r["warnings"]) for r in registrations),
+            "chosen_by_plan_order": sum(any(w.startswith(PLAN_ORDER_CHOICE) for w in r["warnings"])
+                                        for r in registrations),
             "checked_for_symmetry": len(checked),
             "symmetric": sum(bool(turns) for turns in checked),
             "mistaken_registered": len(mistaken),
