@@ -14,6 +14,7 @@ The COLMAP database and models live in a work folder the caller owns.
 """
 
 import os
+import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from workface.core.cameras.camera import Camera
 from workface.core.io.camera_files import cameras_from_reconstruction
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.reconstruction.affine_sift import affine_sift_matching, write_affine_sift
+from workface.core.reconstruction.structure_less import map_structure_less
 from workface.core.registration.alignment import similarity_umeyama
 from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
@@ -35,6 +37,12 @@ MAX_EXHAUSTIVE_IMAGES = 60
 #: Longest image side fed to SIFT, per quality.
 MAX_IMAGE_SIZE = {"low": 1600, "high": 4096}
 MAX_FEATURES = {"low": 8192, "high": 16384}
+#: The structure-less registration of the photos the mapping left out
+#: (:mod:`~workface.core.reconstruction.structure_less`) is stopped after this many seconds plus
+#: :data:`STRUCTURE_LESS_DEADLINE_FACTOR` times the mapping's own: where it ends, it takes about twice the
+#: mapping's time (0.6 to 0.8 s against 0.3 s on 8 photos), plus the child's start.
+STRUCTURE_LESS_DEADLINE_S = 30.0
+STRUCTURE_LESS_DEADLINE_FACTOR = 4.0
 #: Focal lengths, in pixels per pixel of the longest image side, that a photo's EXIF is believed for: outside,
 #: the field of view would be wider than about 136 degrees or narrower than about 3, so the tag is wrong.
 PLAUSIBLE_FOCAL_RATIO = (0.2, 20.0)
@@ -70,6 +78,9 @@ class SfmStats:
     features : str
         What the images were matched by: ``sift``, or ``affine-sift`` for photos too far apart for SIFT
         (:func:`map_photos_without_poses`).
+    structure_less_stopped_s : float or None
+        Seconds after which COLMAP's structure-less registration of the photos the mapping left out
+        was stopped (:func:`map_unknown_poses`), None when it ended or was not needed.
     """
 
     num_images: int
@@ -79,6 +90,7 @@ class SfmStats:
     mean_track_length: float
     track_length_histogram: dict[int, int] = field(default_factory=dict)
     features: str = "sift"
+    structure_less_stopped_s: float | None = None
 
     def to_dict(self) -> dict:
         return {"num_images": self.num_images, "registered_images": self.registered_images,
@@ -86,7 +98,7 @@ class SfmStats:
                 "mean_reprojection_error_px": self.mean_reprojection_error,
                 "mean_track_length": self.mean_track_length,
                 "track_length_histogram": {str(k): v for k, v in sorted(self.track_length_histogram.items())},
-                "features": self.features}
+                "features": self.features, "structure_less_stopped_s": self.structure_less_stopped_s}
 
 
 @dataclass(frozen=True)
@@ -245,14 +257,15 @@ def extract_and_match(photo_dir: Path, image_names: list[str], database_path: Pa
 def match_features(database_path: Path, num_images: int, matching: pycolmap.FeatureMatchingOptions) -> None:
     """Match the database's features and verify the pairs: every pair of up to :data:`MAX_EXHAUSTIVE_IMAGES`
     images, neighbours in name order beyond."""
-    # Geometric verification is RANSAC: seeded, the same pairs verify alike on every run, as far as the
-    # matching threads' share of the pairs allows (COLMAP seeds each worker thread on its own).
-    pycolmap.set_random_seed(0)
+    # Geometric verification is RANSAC. COLMAP seeds each worker thread once, so which pairs a thread
+    # verifies first changes the others' samples from run to run (8 photos: 1,586 to 1,627 inlier
+    # matches, and 2 or 3 photos registered); a seed of the verification's own starts every pair's
+    # RANSAC alike, on any number of threads.
+    verification = pycolmap.TwoViewGeometryOptions()
+    verification.ransac.random_seed = 0
     matching.num_threads = 2
-    if num_images <= MAX_EXHAUSTIVE_IMAGES:
-        pycolmap.match_exhaustive(database_path, matching_options=matching, device=pycolmap.Device.cpu)
-    else:
-        pycolmap.match_sequential(database_path, matching_options=matching, device=pycolmap.Device.cpu)
+    match = pycolmap.match_exhaustive if num_images <= MAX_EXHAUSTIVE_IMAGES else pycolmap.match_sequential
+    match(database_path, matching_options=matching, verification_options=verification, device=pycolmap.Device.cpu)
 
 
 def camera_groups(photo_dir: Path, image_names: list[str], cameras: list[Camera] | None = None,
@@ -359,9 +372,11 @@ def _images_by_intrinsics(cameras: list[Camera], image_names: list[str]) -> list
 
 
 def mapping_options(num_images: int) -> pycolmap.IncrementalPipelineOptions:
-    """COLMAP's incremental options, keeping two-view tracks (most tracks with a handful of images)."""
+    """COLMAP's incremental options, keeping two-view tracks (most tracks with a handful of images),
+    without the structure-less registration, which :func:`map_unknown_poses` runs under a deadline."""
     options = pycolmap.IncrementalPipelineOptions()
     options.triangulation.ignore_two_view_tracks = False
+    options.structure_less_registration_fallback = False
     options.num_threads = 2
     options.random_seed = 0
     if num_images < 10:
@@ -409,6 +424,10 @@ def map_unknown_poses(num_images: int, photo_dir: Path, database_path: Path, mod
                       rig_configs: list[pycolmap.RigConfig] | None = None) -> SparseModel:
     """Incremental SfM; keeps the largest model and fails clearly when fewer than 2 images register.
 
+    Where the mapping leaves images out, it is run again with COLMAP's structure-less registration
+    (:func:`~workface.core.reconstruction.structure_less.map_structure_less`), stopped at a deadline
+    (:data:`STRUCTURE_LESS_DEADLINE_S`), and its model is kept when it registers more.
+
     With the ``rig_configs`` the database was set up with, the rig's calibration is held fixed
     (and the intrinsics, where the config gives them for every sensor), so the model is metric.
     """
@@ -433,17 +452,30 @@ def map_unknown_poses(num_images: int, photo_dir: Path, database_path: Path, mod
         except BaseException as error:
             raised.append(error)
 
+    started = time.monotonic()
     models = pycolmap.incremental_mapping(database_path, photo_dir, model_dir, options=options,
                                           next_image_callback=next_image)
     if raised:
         raise raised[0]
-    if not models:
+    reconstruction = max(models.values(), key=lambda r: r.num_reg_images(), default=None)
+    stopped_after = None
+    if reconstruction is None or reconstruction.num_reg_images() < num_images:
+        deadline = STRUCTURE_LESS_DEADLINE_S + STRUCTURE_LESS_DEADLINE_FACTOR * (time.monotonic() - started)
+        try:
+            structure_less = map_structure_less(database_path, photo_dir, model_dir / "structure-less", options,
+                                                deadline, subrange(progress, 0.95, 1.0))
+        except TimeoutError:
+            structure_less, stopped_after = None, deadline
+        if structure_less is not None and (reconstruction is None
+                                           or structure_less.num_reg_images() > reconstruction.num_reg_images()):
+            reconstruction = structure_less
+    if reconstruction is None:
         raise unmapped_error(database_path, num_images)
-    reconstruction = max(models.values(), key=lambda r: r.num_reg_images())
     if reconstruction.num_reg_images() < 2:
         raise WorkfaceError(f"structure from motion registered only {reconstruction.num_reg_images()} image(s); need 2")
     report(progress, 1.0, "sparse: done")
-    return sparse_model(reconstruction, num_images)
+    model = sparse_model(reconstruction, num_images)
+    return replace(model, stats=replace(model.stats, structure_less_stopped_s=stopped_after))
 
 
 def map_photos_without_poses(num_images: int, photo_dir: Path, database_path: Path, model_dir: Path,

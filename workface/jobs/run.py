@@ -277,6 +277,10 @@ def registration_summary(reconstruction, alignment: AlignmentResult, photo_dir: 
     if not_registered:
         warnings.insert(0, f"{len(not_registered)} of {stats.num_images} photos did not register: "
                            f"{listing(not_registered)}")
+    if stats.structure_less_stopped_s is not None:
+        warnings.insert(1 if not_registered else 0,
+                        f"COLMAP's registration of the photos left out from their matches alone did not end "
+                        f"within {stats.structure_less_stopped_s:.0f} s and was stopped")
     return {"poses": "given" if known_poses else "sfm", "images": stats.num_images,
             "registered": len(stats.registered_images), "not_registered": not_registered,
             "reprojection_error_px": stats.mean_reprojection_error, "sparse_points": stats.num_points,
