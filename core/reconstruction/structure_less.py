@@ -70,8 +70,9 @@ def map_structure_less(database_path: Path, photo_dir: Path, model_dir: Path,
 
 def _run_child(database_path: str, photo_dir: str, model_dir: str, lifetime_s: str) -> None:
     """The child's mapping; SIGALRM's default action ends the child at ``lifetime_s`` should its parent
-    die before killing it."""
-    signal.alarm(int(lifetime_s))
+    die before killing it (where there is SIGALRM: not on Windows)."""
+    if hasattr(signal, "alarm"):
+        signal.alarm(int(lifetime_s))
     options = pickle.loads((Path(model_dir) / OPTIONS_FILE).read_bytes())
     pycolmap.incremental_mapping(database_path, photo_dir, model_dir, options=options)
 
