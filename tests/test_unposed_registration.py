@@ -119,6 +119,25 @@ def test_a_pose_reading_another_step_that_fits_the_plan_clearly_less_closely_is_
 
 
 @pytest.mark.slow
+def test_rivals_fitting_the_plan_clearly_less_closely_make_one_warning_naming_the_best_follower_of_the_plan_order(
+        boards_of_two_steps):
+    chosen_board, rival_board = boards_of_two_steps
+    # A board whose elements read a little less likely present follows the plan order a little less well.
+    weaker_board = replace(rival_board, probability=np.where(np.isnan(rival_board.probability), np.nan,
+                                                             np.clip(rival_board.probability - 0.02, 0.0, 1.0)))
+    assert weaker_board.current_step == rival_board.current_step
+    assert chosen_board.plan_order_fit() < weaker_board.plan_order_fit() < rival_board.plan_order_fit()
+    chosen = _fit(0.999, 0.0040)
+    rivals = [_fit(0.9, 0.0090), _fit(0.908, 0.0084), _fit(0.9, 0.0095)]
+    rival_boards = [weaker_board, rival_board, replace(weaker_board)]
+    warnings = _step_rival_warnings([chosen, *rivals], [chosen_board, *rival_boards], 0)
+    assert len(warnings) == 1
+    assert "RMSE 8.4 mm" in warnings[0].split(";")[0]
+    assert f"2 more poses, each fitting the plan clearly less closely than the chosen one, read step " \
+           f"{rival_board.current_step}" in warnings[0]
+
+
+@pytest.mark.slow
 def test_poses_reading_the_same_step_are_no_rivals(boards_of_two_steps):
     chosen, rival = _fit(0.99, 0.0050), _fit(0.99, 0.0050)
     same = [boards_of_two_steps[0], replace(boards_of_two_steps[0])]

@@ -259,8 +259,10 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
     WorkfaceError when the evidence cannot tell the step.
 
     Such a pose is a rival when its board follows the plan order as well (:data:`RIVAL_FIT_SHORTFALL`) or it
-    fits the plan clearly more closely than the chosen pose (:func:`fits_more_precisely`). A rival the chosen
-    pose fits the plan clearly more closely than is named in a warning; any other one refuses the alignment.
+    fits the plan clearly more closely than the chosen pose (:func:`fits_more_precisely`). Any rival the chosen
+    pose does not fit the plan clearly more closely than refuses the alignment. The others make one warning,
+    which names the one whose board follows the plan order best and counts the rest: a nearly complete
+    corner from 8 photos had 16 of them.
     With few photos the fits are close, and built blocks hidden behind later ones read absent under the true
     pose: on group4 SfM sets of cmu_corner, built through step 6 a pose turned half way round reads step 4 at a
     fit of 2.25 against the true pose's 2.06, told apart only by its RMSE (8.4 mm, against 4.0).
@@ -268,7 +270,7 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
     chosen, chosen_board = candidates[best], boards[best]
     chosen_fit = chosen_board.plan_order_fit()
     least_fit = chosen_fit - RIVAL_FIT_SHORTFALL * abs(chosen_fit)
-    notes = []
+    rivals = []
     for candidate, candidate_board in zip(candidates, boards):
         fit = candidate_board.plan_order_fit()
         closer = fits_more_precisely(candidate, chosen)
@@ -283,8 +285,17 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
                    else "neither fits the plan clearly more closely")
             raise WorkfaceError(f"the automatic alignment cannot tell the current step: {rival}, and {why}; give "
                                 f"--transform, or add photos from other sides")
-        notes.append(f"the step rests on the fit to the plan: {rival}")
-    return tuple(notes)
+        rivals.append((fit, rival, candidate_board.current_step))
+    if not rivals:
+        return ()
+    rivals.sort(key=lambda entry: -entry[0])
+    note = f"the step rests on the fit to the plan: {rivals[0][1]}"
+    if len(rivals) > 1:
+        steps = sorted({step for _, _, step in rivals[1:]})
+        note += (f"; {len(rivals) - 1} more pose{'s' if len(rivals) > 2 else ''}, each fitting the plan clearly "
+                 f"less closely than the chosen one, read step{'s' if len(steps) > 1 else ''} "
+                 f"{', '.join(str(step) for step in steps)}")
+    return (note,)
 
 
 def _most_precise_rival(candidates: Sequence[AlignmentResult], boards: Sequence[ProgressBoard],
