@@ -8,7 +8,7 @@ import pycolmap
 import pytest
 from detection_scenes import group4_at_the_work_face
 
-from workface.core.reconstruction.sfm import map_unknown_poses, unmapped_error
+from workface.core.reconstruction.sfm import map_unknown_poses, sparse_model, unmapped_error
 from workface.core.registration.alignment import AlignmentResult
 from workface.core.registration.plan_order import (
     REFINED_RMSE_RATIO,
@@ -181,3 +181,16 @@ def test_a_pose_reading_the_same_step_or_fitting_hardly_more_closely_is_not_take
     low, high = boards_of_two_steps
     assert _most_precise_rival([_fit(1.0, 0.0046), _fit(0.99, 0.0082)], [replace(high), high], 1) is None
     assert _most_precise_rival([_fit(0.99, 0.0075), _fit(0.99, 0.0082)], [low, high], 1) is None
+
+
+def test_implausible_cameras_from_structure_from_motion_are_refused_as_its_failure():
+    reconstruction = pycolmap.Reconstruction()
+    reconstruction.add_camera_with_trivial_rig(pycolmap.Camera(
+        model="SIMPLE_RADIAL", width=640, height=480, params=[500.0, 320.0, 240.0, -0.5], camera_id=1))
+    for image_id in (1, 2):
+        reconstruction.add_image_with_trivial_frame(
+            pycolmap.Image(name=f"cam_0{image_id}.png", camera_id=1, image_id=image_id),
+            pycolmap.Rigid3d(pycolmap.Rotation3d(), np.array([0.1 * image_id, 0.0, 0.0])))
+    with pytest.raises(WorkfaceError, match=r"structure from motion estimated implausible cameras from the 2 of 8 "
+                                            r"photos it registered, .*: camera cam_0[12]\.png: its radial distortion"):
+        sparse_model(reconstruction, 8)

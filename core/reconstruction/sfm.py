@@ -557,8 +557,25 @@ def sparse_model(reconstruction: pycolmap.Reconstruction, num_images: int,
         mean_track_length=float(track_lengths.mean()) if point_ids else 0.0,
         track_length_histogram={int(k): int(v) for k, v in zip(lengths, counts)},
     )
-    return SparseModel(reconstruction, cameras or cameras_from_reconstruction(reconstruction),
+    return SparseModel(reconstruction, cameras or estimated_cameras(reconstruction, num_images),
                        points, colors, track_lengths, stats)
+
+
+def estimated_cameras(reconstruction: pycolmap.Reconstruction, num_images: int) -> list[Camera]:
+    """The cameras structure from motion estimated, refused as its own failure where they are implausible.
+
+    The camera checks (:class:`~workface.core.cameras.camera.Camera`) speak of a camera file; here the
+    intrinsics are SfM's, and what makes them implausible is too few views to calibrate the lens: 8 photos
+    45 degrees apart in the evening light, 2 to 4 of them registered, gave radial distortions that fold the
+    image over at 83 to 85 % of the way to its corners.
+    """
+    try:
+        return cameras_from_reconstruction(reconstruction)
+    except WorkfaceError as error:
+        raise WorkfaceError(f"structure from motion estimated implausible cameras from the "
+                            f"{reconstruction.num_reg_images()} of {num_images} photos it registered, too few "
+                            f"overlapping views to calibrate the lens: {error}. Take more photos, each overlapping "
+                            f"the last by most of the frame, or give the cameras (--cameras)") from error
 
 
 def align_to_camera_centres(model: SparseModel, centres_world: dict[str, np.ndarray],
