@@ -566,8 +566,8 @@ def estimated_cameras(reconstruction: pycolmap.Reconstruction, num_images: int) 
 
     The camera checks (:class:`~workface.core.cameras.camera.Camera`) speak of a camera file; here the
     intrinsics are SfM's, and what makes them implausible is too few views to calibrate the lens: 8 photos
-    45 degrees apart in the evening light, 2 to 4 of them registered, gave radial distortions that fold the
-    image over at 83 to 85 % of the way to its corners.
+    45 degrees apart in the evening light, 2 of them registered, gave radial distortions from k1 = -0.07,
+    which folds the image over at 83 % of the way to its corners, to k1 = 13.9.
     """
     try:
         return cameras_from_reconstruction(reconstruction)
