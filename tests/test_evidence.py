@@ -78,6 +78,7 @@ def test_a_cloud_of_the_built_state_is_sufficient_evidence(corner, options):
     assert evidence.near_share > 0.95 and evidence.residual < 0.003
     assert evidence.n_built_detected == evidence.n_built_seen == 6
     assert abs(evidence.ground_offset) < 0.001
+    assert evidence.explains_cloud and evidence.n_beside_points < 0.05 * evidence.n_judged_points
 
 
 @pytest.mark.parametrize("shift", SHIFTS)
@@ -273,6 +274,33 @@ def test_the_kept_reconstructions_with_their_true_registrations_are_sufficient(d
     # Measured: near shares 0.97-1.0, residuals 0.6-9.1 mm, ground within 3.3 mm, every built element found.
     assert evidence.near_share > 0.9 and evidence.residual < 0.01 and abs(evidence.ground_offset) < 0.01
     assert evidence.n_built_detected == evidence.n_built_seen
+    assert evidence.explains_cloud and evidence.n_beside_points < 0.05 * evidence.n_judged_points
+
+
+@pytest.mark.slow
+def test_a_corner_slid_a_block_along_its_wall_stands_beside_the_box_where_the_verdict_does_not_look(data_dir, corner):
+    # 8 SfM photos around cmu_corner built through step 8: the slid pose puts 7,559 points in the box, all on the
+    # two blocks it places, and 11,200 beside it; the best geometric fit (cameras 7-9 cm off) none.
+    kept = KeptReconstruction(data_dir, "around8_k08")
+    slid = evidence_under(corner, kept.cloud, kept.cameras, kept.pose("slid_bim_from_cloud"))
+    assert slid.sufficient and slid.stands_beside and not slid.explains_cloud
+    geometric = evidence_under(corner, kept.cloud, kept.cameras, kept.pose("geometric_bim_from_cloud"))
+    assert not geometric.stands_beside and geometric.explains_cloud
+
+
+@pytest.mark.parametrize("changes, beside, explained", [
+    ({}, 1000, True),
+    ({}, 1001, False),
+    ({"n_judged_points": 100, "near_share": None, "residual": None}, 199, True),
+    ({"n_judged_points": 100, "near_share": None, "residual": None}, 200, False),
+])
+def test_a_state_leaving_more_points_beside_the_box_than_half_of_those_in_it_does_not_explain_the_cloud(
+        changes, beside, explained):
+    thresholds = EvidenceThresholds()
+    evidence = Evidence(**figures(**changes), thresholds=thresholds,
+                        shortfalls=shortfalls(thresholds, **figures(**changes)), n_beside_points=beside)
+    assert evidence.explains_cloud is explained
+    assert evidence.sufficient
 
 
 @pytest.mark.slow

@@ -135,3 +135,39 @@ def test_a_prefix_pose_settled_along_a_wall_is_restarted_into_the_true_one(data_
     chosen = choose(reconstruction, cmu_corner_ifc, replace(geometric, alternatives=(settled,)),
                     load_planned_elements(cmu_corner_ifc))
     assert camera_error(chosen.bim_from_cloud) < 0.02
+
+
+@pytest.fixture(scope="module")
+def slid_corner(data_dir, cmu_corner_ifc):
+    """8 SfM photos around cmu_corner built through step 8 (the evaluation's around8 noon set): the cloud and
+    cameras in the SfM frame, the best geometric fit to the whole plan (cameras 7-9 cm off, step 9 read) and
+    a built prefix's pose slid by about a block along the wall (cameras 0.33-0.48 m off, step 3 read)."""
+    registration = json.loads((data_dir / "cmu_corner_around8_k08_registration.json").read_text())
+    cloud = read_cloud(data_dir / "cmu_corner_around8_k08_cloud.ply").points
+    cameras = read_cameras(data_dir / "cmu_corner_around8_k08_cameras.json")
+    vertices, faces = plan_surface(cmu_corner_ifc)
+    geometric = verify_alignment(cloud, vertices, faces, Similarity.from_matrix(
+        np.array(registration["geometric_bim_from_cloud"])), "automatic", 0.05)
+    centres = np.array([camera.centre_world for camera in cameras])
+    true_centres = np.array(registration["true_camera_centres"])
+    slid = Similarity.from_matrix(np.array(registration["slid_bim_from_cloud"]))
+    return SimpleNamespace(reconstruction=SimpleNamespace(cloud=PointCloud(cloud), cameras=cameras, metric=False),
+                           geometric=geometric, slid=slid,
+                           elements=load_planned_elements(cmu_corner_ifc),
+                           camera_error=lambda transform: centre_error(transform.apply(centres), true_centres))
+
+
+@pytest.mark.slow
+def test_a_pose_sliding_the_built_corner_out_of_the_plans_box_follows_the_plan_order_better(slid_corner):
+    cloud, cameras = slid_corner.reconstruction.cloud.points, slid_corner.reconstruction.cameras
+    assert slid_corner.camera_error(slid_corner.geometric.bim_from_cloud) < 0.1
+    assert slid_corner.camera_error(slid_corner.slid) > 0.3
+    assert (pose_plan_order_fit(slid_corner.elements, cloud, cameras, slid_corner.slid)
+            > pose_plan_order_fit(slid_corner.elements, cloud, cameras, slid_corner.geometric.bim_from_cloud) + 0.5)
+
+
+@pytest.mark.slow
+def test_a_pose_leaving_the_built_part_standing_beside_the_plans_box_is_not_chosen(slid_corner, cmu_corner_ifc):
+    offered = replace(slid_corner.geometric, alternatives=(slid_corner.slid,))
+    chosen = choose(slid_corner.reconstruction, cmu_corner_ifc, offered, slid_corner.elements)
+    np.testing.assert_allclose(chosen.bim_from_cloud.matrix, slid_corner.geometric.bim_from_cloud.matrix, atol=1e-9)

@@ -27,6 +27,12 @@ built and seen, detected
 seen share
     Of the elements placed by the current step, the share some camera sees: the traversal skips
     what no camera sees, so a board on few seen elements answers from little.
+beside share
+    The points standing right beside the plan's box (within ``BESIDE_RING`` of it sideways, beyond the
+    near distance, between the judged points' heights), as a share of the judged points. Not part of the
+    verdict (people and props stand at a work face), but the registration's choice between poses uses it
+    (:attr:`Evidence.explains_cloud`): a cloud slid along a run until most of what was built stands beside
+    the box leaves the points still in the box on the plan, where the near share cannot see the slide.
 ground offset
     The height of the ground within ``GROUND_RING`` metres of the plan's box above its base: the
     most populated height band of the points there. Courses of equal units look alike when the
@@ -57,6 +63,9 @@ NEAR_VOXELS = 2.0
 #: Metres around the plan's box where the ground is looked for: cameras that see the lowest
 #: elements see the ground at their feet.
 GROUND_RING = 0.5
+#: Metres beside the plan's box (beyond the near distance) where standing points count against a pose
+#: (:attr:`Evidence.n_beside_points`): the simulated sites' props stand 1.5 m or more away.
+BESIDE_RING = 0.25
 #: Metres above and below the plan's base within which the ground is looked for.
 GROUND_SEARCH = 1.0
 #: At most this many points are measured (a fixed random subset): the figures are shares and
@@ -90,6 +99,14 @@ class EvidenceThresholds:
     min_seen_share : float
     max_ground_offset_voxels : float
         In voxel widths, above or below the base.
+    max_beside_share : float
+        The most points standing beside the box, as a share of the judged points, under a state that
+        accounts for the cloud (:attr:`Evidence.explains_cloud`; not part of the verdict). Of the poses
+        offered in 7 SfM sets of cmu_corner (tripod12, group4 and around8 rigs), those within 3 cm of the
+        truth leave 0 to 2 points there, poses slid by a block along a wall 0.49 (group4) and 1.40 to 1.48
+        (around8), the others 0 to 0.9; the kept tripod set under its true registration leaves 0.02. Low
+        enough to catch the around8 slide with a margin, high enough to leave the truth a wide one where
+        people or material stand at the work face.
     min_points : int
         Below this many judged points the near share and residual are not judged (a site with
         nothing standing yet has only ground in the model's box), below this many ground points
@@ -102,6 +119,7 @@ class EvidenceThresholds:
     min_built_detected_share: float = 0.75
     min_seen_share: float = 0.1
     max_ground_offset_voxels: float = 2.0
+    max_beside_share: float = 0.5
     min_points: int = 200
 
 
@@ -129,6 +147,8 @@ class Evidence:
     thresholds : EvidenceThresholds
     shortfalls : tuple of str
         One sentence per figure short of its threshold; empty when the evidence is sufficient.
+    n_beside_points : int
+        Points within reach standing beside the plan's box (see the module docstring's beside share).
     """
 
     n_reach_points: int
@@ -145,6 +165,7 @@ class Evidence:
     voxel_size: float
     thresholds: EvidenceThresholds
     shortfalls: tuple[str, ...]
+    n_beside_points: int = 0
 
     @property
     def sufficient(self) -> bool:
@@ -152,12 +173,19 @@ class Evidence:
 
     @property
     def explains_cloud(self) -> bool:
-        """Whether the detected state accounts for the points standing in the model's box: they lie on what
-        it places (near share and residual), and, with nothing placed, hardly any stand there
-        (:func:`cloud_shortfalls`)."""
-        return not cloud_shortfalls(self.thresholds, n_reach_points=self.n_reach_points,
-                                    n_judged_points=self.n_judged_points, near_share=self.near_share,
-                                    residual=self.residual, n_placed=self.n_placed, voxel_size=self.voxel_size)
+        """Whether the detected state accounts for the points standing in and beside the model's box: they
+        lie on what it places (near share and residual), with nothing placed hardly any stand there
+        (:func:`cloud_shortfalls`), and few stand right beside the box (:attr:`stands_beside`)."""
+        return not self.stands_beside and not cloud_shortfalls(
+            self.thresholds, n_reach_points=self.n_reach_points, n_judged_points=self.n_judged_points,
+            near_share=self.near_share, residual=self.residual, n_placed=self.n_placed, voxel_size=self.voxel_size)
+
+    @property
+    def stands_beside(self) -> bool:
+        """Whether more of the cloud stands right beside the plan's box than the state can leave there: at
+        least ``min_points`` points, more than ``max_beside_share`` of the judged ones."""
+        return (self.n_beside_points >= self.thresholds.min_points
+                and self.n_beside_points > self.thresholds.max_beside_share * self.n_judged_points)
 
     @property
     def standing_share(self) -> float | None:
@@ -184,6 +212,7 @@ class Evidence:
                 "n_built_detected": self.n_built_detected, "built_detected_share": self.built_detected_share,
                 "n_answer": self.n_answer, "n_seen": self.n_seen, "seen_share": self.seen_share,
                 "n_ground_points": self.n_ground_points, "ground_offset": self.ground_offset,
+                "n_beside_points": self.n_beside_points,
                 "thresholds": thresholds}
 
 
@@ -222,7 +251,8 @@ def assess_evidence(board: ProgressBoard, elements: Sequence[PlannedElement], cl
                    near_share=near_share, residual=residual, ground_offset=offset, n_placed=int(placed.sum()),
                    n_built_seen=int(built_seen.sum()), n_built_detected=int(built_detected.sum()),
                    n_answer=int(answer.sum()), n_seen=int(seen.sum()), voxel_size=float(voxel_size))
-    return Evidence(**figures, thresholds=thresholds, shortfalls=shortfalls(thresholds, **figures))
+    return Evidence(**figures, thresholds=thresholds, shortfalls=shortfalls(thresholds, **figures),
+                    n_beside_points=len(beside_points(reach, box, near)))
 
 
 def placed_rows(board: ProgressBoard) -> np.ndarray:
@@ -264,6 +294,16 @@ def judged_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndar
     low, high = box[0] - margin, box[1] + margin
     low[2] = box[0, 2] + margin
     return points[np.all((points >= low) & (points <= high), axis=1)]
+
+
+def beside_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
+    """``(m, 3) float64``: the points within ``BESIDE_RING`` of the ``(2, 3)`` box grown by ``margin`` sideways
+    but outside it, and at the heights :func:`judged_points` judges (above the ground, up to the box's top)."""
+    low, high = box[0, :2] - margin, box[1, :2] + margin
+    in_ring = np.all((points[:, :2] >= low - BESIDE_RING) & (points[:, :2] <= high + BESIDE_RING), axis=1)
+    outside = np.any((points[:, :2] < low) | (points[:, :2] > high), axis=1)
+    standing = (points[:, 2] > box[0, 2] + margin) & (points[:, 2] <= box[1, 2] + margin)
+    return points[in_ring & outside & standing]
 
 
 def ground_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:

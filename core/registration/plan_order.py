@@ -219,13 +219,17 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
 def pose_explains_cloud(board: ProgressBoard, elements: Sequence[PlannedElement], points: np.ndarray,
                         cameras: Sequence[Camera], bim_from_cloud: Similarity) -> bool:
     """Whether the state ``board`` reads under ``bim_from_cloud`` accounts for the ``(n, 3)`` cloud (in its own
-    frame) standing in the model's box (:attr:`~workface.core.detection.evidence.Evidence.explains_cloud`).
+    frame) standing in and beside the model's box
+    (:attr:`~workface.core.detection.evidence.Evidence.explains_cloud`).
 
-    A board's plan-order fit credits every visible element read absent, so a pose that shrinks the cloud
-    or turns the cameras away from what is built can follow the plan order as well as the truth: on 8
-    SfM photos around cmu_corner built through step 3, a pose at a quarter of the true scale read nothing
-    built at a fit of 1.99, against 1.91 for the true pose, while three quarters of the points it put
-    within the cameras' reach stood in the model's box on nothing placed.
+    A board's plan-order fit credits every visible element read absent, so a pose that shrinks the cloud,
+    turns the cameras away from what is built or slides it out of the box can follow the plan order as
+    well as the truth, or better. On 8 SfM photos around cmu_corner built through step 3, a pose at a
+    quarter of the true scale read nothing built at a fit of 1.99, against 1.91 for the true pose, while
+    three quarters of the points it put within the cameras' reach stood in the model's box on nothing
+    placed. On 8 around it built through step 8, a pose slid by a block along the wall read step 3 at a
+    fit of 2.43, against 1.59 for the true pose (two blocks of step 8 are hidden from every photo): the
+    points it left in the box lay on the two blocks it placed, and 1.48 times as many stood beside the box.
     """
     return assess_evidence(board, elements, bim_from_cloud.apply(points),
                            [camera.in_frame(bim_from_cloud) for camera in cameras]).explains_cloud
