@@ -22,6 +22,7 @@ from workface.core.synthetic.cloud import synthesize_cloud
 from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
 from workface.jobs.detect import load_planned_elements
+from workface.jobs.reconstruct import quiet_colmap_logging
 
 IMAGE_SIZE = (640, 480)
 
@@ -74,6 +75,17 @@ def test_photos_too_far_apart_to_start_a_model_fail_mapping_with_the_reason(tmp_
                                   num_images=3)
     with pytest.raises(WorkfaceError, match="verified 2 of the 3 image pairs .* every 10-15 degrees"):
         map_unknown_poses(3, tmp_path, database, tmp_path / "sparse")
+
+
+def test_colmaps_own_error_line_for_a_mapping_that_starts_no_model_stays_off_the_terminal(tmp_path, capfd,
+                                                                                          monkeypatch):
+    monkeypatch.setattr(pycolmap.logging, "minloglevel", pycolmap.logging.minloglevel)
+    quiet_colmap_logging()
+    database = _database_of_pairs(tmp_path / "database.db", {(0, 1): (PLANAR, 10), (1, 2): (PLANAR, 10)},
+                                  num_images=3)
+    with pytest.raises(WorkfaceError):
+        map_unknown_poses(3, tmp_path, database, tmp_path / "sparse")
+    assert "sparse model" not in capfd.readouterr().err
 
 
 def _fit(fitness: float, rmse: float) -> AlignmentResult:

@@ -77,10 +77,12 @@ class ReconstructionResult:
 
 
 def quiet_colmap_logging() -> None:
-    """Keep COLMAP's per-step INFO and WARNING log lines off the terminal; progress bars say what happens."""
+    """Keep COLMAP's log lines off the terminal: progress bars say what happens, and Workface says why a step
+    failed. Its ERROR lines too: the one a run meets, "Failed to create any sparse model", comes before the
+    photos are mapped again on affine SIFT (and registered, often) or Workface's own error says why not."""
     import pycolmap
 
-    pycolmap.logging.minloglevel = 2
+    pycolmap.logging.minloglevel = 3
 
 
 def reconstruct(photo_dir: str | os.PathLike, cameras: str | os.PathLike | Sequence[Camera] | None = None,
