@@ -228,7 +228,7 @@ def pose_explains_cloud(board: ProgressBoard, elements: Sequence[PlannedElement]
     quarter of the true scale read nothing built at a fit of 1.99, against 1.91 for the true pose, while
     three quarters of the points it put within the cameras' reach stood in the model's box on nothing
     placed. On 8 around it built through step 8, a pose slid by a block along the wall read step 3 at a
-    fit of 2.43, against 1.59 for the true pose (two blocks of step 8 are hidden from every photo): the
+    fit of 2.40, against 1.44 for the true pose (whose built blocks read P of 0.26 to 0.58 only): the
     points it left in the box lay on the two blocks it placed, and 1.48 times as many stood beside the box.
     """
     return assess_evidence(board, elements, bim_from_cloud.apply(points),
