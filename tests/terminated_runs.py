@@ -48,8 +48,8 @@ def terminated_once_rendering(arguments: list[str], temporary: Path, render_cach
 def assert_ended_as_terminated(returncode: int, stderr: str, temporary: Path) -> None:
     """A terminated run exits with 128 + SIGTERM and one line, no traceback, and leaves no render
     worker running and nothing in its TMPDIR ``temporary``."""
-    assert returncode == 128 + signal.SIGTERM
-    assert stderr.strip().splitlines()[-1] == "workface: terminated"
-    assert "Traceback" not in stderr
+    assert returncode == 128 + signal.SIGTERM, stderr
+    assert stderr.strip().splitlines()[-1] == "workface: terminated", stderr
+    assert "Traceback" not in stderr, stderr
     assert render_jobs_running(temporary) == set()
     assert list(temporary.iterdir()) == []
