@@ -1,6 +1,10 @@
 """The evaluation: Table 2 rows, scoring against the rendered step, and the quick grid end to end."""
 
 import json
+import os
+import signal
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +15,7 @@ from workface.core.detection.pipeline import detect_progress
 from workface.core.synthetic.cloud import synthesize_cloud
 from workface.evaluation import grid
 from workface.evaluation.capture import case_cameras, work_face
-from workface.evaluation.runner import finished_and_next, result_path, with_included
+from workface.evaluation.runner import case_pool, finished_and_next, result_path, with_included
 from workface.evaluation.scoring import material_class, score_case, score_failed
 from workface.evaluation.table import ROW_KEYS, aggregate, histogram_name, margins, margins_by_method, markdown
 from workface.ifc_tools.elements import load_elements
@@ -322,6 +326,41 @@ def test_each_row_reports_the_median_case_time_from_photos_to_materials_list():
                                            "photos_to_materials": 13.0}
     text = markdown(rows, margins_by_method(records, 0.25), 1.0, [], "workface evaluate")
     assert "| simulation | workface, 640 x 480 | 30.0 | 12.0 | 1.0 | 13.0 |" in text
+
+
+class _Stopped(BaseException):
+    pass
+
+
+def _raise_stopped(signum, frame):
+    raise _Stopped
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` exists and has not ended (a zombie has ended)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state != "Z"
+
+
+def test_a_case_worker_waiting_between_cases_ends_on_sigterm_without_a_traceback(capfd):
+    # The command's SIGTERM handler raises, and the workers inherit it: raised in a worker's wait for its
+    # next case, multiprocessing would print the stopped wait's traceback.
+    previous = signal.signal(signal.SIGTERM, _raise_stopped)
+    try:
+        pool = case_pool(1)
+        pid = pool.submit(os.getpid).result()
+        os.kill(pid, signal.SIGTERM)
+        deadline = time.monotonic() + 30
+        while _running(pid):
+            assert time.monotonic() < deadline, "the worker did not end"
+            time.sleep(0.05)
+        pool.shutdown(wait=False, cancel_futures=True)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert "Traceback" not in capfd.readouterr().err
 
 
 @pytest.mark.slow

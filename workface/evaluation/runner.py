@@ -17,6 +17,7 @@ as mistaken, with nothing delivered, and the grid goes on.
 import json
 import multiprocessing
 import os
+import signal
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -248,6 +249,36 @@ def _run_in_turn(cases: Sequence[EvaluationCase], model_paths: dict[str, Path],
         yield case
 
 
+#: The SIGTERM handler a case worker inherited, under which its cases run (:func:`_worker_started`).
+_case_sigterm_handler = signal.SIG_DFL
+
+
+def case_pool(workers: int) -> ProcessPoolExecutor:
+    """``workers`` processes for :func:`_run_case_in_worker`, which SIGTERM ends at once while they wait
+    between cases (:func:`_worker_started`)."""
+    return ProcessPoolExecutor(max_workers=workers, initializer=_worker_started)
+
+
+def _worker_started() -> None:
+    """A case worker's start: SIGTERM now ends it at once while it waits between cases, where it has nothing
+    to clean up and the handler it inherited (the command's, which raises) would leave a traceback of the
+    stopped wait on the terminal; its cases run under that handler (:func:`_run_case_in_worker`), which
+    unwinds them, so that they stop their renders and remove their temporary files."""
+    global _case_sigterm_handler
+    inherited = signal.getsignal(signal.SIGTERM)
+    _case_sigterm_handler = signal.SIG_DFL if inherited is None else inherited
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _run_case_in_worker(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
+    """:func:`run_case` in a worker of :func:`case_pool`, under the SIGTERM handler the worker inherited."""
+    signal.signal(signal.SIGTERM, _case_sigterm_handler)
+    try:
+        return run_case(case, model_path, work_dir)
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _run_in_workers(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,
                     workers: int) -> Iterator[EvaluationCase]:
     """Run the ``cases`` in ``workers`` processes; yield each as it finishes.
@@ -259,14 +290,14 @@ def _run_in_workers(cases: Sequence[EvaluationCase], model_paths: dict[str, Path
     """
     # The pool's processes are the children started from here on; others are not ours to stop.
     others = set(multiprocessing.active_children())
-    pool = ProcessPoolExecutor(max_workers=workers)
+    pool = case_pool(workers)
     queue = iter(cases)
     running = {}
 
     def hand_out_next() -> None:
         case = next(queue, None)
         if case is not None:
-            running[pool.submit(run_case, case, model_paths[case.model], work_dir)] = case
+            running[pool.submit(_run_case_in_worker, case, model_paths[case.model], work_dir)] = case
 
     try:
         for _ in range(workers):
