@@ -73,13 +73,14 @@ def cloud_row(capture: str, cloud: str, cameras: str = "cameras.json", date: str
 
 @pytest.fixture(scope="module")
 def site(sample_dir, tmp_path_factory):
-    """A folder with the model, a ring of 8 cameras, a ring of 40 (a slower detection) and clouds built
+    """A folder with the model, a ring of 8 cameras, rings of 40 and 320 (slower detections) and clouds built
     through 2, 4, 6 and 7 steps; the manifests use paths relative to it."""
     folder = tmp_path_factory.mktemp("site")
     model = Path(shutil.copy(sample_dir / "cmu_corner.ifc", folder / "cmu_corner.ifc"))
     centre = load_elements(model).bbox.mean(axis=0)
     write_cameras_json(around(centre, 2.0, centre[2] + 1.0, count=8).cameras("test"), folder / "cameras.json")
     write_cameras_json(around(centre, 2.0, centre[2] + 1.0, count=40).cameras("test"), folder / "ring40.json")
+    write_cameras_json(around(centre, 2.0, centre[2] + 1.0, count=320).cameras("test"), folder / "ring320.json")
     for step in (2, 4, 6, 7):
         synth_cloud(model, folder / "cameras.json", step, folder / f"built_{step}.ply")
     return folder
@@ -209,8 +210,10 @@ def _wait_for(probe, timeout: float = 120.0, interval: float = 0.05):
 def test_ctrl_c_cancels_the_batch_keeps_finished_captures_and_exits_130(site, dask_cluster, tmp_path):
     from distributed import Client
 
+    # The slow capture ends some 7 s after the quick one, so Ctrl-C reaches the batch while it runs: with the ring
+    # of 40 it ended 0.7 s after, and Ctrl-C could land as the batch was ending (killed by the signal, code -2).
     manifest = write_manifest(site, [cloud_row("quick", "built_2.ply"),
-                                     cloud_row("slow", "built_6.ply", "ring40.json")], "interrupted.csv")
+                                     cloud_row("slow", "built_6.ply", "ring320.json")], "interrupted.csv")
     out = tmp_path / "out"
     process = subprocess.Popen([sys.executable, "-m", "workface", "batch", str(manifest), "-o", str(out),
                                 "--scheduler", dask_cluster, *FAST], cwd=REPO, stdout=subprocess.PIPE,
