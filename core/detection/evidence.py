@@ -300,20 +300,28 @@ def beside_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndar
     """``(m, 3) float64``: the points within ``BESIDE_RING`` of the ``(2, 3)`` box grown by ``margin`` sideways
     but outside it, and at the heights :func:`judged_points` judges (above the ground, up to the box's top)."""
     low, high = box[0, :2] - margin, box[1, :2] + margin
-    in_ring = np.all((points[:, :2] >= low - BESIDE_RING) & (points[:, :2] <= high + BESIDE_RING), axis=1)
-    outside = np.any((points[:, :2] < low) | (points[:, :2] > high), axis=1)
     standing = (points[:, 2] > box[0, 2] + margin) & (points[:, 2] <= box[1, 2] + margin)
-    return points[in_ring & outside & standing]
+    return points[_in_ring(points, low, high, low - BESIDE_RING, high + BESIDE_RING) & standing]
 
 
 def ground_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
     """``(m, 3) float64``: the points within ``GROUND_RING`` of the ``(2, 3)`` box sideways but not within
     ``margin`` of it (nothing planned stands there), and within ``GROUND_SEARCH`` of its base's height."""
-    ring_low, ring_high = box[0, :2] - GROUND_RING, box[1, :2] + GROUND_RING
-    in_ring = np.all((points[:, :2] >= ring_low) & (points[:, :2] <= ring_high), axis=1)
-    beside = np.any((points[:, :2] < box[0, :2] - margin) | (points[:, :2] > box[1, :2] + margin), axis=1)
+    ring = _in_ring(points, box[0, :2] - margin, box[1, :2] + margin,
+                    box[0, :2] - GROUND_RING, box[1, :2] + GROUND_RING)
     level = np.abs(points[:, 2] - box[0, 2]) <= GROUND_SEARCH
-    return points[in_ring & beside & level]
+    return points[ring & level]
+
+
+def _in_ring(points: np.ndarray, inner_low: np.ndarray, inner_high: np.ndarray, outer_low: np.ndarray,
+             outer_high: np.ndarray) -> np.ndarray:
+    """``(n,) bool``: which of the ``(n, 3)`` points lie, seen from above, inside the rectangle from
+    ``outer_low`` to ``outer_high`` (``(2,)`` each, closed) but outside the one from ``inner_low`` to
+    ``inner_high`` (closed too)."""
+    xy = points[:, :2]
+    inside_outer = np.all((xy >= outer_low) & (xy <= outer_high), axis=1)
+    outside_inner = np.any((xy < inner_low) | (xy > inner_high), axis=1)
+    return inside_outer & outside_inner
 
 
 def ground_level(points: np.ndarray, voxel_size: float) -> float:
