@@ -115,9 +115,28 @@ def _projection(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MA
     """Which ``(n,) bool`` points fall in the image, and their grid cells (rows, cols) and depths."""
     pixels, depth = camera.project(points_world)
     inside = (depth > 0) & camera.in_image(pixels)
-    rows = (pixels[inside, 1] // stride).astype(np.int64)
-    cols = (pixels[inside, 0] // stride).astype(np.int64)
-    return inside, rows, cols, depth[inside]
+    # Pixels inside the image are not negative, so truncating them is taking their floor.
+    cells = pixels[inside].astype(np.int64) // stride
+    return inside, cells[:, 1], cells[:, 0], depth[inside]
+
+
+class _PairView:
+    """One pair cloud as one camera sees it: which points fall in its image (``index``, ``(k,) int64``), at
+    which cells of its ``stride``-coarse depth grid (``cells``, flat), at what depths (``depth``), and
+    where they are (``coordinates``, ``(3, k) float64``, a row per axis) with their ``(k, 3)`` ``normals``."""
+
+    def __init__(self, cloud: PairCloud, camera: Camera, stride: int):
+        inside, rows, cols, self.depth = _projection(camera, cloud.points, stride)
+        self.index = np.flatnonzero(inside)
+        self.cells = rows * -(-camera.width // stride) + cols
+        self.coordinates = np.ascontiguousarray(cloud.points[self.index].T)
+        self.normals = cloud.normals[self.index]
+        self.camera = camera
+
+    def facing(self, chosen: np.ndarray) -> np.ndarray:
+        """``(j,) bool``: which of the ``chosen`` points (an index into :attr:`index`) lie on a surface facing
+        the camera (:func:`faces_camera`)."""
+        return faces_camera(self.coordinates[:, chosen].T, self.normals[chosen], self.camera)
 
 
 def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_tolerance: float = RELATIVE_TOLERANCE,
@@ -137,44 +156,48 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
     maps = {}
     for index, cloud in enumerate(clouds):
         for camera_index in (cloud.left_index, cloud.right_index):
-            maps[index, camera_index] = depth_map(cameras[camera_index], cloud.points, stride, relative_tolerance)
+            maps[index, camera_index] = depth_map(cameras[camera_index], cloud.points, stride,
+                                                  relative_tolerance).ravel()
     results = []
     for index, cloud in enumerate(clouds):
         report(progress, index / len(clouds), f"fusion: consistency of pair {index + 1} of {len(clouds)}")
-        support = np.zeros(len(cloud.points), dtype=np.int64)
-        violations = np.zeros(len(cloud.points), dtype=np.int64)
-        facing_violations = np.zeros(len(cloud.points), dtype=np.int64)
-        position_sum = cloud.points.copy()
-        estimates = np.ones(len(cloud.points))
-        projections, facing = {}, {}
+        count = len(cloud.points)
+        support = np.zeros(count, dtype=np.int64)
+        violations = np.zeros(count, dtype=np.int64)
+        facing_violations = np.zeros(count, dtype=np.int64)
+        # One row per coordinate: adding into a 1-D array at an index is several times faster than
+        # into the rows of an (n, 3) one, and gives the same sums.
+        position_sum = cloud.points.T.copy()
+        estimates = np.ones(count)
+        views: dict[int, _PairView] = {}
         for other_index, other in enumerate(clouds):
             if other_index == index:
                 continue
-            agrees = np.zeros(len(cloud.points), dtype=bool)
-            sees_through = np.zeros(len(cloud.points), dtype=bool)
-            faced_through = np.zeros(len(cloud.points), dtype=bool)
+            agrees = np.zeros(count, dtype=bool)
+            sees_through = np.zeros(count, dtype=bool)
+            faced_through = np.zeros(count, dtype=bool)
             for camera_index in (other.left_index, other.right_index):
-                if camera_index not in projections:
-                    projections[camera_index] = _projection(cameras[camera_index], cloud.points, stride)
-                    facing[camera_index] = faces_camera(cloud.points, cloud.normals, cameras[camera_index])
-                inside, rows, cols, depth = projections[camera_index]
-                reference = maps[other_index, camera_index][rows, cols]
-                close = np.abs(reference - depth) <= relative_tolerance * depth
-                where = np.flatnonzero(inside)[close]
+                if camera_index not in views:
+                    views[camera_index] = _PairView(cloud, cameras[camera_index], stride)
+                view = views[camera_index]
+                reference = maps[other_index, camera_index][view.cells]
+                close = np.abs(reference - view.depth) <= relative_tolerance * view.depth
+                where = view.index[close]
                 centre = cameras[camera_index].centre_world
                 # The other pair's estimate: the same ray from this camera, at the other pair's depth.
-                position_sum[where] += (centre + (cloud.points[where] - centre)
-                                        * (reference[close] / depth[close])[:, None])
+                ratio = reference[close] / view.depth[close]
+                for axis, coordinates in enumerate(view.coordinates):
+                    position_sum[axis, where] += centre[axis] + (coordinates[close] - centre[axis]) * ratio
                 estimates[where] += 1
                 agrees[where] = True
-                farther = np.isfinite(reference) & (reference > (1.0 + relative_tolerance) * depth)
-                beyond = np.flatnonzero(inside)[farther]
-                sees_through[beyond] = True
-                faced_through[beyond[facing[camera_index][beyond]]] = True
+                farther = np.isfinite(reference) & (reference > (1.0 + relative_tolerance) * view.depth)
+                beyond = np.flatnonzero(farther)
+                sees_through[view.index[beyond]] = True
+                faced_through[view.index[beyond[view.facing(beyond)]]] = True
             support += agrees
             violations += sees_through & ~agrees
             facing_violations += faced_through & ~agrees
-        results.append((support, violations, facing_violations, position_sum / estimates[:, None]))
+        results.append((support, violations, facing_violations, (position_sum / estimates).T))
     report(progress, 1.0, "fusion: consistency done")
     return results
 
