@@ -475,5 +475,6 @@ def within_reach(points: np.ndarray, camera_centres: np.ndarray, reach: float) -
     """``(n,) bool``: which of the ``(n, 3)`` points lie within ``reach`` of one of the ``(k, 3)`` centres."""
     near = np.zeros(len(points), dtype=bool)
     for centre in np.asarray(camera_centres, dtype=np.float64).reshape(-1, 3):
-        near |= np.einsum("ij,ij->i", points - centre, points - centre) < reach * reach
+        offsets = points - centre
+        near |= np.einsum("ij,ij->i", offsets, offsets) < reach * reach
     return near

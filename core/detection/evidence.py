@@ -53,6 +53,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from workface.core.boxes import in_box
 from workface.core.cameras.camera import Camera, within_reach
 from workface.core.detection.occlusion import PlannedSurface
 from workface.core.detection.pipeline import ProgressBoard
@@ -293,7 +294,7 @@ def judged_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndar
     above its base (the site's ground, or the floor the plan stands on, is expected there)."""
     low, high = box[0] - margin, box[1] + margin
     low[2] = box[0, 2] + margin
-    return points[np.all((points >= low) & (points <= high), axis=1)]
+    return points[in_box(points, low, high)]
 
 
 def beside_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
@@ -319,7 +320,7 @@ def _in_ring(points: np.ndarray, inner_low: np.ndarray, inner_high: np.ndarray, 
     ``outer_low`` to ``outer_high`` (``(2,)`` each, closed) but outside the one from ``inner_low`` to
     ``inner_high`` (closed too)."""
     xy = points[:, :2]
-    inside_outer = np.all((xy >= outer_low) & (xy <= outer_high), axis=1)
+    inside_outer = in_box(xy, outer_low, outer_high)
     outside_inner = np.any((xy < inner_low) | (xy > inner_high), axis=1)
     return inside_outer & outside_inner
 

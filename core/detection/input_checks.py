@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from workface.core.boxes import in_box
 from workface.core.cameras.camera import Camera, within_reach
 from workface.core.planned import PlannedElement
 from workface.errors import WorkfaceError
@@ -121,7 +122,7 @@ def check_cloud_alignment(points: np.ndarray, bounds: np.ndarray, camera_centres
         if len(counted) == 0:
             raise WorkfaceError(_out_of_reach_message(points, bounds, camera_centres, reach))
     margin = near_model_margin(bounds)
-    near = np.all((counted >= bounds[0] - margin) & (counted <= bounds[1] + margin), axis=1)
+    near = in_box(counted, bounds[0] - margin, bounds[1] + margin)
     fraction = float(near.mean())
     if fraction < MIN_FRACTION_NEAR_MODEL:
         centre = np.median(counted, axis=0)
@@ -139,7 +140,7 @@ def _out_of_reach_message(points: np.ndarray, bounds: np.ndarray, camera_centres
     from scipy.spatial import cKDTree
 
     margin = near_model_margin(bounds)
-    on_model = np.all((points >= bounds[0] - margin) & (points <= bounds[1] + margin), axis=1).mean()
+    on_model = in_box(points, bounds[0] - margin, bounds[1] + margin).mean()
     nearest = cKDTree(np.asarray(camera_centres, dtype=np.float64).reshape(-1, 3)).query(points)[0]
     message = (f"none of the cloud's {len(points)} points lies within {reach:g} m of a camera, the visibility "
                f"limit (the nearest is {nearest.min():.1f} m away)")

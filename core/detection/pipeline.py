@@ -28,6 +28,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from workface.core.boxes import in_box
 from workface.core.cameras.camera import Camera
 from workface.core.detection.input_checks import check_detection_size
 from workface.core.detection.occlusion import MIN_VIEWS, covered_pixel_ids, unplanned_occlusion_masks
@@ -539,7 +540,7 @@ def _inside_bounds(points: np.ndarray, rows: np.ndarray,
     """The ``(n, 3)`` points inside the bounds and their ``(n,)`` element rows."""
     if parameters.bounds is None:
         return points, rows
-    inside = np.all((points >= parameters.bounds[0]) & (points <= parameters.bounds[1]), axis=1)
+    inside = in_box(points, *parameters.bounds)
     return points[inside], rows[inside]
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from workface.core.boxes import in_box
 from workface.core.detection.surface_sampling import sample_surface
 from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
@@ -251,7 +252,7 @@ def over_footprint(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     low, high = vertices.min(axis=0) - margin, vertices.max(axis=0) + margin
-    inside = np.all((points >= low) & (points <= high), axis=1)
+    inside = in_box(points, low, high)
     spacing = min(0.01, margin / 2)
     plan_xy = surface_samples(vertices, faces, spacing=spacing)[:, :2]
     # A large plan is sampled coarser than asked (surface_samples' cap): no finer raster than its

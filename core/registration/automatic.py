@@ -17,6 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
+from workface.core.boxes import in_box
 from workface.core.cameras.camera import within_reach
 from workface.core.cameras.rigs import VISIBILITY_DISTANCE
 from workface.core.detection.surface_sampling import sample_surface
@@ -392,7 +393,7 @@ def fixed_sample(points: np.ndarray, count: int) -> np.ndarray:
 
 def _near_plan(moved: np.ndarray, target: np.ndarray, margin: float) -> np.ndarray:
     """``(n,) bool``: moved points inside the plan's box grown by ``margin``."""
-    return np.all((moved >= target.min(axis=0) - margin) & (moved <= target.max(axis=0) + margin), axis=1)
+    return in_box(moved, target.min(axis=0) - margin, target.max(axis=0) + margin)
 
 
 def _fitted_points(points: np.ndarray, target: np.ndarray, initial: Similarity,
@@ -615,7 +616,9 @@ def _hypothesis_score(moved: np.ndarray, target: np.ndarray, voxel_size: float,
     distance = 0.25 * voxel_size
     judged = fixed_sample(moved[near], SCORE_SAMPLES)
     precision, _ = _cloud_fit(judged, seen, distance)
-    covered, _ = cKDTree(judged).query(seen, distance_upper_bound=distance, workers=QUERY_WORKERS)
+    # A tree queried once: an unbalanced one builds in half the time, and its answers are the same.
+    covered, _ = cKDTree(judged, balanced_tree=False, compact_nodes=False).query(
+        seen, distance_upper_bound=distance, workers=QUERY_WORKERS)
     return float(np.isfinite(covered).sum() / len(target)) * precision ** 2
 
 

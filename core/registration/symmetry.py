@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
+from workface.core.boxes import in_box
 from workface.core.detection.surface_sampling import sample_meshes
 from workface.core.planned import PlannedElement, plan_bbox
 from workface.core.registration.automatic import (
@@ -78,7 +79,7 @@ def _covered(points: np.ndarray, surfaces: _ElementSurfaces) -> frozenset[int]:
     """:func:`covered_elements` against surfaces sampled already."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     low, high = surfaces.box[0] - COVER_RADIUS, surfaces.box[1] + COVER_RADIUS
-    points = points[np.all((points >= low) & (points <= high), axis=1)]
+    points = points[in_box(points, low, high)]
     points = fixed_sample(points, MAX_POINTS)
     if len(surfaces.samples) == 0 or len(points) == 0:
         return frozenset()
