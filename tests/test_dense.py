@@ -287,6 +287,24 @@ def test_a_point_more_pairs_confirm_than_see_through_it_is_kept_with_known_poses
     assert wall_points(outvoting=False) == 0
 
 
+def test_a_progress_callback_that_raises_stops_the_fusion_with_its_error():
+    cameras = [wall_camera(f"{i}.png", x, -3.0) for i, x in enumerate((-0.3, 0.3, -0.6, 0.6, -0.9, 0.9))]
+    walls = [plane_pair_cloud(left, left + 1, 0.0, (-0.2, 0.2), -1.0) for left in (0, 2, 4)]
+    messages = []
+
+    class Cancelled(Exception):
+        pass
+
+    def cancel(fraction: float, message: str) -> None:
+        messages.append(message)
+        if message.startswith("fusion: checked pair"):
+            raise Cancelled
+
+    with pytest.raises(Cancelled):
+        fuse_pair_clouds(walls, cameras, merge_voxel=1e-4, progress=cancel)
+    assert messages[-1] == "fusion: checked pair 1 of 3"
+
+
 def test_voxel_average_merges_points_of_one_cell():
     points = np.array([[0.001, 0.001, 0.001], [0.003, 0.003, 0.003], [0.011, 0.0, 0.0]])
     merged, colors = voxel_average(points, 0.01, np.array([[0.0, 0, 0], [1.0, 1, 1], [0.5, 0.5, 0.5]]))

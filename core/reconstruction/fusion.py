@@ -36,6 +36,8 @@ normal maps per image, patch-match configuration) and does not average across pa
 on the CUDA path, where patch-match writes that workspace.
 """
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from workface.core.cameras.camera import Camera
@@ -44,6 +46,8 @@ from workface.core.reconstruction.sgbm import PairCloud
 
 #: Depth maps for the consistency check are this many times coarser than the images.
 DEPTH_MAP_STRIDE = 1
+#: Pairs checked at a time (:func:`consistent_points`), one per core.
+CONSISTENCY_WORKERS = 2
 #: Depth agreement between pairs, as a fraction of the depth. Loose on purpose: each pair's SGBM
 #: depths carry their own bias of a few millimetres (a few tenths of a pixel of disparity) and
 #: err by pixels at grazing angles, and averaging a point with the other pairs' estimates cancels
@@ -122,21 +126,12 @@ def _projection(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MA
 
 class _PairView:
     """One pair cloud as one camera sees it: which points fall in its image (``index``, ``(k,) int64``), at
-    which cells of its ``stride``-coarse depth grid (``cells``, flat), at what depths (``depth``), and
-    where they are (``coordinates``, ``(3, k) float64``, a row per axis) with their ``(k, 3)`` ``normals``."""
+    which cells of its ``stride``-coarse depth grid (``cells``, flat) and at what depths (``depth``)."""
 
     def __init__(self, cloud: PairCloud, camera: Camera, stride: int):
         inside, rows, cols, self.depth = _projection(camera, cloud.points, stride)
         self.index = np.flatnonzero(inside)
         self.cells = rows * -(-camera.width // stride) + cols
-        self.coordinates = np.ascontiguousarray(cloud.points[self.index].T)
-        self.normals = cloud.normals[self.index]
-        self.camera = camera
-
-    def facing(self, chosen: np.ndarray) -> np.ndarray:
-        """``(j,) bool``: which of the ``chosen`` points (an index into :attr:`index`) lie on a surface facing
-        the camera (:func:`faces_camera`)."""
-        return faces_camera(self.coordinates[:, chosen].T, self.normals[chosen], self.camera)
 
 
 def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_tolerance: float = RELATIVE_TOLERANCE,
@@ -158,48 +153,64 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
         for camera_index in (cloud.left_index, cloud.right_index):
             maps[index, camera_index] = depth_map(cameras[camera_index], cloud.points, stride,
                                                   relative_tolerance).ravel()
-    results = []
-    for index, cloud in enumerate(clouds):
-        report(progress, index / len(clouds), f"fusion: consistency of pair {index + 1} of {len(clouds)}")
-        count = len(cloud.points)
-        support = np.zeros(count, dtype=np.int64)
-        violations = np.zeros(count, dtype=np.int64)
-        facing_violations = np.zeros(count, dtype=np.int64)
-        # One row per coordinate: adding into a 1-D array at an index is several times faster than
-        # into the rows of an (n, 3) one, and gives the same sums.
-        position_sum = cloud.points.T.copy()
-        estimates = np.ones(count)
-        views: dict[int, _PairView] = {}
-        for other_index, other in enumerate(clouds):
-            if other_index == index:
-                continue
-            agrees = np.zeros(count, dtype=bool)
-            sees_through = np.zeros(count, dtype=bool)
-            faced_through = np.zeros(count, dtype=bool)
-            for camera_index in (other.left_index, other.right_index):
-                if camera_index not in views:
-                    views[camera_index] = _PairView(cloud, cameras[camera_index], stride)
-                view = views[camera_index]
-                reference = maps[other_index, camera_index][view.cells]
-                close = np.abs(reference - view.depth) <= relative_tolerance * view.depth
-                where = view.index[close]
-                centre = cameras[camera_index].centre_world
-                # The other pair's estimate: the same ray from this camera, at the other pair's depth.
-                ratio = reference[close] / view.depth[close]
-                for axis, coordinates in enumerate(view.coordinates):
-                    position_sum[axis, where] += centre[axis] + (coordinates[close] - centre[axis]) * ratio
-                estimates[where] += 1
-                agrees[where] = True
-                farther = np.isfinite(reference) & (reference > (1.0 + relative_tolerance) * view.depth)
-                beyond = np.flatnonzero(farther)
-                sees_through[view.index[beyond]] = True
-                faced_through[view.index[beyond[view.facing(beyond)]]] = True
-            support += agrees
-            violations += sees_through & ~agrees
-            facing_violations += faced_through & ~agrees
-        results.append((support, violations, facing_violations, (position_sum / estimates).T))
-    report(progress, 1.0, "fusion: consistency done")
-    return results
+    # Each pair is checked on its own (numpy releases the GIL in its array loops; 2 cores).
+    pool = ThreadPoolExecutor(max_workers=CONSISTENCY_WORKERS)
+    try:
+        checks = [pool.submit(_checked_against_others, index, clouds, cameras, maps, relative_tolerance, stride)
+                  for index in range(len(clouds))]
+        results = []
+        for check in checks:
+            results.append(check.result())
+            report(progress, len(results) / len(clouds), f"fusion: checked pair {len(results)} of {len(clouds)}")
+        return results
+    finally:
+        # A cancelled fusion (the progress callback raised) waits for the pairs being checked only.
+        pool.shutdown(cancel_futures=True)
+
+
+def _checked_against_others(index: int, clouds: list[PairCloud], cameras: list[Camera],
+                            maps: dict[tuple[int, int], np.ndarray], relative_tolerance: float,
+                            stride: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`consistent_points`' answer for ``clouds[index]``, given every pair's flat depth ``maps`` by
+    (pair, camera)."""
+    cloud = clouds[index]
+    count = len(cloud.points)
+    support = np.zeros(count, dtype=np.int64)
+    violations = np.zeros(count, dtype=np.int64)
+    facing_violations = np.zeros(count, dtype=np.int64)
+    # One row per coordinate: taking from and adding into a 1-D array at an index is several times
+    # faster than into the rows of an (n, 3) one, and gives the same sums.
+    coordinates = cloud.points.T.copy()
+    position_sum = coordinates.copy()
+    estimates = np.ones(count)
+    views: dict[int, _PairView] = {}
+    for other_index, other in enumerate(clouds):
+        if other_index == index:
+            continue
+        agrees = np.zeros(count, dtype=bool)
+        sees_through = np.zeros(count, dtype=bool)
+        faced_through = np.zeros(count, dtype=bool)
+        for camera_index in (other.left_index, other.right_index):
+            camera = cameras[camera_index]
+            if camera_index not in views:
+                views[camera_index] = _PairView(cloud, camera, stride)
+            view = views[camera_index]
+            reference = maps[other_index, camera_index][view.cells]
+            close = np.abs(reference - view.depth) <= relative_tolerance * view.depth
+            where = view.index[close]
+            # The other pair's estimate: the same ray from this camera, at the other pair's depth.
+            ratio = reference[close] / view.depth[close]
+            for axis, centre in enumerate(camera.centre_world):
+                position_sum[axis, where] += centre + (coordinates[axis, where] - centre) * ratio
+            estimates[where] += 1
+            agrees[where] = True
+            beyond = view.index[np.isfinite(reference) & (reference > (1.0 + relative_tolerance) * view.depth)]
+            sees_through[beyond] = True
+            faced_through[beyond[faces_camera(cloud.points[beyond], cloud.normals[beyond], camera)]] = True
+        support += agrees
+        violations += sees_through & ~agrees
+        facing_violations += faced_through & ~agrees
+    return support, violations, facing_violations, (position_sum / estimates).T
 
 
 def faces_camera(points: np.ndarray, normals: np.ndarray, camera: Camera, min_facing: float = MIN_FACING) -> np.ndarray:
