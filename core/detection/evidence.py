@@ -320,9 +320,7 @@ def _in_ring(points: np.ndarray, inner_low: np.ndarray, inner_high: np.ndarray, 
     ``outer_low`` to ``outer_high`` (``(2,)`` each, closed) but outside the one from ``inner_low`` to
     ``inner_high`` (closed too)."""
     xy = points[:, :2]
-    inside_outer = in_box(xy, outer_low, outer_high)
-    outside_inner = np.any((xy < inner_low) | (xy > inner_high), axis=1)
-    return inside_outer & outside_inner
+    return in_box(xy, outer_low, outer_high) & ~in_box(xy, inner_low, inner_high)
 
 
 def ground_level(points: np.ndarray, voxel_size: float) -> float:
