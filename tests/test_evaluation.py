@@ -3,6 +3,7 @@
 import json
 import os
 import signal
+import sys
 import time
 from pathlib import Path
 
@@ -351,7 +352,8 @@ def test_a_case_worker_waiting_between_cases_ends_on_sigterm_without_a_traceback
     previous = signal.signal(signal.SIGTERM, _raise_stopped)
     try:
         pool = case_pool(1)
-        pid = pool.submit(os.getpid).result()
+        pid, colmap_loaded = pool.submit(_pid_and_whether_colmap_is_loaded).result()
+        assert colmap_loaded
         os.kill(pid, signal.SIGTERM)
         deadline = time.monotonic() + 30
         while _running(pid):
@@ -360,7 +362,14 @@ def test_a_case_worker_waiting_between_cases_ends_on_sigterm_without_a_traceback
         pool.shutdown(wait=False, cancel_futures=True)
     finally:
         signal.signal(signal.SIGTERM, previous)
-    assert "Traceback" not in capfd.readouterr().err
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    # pycolmap's logging library reports the signals its own handler catches.
+    assert "Aborted at" not in err
+
+
+def _pid_and_whether_colmap_is_loaded() -> tuple[int, bool]:
+    return os.getpid(), "pycolmap" in sys.modules
 
 
 @pytest.mark.slow

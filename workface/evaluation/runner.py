@@ -268,6 +268,26 @@ def _worker_started() -> None:
     inherited = signal.getsignal(signal.SIGTERM)
     _case_sigterm_handler = signal.SIG_DFL if inherited is None else inherited
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _load_colmap_quietly()
+    # pycolmap's logging library put its own SIGTERM handler in place as it loaded.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _load_colmap_quietly() -> None:
+    """Import pycolmap, which every case uses, with the process's stderr on the null device meanwhile.
+
+    Its logging library sets a failure-signal handler as it loads, before Python's can be put back: a
+    SIGTERM arriving then (a stopped evaluation stops workers as they start) would print a stack trace
+    over the command's last line. Loaded here, before any case, no case is stopped in that window.
+    """
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        import pycolmap  # noqa: F401
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _run_case_in_worker(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
