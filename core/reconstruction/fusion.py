@@ -99,9 +99,8 @@ def depth_map(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MAP_
     -------
     (ceil(height / stride), ceil(width / stride)) float64, +inf where no point falls.
     """
-    _, rows, cols, depth = _projection(camera, points_world, stride)
-    shape = (-(-camera.height // stride), -(-camera.width // stride))
-    cells = rows * shape[1] + cols
+    _, cells, depth = _projection(camera, points_world, stride)
+    shape = _grid_shape(camera, stride)
     size = shape[0] * shape[1]
     counts = np.bincount(cells, minlength=size)
     mean = np.bincount(cells, weights=depth, minlength=size) / np.maximum(counts, 1)
@@ -115,13 +114,19 @@ def depth_map(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MAP_
     return grid.reshape(shape)
 
 
+def _grid_shape(camera: Camera, stride: int) -> tuple[int, int]:
+    """Rows and columns of the ``stride``-coarse pixel grid of ``camera``."""
+    return -(-camera.height // stride), -(-camera.width // stride)
+
+
 def _projection(camera: Camera, points_world: np.ndarray, stride: int = DEPTH_MAP_STRIDE):
-    """Which ``(n,) bool`` points fall in the image, and their grid cells (rows, cols) and depths."""
+    """Which ``(n,) bool`` points fall in the image, their flat cells of the ``stride``-coarse grid
+    (:func:`_grid_shape`, row by row) and their depths."""
     pixels, depth = camera.project(points_world)
     inside = (depth > 0) & camera.in_image(pixels)
     # Pixels inside the image are not negative, so truncating them is taking their floor.
     cells = pixels[inside].astype(np.int64) // stride
-    return inside, cells[:, 1], cells[:, 0], depth[inside]
+    return inside, cells[:, 1] * _grid_shape(camera, stride)[1] + cells[:, 0], depth[inside]
 
 
 class _PairView:
@@ -129,9 +134,8 @@ class _PairView:
     which cells of its ``stride``-coarse depth grid (``cells``, flat) and at what depths (``depth``)."""
 
     def __init__(self, cloud: PairCloud, camera: Camera, stride: int):
-        inside, rows, cols, self.depth = _projection(camera, cloud.points, stride)
+        inside, self.cells, self.depth = _projection(camera, cloud.points, stride)
         self.index = np.flatnonzero(inside)
-        self.cells = rows * -(-camera.width // stride) + cols
 
 
 def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_tolerance: float = RELATIVE_TOLERANCE,
