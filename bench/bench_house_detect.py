@@ -23,13 +23,16 @@ memory is its own): it builds the scene, then runs :func:`~workface.core.detecti
 with a progress callback that closes a stage whenever the pipeline reports the next one, reads
 the process's peak resident memory of that stage (``VmHWM``) and resets it. The table gives
 medians over ``--repeats`` runs, per stage: voxelisation (surface sampling, voxel grid, the
-cloud's cell index), visibility (every image), labels (occupied voxels) and board (counts,
-probabilities, traversal).
+cloud's cell index), ownership (each voxel's elements), visibility (every image), labels (occupied
+voxels) and board (counts, probabilities, traversal). The process then runs the same detection a
+second time, warm (numba's compiled kernels already loaded from its cache, as in a batch job or a
+Blender session), and times its visibility stage too.
 
 The ray-cast floor is the time Open3D's ``RaycastingScene.cast_rays`` takes to cast one ray
 from each image's camera centre to the centre of each voxel within the visibility limit (the
 voxel-image pairs the visibility pass has to decide), against the planned meshes, on all cores;
-the ratio is the visibility stage's wall time over that floor (the medians' ratio, and each run's own).
+the ratio is the visibility stage's wall time over that floor (the medians' ratio, and each run's own),
+for the first detection and the warm one.
 
 Run ``.venv/bin/python bench/bench_house_detect.py [--case house|drone|foundation] [--repeats 3]``.
 """
@@ -52,10 +55,10 @@ from workface.core.synthetic.shapes import box_mesh
 
 REPO = Path(__file__).resolve().parents[1]
 #: Stages in the order the pipeline reports them, keyed by the first words of its progress text.
-STAGE_OF_MESSAGE = (("sampling element surfaces", "voxelisation"), ("elements voxelised", "visibility"),
-                    ("labelling occupied voxels", "labels"), ("counting the board", "board"),
-                    ("progress board complete", None))
-STAGES = ("voxelisation", "visibility", "labels", "board")
+STAGE_OF_MESSAGE = (("sampling element surfaces", "voxelisation"), ("elements voxelised", "ownership"),
+                    ("visibility in image", "visibility"), ("labelling occupied voxels", "labels"),
+                    ("counting the board", "board"), ("progress board complete", None))
+STAGES = ("voxelisation", "ownership", "visibility", "labels", "board")
 #: House footprint (x, y), storey height and the thicknesses of its walls and slabs, metres.
 HOUSE_SIZE = (7.5, 5.4)
 STOREY_HEIGHT = 2.8
@@ -274,8 +277,13 @@ def run_once(case: str) -> dict:
     board = detect_progress(elements, cameras, cloud, parameters, watch)
     wall = time.perf_counter() - started
     watch._close()
+    # The same detection again, its compiled kernels loaded, as in a batch job or a Blender session.
+    warm = StageWatch()
+    detect_progress(elements, cameras, cloud, parameters, warm)
+    warm._close()
     floor, pairs = ray_cast_floor(elements, cameras, board.voxel_centres, parameters.max_distance)
     return {"wall": wall, "seconds": watch.seconds, "peak_gb": watch.peak_gb, "floor": floor, "pairs": pairs,
+            "cold_visibility": watch.seconds["visibility"], "warm_visibility": warm.seconds["visibility"],
             "voxels": len(board.voxel_centres), "elements": len(elements), "images": len(cameras),
             "steps": len(board.steps), "current_step": board.current_step,
             "board_digest": float(np.nansum(board.probability)) + float(board.voxel_visible_until.sum())}
@@ -302,14 +310,16 @@ def table(case: str, runs: list[dict]) -> str:
     wall = np.median([run["wall"] for run in runs])
     peak = np.median([max(run["peak_gb"].values()) for run in runs])
     lines.append(f"{'total':<14} {wall:>8.2f} {peak:>12.2f}")
-    visibility = np.median([run["seconds"]["visibility"] for run in runs])
     floor = np.median([run["floor"] for run in runs])
-    # Each run's own ratio too: its floor is cast in the same process, under the same load.
-    ratios = [run["seconds"]["visibility"] / run["floor"] for run in runs]
-    lines.append(f"visibility per image {1000 * visibility / first['images']:.0f} ms; ray-cast floor "
-                 f"{floor:.3f} s for {first['pairs']:,} (voxel, image) pairs within the visibility limit; "
-                 f"ratio {visibility / floor:.1f} (per run {min(ratios):.1f}-{max(ratios):.1f}, "
-                 f"median {np.median(ratios):.1f})")
+    lines.append(f"ray-cast floor {floor:.3f} s for {first['pairs']:,} (voxel, image) pairs within the visibility "
+                 f"limit")
+    for name, key in (("the process's first detection", "cold_visibility"), ("its second (warm)", "warm_visibility")):
+        visibility = np.median([run[key] for run in runs])
+        # Each run's own ratio too: its floor is cast in the same process, under the same load.
+        ratios = [run[key] / run["floor"] for run in runs]
+        lines.append(f"visibility, {name}: {visibility:.3f} s, {1000 * visibility / first['images']:.0f} ms per "
+                     f"image; ratio {visibility / floor:.1f} (per run {min(ratios):.1f}-{max(ratios):.1f}, "
+                     f"median {np.median(ratios):.1f})")
     if len({run["board_digest"] for run in runs}) != 1:
         lines.append("WARNING: the runs' boards differ")
     return "\n".join(lines)

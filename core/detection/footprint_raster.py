@@ -10,14 +10,17 @@ Two ways of finding a footprint, chosen by the caller:
 
 Hull rows (no lens distortion)
     Each pixel row crosses the convex hull of the 8 projected corners in one interval, whose
-    ends are the extreme crossings of the row with the 12 projected cube edges (their inverse
-    slopes found once per cube).
+    ends are the extreme crossings of the row with the cube's silhouette edges: the 4 or 6 edges
+    between a face the camera sees and one it does not, whose projections bound the hull. Which
+    edges those are depends only on where the camera centre lies against the cube's three slabs
+    (:func:`silhouette_case`, 27 cases); their inverse slopes are found once per cube.
 Ray test (distortion)
     Each candidate pixel's ray, through the undistorted pixel centre, is slab-tested against
     the cube.
 
 The kernels release the GIL, so images can be processed on several threads. They are
-compiled on first use and cached next to this file (numba's ``cache=True``).
+compiled on first use and cached next to this file (numba's ``cache=True``). The helpers of the
+per-row loop are inlined into it (``inline="always"``): as calls they cost a tenth of the pass.
 """
 
 import numpy as np
@@ -26,31 +29,77 @@ from numba import njit
 #: The 12 edges of a cube, as corner indices (corner = 4x + 2y + z of the unit cube).
 EDGE_START = np.array([corner for corner in range(8) for bit in (4, 2, 1) if not corner & bit], dtype=np.int64)
 EDGE_END = np.array([corner | bit for corner in range(8) for bit in (4, 2, 1) if not corner & bit], dtype=np.int64)
+#: Corner bit of each axis (corner = 4x + 2y + z).
+_AXIS_BITS = (4, 2, 1)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def _hull_edges(corners, cube, edges):
-    """Fill ``(4, 12)`` ``edges`` with the projected edges of cube ``cube``, once for all its rows.
+def _silhouette_table() -> tuple[np.ndarray, np.ndarray]:
+    """The silhouette edges of a cube for each place of the camera centre against its slabs.
+
+    Case ``9 * p_x + 3 * p_y + p_z``, with ``p`` 0 below the cube's slab on that axis, 1 within
+    it, 2 above it. The camera sees the low face of an axis from below and the high face from
+    above; an edge is on the silhouette when exactly one of its two faces is seen.
+
+    Returns
+    -------
+    edges : (27, 6) int64
+        Indices into ``EDGE_START`` / ``EDGE_END``, the first ``sizes[case]`` of each row used.
+    sizes : (27,) int64
+        4 when one face is seen, 6 when two or three are, 0 inside the cube.
+    """
+    edges, sizes = np.zeros((27, 6), dtype=np.int64), np.zeros(27, dtype=np.int64)
+    for case in range(27):
+        places = (case // 9, case // 3 % 3, case % 3)
+        seen = [(axis, side) for axis, place in enumerate(places) for side in (0, 1) if place == 2 * side]
+        for edge, (start, end) in enumerate(zip(EDGE_START.tolist(), EDGE_END.tolist())):
+            faces = [(axis, int(bool(start & bit))) for axis, bit in enumerate(_AXIS_BITS) if bit != start ^ end]
+            if sum(face in seen for face in faces) == 1:
+                edges[case, sizes[case]] = edge
+                sizes[case] += 1
+    return edges, sizes
+
+
+SILHOUETTE_EDGES, SILHOUETTE_SIZES = _silhouette_table()
+
+
+@njit(cache=True, nogil=True)
+def silhouette_case(centre, box_min, cube, voxel_size):
+    """The :func:`_silhouette_table` case of cube ``box_min[cube]`` (edge ``voxel_size``) seen from ``centre``."""
+    case = 0
+    for axis in range(3):
+        low = box_min[cube, axis]
+        place = 0 if centre[axis] < low else (2 if centre[axis] > low + voxel_size else 1)
+        case = 3 * case + place
+    return case
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _hull_edges(corners, cube, case, edges):
+    """Fill the first columns of ``(4, 6)`` ``edges`` with the projected silhouette edges of cube ``cube``
+    (its silhouette ``case``), once for all its rows; returns how many.
 
     Per edge: the start's y, ``1 / (end y - start y)``, the start's x and ``end x - start x``.
     """
-    for edge in range(12):
+    size = SILHOUETTE_SIZES[case]
+    for position in range(size):
+        edge = SILHOUETTE_EDGES[case, position]
         start, end = EDGE_START[edge], EDGE_END[edge]
         start_y = corners[cube, start, 1]
         start_x = corners[cube, start, 0]
-        edges[0, edge] = start_y
-        edges[1, edge] = 1.0 / (corners[cube, end, 1] - start_y)
-        edges[2, edge] = start_x
-        edges[3, edge] = corners[cube, end, 0] - start_x
+        edges[0, position] = start_y
+        edges[1, position] = 1.0 / (corners[cube, end, 1] - start_y)
+        edges[2, position] = start_x
+        edges[3, position] = corners[cube, end, 0] - start_x
+    return size
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def _hull_row(edges, row, stride, column_low, column_high):
-    """First and last sampled column of a pixel row inside the hull of the :func:`_hull_edges` ``edges``
-    (last < first: none)."""
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _hull_row(edges, size, row, stride, column_low, column_high):
+    """First and last sampled column of a pixel row inside the hull bounded by the first ``size``
+    :func:`_hull_edges` ``edges`` (last < first: none)."""
     y = row + 0.5
     x_low, x_high = np.inf, -np.inf
-    for edge in range(12):
+    for edge in range(size):
         fraction = (y - edges[0, edge]) * edges[1, edge]
         if fraction >= 0.0 and fraction <= 1.0:
             x = edges[2, edge] + fraction * edges[3, edge]
@@ -85,7 +134,7 @@ def _ray_meets_cube(low, voxel, inverse_rays, pixel, voxel_size):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def raster_footprints(corners, low, boxes, inverse_rays, visit, width, stride, voxel_size,
+def raster_footprints(corners, cases, low, boxes, inverse_rays, visit, width, stride, voxel_size,
                       birth, nearest_birth, until, pixel_out, voxel_out):
     """Visit every pixel of the footprints of cubes ``visit``, in that order.
 
@@ -98,6 +147,8 @@ def raster_footprints(corners, low, boxes, inverse_rays, visit, width, stride, v
     ----------
     corners : (n, 8, 2) float64
         Projected cube corners (hull rows), or shape (0, 8, 2) to use the ray test.
+    cases : (n,) int64
+        Each cube's :func:`silhouette_case` (hull rows), else unused.
     low : (n, 3) float64
         Cube minimum corners minus the camera centre (ray test), else unused.
     boxes : (n, 4) int64
@@ -123,15 +174,15 @@ def raster_footprints(corners, low, boxes, inverse_rays, visit, width, stride, v
     """
     by_rays = corners.shape[0] == 0
     emit = pixel_out.shape[0] > 0
-    edges = np.empty((4, 12))
+    edges = np.empty((4, 6))
     count = 0
     for cube in visit:
         if by_rays:
             latest, count = _ray_cube(low, boxes, inverse_rays, cube, width, stride, voxel_size, birth[cube],
                                       nearest_birth, pixel_out, voxel_out, emit, count)
         else:
-            _hull_edges(corners, cube, edges)
-            latest, count = _hull_cube(edges, boxes, cube, width, stride, birth[cube], nearest_birth,
+            size = _hull_edges(corners, cube, cases[cube], edges)
+            latest, count = _hull_cube(edges, size, boxes, cube, width, stride, birth[cube], nearest_birth,
                                        pixel_out, voxel_out, emit, count)
         if not emit:
             until[cube] = latest
@@ -139,25 +190,40 @@ def raster_footprints(corners, low, boxes, inverse_rays, visit, width, stride, v
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _hull_cube(edges, boxes, cube, width, stride, own_birth, nearest_birth, pixel_out, voxel_out, emit, count):
+def _hull_cube(edges, size, boxes, cube, width, stride, own_birth, nearest_birth, pixel_out, voxel_out, emit,
+               count):
     """:func:`raster_footprints` for one cube by hull rows; returns its ``until`` and the pairs written so far."""
     column_low, row_low, column_high, row_high = boxes[cube, 0], boxes[cube, 1], boxes[cube, 2], boxes[cube, 3]
     latest = np.int32(0)
     for row in range(row_low, row_high + 1, stride):
-        first, last = _hull_row(edges, row, stride, column_low, column_high)
+        first, last = _hull_row(edges, size, row, stride, column_low, column_high)
         base = row * width
         if emit:
             for pixel in range(base + first, base + last + 1, stride):
                 pixel_out[count] = pixel
                 voxel_out[count] = cube
                 count += 1
+        elif last < first:
+            # No pixel; a slice would count a negative end from the image's end.
+            continue
+        elif stride == 1:
+            # A contiguous run: its loop compiles to faster code than the strided one below.
+            latest = max(latest, _lower_run(nearest_birth[base + first:base + last + 1], own_birth))
         else:
-            for pixel in range(base + first, base + last + 1, stride):
-                earliest = nearest_birth[pixel]
-                latest = max(latest, earliest)
-                # Stored unconditionally: no branch to mispredict.
-                nearest_birth[pixel] = min(earliest, own_birth)
+            latest = max(latest, _lower_run(nearest_birth[base + first:base + last + 1:stride], own_birth))
     return latest, count
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _lower_run(run, own_birth):
+    """Lower every entry of ``run`` (pixels of one row) to at most ``own_birth``; returns its largest entry before."""
+    latest = np.int32(0)
+    for pixel in range(run.shape[0]):
+        earliest = run[pixel]
+        latest = max(latest, earliest)
+        # Stored unconditionally: no branch to mispredict.
+        run[pixel] = min(earliest, own_birth)
+    return latest
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

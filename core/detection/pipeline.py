@@ -591,6 +591,7 @@ def blocked_columns(grid: VoxelGrid, birth: np.ndarray, cameras: Sequence[Camera
 
     until = birth.copy()
     per_image = []
+    report(progress, 0.1, f"visibility in image 0/{len(cameras)}")
     with ThreadPoolExecutor(max_workers=_WORKERS) as pool:
         for index, (near, near_until) in enumerate(pool.map(image_until, range(len(cameras)))):
             if covered is None:

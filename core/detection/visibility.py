@@ -52,7 +52,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from workface.core.cameras.camera import Camera
-from workface.core.detection.footprint_raster import raster_footprints
+from workface.core.detection.footprint_raster import raster_footprints, silhouette_case
 from workface.core.detection.voxel_grid import pack_cells, unpack_keys
 from workface.core.transforms import Rigid3
 
@@ -228,17 +228,19 @@ class ImageView:
             chosen = np.take(box_min, cubes, axis=0)
             boxes = self.pixel_ranges(chosen, voxel_size)
             drawn = np.flatnonzero(_samples(boxes, self.stride) > 0)
-            return RasterInput(np.zeros((0, 8, 2)), np.take(chosen, drawn, axis=0) - self.centre,
-                               np.take(boxes, drawn, axis=0), self.inverse_rays), drawn
+            return RasterInput(np.zeros((0, 8, 2)), np.zeros(0, dtype=np.int64),
+                               np.take(chosen, drawn, axis=0) - self.centre, np.take(boxes, drawn, axis=0),
+                               self.inverse_rays), drawn
         camera = self.camera
         (fx, fy), (cx, cy) = camera.focal_lengths, camera.principal_point
         # Sized for every cube; only the rows of the drawn ones are written (and take memory).
         corners, boxes = np.empty((len(cubes), 8, 2)), np.empty((len(cubes), 4), dtype=np.int64)
-        drawn = np.empty(len(cubes), dtype=np.int64)
-        count = _project_drawn_pinhole_cubes(box_min, cubes, voxel_size, camera.cam_from_world.rotation,
+        cases, drawn = np.empty(len(cubes), dtype=np.int64), np.empty(len(cubes), dtype=np.int64)
+        count = _project_drawn_pinhole_cubes(box_min, cubes, voxel_size, self.centre, camera.cam_from_world.rotation,
                                              camera.cam_from_world.translation, fx, fy, cx, cy, camera.width,
-                                             camera.height, self.stride, corners, boxes, drawn)
-        return RasterInput(corners[:count], np.zeros((0, 3)), boxes[:count], np.zeros((0, 3))), drawn[:count]
+                                             camera.height, self.stride, corners, cases, boxes, drawn)
+        return RasterInput(corners[:count], cases[:count], np.zeros((0, 3)), boxes[:count],
+                           np.zeros((0, 3))), drawn[:count]
 
     def footprints(self, box_min: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
         """All (pixel, cube) pairs of the cubes' footprints.
@@ -266,9 +268,9 @@ class ImageView:
         capacity = max(int(_samples(raster.boxes, self.stride).sum()), 1)
         pixel, cube = np.empty(capacity, dtype=np.int64), np.empty(capacity, dtype=np.int64)
         none = np.zeros(len(drawn), dtype=np.int32)
-        count = raster_footprints(raster.corners, raster.low, raster.boxes, raster.inverse_rays, np.arange(len(drawn)),
-                                  self.camera.width, self.stride, voxel_size, none, np.zeros(0, dtype=np.int32), none,
-                                  pixel, cube)
+        count = raster_footprints(raster.corners, raster.cases, raster.low, raster.boxes, raster.inverse_rays,
+                                  np.arange(len(drawn)), self.camera.width, self.stride, voxel_size, none,
+                                  np.zeros(0, dtype=np.int32), none, pixel, cube)
         return pixel[:count], front[drawn[cube[:count]]]
 
 
@@ -281,6 +283,9 @@ class RasterInput:
     ----------
     corners : (m, 8, 2) float64
         Projected corners without distortion; shape (0, 8, 2) with distortion, where the ray test is used.
+    cases : (m,) int64
+        The cubes' silhouette cases (:func:`~workface.core.detection.footprint_raster.silhouette_case`) without
+        distortion; shape (0,) with distortion.
     low : (m, 3) float64
         Minimum corners relative to the camera centre, for the ray test; shape (0, 3) without distortion.
     boxes : (m, 4) int64
@@ -290,6 +295,7 @@ class RasterInput:
     """
 
     corners: np.ndarray
+    cases: np.ndarray
     low: np.ndarray
     boxes: np.ndarray
     inverse_rays: np.ndarray
@@ -412,12 +418,14 @@ def _near_pinhole_cubes(box_min, voxel_size, centre, rotation, translation, half
 
 
 @njit(cache=True, nogil=True)
-def _project_drawn_pinhole_cubes(box_min, cubes, voxel_size, rotation, translation, fx, fy, cx, cy, width, height,
-                                 stride, corners, boxes, drawn):
-    """Project cubes ``box_min[cubes]`` (no distortion); keep those with sampled pixels, return their number.
+def _project_drawn_pinhole_cubes(box_min, cubes, voxel_size, centre, rotation, translation, fx, fy, cx, cy, width,
+                                 height, stride, corners, cases, boxes, drawn):
+    """Project cubes ``box_min[cubes]`` (no distortion) seen from ``centre``; keep those with sampled pixels,
+    return their number.
 
-    Their corners, :func:`_pixel_ranges` and positions in ``cubes`` go to the first rows of ``(n, 8, 2)``
-    ``corners``, ``(n, 4)`` ``boxes`` and ``(n,)`` ``drawn``, in the order of ``cubes``.
+    Their corners, silhouette cases, :func:`_pixel_ranges` and positions in ``cubes`` go to the first rows of
+    ``(n, 8, 2)`` ``corners``, ``(n,)`` ``cases``, ``(n, 4)`` ``boxes`` and ``(n,)`` ``drawn``, in the order of
+    ``cubes``.
     """
     count = 0
     for position in range(cubes.shape[0]):
@@ -425,6 +433,7 @@ def _project_drawn_pinhole_cubes(box_min, cubes, voxel_size, rotation, translati
                               corners, count)
         _cube_pixel_range(corners, count, 0, width, height, stride, boxes, count)
         if boxes[count, 2] >= boxes[count, 0] and boxes[count, 3] >= boxes[count, 1]:
+            cases[count] = silhouette_case(centre, box_min, cubes[position], voxel_size)
             drawn[count] = position
             count += 1
     return count
@@ -513,6 +522,22 @@ class NearbyVoxels:
         selected = np.zeros(len(self._order), dtype=bool)
         selected[np.concatenate(parts)] = True
         return np.flatnonzero(selected)
+
+
+def nearest_first(distance: np.ndarray) -> np.ndarray:
+    """``(n,) int64`` the order of a stable sort of ``(n,) float64`` ``distance``: ascending, equal ones by index.
+
+    NumPy's quicksort (vectorised where the CPU allows) is several times faster than its stable
+    sort. Equal distances, common for a camera at round coordinates over a grid, end up side by
+    side in its order; only those are then put in index order.
+    """
+    order = np.argsort(distance)
+    ordered = distance[order]
+    tied = np.flatnonzero(ordered[1:] == ordered[:-1])
+    if len(tied):
+        runs = np.union1d(tied, tied + 1)
+        order[runs] = order[runs][np.lexsort((order[runs], ordered[runs]))]
+    return order
 
 
 def distances(centres: np.ndarray, camera: Camera) -> np.ndarray:
@@ -681,9 +706,9 @@ def visible_until(view: ImageView, origin: np.ndarray, box_min: np.ndarray, voxe
     # Only voxels in front, within range and with pixels in the image can be seen or hide others;
     # the frustum test on centres spares projecting the corners of most of the others.
     distance, candidate = view.near_cubes(box_min, voxel_size, max_distance)
-    # Traversal order (nearest first; candidates ascend, so a stable sort breaks ties by index), before the
-    # corners are projected: they are then kept in the order the pass reads them.
-    candidate = candidate[np.argsort(distance[candidate], kind="stable")]
+    # Traversal order (nearest first; candidates ascend, so ties go by index), before the corners are projected:
+    # they are then kept in the order the pass reads them.
+    candidate = candidate[nearest_first(distance[candidate])]
     # Cubes without pixels in the image can neither be seen nor hide others: only the rest is drawn.
     raster, drawn = view.drawn_cubes(box_min, candidate, voxel_size)
     drawn_voxel = candidate[drawn]
@@ -735,6 +760,7 @@ def _columns_first_on_ray(view: ImageView, raster: RasterInput, visit: np.ndarra
         nearest_birth[covered_pixels] = 0
     until = np.zeros(len(birth), dtype=np.int32)
     no_pairs = np.zeros(0, dtype=np.int64)
-    raster_footprints(raster.corners, raster.low, raster.boxes, raster.inverse_rays, visit, view.camera.width,
-                      view.stride, voxel_size, birth.astype(np.int32), nearest_birth, until, no_pairs, no_pairs)
+    raster_footprints(raster.corners, raster.cases, raster.low, raster.boxes, raster.inverse_rays, visit,
+                      view.camera.width, view.stride, voxel_size, birth.astype(np.int32), nearest_birth, until,
+                      no_pairs, no_pairs)
     return until.astype(np.int64)
