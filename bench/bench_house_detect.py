@@ -16,6 +16,9 @@ foundation
     The paper's masonry foundation (447 box-mesh units in 57 steps, ``bench_detection.py``'s
     workload) seen by its 4 cameras at 1024 x 768 (the ``sim-1024`` preset), the cloud built
     through step 23 as in ``bench_detection.py``.
+site
+    ``bench_detection.py``'s masonry site of 50,000 units (copies of the foundation) seen by 50
+    cameras at 2048 x 1536 (the ``sim-2048`` preset), the cloud built through step 23.
 
 For the house and the drone tile, the as-built cloud is :func:`~workface.core.synthetic.cloud.synthesize_cloud`
 of the elements built through the middle step, from the same cameras. Each run is a fresh process (so its peak
@@ -34,7 +37,7 @@ voxel-image pairs the visibility pass has to decide), against the planned meshes
 the ratio is the visibility stage's wall time over that floor (the medians' ratio, and each run's own),
 for the first detection and the warm one.
 
-Run ``.venv/bin/python bench/bench_house_detect.py [--case house|drone|foundation] [--repeats 3]``.
+Run ``.venv/bin/python bench/bench_house_detect.py [--case house|drone|foundation|site] [--repeats 3]``.
 """
 
 import argparse
@@ -72,6 +75,9 @@ DRONE_MAX_DISTANCE = 40.0
 #: The paper's foundation: its units and cameras.
 FOUNDATION_UNITS = 447
 FOUNDATION_IMAGES = 4
+#: bench_detection.py's large masonry site: its units and cameras.
+SITE_UNITS = 50_000
+SITE_IMAGES = 50
 
 
 def _element(name: str, step: int, low, high, material: str) -> PlannedElement:
@@ -190,9 +196,11 @@ def drone_cameras() -> list:
 
 def workload(case: str):
     """Elements, cameras, as-built cloud and parameters of a case."""
-    if case == "foundation":
-        elements = bench_detection.masonry_site(FOUNDATION_UNITS)
-        cameras = bench_detection.site_cameras(elements, FOUNDATION_IMAGES, "sim-1024")
+    if case in ("foundation", "site"):
+        units, images, preset = ((FOUNDATION_UNITS, FOUNDATION_IMAGES, "sim-1024") if case == "foundation"
+                                 else (SITE_UNITS, SITE_IMAGES, "sim-2048"))
+        elements = bench_detection.masonry_site(units)
+        cameras = bench_detection.site_cameras(elements, images, preset)
         cloud = bench_detection.as_built_cloud(elements, bench_detection.BUILT_THROUGH)
         return elements, cameras, cloud, DetectionParameters()
     if case == "house":
@@ -327,7 +335,7 @@ def table(case: str, runs: list[dict]) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--case", choices=("house", "drone", "foundation"), nargs="+", default=["house"],
+    parser.add_argument("--case", choices=("house", "drone", "foundation", "site"), nargs="+", default=["house"],
                         help="workloads to run (default: the house)")
     parser.add_argument("--repeats", type=int, default=3, help="runs per case, each in a fresh process (medians)")
     args = parser.parse_args(argv)
