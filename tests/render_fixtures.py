@@ -25,7 +25,8 @@ CMU_CORNER_BUILT_THROUGH = 3
 #: The fixtures here that render (the cache's users render on a cold cache). conftest.py marks ``slow``
 #: every test that requests one, directly or through another fixture, so the fast tier never renders.
 SLOW_FIXTURES = frozenset({"render_cache_dir", "cmu_corner_photos", "cmu_corner_stereo_photos",
-                           "cmu_corner_lone_block_stereo_photos", "cmu_corner_around8_photos"})
+                           "cmu_corner_lone_block_stereo_photos", "cmu_corner_around8_photos",
+                           "cmu_corner_around8_evening_photos"})
 
 
 def photos_without_cameras(photos: Path, folder: Path) -> list:
@@ -104,3 +105,10 @@ def cmu_corner_around8_photos(cmu_corner_ifc, render_cache_dir, tmp_path_factory
     """Folder of 8 PNG photos 45 degrees apart + cameras.json of cmu_corner built through step 6."""
     return render_rig_photos(cmu_corner_ifc, 6, tmp_path_factory.mktemp("cmu_corner_around8_photos"),
                              render_cache_dir, rig_name="around8")
+
+
+@pytest.fixture(scope="session")
+def cmu_corner_around8_evening_photos(cmu_corner_ifc, render_cache_dir, tmp_path_factory) -> Path:
+    """The around8 photos of cmu_corner built through step 6 in the evening light, + cameras.json."""
+    return render_rig_photos(cmu_corner_ifc, 6, tmp_path_factory.mktemp("cmu_corner_around8_evening_photos"),
+                             render_cache_dir, rig_name="around8", lighting="evening")

@@ -12,6 +12,12 @@ scale and orientation in pixels of the photo; descriptors as RootSIFT scaled to 
 matched by COLMAP with the ratio test but without cross-checking: a point detected in several
 simulated views has near-twin descriptors, and the true match of one twin is often the other
 twin's best match too.
+
+In a low sun the photos facing away from it hold the work in a narrow band of grey levels, and
+SIFT's detection threshold is on absolute contrast: 8 photos of cmu_corner 45 degrees apart in the
+evening light at 640 x 480 gave 50 to 140 SIFT keypoints each, and 1,250 to 2,970 once equalised
+(:func:`equalized`). Equalisation is local (CLAHE), so the sky and the sunlit ground do not use up
+the grey levels that the shadowed work needs.
 """
 
 from pathlib import Path
@@ -28,6 +34,10 @@ MAX_IMAGE_SIZE = 1024
 #: Lowe's ratio for matching ASIFT descriptors: a little looser than COLMAP's 0.8 for SIFT, because a
 #: point's twins from neighbouring simulated views crowd its second-nearest neighbour.
 MAX_RATIO = 0.85
+#: CLAHE's contrast limit and tiles a side for :func:`equalized`: OpenCV's customary values, which keep
+#: sensor noise in flat regions from being stretched into features.
+EQUALIZATION_CLIP_LIMIT = 2.0
+EQUALIZATION_TILES = 8
 
 
 def affine_sift(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -63,6 +73,12 @@ def affine_sift(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return keypoints[inside].astype(np.float32), colmap_descriptors(descriptors[inside])
 
 
+def equalized(image: np.ndarray) -> np.ndarray:
+    """``(h, w) uint8`` the grey photo ``image`` with its contrast equalised tile by tile (CLAHE)."""
+    tiles = (EQUALIZATION_TILES, EQUALIZATION_TILES)
+    return cv2.createCLAHE(clipLimit=EQUALIZATION_CLIP_LIMIT, tileGridSize=tiles).apply(image)
+
+
 def colmap_descriptors(descriptors: np.ndarray) -> np.ndarray:
     """``(n, 128) float32`` SIFT descriptors as COLMAP stores its own: L1-normalised, square-rooted
     (RootSIFT, unit length) and scaled by 512 into ``(n, 128) uint8``."""
@@ -70,8 +86,10 @@ def colmap_descriptors(descriptors: np.ndarray) -> np.ndarray:
     return np.minimum(np.round(512 * root), 255).astype(np.uint8)
 
 
-def write_affine_sift(database_path: Path, photo_dir: Path, progress: ProgressCallback | None = None) -> None:
-    """Replace the features of every image in a COLMAP database with ASIFT's.
+def write_affine_sift(database_path: Path, photo_dir: Path, progress: ProgressCallback | None = None,
+                      equalize: bool = False) -> None:
+    """Replace the features of every image in a COLMAP database with ASIFT's: of the photos, or with
+    ``equalize`` of the photos equalised (:func:`equalized`).
 
     The database's cameras, frames and images (and so a rig's shots) are kept; keypoints and
     descriptors are replaced, and matches and verified geometries, which index the old keypoints,
@@ -85,7 +103,8 @@ def write_affine_sift(database_path: Path, photo_dir: Path, progress: ProgressCa
         images = database.read_all_images()
         for number, image in enumerate(images):
             report(progress, number / len(images), f"features: affine SIFT, image {number + 1} of {len(images)}")
-            keypoints, descriptors = affine_sift(cv2.imread(str(photo_dir / image.name), cv2.IMREAD_GRAYSCALE))
+            grey = cv2.imread(str(photo_dir / image.name), cv2.IMREAD_GRAYSCALE)
+            keypoints, descriptors = affine_sift(equalized(grey) if equalize else grey)
             database.write_keypoints(image.image_id, keypoints)
             database.write_descriptors(image.image_id,
                                        pycolmap.FeatureDescriptors(pycolmap.FeatureExtractorType.SIFT, descriptors))

@@ -43,6 +43,12 @@ MAX_FEATURES = {"low": 8192, "high": 16384}
 #: mapping's time (0.6 to 0.8 s against 0.3 s on 8 photos), plus the child's start.
 STRUCTURE_LESS_DEADLINE_S = 30.0
 STRUCTURE_LESS_DEADLINE_FACTOR = 4.0
+#: The features the photos are matched again by, in turn, while the mapping leaves photos out
+#: (:func:`map_photos_without_poses`), each with whether the photos are equalised first.
+FALLBACK_FEATURES = {"affine-sift": False, "affine-sift-equalized": True}
+#: How the features of ``SfmStats.features`` read in a sentence.
+FEATURE_NAMES = {"sift": "SIFT", "affine-sift": "affine SIFT",
+                 "affine-sift-equalized": "affine SIFT of the photos equalised"}
 #: Focal lengths, in pixels per pixel of the longest image side, that a photo's EXIF is believed for: outside,
 #: the field of view would be wider than about 136 degrees or narrower than about 3, so the tag is wrong.
 PLAUSIBLE_FOCAL_RATIO = (0.2, 20.0)
@@ -76,7 +82,8 @@ class SfmStats:
     track_length_histogram : dict[int, int]
         Number of points per track length.
     features : str
-        What the images were matched by: ``sift``, or ``affine-sift`` for photos too far apart for SIFT
+        What the images were matched by (:data:`FEATURE_NAMES`): ``sift``; ``affine-sift`` for photos too far
+        apart for SIFT; ``affine-sift-equalized`` for those too of too little contrast, in a low sun
         (:func:`map_photos_without_poses`).
     structure_less_stopped_s : float or None
         Seconds after which COLMAP's structure-less registration of the photos the mapping left out
@@ -481,35 +488,40 @@ def map_unknown_poses(num_images: int, photo_dir: Path, database_path: Path, mod
 def map_photos_without_poses(num_images: int, photo_dir: Path, database_path: Path, model_dir: Path,
                              progress: ProgressCallback | None = None,
                              rig_configs: list[pycolmap.RigConfig] | None = None) -> SparseModel:
-    """Incremental SfM on the database's SIFT matches (:func:`map_unknown_poses`) and, where that leaves
-    photos out, again on affine SIFT's (:mod:`workface.core.reconstruction.affine_sift`): the model that
-    registers more photos, its ``stats.features`` naming the features it was mapped from.
+    """Incremental SfM (:func:`map_unknown_poses`) on the database's SIFT matches and, while photos are left
+    out, again on :data:`FALLBACK_FEATURES`: the model that registers the most photos (the first such), its
+    ``stats.features`` naming the features it was mapped from.
 
     Photos far apart around the work (45 degrees, say) share too few SIFT matches to start a model, and
-    ASIFT costs about 13 SIFTs, so it is only run where SIFT fell short. The database is left with the
-    features the mapping last ran on. Raises WorkfaceError, saying why, when neither registers 2 photos.
+    ASIFT costs about 13 SIFTs, so it is only run where SIFT fell short; ASIFT of the photos equalised
+    (:func:`~workface.core.reconstruction.affine_sift.equalized`) only where ASIFT fell short too, as in a
+    low sun. The database is left with the features the mapping last ran on. Raises WorkfaceError, saying
+    why, when none registers 2 photos.
     """
-    try:
-        sift = map_unknown_poses(num_images, photo_dir, database_path, model_dir / "sift", subrange(progress, 0.0, 0.3),
-                                 rig_configs)
-    except WorkfaceError:
-        sift = None
-    if sift is not None and len(sift.stats.registered_images) == num_images:
-        report(progress, 1.0, "sparse: done")
-        return sift
-    report(progress, 0.3, "sparse: photos left out; matching them again with affine SIFT")
-    write_affine_sift(database_path, photo_dir, subrange(progress, 0.3, 0.7))
-    match_features(database_path, num_images, affine_sift_matching())
-    try:
-        affine = map_unknown_poses(num_images, photo_dir, database_path, model_dir / "affine-sift",
-                                   subrange(progress, 0.8, 1.0), rig_configs)
-    except WorkfaceError:
-        if sift is None:
-            raise
-        return sift
-    if sift is not None and len(sift.stats.registered_images) >= len(affine.stats.registered_images):
-        return sift
-    return replace(affine, stats=replace(affine.stats, features="affine-sift"))
+    best, failure = None, None
+    stages = ("sift", *FALLBACK_FEATURES)
+    for number, features in enumerate(stages):
+        share = subrange(progress, number / len(stages), (number + 1) / len(stages))
+        mapping_share = share
+        if features in FALLBACK_FEATURES:
+            report(share, 0.0, f"sparse: photos left out; matching them again with {FEATURE_NAMES[features]}")
+            write_affine_sift(database_path, photo_dir, subrange(share, 0.0, 0.7), FALLBACK_FEATURES[features])
+            match_features(database_path, num_images, affine_sift_matching())
+            mapping_share = subrange(share, 0.7, 1.0)
+        try:
+            model = map_unknown_poses(num_images, photo_dir, database_path, model_dir / features, mapping_share,
+                                      rig_configs)
+        except WorkfaceError as error:
+            failure = error
+            continue
+        if best is None or len(model.stats.registered_images) > len(best.stats.registered_images):
+            best = replace(model, stats=replace(model.stats, features=features))
+        if len(best.stats.registered_images) == num_images:
+            break
+    if best is None:
+        raise failure
+    report(progress, 1.0, "sparse: done")
+    return best
 
 
 def unmapped_error(database_path: Path, num_images: int) -> WorkfaceError:

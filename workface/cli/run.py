@@ -68,8 +68,10 @@ def run(args) -> int:
 def registration_line(registration: dict) -> str:
     """How well the photos registered and the cloud fitted the plan, in one line
     (:func:`workface.jobs.run.registration_summary`)."""
+    from workface.core.reconstruction.sfm import FEATURE_NAMES
+
     alignment = registration["alignment"]
-    features = " on affine SIFT" if registration["features"] == "affine-sift" else ""
+    features = "" if registration["features"] == "sift" else f" on {FEATURE_NAMES[registration['features']]}"
     return (f"registered {registration['registered']} of {registration['images']} images{features}, reprojection "
             f"{registration['reprojection_error_px']:.2f} px; alignment ({alignment['method']}): fitness "
             f"{alignment['fitness']:.3f}, RMSE {alignment['rmse_m'] * 1000:.1f} mm")

@@ -257,11 +257,12 @@ def registration_summary(reconstruction, alignment: AlignmentResult, photo_dir: 
     -------
     dict
         ``poses`` (``given`` or ``sfm``), ``images`` and ``registered`` (counts), ``not_registered`` (names),
-        ``reprojection_error_px`` (mean), ``sparse_points``, ``features`` (``sift``, or ``affine-sift`` for
-        photos too far apart for SIFT), ``metric``, ``cameras`` (per COLMAP camera of the
-        model: ``camera_id``, ``images`` (its registered photos), ``focal_length_from`` (``given``, ``exif`` or
-        ``estimated``), the refined ``focal_length_px`` and the ``exif_focal_length_px`` read from the photos),
-        ``alignment`` (``method``, ``fitness``, ``rmse_m``, ``scale``, ``plan_order_fit``, ``symmetric_turns_deg``)
+        ``reprojection_error_px`` (mean), ``sparse_points``, ``features`` (``sift``, ``affine-sift`` or
+        ``affine-sift-equalized``: :data:`workface.core.reconstruction.sfm.FEATURE_NAMES`), ``metric``,
+        ``cameras`` (per COLMAP camera of the model: ``camera_id``, ``images`` (its registered photos),
+        ``focal_length_from`` (``given``, ``exif`` or ``estimated``), the refined ``focal_length_px`` and the
+        ``exif_focal_length_px`` read from the photos), ``alignment`` (``method``, ``fitness``, ``rmse_m``,
+        ``scale``, ``plan_order_fit``, ``symmetric_turns_deg``)
         and ``warnings``.
     """
     from workface.core.reconstruction import sfm
