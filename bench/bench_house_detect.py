@@ -240,14 +240,15 @@ class StageWatch:
     def __call__(self, fraction: float, message: str) -> None:
         for prefix, stage in STAGE_OF_MESSAGE:
             if message.startswith(prefix) and stage != self.stage:
-                self._close()
+                self.close()
                 self.stage, self.started = stage, time.perf_counter()
                 reset_peak()
                 if stage is not None:
                     print(f"  {stage}...", file=sys.stderr, flush=True)
                 return
 
-    def _close(self) -> None:
+    def close(self) -> None:
+        """End the stage in progress."""
         if self.stage is not None:
             self.seconds[self.stage] = self.seconds.get(self.stage, 0.0) + time.perf_counter() - self.started
             self.peak_gb[self.stage] = max(self.peak_gb.get(self.stage, 0.0), peak_resident_gb())
@@ -284,11 +285,11 @@ def run_once(case: str) -> dict:
     started = time.perf_counter()
     board = detect_progress(elements, cameras, cloud, parameters, watch)
     wall = time.perf_counter() - started
-    watch._close()
+    watch.close()
     # The same detection again, its compiled kernels loaded, as in a batch job or a Blender session.
     warm = StageWatch()
     detect_progress(elements, cameras, cloud, parameters, warm)
-    warm._close()
+    warm.close()
     floor, pairs = ray_cast_floor(elements, cameras, board.voxel_centres, parameters.max_distance)
     return {"wall": wall, "seconds": watch.seconds, "peak_gb": watch.peak_gb, "floor": floor, "pairs": pairs,
             "cold_visibility": watch.seconds["visibility"], "warm_visibility": warm.seconds["visibility"],

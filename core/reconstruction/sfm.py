@@ -502,15 +502,13 @@ def map_photos_without_poses(num_images: int, photo_dir: Path, database_path: Pa
     stages = ("sift", *FALLBACK_FEATURES)
     for number, features in enumerate(stages):
         share = subrange(progress, number / len(stages), (number + 1) / len(stages))
-        mapping_share = share
         if features in FALLBACK_FEATURES:
             report(share, 0.0, f"sparse: photos left out; matching them again with {FEATURE_NAMES[features]}")
             write_affine_sift(database_path, photo_dir, subrange(share, 0.0, 0.7), FALLBACK_FEATURES[features])
             match_features(database_path, num_images, affine_sift_matching())
-            mapping_share = subrange(share, 0.7, 1.0)
+            share = subrange(share, 0.7, 1.0)
         try:
-            model = map_unknown_poses(num_images, photo_dir, database_path, model_dir / features, mapping_share,
-                                      rig_configs)
+            model = map_unknown_poses(num_images, photo_dir, database_path, model_dir / features, share, rig_configs)
         except WorkfaceError as error:
             failure = error
             continue
