@@ -112,6 +112,7 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
                         estimate_scale: bool = True, voxel_size: float | None = None,
                         max_distance: float = 0.05, seed: int = 0, camera_centres: np.ndarray | None = None,
                         restarts: int = RESTARTED_HYPOTHESES, elements: Sequence[PlannedElement] | None = None,
+                        scale_reference: np.ndarray | None = None,
                         progress: ProgressCallback | None = None) -> AlignmentResult:
     """Register an as-built cloud to the as-planned surface: coarse hypotheses, then scaled ICP on the plan's
     neighbourhood.
@@ -162,6 +163,11 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         (:func:`~workface.core.registration.symmetry.plan_order_disorder`) are restarted and ranked after
         the rest: the geometric score alone can prefer a pose that lays the built part, rescaled, onto
         the plan's unbuilt parts.
+    scale_reference : (r, 3) float64, optional
+        With ``estimate_scale``: samples of the surface whose spread, against the cloud's, gives the
+        first guess of the cloud's scale, around which the searches try theirs; default the samples of
+        ``vertices`` and ``faces``. The photos of a site take in its surroundings whatever is built, so a
+        registration to a built part of the plan guesses from the whole plan.
 
     Notes
     -----
@@ -178,7 +184,7 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         raise WorkfaceError(f"the as-built cloud has only {len(registered)} points{where}; too few to align")
     voxel_size = voxel_size or feature_voxel_size(vertices, faces)
     ranked = _register(registered, vertices, faces, estimate_scale, voxel_size, seed, camera_centres, restarts,
-                       elements, progress)
+                       elements, scale_reference, progress)
     report(progress, 0.97, "alignment: measuring fit")
     result = verify_alignment(points, vertices, faces, ranked[0][0], "automatic", max_distance)
     report(progress, 1.0, "alignment: done")
@@ -193,7 +199,7 @@ def feature_voxel_size(vertices: np.ndarray, faces: np.ndarray) -> float:
 
 def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estimate_scale: bool,
               voxel_size: float, seed: int, camera_centres: np.ndarray | None, restarts: int,
-              elements: Sequence[PlannedElement] | None,
+              elements: Sequence[PlannedElement] | None, scale_reference: np.ndarray | None,
               progress: ProgressCallback | None) -> list[tuple[Similarity, float]]:
     """The refined hypotheses for ``points`` with their scores, best first (see :func:`align_automatically`;
     with ``elements``, out of plan order ones after the rest, :func:`_out_of_order`).
@@ -205,9 +211,9 @@ def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estim
     target = surface_samples(vertices, faces)
     report(progress, 0.02, "alignment: levelled search")
     hypotheses = levelled_hypotheses(points, vertices, faces, target, voxel_size, estimate_scale, seed,
-                                      subrange(progress, 0.02, 0.5))
+                                      subrange(progress, 0.02, 0.5), scale_reference)
     report(progress, 0.5, "alignment: FPFH registration")
-    hypotheses.append((_fpfh_hypothesis(points, target, voxel_size, estimate_scale, seed), None))
+    hypotheses.append((_fpfh_hypothesis(points, target, voxel_size, estimate_scale, seed, scale_reference), None))
     seen_from_above = surface_samples(vertices, faces_not_facing_down(vertices, faces))
     ground_targets = {ground: _ground_target(seen_from_above, target, ground, voxel_size)
                       for ground in {ground for _, ground in hypotheses if ground is not None}}
@@ -341,10 +347,11 @@ def _pose_scorer(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, ta
 
 
 def _fpfh_hypothesis(points: np.ndarray, target: np.ndarray, voxel_size: float, estimate_scale: bool,
-                     seed: int) -> Similarity:
-    """FPFH registration at a few scales around the spread ratio (the ratio alone is a guess when the photos
-    saw part of the plan)."""
-    initial_scale = spread(target) / spread(points) if estimate_scale else 1.0
+                     seed: int, scale_reference: np.ndarray | None = None) -> Similarity:
+    """FPFH registration at a few scales around the ratio of the spreads of ``scale_reference`` (default
+    ``target``) and the cloud (the ratio alone is a guess when the photos saw part of the plan)."""
+    reference = target if scale_reference is None else scale_reference
+    initial_scale = spread(reference) / spread(points) if estimate_scale else 1.0
     scales = initial_scale * np.array([1.0, 0.8, 1.25, 0.64, 1.5625]) if estimate_scale else np.array([1.0])
     best = None
     for scale in scales:

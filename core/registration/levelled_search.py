@@ -30,7 +30,8 @@ FFT_WORKERS = 2
 
 def levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, target: np.ndarray,
                         voxel_size: float, estimate_scale: bool, seed: int,
-                        progress: ProgressCallback | None) -> list[tuple[Similarity, float]]:
+                        progress: ProgressCallback | None,
+                        scale_reference: np.ndarray | None = None) -> list[tuple[Similarity, float]]:
     """Coarse poses that put the cloud's dominant plane on a horizontal level of the plan.
 
     For each pairing of a plan level with that plane, and (with ``estimate_scale``) of a plan face
@@ -47,6 +48,9 @@ def levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         Samples of that surface.
     voxel_size : float
         Feature scale in the BIM frame: the grids' cell.
+    scale_reference : (r, 3) float64, optional
+        Samples of the surface whose spread, against the cloud's, centres the scales tried
+        (:data:`SCALE_RANGE`); default ``target``.
 
     Returns
     -------
@@ -61,7 +65,7 @@ def levelled_hypotheses(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     ground_levels, face_levels = _plan_levels(vertices, faces)
     candidates = [(ground, 1.0) for ground in ground_levels]
     if estimate_scale:
-        guess = spread(target) / cloud.spread
+        guess = spread(target if scale_reference is None else scale_reference) / cloud.spread
         candidates = _scale_candidates(ground_levels, face_levels, cloud.peaks, guess)
     top = float(vertices[:, 2].max())
     found = []

@@ -15,6 +15,7 @@ import numpy as np
 
 from workface.core.planned import PlannedElement, merged_surface
 from workface.core.progress import ProgressCallback, report, subrange
+from workface.core.registration.alignment import surface_samples
 from workface.core.registration.automatic import align_automatically
 from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
@@ -41,9 +42,11 @@ def register_to_prefixes(points: np.ndarray, elements: Sequence[PlannedElement],
 
     Each prefix's registration is :func:`~workface.core.registration.automatic.align_automatically` on the
     surface of the elements of steps up to it, with the whole plan's ``voxel_size`` so that every
-    prefix is searched at one scale; its best pose and its alternatives are all returned, the best
-    not restarted (the plan order chooses among them; the whole plan's registration restarts its
-    own). A prefix whose registration fails (too few points near it) adds nothing.
+    prefix is searched at one scale, and the scale of an SfM cloud guessed from the whole plan's
+    spread (a lone block's is a fifteenth of the site the photos take in); its best pose and its
+    alternatives are all returned, the best not restarted (the plan order chooses among them; the
+    whole plan's registration restarts its own). A prefix whose registration fails (too few points
+    near it) adds nothing.
 
     Parameters
     ----------
@@ -56,6 +59,7 @@ def register_to_prefixes(points: np.ndarray, elements: Sequence[PlannedElement],
         As for :func:`~workface.core.registration.automatic.align_automatically`.
     """
     last_steps = prefix_steps([element.step for element in elements])
+    whole_plan = surface_samples(*merged_surface([element for element in elements if len(element.faces)]))
     poses = []
     for number, last in enumerate(last_steps):
         report(progress, number / len(last_steps), f"alignment: plan built through step {last} "
@@ -67,6 +71,7 @@ def register_to_prefixes(points: np.ndarray, elements: Sequence[PlannedElement],
             result = align_automatically(points, *merged_surface(built), estimate_scale=estimate_scale,
                                          voxel_size=voxel_size, max_distance=max_distance,
                                          camera_centres=camera_centres, restarts=0,
+                                         scale_reference=whole_plan if estimate_scale else None,
                                          progress=subrange(progress, number / len(last_steps),
                                                            (number + 1) / len(last_steps)))
         except WorkfaceError:
