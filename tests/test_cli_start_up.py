@@ -6,6 +6,7 @@ Only the garbage collector's settings are checked in this process, which runs co
 
 import gc
 import json
+import signal
 import subprocess
 import sys
 import time
@@ -123,6 +124,28 @@ def test_sigterm_reaches_the_command_after_pycolmap_loads():
             "os.kill(os.getpid(), signal.SIGTERM)\n")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert (result.returncode, result.stdout.strip()) == (0, "handled"), result.stderr[-2000:]
+
+
+def test_an_ignored_sigterm_stays_ignored_after_pycolmap_loads():
+    code = ("import os, signal\n"
+            "from workface.cli._deferred_imports import keep_sigterm_handler_over_colmap\n"
+            "keep_sigterm_handler_over_colmap()\n"
+            "signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
+            "import pycolmap\n"
+            "os.kill(os.getpid(), signal.SIGTERM)\n"
+            "print('ignored')\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (result.returncode, result.stdout.strip()) == (0, "ignored"), result.stderr[-2000:]
+
+
+def test_a_default_sigterm_ends_the_process_without_a_stack_trace_after_pycolmap_loads():
+    code = ("import os, signal\n"
+            "from workface.cli._deferred_imports import keep_sigterm_handler_over_colmap\n"
+            "keep_sigterm_handler_over_colmap()\n"
+            "import pycolmap\n"
+            "os.kill(os.getpid(), signal.SIGTERM)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert result.returncode == -signal.SIGTERM and "stack trace" not in result.stderr, result.stderr[-2000:]
 
 
 @pytest.mark.slow

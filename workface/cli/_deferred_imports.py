@@ -133,7 +133,9 @@ class _SigtermAfterColmap(importlib.abc.MetaPathFinder):
 
 
 class _HandlerKeepingLoader(importlib.abc.Loader):
-    """``loader``, putting back a Python SIGTERM handler that was in place before the module ran."""
+    """``loader``, putting back the SIGTERM disposition set from Python before the module ran: a handler, or
+    ``SIG_IGN`` and ``SIG_DFL`` (a process that ignores SIGTERM keeps ignoring it, one that dies of it dies
+    without a stack trace)."""
 
     def __init__(self, loader: importlib.abc.Loader) -> None:
         self._loader = loader
@@ -147,7 +149,8 @@ class _HandlerKeepingLoader(importlib.abc.Loader):
     def exec_module(self, module: types.ModuleType) -> None:
         handler = signal.getsignal(signal.SIGTERM)
         self._loader.exec_module(module)
-        if callable(handler) and threading.current_thread() is threading.main_thread():
+        # None: the disposition was set outside Python, and Python cannot put it back.
+        if handler is not None and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, handler)
 
 
