@@ -112,40 +112,36 @@ def test_scipys_linear_algebra_loads_when_it_is_used_not_when_numba_looks_for_a_
     assert {"numba", "scipy.linalg.cython_blas", "scipy.linalg._basic"} <= loaded
 
 
-def test_sigterm_reaches_the_command_after_pycolmap_loads():
+def sigterm_after_pycolmap_loads(disposition: str) -> subprocess.CompletedProcess:
+    """A process that keeps its SIGTERM handler over pycolmap, runs ``disposition`` (Python lines setting one,
+    or none), loads pycolmap, sends itself SIGTERM and prints 'survived'."""
     code = ("import os, signal\n"
             "from workface.cli._deferred_imports import keep_sigterm_handler_over_colmap\n"
             "keep_sigterm_handler_over_colmap()\n"
-            "def handler(signum, frame):\n"
-            "    print('handled')\n"
-            "    raise SystemExit(0)\n"
-            "signal.signal(signal.SIGTERM, handler)\n"
+            f"{disposition}"
             "import pycolmap\n"
-            "os.kill(os.getpid(), signal.SIGTERM)\n")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+            "os.kill(os.getpid(), signal.SIGTERM)\n"
+            "print('survived')\n")
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+
+
+def test_sigterm_reaches_the_command_after_pycolmap_loads():
+    result = sigterm_after_pycolmap_loads("def handler(signum, frame):\n"
+                                          "    print('handled')\n"
+                                          "    raise SystemExit(0)\n"
+                                          "signal.signal(signal.SIGTERM, handler)\n")
     assert (result.returncode, result.stdout.strip()) == (0, "handled"), result.stderr[-2000:]
 
 
 def test_an_ignored_sigterm_stays_ignored_after_pycolmap_loads():
-    code = ("import os, signal\n"
-            "from workface.cli._deferred_imports import keep_sigterm_handler_over_colmap\n"
-            "keep_sigterm_handler_over_colmap()\n"
-            "signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
-            "import pycolmap\n"
-            "os.kill(os.getpid(), signal.SIGTERM)\n"
-            "print('ignored')\n")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert (result.returncode, result.stdout.strip()) == (0, "ignored"), result.stderr[-2000:]
+    result = sigterm_after_pycolmap_loads("signal.signal(signal.SIGTERM, signal.SIG_IGN)\n")
+    assert (result.returncode, result.stdout.strip()) == (0, "survived"), result.stderr[-2000:]
 
 
 def test_a_default_sigterm_ends_the_process_without_a_stack_trace_after_pycolmap_loads():
-    code = ("import os, signal\n"
-            "from workface.cli._deferred_imports import keep_sigterm_handler_over_colmap\n"
-            "keep_sigterm_handler_over_colmap()\n"
-            "import pycolmap\n"
-            "os.kill(os.getpid(), signal.SIGTERM)\n")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert result.returncode == -signal.SIGTERM and "stack trace" not in result.stderr, result.stderr[-2000:]
+    result = sigterm_after_pycolmap_loads("")
+    assert result.returncode == -signal.SIGTERM and result.stdout == "", result.stdout
+    assert "stack trace" not in result.stderr, result.stderr[-2000:]
 
 
 @pytest.mark.slow
