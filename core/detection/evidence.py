@@ -28,9 +28,10 @@ seen share
     Of the elements placed by the current step, the share some camera sees: the traversal skips
     what no camera sees, so a board on few seen elements answers from little.
 beside share
-    The points standing right beside the plan's box (within ``BESIDE_RING`` of it sideways, beyond the
-    near distance, between the judged points' heights), as a share of the judged points. Not part of the
-    verdict (people and props stand at a work face), but the registration's choice between poses uses it
+    The points standing beside the plan's box and joined to those in it (within ``BESIDE_RING`` of it
+    sideways, beyond the near distance, between the judged points' heights), as a share of the judged
+    points. Not part of the verdict (people and props stand at a work face), but the registration's choice
+    between poses uses it
     (:attr:`Evidence.explains_cloud`): a cloud slid along a run until most of what was built stands beside
     the box leaves the points still in the box on the plan, where the near share cannot see the slide.
 ground offset
@@ -64,9 +65,13 @@ NEAR_VOXELS = 2.0
 #: Metres around the plan's box where the ground is looked for: cameras that see the lowest
 #: elements see the ground at their feet.
 GROUND_RING = 0.5
-#: Metres beside the plan's box (beyond the near distance) where standing points count against a pose
-#: (:attr:`Evidence.n_beside_points`): the simulated sites' props stand 1.5 m or more away.
-BESIDE_RING = 0.25
+#: Metres beside the plan's box (beyond the near distance) where standing points joined to those in the box
+#: count against a pose (:attr:`Evidence.n_beside_points`): as far as a cloud slid along a wall by two
+#: blocks leaves what was built. On 8 SfM photos around cmu_corner built through step 8 (noon), a pose slid
+#: 0.8 m reading step 2 left 1,761 points within 0.25 m of the box, 14,705 joined within 1 m, and 4,981 in
+#: it; the true pose leaves none. Things standing apart from the work do not count, however near: the
+#: pallet 0.5 to 1 m from the lone block of step 1 in the same photos.
+BESIDE_RING = 1.0
 #: Metres above and below the plan's base within which the ground is looked for.
 GROUND_SEARCH = 1.0
 #: At most this many points are measured (a fixed random subset): the figures are shares and
@@ -102,12 +107,12 @@ class EvidenceThresholds:
         In voxel widths, above or below the base.
     max_beside_share : float
         The most points standing beside the box, as a share of the judged points, under a state that
-        accounts for the cloud (:attr:`Evidence.explains_cloud`; not part of the verdict). Of the poses
-        offered in 7 SfM sets of cmu_corner (tripod12, group4 and around8 rigs), those within 3 cm of the
-        truth leave 0 to 2 points there, poses slid by a block along a wall 0.49 (group4) and 1.40 to 1.48
-        (around8), the others 0 to 0.9; the kept tripod set under its true registration leaves 0.02. Low
-        enough to catch the around8 slide with a margin, high enough to leave the truth a wide one where
-        people or material stand at the work face.
+        accounts for the cloud (:attr:`Evidence.explains_cloud`; not part of the verdict). Within
+        :data:`BESIDE_RING` of the box, the kept reconstructions of cmu_corner under their true registrations
+        (tripod12, ZED 2i and SfM sets) leave 0 to 0.017 of their judged points, and a synthetic cloud with an
+        occluder at the work face 0.07; 8 SfM photos around it built through step 8, slid by a block along a
+        wall, 1.71, and slid by two (reading step 2 at noon), 2.95. Low enough to catch the slides with a
+        margin, high enough to leave the truth a wide one where people or material stand at the work face.
     min_points : int
         Below this many judged points the near share and residual are not judged (a site with
         nothing standing yet has only ground in the model's box), below this many ground points
@@ -299,10 +304,48 @@ def judged_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndar
 
 def beside_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
     """``(m, 3) float64``: the points within ``BESIDE_RING`` of the ``(2, 3)`` box grown by ``margin`` sideways
-    but outside it, and at the heights :func:`judged_points` judges (above the ground, up to the box's top)."""
+    but outside it, at the heights :func:`judged_points` judges (above the ground, up to the box's top), that
+    join the points standing in it: linked to them through touching cells of side ``margin`` that hold standing
+    points.
+
+    A wall a pose slid partly out of the box goes on past its side; a pallet, a person or a skip standing
+    apart from the work, with the ground between, does not count.
+    """
     low, high = box[0, :2] - margin, box[1, :2] + margin
     standing = (points[:, 2] > box[0, 2] + margin) & (points[:, 2] <= box[1, 2] + margin)
-    return points[_in_ring(points, low, high, low - BESIDE_RING, high + BESIDE_RING) & standing]
+    near = points[standing & in_box(points[:, :2], low - BESIDE_RING, high + BESIDE_RING)]
+    inside = in_box(near[:, :2], low, high)
+    if not inside.any():
+        return near[:0]
+    component = cell_components(near, margin)
+    joined = np.isin(component, np.unique(component[inside]))
+    return near[joined & ~inside]
+
+
+def cell_components(points: np.ndarray, cell: float) -> np.ndarray:
+    """``(n,) int64``: for each of the ``(n, 3)`` points, the connected component of its cell among the cells of
+    side ``cell`` that hold points, cells touching at a face, an edge or a corner linked.
+
+    Only the occupied cells are labelled (a sorted table of their keys), so a cloud over a large site costs
+    what its points do, not its box's volume.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    cells = np.floor((points - points.min(axis=0)) / cell).astype(np.int64) + 1
+    shape = cells.max(axis=0) + 2
+    keys, point_cell = np.unique(np.ravel_multi_index(cells.T, shape), return_inverse=True)
+    occupied = np.column_stack(np.unravel_index(keys, shape))
+    rows, cols = [np.arange(len(keys))], [np.arange(len(keys))]
+    for offset in np.array(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1])).reshape(3, -1).T:
+        neighbour = np.ravel_multi_index((occupied + offset).T, shape)
+        found = np.minimum(np.searchsorted(keys, neighbour), len(keys) - 1)
+        linked = keys[found] == neighbour
+        rows.append(np.flatnonzero(linked))
+        cols.append(found[linked])
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(len(keys), len(keys)))
+    return connected_components(graph, directed=False)[1][point_cell].astype(np.int64)
 
 
 def ground_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
