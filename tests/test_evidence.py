@@ -17,7 +17,13 @@ import pytest
 from workface.cli import main
 from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
 from workface.core.cameras.rigs import rig_preset
-from workface.core.detection.evidence import Evidence, EvidenceThresholds, assess_evidence, shortfalls
+from workface.core.detection.evidence import (
+    Evidence,
+    EvidenceThresholds,
+    assess_evidence,
+    cell_components,
+    shortfalls,
+)
 from workface.core.detection.pipeline import detect_progress
 from workface.core.io.camera_files import read_cameras, write_cameras_json
 from workface.core.io.cloud_files import PointCloud, read_cloud, write_cloud
@@ -339,3 +345,17 @@ def test_a_state_explains_the_cloud_when_the_points_in_the_box_lie_on_what_it_pl
     evidence = Evidence(**figures(**changes), thresholds=thresholds,
                         shortfalls=shortfalls(thresholds, **figures(**changes)))
     assert evidence.explains_cloud is explained
+
+
+def test_cells_touching_at_a_corner_are_one_component_and_cells_a_cell_apart_are_not():
+    # A staircase of cells meeting only at corners, and one more cell a cell's gap beyond its top.
+    points = np.array([[0.5, 0.5, 0.5], [1.5, 1.5, 1.5], [2.5, 2.5, 2.5], [2.6, 2.4, 2.5], [4.5, 4.5, 4.5]])
+    components = cell_components(points, 1.0)
+    assert len(set(components[:4])) == 1
+    assert components[4] != components[0]
+
+
+def test_a_long_wall_of_cells_is_one_component():
+    # Hooking and jumping must reach across a component many cells long.
+    points = np.column_stack([np.arange(0.0, 40.0, 0.04), np.zeros(1000), np.zeros(1000)])
+    assert len(set(cell_components(points, 0.05))) == 1

@@ -324,19 +324,18 @@ def beside_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndar
 
 def cell_components(points: np.ndarray, cell: float) -> np.ndarray:
     """``(n,) int64``: for each of the ``(n, 3)`` points, the connected component of its cell among the cells of
-    side ``cell`` that hold points, cells touching at a face, an edge or a corner linked.
+    side ``cell`` that hold points, cells touching at a face, an edge or a corner linked; a component is named
+    by its least cell index.
 
     Only the occupied cells are labelled (a sorted table of their keys), so a cloud over a large site costs
-    what its points do, not its box's volume.
+    what its points do, not its box's volume. The components are found by hooking and pointer jumping in
+    NumPy: SciPy's graph routines load ``scipy.linalg``, which a detection does not otherwise need.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     cells = np.floor((points - points.min(axis=0)) / cell).astype(np.int64) + 1
     shape = cells.max(axis=0) + 2
     keys, point_cell = np.unique(np.ravel_multi_index(cells.T, shape), return_inverse=True)
     occupied = np.column_stack(np.unravel_index(keys, shape))
-    rows, cols = [np.arange(len(keys))], [np.arange(len(keys))]
+    rows, cols = [], []
     for offset in np.array(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1])).reshape(3, -1).T:
         neighbour = np.ravel_multi_index((occupied + offset).T, shape)
         found = np.minimum(np.searchsorted(keys, neighbour), len(keys) - 1)
@@ -344,8 +343,15 @@ def cell_components(points: np.ndarray, cell: float) -> np.ndarray:
         rows.append(np.flatnonzero(linked))
         cols.append(found[linked])
     rows, cols = np.concatenate(rows), np.concatenate(cols)
-    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(len(keys), len(keys)))
-    return connected_components(graph, directed=False)[1][point_cell].astype(np.int64)
+    labels = np.arange(len(keys))
+    while True:
+        hooked = labels.copy()
+        np.minimum.at(hooked, labels[rows], labels[cols])
+        while not np.array_equal(jumped := hooked[hooked], hooked):
+            hooked = jumped
+        if np.array_equal(hooked, labels):
+            return labels[point_cell].astype(np.int64)
+        labels = hooked
 
 
 def ground_points(points: np.ndarray, box: np.ndarray, margin: float) -> np.ndarray:
