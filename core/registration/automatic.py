@@ -210,10 +210,11 @@ def _register(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, estim
     """
     target = surface_samples(vertices, faces)
     report(progress, 0.02, "alignment: levelled search")
+    reference = target if scale_reference is None else scale_reference
     hypotheses = levelled_hypotheses(points, vertices, faces, target, voxel_size, estimate_scale, seed,
-                                      subrange(progress, 0.02, 0.5), scale_reference)
+                                      subrange(progress, 0.02, 0.5), reference)
     report(progress, 0.5, "alignment: FPFH registration")
-    hypotheses.append((_fpfh_hypothesis(points, target, voxel_size, estimate_scale, seed, scale_reference), None))
+    hypotheses.append((_fpfh_hypothesis(points, target, voxel_size, estimate_scale, seed, reference), None))
     seen_from_above = surface_samples(vertices, faces_not_facing_down(vertices, faces))
     ground_targets = {ground: _ground_target(seen_from_above, target, ground, voxel_size)
                       for ground in {ground for _, ground in hypotheses if ground is not None}}
@@ -347,11 +348,10 @@ def _pose_scorer(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, ta
 
 
 def _fpfh_hypothesis(points: np.ndarray, target: np.ndarray, voxel_size: float, estimate_scale: bool,
-                     seed: int, scale_reference: np.ndarray | None = None) -> Similarity:
-    """FPFH registration at a few scales around the ratio of the spreads of ``scale_reference`` (default
-    ``target``) and the cloud (the ratio alone is a guess when the photos saw part of the plan)."""
-    reference = target if scale_reference is None else scale_reference
-    initial_scale = spread(reference) / spread(points) if estimate_scale else 1.0
+                     seed: int, scale_reference: np.ndarray) -> Similarity:
+    """FPFH registration at a few scales around the ratio of the spreads of ``scale_reference`` and the cloud
+    (the ratio alone is a guess when the photos saw part of the plan)."""
+    initial_scale = spread(scale_reference) / spread(points) if estimate_scale else 1.0
     scales = initial_scale * np.array([1.0, 0.8, 1.25, 0.64, 1.5625]) if estimate_scale else np.array([1.0])
     best = None
     for scale in scales:
