@@ -137,37 +137,80 @@ def test_a_prefix_pose_settled_along_a_wall_is_restarted_into_the_true_one(data_
     assert camera_error(chosen.bim_from_cloud) < 0.02
 
 
-@pytest.fixture(scope="module")
-def slid_corner(data_dir, cmu_corner_ifc):
-    """8 SfM photos around cmu_corner built through step 8 (the evaluation's around8 noon set): the cloud and
-    cameras in the SfM frame, the best geometric fit to the whole plan (cameras 7-9 cm off, step 9 read) and
-    a built prefix's pose slid by about a block along the wall (cameras 0.33-0.48 m off, step 3 read)."""
-    registration = json.loads((data_dir / "cmu_corner_around8_k08_registration.json").read_text())
-    cloud = read_cloud(data_dir / "cmu_corner_around8_k08_cloud.ply").points
-    cameras = read_cameras(data_dir / "cmu_corner_around8_k08_cameras.json")
-    vertices, faces = plan_surface(cmu_corner_ifc)
-    geometric = verify_alignment(cloud, vertices, faces, Similarity.from_matrix(
-        np.array(registration["geometric_bim_from_cloud"])), "automatic", 0.05)
+def kept_set(data_dir, model, name, registered_key):
+    """A kept SfM set of cmu_corner (``cmu_corner_{name}_*`` in tests/data): the reconstruction in the SfM frame,
+    its registration ``registered_key`` verified against the whole plan, its other poses by key, the plan's
+    elements, and the cameras' error under a pose."""
+    registration = json.loads((data_dir / f"cmu_corner_{name}_registration.json").read_text())
+    cloud = read_cloud(data_dir / f"cmu_corner_{name}_cloud.ply").points
+    cameras = read_cameras(data_dir / f"cmu_corner_{name}_cameras.json")
+    vertices, faces = plan_surface(model)
+    registered = verify_alignment(cloud, vertices, faces, Similarity.from_matrix(
+        np.array(registration[registered_key])), "automatic", 0.05)
     centres = np.array([camera.centre_world for camera in cameras])
     true_centres = np.array(registration["true_camera_centres"])
-    slid = Similarity.from_matrix(np.array(registration["slid_bim_from_cloud"]))
     return SimpleNamespace(reconstruction=SimpleNamespace(cloud=PointCloud(cloud), cameras=cameras, metric=False),
-                           geometric=geometric, slid=slid,
-                           elements=load_planned_elements(cmu_corner_ifc),
+                           registered=registered, pose=lambda key: Similarity.from_matrix(np.array(registration[key])),
+                           elements=load_planned_elements(model),
                            camera_error=lambda transform: centre_error(transform.apply(centres), true_centres))
+
+
+@pytest.fixture(scope="module")
+def slid_corner(data_dir, cmu_corner_ifc):
+    """8 SfM photos around cmu_corner built through step 8 (the evaluation's around8 noon set): ``registered``, the
+    best geometric fit to the whole plan (cameras 7-9 cm off, step 9 read), and ``slid``, a built prefix's pose
+    slid by about a block along the wall (cameras 0.33-0.48 m off, step 3 read)."""
+    kept = kept_set(data_dir, cmu_corner_ifc, "around8_k08", "geometric_bim_from_cloud")
+    kept.slid = kept.pose("slid_bim_from_cloud")
+    return kept
 
 
 @pytest.mark.slow
 def test_a_pose_sliding_the_built_corner_out_of_the_plans_box_follows_the_plan_order_better(slid_corner):
     cloud, cameras = slid_corner.reconstruction.cloud.points, slid_corner.reconstruction.cameras
-    assert slid_corner.camera_error(slid_corner.geometric.bim_from_cloud) < 0.1
+    assert slid_corner.camera_error(slid_corner.registered.bim_from_cloud) < 0.1
     assert slid_corner.camera_error(slid_corner.slid) > 0.3
     assert (pose_plan_order_fit(slid_corner.elements, cloud, cameras, slid_corner.slid)
-            > pose_plan_order_fit(slid_corner.elements, cloud, cameras, slid_corner.geometric.bim_from_cloud) + 0.5)
+            > pose_plan_order_fit(slid_corner.elements, cloud, cameras, slid_corner.registered.bim_from_cloud) + 0.5)
 
 
 @pytest.mark.slow
 def test_a_pose_leaving_the_built_part_standing_beside_the_plans_box_is_not_chosen(slid_corner, cmu_corner_ifc):
-    offered = replace(slid_corner.geometric, alternatives=(slid_corner.slid,))
+    offered = replace(slid_corner.registered, alternatives=(slid_corner.slid,))
     chosen = choose(slid_corner.reconstruction, cmu_corner_ifc, offered, slid_corner.elements)
-    np.testing.assert_allclose(chosen.bim_from_cloud.matrix, slid_corner.geometric.bim_from_cloud.matrix, atol=1e-9)
+    np.testing.assert_allclose(chosen.bim_from_cloud.matrix, slid_corner.registered.bim_from_cloud.matrix, atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def thin_corner(data_dir, cmu_corner_ifc):
+    """8 SfM photos around cmu_corner built through step 1 at evening light, whose cloud is thin: ``registered``,
+    a registration to the plan (cameras 9 cm off, step 2 read); ``far``, a built prefix's pose 9 m off that lays
+    part of the site onto the first four blocks (step 4 read); ``slid``, one 0.4 m off (step 3 read)."""
+    kept = kept_set(data_dir, cmu_corner_ifc, "around8_evening_k01", "registered_bim_from_cloud")
+    kept.far, kept.slid = kept.pose("four_blocks_bim_from_cloud"), kept.pose("slid_bim_from_cloud")
+    return kept
+
+
+@pytest.mark.slow
+def test_a_pose_laying_far_fewer_points_on_what_it_places_is_not_chosen_though_it_follows_the_plan_order_better(
+        thin_corner, cmu_corner_ifc):
+    cloud, cameras = thin_corner.reconstruction.cloud.points, thin_corner.reconstruction.cameras
+    assert thin_corner.camera_error(thin_corner.registered.bim_from_cloud) < 0.15
+    assert thin_corner.camera_error(thin_corner.far) > 5.0
+    assert (pose_plan_order_fit(thin_corner.elements, cloud, cameras, thin_corner.far)
+            > pose_plan_order_fit(thin_corner.elements, cloud, cameras, thin_corner.registered.bim_from_cloud))
+    # Were the far pose chosen, the slid one, fitting the plan clearly more closely, would be taken over it.
+    offered = replace(thin_corner.registered, alternatives=(thin_corner.far, thin_corner.slid))
+    chosen = choose(thin_corner.reconstruction, cmu_corner_ifc, offered, thin_corner.elements)
+    np.testing.assert_allclose(chosen.bim_from_cloud.matrix, thin_corner.registered.bim_from_cloud.matrix, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_a_geometric_best_laying_far_fewer_points_on_what_it_places_is_passed_over_with_a_note(
+        thin_corner, cmu_corner_ifc):
+    vertices, faces = plan_surface(cmu_corner_ifc)
+    far = verify_alignment(thin_corner.reconstruction.cloud.points, vertices, faces, thin_corner.far, "automatic", 0.05)
+    offered = replace(far, alternatives=(thin_corner.registered.bim_from_cloud,))
+    chosen = choose(thin_corner.reconstruction, cmu_corner_ifc, offered, thin_corner.elements)
+    assert thin_corner.camera_error(chosen.bim_from_cloud) < 0.15
+    assert any("lays more than 2 times as many of the cloud's points" in warning for warning in chosen.warnings)

@@ -22,7 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from workface.core.cameras.camera import Camera
-from workface.core.detection.evidence import assess_evidence
+from workface.core.detection.evidence import Evidence, assess_evidence
 from workface.core.detection.pipeline import DetectionParameters, ProgressBoard, detect_progress
 from workface.core.planned import PlannedElement
 from workface.core.progress import ProgressCallback, report, subrange
@@ -64,6 +64,15 @@ FITNESS_TOLERANCE = 0.01
 #: built through step 1, 3.57 against 3.11 through step 3); on a group4 SfM set built through step 6
 #: the pose taken (step 4 for 7, RMSE 15.8 mm) led a half turn reading step 3 by 2 % (2.57 against 2.52).
 RIVAL_FIT_SHORTFALL = 0.05
+#: A pose is passed over for another whose board follows the plan order nearly as well
+#: (:data:`RIVAL_FIT_SHORTFALL`) and whose state lays more than this many times as many of the cloud's
+#: points onto what it places (:func:`outweighed`). The plan-order fit credits a block read absent as
+#: much as a built one read at P of 0.5, and a thin cloud leaves built blocks at P of 0.26 to 0.58: on 8
+#: SfM photos around cmu_corner built through step 1 at evening light, a pose 9 m off that lays part of
+#: the site onto four blocks reads step 4 at a fit of 2.50, against 2.40 for a pose 9 cm from the truth,
+#: which lays 2.3 times as many points onto its two. The fits must be close: the site's pallet, laid onto the plan
+#: with the lone block, can outweigh the block alone, but its board reads holes.
+NEAR_POINTS_RATIO = 2.0
 
 
 def register_by_plan_order(points: np.ndarray, cameras: Sequence[Camera], metric: bool,
@@ -127,9 +136,12 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
     (:meth:`~workface.core.detection.pipeline.ProgressBoard.plan_order_fit`) wins; ties go to the earlier
     pose (the geometric ranking first, then the prefixes' poses). Poses that stand the cloud's ground
     more than :data:`MAX_GROUND_TILT_DEG` off level are left out while another one remains, and so are
-    poses whose board does not account for the cloud (:func:`pose_explains_cloud`). A winner
+    poses whose state does not account for the cloud
+    (:attr:`~workface.core.detection.evidence.Evidence.explains_cloud`, :func:`pose_evidence`) and those
+    another pose outweighs (:func:`outweighed`). A winner
     other than the geometric best (whose registration restarted it already) is refined again from
-    shifted starts (:func:`_restarted`), and the refined pose taken if its board follows the plan
+    shifted starts (:func:`_restarted`), and the refined pose taken if it holds against the others as the
+    winner did and its board follows the plan
     order better or it fits the plan clearly more closely (:func:`fits_more_precisely`: a pose a few
     centimetres off can read built blocks absent, which a board credits as much as present ones). A
     plan without elements keeps the geometric choice. When no pose passes the gate, it raises
@@ -183,14 +195,17 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
         report(progress, 0.8 * number / len(candidates),
                f"alignment: plan order of pose {number + 1} of {len(candidates)}")
         boards.append(board(candidate.bim_from_cloud))
-    explained = [pose_explains_cloud(candidate_board, elements, points, cameras, candidate.bim_from_cloud)
+    evidences = [pose_evidence(candidate_board, elements, points, cameras, candidate.bim_from_cloud)
                  for candidate, candidate_board in zip(candidates, boards)]
+    explained = [evidence.explains_cloud for evidence in evidences]
     geometric_unexplained = False
     if any(explained) and not all(explained):
         geometric_unexplained = candidates[0] is alignment and not explained[0]
-        candidates = [candidate for candidate, keep in zip(candidates, explained) if keep]
-        boards = [candidate_board for candidate_board, keep in zip(boards, explained) if keep]
+        candidates, boards, evidences = _kept(explained, candidates, boards, evidences)
     fits = [candidate_board.plan_order_fit() for candidate_board in boards]
+    kept = [not weighed for weighed in outweighed(fits, evidences)]
+    geometric_outweighed = candidates[0] is alignment and not kept[0]
+    candidates, boards, evidences, fits = _kept(kept, candidates, boards, evidences, fits)
     best = int(np.argmax(fits))
     if candidates[best] is not alignment and plane is not None:
         report(progress, 0.8, "alignment: restarting the chosen pose from shifted starts")
@@ -198,7 +213,12 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
         if restarted is not None:
             restarted_board = board(restarted.bim_from_cloud)
             restarted_fit = restarted_board.plan_order_fit()
-            if restarted_fit > fits[best] or fits_more_precisely(restarted, candidates[best]):
+            # A restart slides as freely as the registration did: it must hold against the other poses as
+            # the pose it refines did.
+            restarted_evidence = pose_evidence(restarted_board, elements, points, cameras, restarted.bim_from_cloud)
+            holds = ((restarted_evidence.explains_cloud or not any(explained))
+                     and not outweighed([*fits, restarted_fit], [*evidences, restarted_evidence])[-1])
+            if holds and (restarted_fit > fits[best] or fits_more_precisely(restarted, candidates[best])):
                 candidates[best], boards[best], fits[best] = restarted, restarted_board, restarted_fit
     report(progress, 1.0, "alignment: plan order compared")
     precise = _most_precise_rival(candidates, boards, best)
@@ -211,16 +231,16 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
         best = precise
     elif candidates[best] is not alignment:
         notes = (_plan_order_note(alignment, candidates[0] is alignment, fits, best, geometric_tilt,
-                                  geometric_unexplained), *notes)
+                                  geometric_unexplained, geometric_outweighed), *notes)
     return replace(candidates[best], warnings=(*alignment.warnings, *notes), alternatives=(),
                    plan_order_fit=fits[best])
 
 
-def pose_explains_cloud(board: ProgressBoard, elements: Sequence[PlannedElement], points: np.ndarray,
-                        cameras: Sequence[Camera], bim_from_cloud: Similarity) -> bool:
-    """Whether the state ``board`` reads under ``bim_from_cloud`` accounts for the ``(n, 3)`` cloud (in its own
-    frame) standing in and beside the model's box
-    (:attr:`~workface.core.detection.evidence.Evidence.explains_cloud`).
+def pose_evidence(board: ProgressBoard, elements: Sequence[PlannedElement], points: np.ndarray,
+                  cameras: Sequence[Camera], bim_from_cloud: Similarity) -> Evidence:
+    """The evidence of the ``(n, 3)`` cloud (in its own frame) and its cameras moved onto the plan by
+    ``bim_from_cloud`` for the state ``board`` reads there
+    (:func:`~workface.core.detection.evidence.assess_evidence`).
 
     A board's plan-order fit credits every visible element read absent, so a pose that shrinks the cloud,
     turns the cameras away from what is built or slides it out of the box can follow the plan order as
@@ -232,19 +252,42 @@ def pose_explains_cloud(board: ProgressBoard, elements: Sequence[PlannedElement]
     points it left in the box lay on the two blocks it placed, and 1.48 times as many stood beside the box.
     """
     return assess_evidence(board, elements, bim_from_cloud.apply(points),
-                           [camera.in_frame(bim_from_cloud) for camera in cameras]).explains_cloud
+                           [camera.in_frame(bim_from_cloud) for camera in cameras])
+
+
+def outweighed(fits: Sequence[float], evidences: Sequence[Evidence]) -> list[bool]:
+    """For each pose, of plan-order fit ``fits[i]`` and evidence ``evidences[i]``, whether another one outweighs it:
+    its board follows the plan order nearly as well (at most :data:`RIVAL_FIT_SHORTFALL` short), and its state lays
+    more than :data:`NEAR_POINTS_RATIO` times as many of the cloud's points onto what it places, and at least the
+    evidence's ``min_points`` (:attr:`~workface.core.detection.evidence.Evidence.n_near_points`)."""
+    return [any(other_fit >= fit - RIVAL_FIT_SHORTFALL * abs(fit)
+                and other.n_near_points > NEAR_POINTS_RATIO * evidence.n_near_points
+                and other.n_near_points >= other.thresholds.min_points
+                for other_fit, other in zip(fits, evidences))
+            for fit, evidence in zip(fits, evidences)]
+
+
+def _kept(keep: Sequence[bool], *columns: Sequence) -> tuple[list, ...]:
+    """Each of ``columns`` (one entry per pose) with only the poses ``keep`` marks."""
+    return tuple([entry for entry, kept in zip(column, keep) if kept] for column in columns)
 
 
 def _plan_order_note(alignment: AlignmentResult, geometric_best_passed: bool, fits: Sequence[float], best: int,
-                     geometric_tilt: float | None, geometric_unexplained: bool = False) -> str:
+                     geometric_tilt: float | None, geometric_unexplained: bool = False,
+                     geometric_outweighed: bool = False) -> str:
     """Why the pose whose board follows the plan order best (``best``) was taken over the geometric best
     ``alignment``: it passed the quality gate (``geometric_best_passed``) with the plan-order fit ``fits[0]``,
-    its board did not account for the cloud (``geometric_unexplained``), it stood the ground
-    ``geometric_tilt`` degrees off level, or it failed the gate."""
+    its board did not account for the cloud (``geometric_unexplained``), another pose outweighed it
+    (``geometric_outweighed``, :func:`outweighed`), it stood the ground ``geometric_tilt`` degrees off level,
+    or it failed the gate."""
     if geometric_unexplained:
         return (f"chose an alternative pose: the state detected under the best geometric fit to the whole plan does "
                 f"not account for the cloud standing in the model's box; this one's detections follow the plan "
                 f"order best (fit {fits[best]:.2f})")
+    if geometric_outweighed:
+        return (f"chose an alternative pose: another pose whose detections follow the plan order nearly as well "
+                f"lays more than {NEAR_POINTS_RATIO:g} times as many of the cloud's points onto what its state places "
+                f"as the best geometric fit to the whole plan; this one's follow it best (fit {fits[best]:.2f})")
     if geometric_best_passed:
         return (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
                 f"{fits[0]:.2f} for the best geometric fit)")
