@@ -208,9 +208,7 @@ def test_a_pose_laying_far_fewer_points_on_what_it_places_is_not_chosen_though_i
 @pytest.mark.slow
 def test_a_geometric_best_laying_far_fewer_points_on_what_it_places_is_passed_over_with_a_note(
         thin_corner, cmu_corner_ifc):
-    vertices, faces = plan_surface(cmu_corner_ifc)
-    far = verify_alignment(thin_corner.reconstruction.cloud.points, vertices, faces, thin_corner.far, "automatic", 0.05)
-    offered = replace(far, alternatives=(thin_corner.registered.bim_from_cloud,))
+    offered = alignment_offering(thin_corner, cmu_corner_ifc, thin_corner.far, thin_corner.registered.bim_from_cloud)
     chosen = choose(thin_corner.reconstruction, cmu_corner_ifc, offered, thin_corner.elements)
     assert thin_corner.camera_error(chosen.bim_from_cloud) < 0.15
     assert any("lays more than 2 times as many of the cloud's points" in warning for warning in chosen.warnings)
