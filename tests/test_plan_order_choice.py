@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from workface.core.io.camera_files import read_cameras
 from workface.core.io.cloud_files import PointCloud, read_cloud
 from workface.core.registration.alignment import MAX_RMSE, verify_alignment
-from workface.core.registration.plan_order import choose_by_plan_order, pose_plan_order_fit
+from workface.core.registration.plan_order import choose_by_plan_order, pose_board, pose_plan_order_fit
 from workface.core.synthetic.cloud import synthesize_cloud
 from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
@@ -192,7 +192,7 @@ def thin_corner(data_dir, cmu_corner_ifc):
 
 
 @pytest.mark.slow
-def test_a_pose_laying_far_fewer_points_on_what_it_places_is_not_chosen_though_it_follows_the_plan_order_better(
+def test_a_pose_filling_far_fewer_of_the_plans_voxels_is_not_chosen_though_it_follows_the_plan_order_better(
         thin_corner, cmu_corner_ifc):
     cloud, cameras = thin_corner.reconstruction.cloud.points, thin_corner.reconstruction.cameras
     assert thin_corner.camera_error(thin_corner.registered.bim_from_cloud) < 0.15
@@ -206,9 +206,42 @@ def test_a_pose_laying_far_fewer_points_on_what_it_places_is_not_chosen_though_i
 
 
 @pytest.mark.slow
-def test_a_geometric_best_laying_far_fewer_points_on_what_it_places_is_passed_over_with_a_note(
+def test_a_geometric_best_filling_far_fewer_of_the_plans_voxels_is_passed_over_with_a_note(
         thin_corner, cmu_corner_ifc):
     offered = alignment_offering(thin_corner, cmu_corner_ifc, thin_corner.far, thin_corner.registered.bim_from_cloud)
     chosen = choose(thin_corner.reconstruction, cmu_corner_ifc, offered, thin_corner.elements)
     assert thin_corner.camera_error(chosen.bim_from_cloud) < 0.15
-    assert any("lays more than 2 times as many of the cloud's points" in warning for warning in chosen.warnings)
+    assert any("into more than 2 times as many of the plan's element voxels" in warning for warning in chosen.warnings)
+
+
+@pytest.fixture(scope="module")
+def beside_corner(data_dir, cmu_corner_ifc):
+    """8 SfM photos around cmu_corner built through step 8 at morning light, whose cloud is thin: ``registered``,
+    the best geometric fit to the whole plan (cameras 3 cm off, step 9 read), and two built prefixes' poses that
+    lay the cloud beside the built corner: ``step_two`` (3.8 m off, step 2 read) and ``step_five`` (1.9 m off,
+    step 5 read)."""
+    kept = kept_set(data_dir, cmu_corner_ifc, "around8_morning_k08", "registered_bim_from_cloud")
+    kept.step_two, kept.step_five = kept.pose("step_two_bim_from_cloud"), kept.pose("step_five_bim_from_cloud")
+    return kept
+
+
+@pytest.mark.slow
+def test_poses_laying_a_thin_cloud_beside_the_built_part_follow_the_plan_order_better_but_fill_few_voxels(
+        beside_corner):
+    cloud, cameras = beside_corner.reconstruction.cloud.points, beside_corner.reconstruction.cameras
+    assert beside_corner.camera_error(beside_corner.registered.bim_from_cloud) < 0.1
+    registered = pose_board(beside_corner.elements, cloud, cameras, beside_corner.registered.bim_from_cloud)
+    for beside in (beside_corner.step_two, beside_corner.step_five):
+        assert beside_corner.camera_error(beside) > 1.5
+        board = pose_board(beside_corner.elements, cloud, cameras, beside)
+        assert board.plan_order_fit() > registered.plan_order_fit() + 0.2
+        assert registered.n_occupied_voxels > 4 * board.n_occupied_voxels
+
+
+@pytest.mark.slow
+def test_the_pose_filling_the_plans_voxels_is_chosen_over_poses_laying_a_thin_cloud_beside_the_built_part(
+        beside_corner, cmu_corner_ifc):
+    offered = replace(beside_corner.registered, alternatives=(beside_corner.step_two, beside_corner.step_five))
+    chosen = choose(beside_corner.reconstruction, cmu_corner_ifc, offered, beside_corner.elements)
+    np.testing.assert_allclose(chosen.bim_from_cloud.matrix, beside_corner.registered.bim_from_cloud.matrix,
+                               atol=1e-9)

@@ -194,13 +194,6 @@ class Evidence:
                 and self.n_beside_points > self.thresholds.max_beside_share * self.n_judged_points)
 
     @property
-    def n_near_points(self) -> int:
-        """The judged points near the placed elements' planned surfaces (0 when the near share is not judged):
-        what the state lays onto what it places, which the registration weighs between poses
-        (:func:`~workface.core.registration.plan_order.outweighed`)."""
-        return round(self.near_share * self.n_judged_points) if self.near_share is not None else 0
-
-    @property
     def standing_share(self) -> float | None:
         return self.n_judged_points / self.n_reach_points if self.n_reach_points else None
 

@@ -247,6 +247,12 @@ class ProgressBoard:
         """``(E,) bool``: each element detected at its own step."""
         return self.detected[np.arange(len(self.element_steps)), self.element_columns]
 
+    @property
+    def n_occupied_voxels(self) -> int:
+        """The occupied voxels of the elements, each at its own step: how much of the cloud lies in the
+        plan's element volumes, whatever the traversal reads."""
+        return int(self.occupied[np.arange(len(self.element_steps)), self.element_columns].sum())
+
     def plan_order_fit(self) -> float:
         """:func:`~workface.core.detection.plan_traversal.plan_order_fit` of this board."""
         return plan_order_fit(self.element_columns, self.probability, self.parameters.threshold)

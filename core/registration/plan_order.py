@@ -64,15 +64,23 @@ FITNESS_TOLERANCE = 0.01
 #: built through step 1, 3.57 against 3.11 through step 3); on a group4 SfM set built through step 6
 #: the pose taken (step 4 for 7, RMSE 15.8 mm) led a half turn reading step 3 by 2 % (2.57 against 2.52).
 RIVAL_FIT_SHORTFALL = 0.05
-#: A pose is passed over for another whose board follows the plan order nearly as well
-#: (:data:`RIVAL_FIT_SHORTFALL`) and whose state lays more than this many times as many of the cloud's
-#: points onto what it places (:func:`outweighed`). The plan-order fit credits a block read absent as
-#: much as a built one read at P of 0.5, and a thin cloud leaves built blocks at P of 0.26 to 0.58: on 8
-#: SfM photos around cmu_corner built through step 1 at evening light, a pose 9 m off that lays part of
-#: the site onto four blocks reads step 4 at a fit of 2.50, against 2.40 for a pose 9 cm from the truth,
-#: which lays 2.3 times as many points onto its two. The fits must be close: the site's pallet, laid onto the plan
-#: with the lone block, can outweigh the block alone, but its board reads holes.
-NEAR_POINTS_RATIO = 2.0
+#: A pose is passed over for another that lays the cloud into more than this many times as many of the
+#: plan's element voxels (:attr:`~workface.core.detection.pipeline.ProgressBoard.n_occupied_voxels`) and
+#: whose board follows the plan order nearly as well (:data:`OUTWEIGHING_FIT_SHORTFALL`, :func:`outweighed`).
+#: The plan-order fit credits a block read absent as much as a built one read at P of 0.5, and a thin cloud
+#: leaves built blocks at P of 0.25 to 0.6, so a pose that lays the cloud beside the built part, onto
+#: nothing, can follow the plan order better than the truth: on 8 SfM photos around cmu_corner built
+#: through step 8 at morning light, the true pose reads step 9 at a fit of 1.63 with 1,481 voxels
+#: occupied, and poses 1.9 to 3.8 m off read steps 2 to 5 at fits up to 2.20 with 209 to 316.
+OCCUPIED_VOXELS_RATIO = 2.0
+#: How far short of a pose's plan-order fit another's may fall and still outweigh it (:func:`outweighed`):
+#: more than the 26 % of the morning set above, less than the 40 % by which poses laying the site's clutter
+#: onto the plan fall short of the true pose on 4 SfM photos of the lone block of step 1 at evening light,
+#: though they fill three times its voxels (803 to 849 against 279).
+OUTWEIGHING_FIT_SHORTFALL = 0.3
+#: The fewest occupied voxels that outweigh another pose: about half of what a lone cmu_corner block fills
+#: under the true pose in these sets (280 to 460), so that a few voxels filled by clutter do not.
+MIN_OUTWEIGHING_VOXELS = 200
 
 
 def register_by_plan_order(points: np.ndarray, cameras: Sequence[Camera], metric: bool,
@@ -195,17 +203,17 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
         report(progress, 0.8 * number / len(candidates),
                f"alignment: plan order of pose {number + 1} of {len(candidates)}")
         boards.append(board(candidate.bim_from_cloud))
-    evidences = [pose_evidence(candidate_board, elements, points, cameras, candidate.bim_from_cloud)
+    explained = [pose_evidence(candidate_board, elements, points, cameras, candidate.bim_from_cloud).explains_cloud
                  for candidate, candidate_board in zip(candidates, boards)]
-    explained = [evidence.explains_cloud for evidence in evidences]
     geometric_unexplained = False
     if any(explained) and not all(explained):
         geometric_unexplained = candidates[0] is alignment and not explained[0]
-        candidates, boards, evidences = _kept(explained, candidates, boards, evidences)
+        candidates, boards = _kept(explained, candidates, boards)
     fits = [candidate_board.plan_order_fit() for candidate_board in boards]
-    kept = [not weighed for weighed in outweighed(fits, evidences)]
+    occupied = [candidate_board.n_occupied_voxels for candidate_board in boards]
+    kept = [not weighed for weighed in outweighed(fits, occupied)]
     geometric_outweighed = candidates[0] is alignment and not kept[0]
-    candidates, boards, evidences, fits = _kept(kept, candidates, boards, evidences, fits)
+    candidates, boards, fits, occupied = _kept(kept, candidates, boards, fits, occupied)
     best = int(np.argmax(fits))
     if candidates[best] is not alignment and plane is not None:
         report(progress, 0.8, "alignment: restarting the chosen pose from shifted starts")
@@ -217,7 +225,7 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
             # the pose it refines did.
             restarted_evidence = pose_evidence(restarted_board, elements, points, cameras, restarted.bim_from_cloud)
             holds = ((restarted_evidence.explains_cloud or not any(explained))
-                     and not outweighed([*fits, restarted_fit], [*evidences, restarted_evidence])[-1])
+                     and not outweighed([*fits, restarted_fit], [*occupied, restarted_board.n_occupied_voxels])[-1])
             if holds and (restarted_fit > fits[best] or fits_more_precisely(restarted, candidates[best])):
                 candidates[best], boards[best], fits[best] = restarted, restarted_board, restarted_fit
     report(progress, 1.0, "alignment: plan order compared")
@@ -255,16 +263,22 @@ def pose_evidence(board: ProgressBoard, elements: Sequence[PlannedElement], poin
                            [camera.in_frame(bim_from_cloud) for camera in cameras])
 
 
-def outweighed(fits: Sequence[float], evidences: Sequence[Evidence]) -> list[bool]:
-    """For each pose, of plan-order fit ``fits[i]`` and evidence ``evidences[i]``, whether another one outweighs it:
-    its board follows the plan order nearly as well (at most :data:`RIVAL_FIT_SHORTFALL` short), and its state lays
-    more than :data:`NEAR_POINTS_RATIO` times as many of the cloud's points onto what it places, and at least the
-    evidence's ``min_points`` (:attr:`~workface.core.detection.evidence.Evidence.n_near_points`)."""
-    return [any(other_fit >= fit - RIVAL_FIT_SHORTFALL * abs(fit)
-                and other.n_near_points > NEAR_POINTS_RATIO * evidence.n_near_points
-                and other.n_near_points >= other.thresholds.min_points
-                for other_fit, other in zip(fits, evidences))
-            for fit, evidence in zip(fits, evidences)]
+def outweighed(fits: Sequence[float], occupied_voxels: Sequence[int]) -> list[bool]:
+    """For each pose, of plan-order fit ``fits[i]`` and ``occupied_voxels[i]`` voxels of the plan's elements
+    occupied (:attr:`~workface.core.detection.pipeline.ProgressBoard.n_occupied_voxels`), whether another one
+    outweighs it: that one fills more than :data:`OCCUPIED_VOXELS_RATIO` times as many, and at least
+    :data:`MIN_OUTWEIGHING_VOXELS`, and its board falls short of this one's fit by at most
+    :data:`OUTWEIGHING_FIT_SHORTFALL` of it.
+
+    The count is taken over every element, whatever the board reads, so it measures how much of the cloud
+    the pose lays into the plan's volumes, not what its state places. It outweighs only where the fits
+    are near: the site's clutter, laid onto the plan, can fill more than the built part does, but its
+    board reads holes.
+    """
+    return [any(other >= MIN_OUTWEIGHING_VOXELS and other > OCCUPIED_VOXELS_RATIO * voxels
+                and other_fit >= fit - OUTWEIGHING_FIT_SHORTFALL * abs(fit)
+                for other_fit, other in zip(fits, occupied_voxels))
+            for fit, voxels in zip(fits, occupied_voxels)]
 
 
 def _kept(keep: Sequence[bool], *columns: Sequence) -> tuple[list, ...]:
@@ -286,7 +300,7 @@ def _plan_order_note(alignment: AlignmentResult, geometric_best_passed: bool, fi
                 f"order best (fit {fits[best]:.2f})")
     if geometric_outweighed:
         return (f"chose an alternative pose: another pose whose detections follow the plan order nearly as well "
-                f"lays more than {NEAR_POINTS_RATIO:g} times as many of the cloud's points onto what its state places "
+                f"lays the cloud into more than {OCCUPIED_VOXELS_RATIO:g} times as many of the plan's element voxels "
                 f"as the best geometric fit to the whole plan; this one's follow it best (fit {fits[best]:.2f})")
     if geometric_best_passed:
         return (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
