@@ -13,12 +13,12 @@ import json
 
 import numpy as np
 import pytest
+from evidence_states import evidence_with, figures
 
 from workface.cli import main
 from workface.core.cameras.camera import cam_from_world_look_at, camera_preset
 from workface.core.cameras.rigs import rig_preset
 from workface.core.detection.evidence import (
-    Evidence,
     EvidenceThresholds,
     assess_evidence,
     cell_components,
@@ -151,21 +151,6 @@ def test_a_camera_that_sees_a_corner_of_the_model_cannot_tell_its_step(foundatio
     assert board.last_completed_step < 23
     assert evidence.seen_share < 0.1
     assert any(reason.startswith("the cameras see only") for reason in evidence.shortfalls)
-
-
-def figures(**changes):
-    """The figures of a sufficient state, with ``changes``."""
-    base = dict(n_reach_points=10_000, n_judged_points=2_000, n_ground_points=5_000, near_share=0.95, residual=0.002,
-                ground_offset=0.0, n_placed=6, n_built_seen=6, n_built_detected=6, n_answer=7, n_seen=7,
-                voxel_size=0.0254)
-    return {**base, **changes}
-
-
-def evidence_with(n_beside_points=0, **changes):
-    """The evidence of a sufficient state with ``changes`` to its figures."""
-    thresholds = EvidenceThresholds()
-    return Evidence(**figures(**changes), thresholds=thresholds,
-                    shortfalls=shortfalls(thresholds, **figures(**changes)), n_beside_points=n_beside_points)
 
 
 @pytest.mark.parametrize("changes, start", [

@@ -12,7 +12,12 @@ from scipy.spatial.transform import Rotation
 from workface.core.io.camera_files import read_cameras
 from workface.core.io.cloud_files import PointCloud, read_cloud
 from workface.core.registration.alignment import MAX_RMSE, verify_alignment
-from workface.core.registration.plan_order import choose_by_plan_order, pose_board, pose_plan_order_fit
+from workface.core.registration.plan_order import (
+    RIVAL_FIT_SHORTFALL,
+    choose_by_plan_order,
+    pose_board,
+    pose_plan_order_fit,
+)
 from workface.core.synthetic.cloud import synthesize_cloud
 from workface.core.transforms import Similarity
 from workface.errors import WorkfaceError
@@ -245,3 +250,28 @@ def test_the_pose_filling_the_plans_voxels_is_chosen_over_poses_laying_a_thin_cl
     chosen = choose(beside_corner.reconstruction, cmu_corner_ifc, offered, beside_corner.elements)
     np.testing.assert_allclose(chosen.bim_from_cloud.matrix, beside_corner.registered.bim_from_cloud.matrix,
                                atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def slid_block(data_dir, cmu_corner_ifc):
+    """4 SfM photos of cmu_corner's lone block of step 1 at morning light: ``registered`` (cameras 1 cm off, step 2
+    read) and ``slid``, a built prefix's pose that lays the block onto the next one along the wall (0.41 m off,
+    step 3 read with block 1 seen empty)."""
+    kept = kept_set(data_dir, cmu_corner_ifc, "group4_morning_k01", "registered_bim_from_cloud")
+    kept.slid = kept.pose("slid_bim_from_cloud")
+    return kept
+
+
+@pytest.mark.slow
+def test_a_pose_reading_the_next_step_over_a_seen_hole_does_not_make_the_step_ambiguous(slid_block, cmu_corner_ifc):
+    cloud, cameras = slid_block.reconstruction.cloud.points, slid_block.reconstruction.cameras
+    slid_board = pose_board(slid_block.elements, cloud, cameras, slid_block.slid)
+    registered_fit = pose_plan_order_fit(slid_block.elements, cloud, cameras, slid_block.registered.bim_from_cloud)
+    # It follows the plan order nearly as well, and the geometry cannot tell the two apart.
+    assert slid_board.plan_order_fit() > (1 - RIVAL_FIT_SHORTFALL) * registered_fit
+    offered = replace(slid_block.registered, alternatives=(slid_block.slid,))
+    chosen = choose(slid_block.reconstruction, cmu_corner_ifc, offered, slid_block.elements)
+    assert slid_block.camera_error(chosen.bim_from_cloud) < 0.05
+    assert any(warning.startswith("the step rests on the plan order") and "reads step 3" in warning
+               and "leave 1 of the 2 seen elements of its completed steps undetected" in warning
+               for warning in chosen.warnings)

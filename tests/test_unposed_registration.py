@@ -7,6 +7,7 @@ import numpy as np
 import pycolmap
 import pytest
 from detection_scenes import group4_at_the_work_face
+from evidence_states import evidence_with
 
 from workface.core.reconstruction.sfm import map_unknown_poses, sparse_model, unmapped_error
 from workface.core.registration.alignment import AlignmentResult
@@ -119,14 +120,14 @@ def boards_of_two_steps(cmu_corner_ifc):
 def test_a_pose_reading_another_step_that_fits_the_plan_as_closely_is_refused(boards_of_two_steps):
     chosen, rival = _fit(0.99, 0.0050), _fit(0.99, 0.0052)
     with pytest.raises(WorkfaceError, match="cannot tell the current step: .* reads step"):
-        _step_rival_warnings([chosen, rival], boards_of_two_steps, 0)
+        _step_rival_warnings([chosen, rival], boards_of_two_steps, [evidence_with()] * 2, 0)
 
 
 @pytest.mark.slow
 def test_a_pose_reading_another_step_that_fits_the_plan_clearly_less_closely_is_warned_about(boards_of_two_steps):
     chosen, rival = _fit(0.999, 0.0040), _fit(0.908, 0.0084)
     rival_step = boards_of_two_steps[1].current_step
-    warnings = _step_rival_warnings([chosen, rival], boards_of_two_steps, 0)
+    warnings = _step_rival_warnings([chosen, rival], boards_of_two_steps, [evidence_with()] * 2, 0)
     assert len(warnings) == 1 and f"reads step {rival_step} (plan-order fit" in warnings[0]
     assert "RMSE 8.4 mm" in warnings[0] and "RMSE 4.0 mm" in warnings[0]
 
@@ -143,7 +144,7 @@ def test_rivals_fitting_the_plan_clearly_less_closely_make_one_warning_naming_th
     chosen = _fit(0.999, 0.0040)
     rivals = [_fit(0.9, 0.0090), _fit(0.908, 0.0084), _fit(0.9, 0.0095)]
     rival_boards = [weaker_board, rival_board, replace(weaker_board)]
-    warnings = _step_rival_warnings([chosen, *rivals], [chosen_board, *rival_boards], 0)
+    warnings = _step_rival_warnings([chosen, *rivals], [chosen_board, *rival_boards], [evidence_with()] * 4, 0)
     assert len(warnings) == 1
     assert "RMSE 8.4 mm" in warnings[0].split(";")[0]
     assert f"2 more poses, each fitting the plan clearly less closely than the chosen one, read step " \
@@ -151,10 +152,29 @@ def test_rivals_fitting_the_plan_clearly_less_closely_make_one_warning_naming_th
 
 
 @pytest.mark.slow
+def test_a_pose_reading_another_step_with_seen_holes_below_it_is_warned_about_not_refused(boards_of_two_steps):
+    # As a lone block slid one block along reads the next step with the first block seen empty.
+    chosen, rival = _fit(0.99, 0.0050), _fit(0.99, 0.0052)
+    holed = evidence_with(n_built_detected=4)
+    assert holed.leaves_built_undetected and not evidence_with().leaves_built_undetected
+    warnings = _step_rival_warnings([chosen, rival], boards_of_two_steps, [evidence_with(), holed], 0)
+    assert len(warnings) == 1 and warnings[0].startswith("the step rests on the plan order: a pose")
+    assert "leave 2 of the 6 seen elements of its completed steps undetected" in warnings[0]
+
+
+@pytest.mark.slow
+def test_seen_holes_below_a_rival_do_not_settle_the_step_where_the_chosen_board_has_them_too(boards_of_two_steps):
+    chosen, rival = _fit(0.99, 0.0050), _fit(0.99, 0.0052)
+    holed = evidence_with(n_built_detected=4)
+    with pytest.raises(WorkfaceError, match="cannot tell the current step"):
+        _step_rival_warnings([chosen, rival], boards_of_two_steps, [holed, holed], 0)
+
+
+@pytest.mark.slow
 def test_poses_reading_the_same_step_are_no_rivals(boards_of_two_steps):
     chosen, rival = _fit(0.99, 0.0050), _fit(0.99, 0.0050)
     same = [boards_of_two_steps[0], replace(boards_of_two_steps[0])]
-    assert _step_rival_warnings([chosen, rival], same, 0) == ()
+    assert _step_rival_warnings([chosen, rival], same, [evidence_with()] * 2, 0) == ()
 
 
 @pytest.mark.slow
@@ -162,7 +182,7 @@ def test_a_pose_reading_another_step_that_fits_the_plan_clearly_more_closely_is_
     # The chosen pose's board follows the plan order best, but the geometry clearly prefers the other.
     chosen, rival = _fit(0.931, 0.0082), _fit(1.0, 0.0046)
     with pytest.raises(WorkfaceError, match="reads step .* and it fits the plan clearly more closely"):
-        _step_rival_warnings([rival, chosen], boards_of_two_steps, 1)
+        _step_rival_warnings([rival, chosen], boards_of_two_steps, [evidence_with()] * 2, 1)
 
 
 @pytest.mark.slow
@@ -172,7 +192,7 @@ def test_a_pose_reading_another_step_whose_detections_follow_the_plan_clearly_le
     low, high = boards_of_two_steps
     assert low.plan_order_fit() < (1 - RIVAL_FIT_SHORTFALL) * high.plan_order_fit()
     chosen, rival = _fit(0.99, 0.0069), _fit(0.99, 0.0088)
-    assert _step_rival_warnings([rival, chosen], boards_of_two_steps, 1) == ()
+    assert _step_rival_warnings([rival, chosen], boards_of_two_steps, [evidence_with()] * 2, 1) == ()
 
 
 @pytest.mark.slow

@@ -194,6 +194,12 @@ class Evidence:
                 and self.n_beside_points > self.thresholds.max_beside_share * self.n_judged_points)
 
     @property
+    def leaves_built_undetected(self) -> bool:
+        """Whether the board leaves seen elements of its completed steps undetected (:func:`built_undetected`)."""
+        return built_undetected(self.thresholds, n_built_seen=self.n_built_seen,
+                                n_built_detected=self.n_built_detected)
+
+    @property
     def standing_share(self) -> float | None:
         return self.n_judged_points / self.n_reach_points if self.n_reach_points else None
 
@@ -397,7 +403,7 @@ def shortfalls(thresholds: EvidenceThresholds, *, n_reach_points: int, n_judged_
     """One sentence per figure short of its threshold (see :class:`Evidence` for the figures)."""
     found = list(cloud_shortfalls(thresholds, n_reach_points=n_reach_points, n_judged_points=n_judged_points,
                                   near_share=near_share, residual=residual, n_placed=n_placed, voxel_size=voxel_size))
-    if n_built_seen and n_built_detected < thresholds.min_built_detected_share * n_built_seen:
+    if built_undetected(thresholds, n_built_seen=n_built_seen, n_built_detected=n_built_detected):
         found.append(f"only {n_built_detected} of the {n_built_seen} seen elements of the completed steps are "
                      f"detected (need {100 * thresholds.min_built_detected_share:.0f}%): the cloud is "
                      "misregistered, or the site is not built in the plan's order")
@@ -411,6 +417,12 @@ def shortfalls(thresholds: EvidenceThresholds, *, n_reach_points: int, n_judged_
                      f"{100 * max_offset:.1f} cm, from {n_ground_points} points): the cloud is shifted"
                      + (", or elements are buried where no camera sees them" if ground_offset > 0 else ""))
     return tuple(found)
+
+
+def built_undetected(thresholds: EvidenceThresholds, *, n_built_seen: int, n_built_detected: int) -> bool:
+    """Whether fewer than ``min_built_detected_share`` of the ``n_built_seen`` seen elements of the completed
+    steps are detected: the board contradicts the plan order it was read by."""
+    return bool(n_built_seen) and n_built_detected < thresholds.min_built_detected_share * n_built_seen
 
 
 def cloud_shortfalls(thresholds: EvidenceThresholds, *, n_reach_points: int, n_judged_points: int,

@@ -203,17 +203,18 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
         report(progress, 0.8 * number / len(candidates),
                f"alignment: plan order of pose {number + 1} of {len(candidates)}")
         boards.append(board(candidate.bim_from_cloud))
-    explained = [pose_evidence(candidate_board, elements, points, cameras, candidate.bim_from_cloud).explains_cloud
+    evidences = [pose_evidence(candidate_board, elements, points, cameras, candidate.bim_from_cloud)
                  for candidate, candidate_board in zip(candidates, boards)]
+    explained = [evidence.explains_cloud for evidence in evidences]
     geometric_unexplained = False
     if any(explained) and not all(explained):
         geometric_unexplained = candidates[0] is alignment and not explained[0]
-        candidates, boards = _kept(explained, candidates, boards)
+        candidates, boards, evidences = _kept(explained, candidates, boards, evidences)
     fits = [candidate_board.plan_order_fit() for candidate_board in boards]
     occupied = [candidate_board.n_occupied_voxels for candidate_board in boards]
     kept = [not weighed for weighed in outweighed(fits, occupied)]
     geometric_outweighed = candidates[0] is alignment and not kept[0]
-    candidates, boards, fits, occupied = _kept(kept, candidates, boards, fits, occupied)
+    candidates, boards, evidences, fits, occupied = _kept(kept, candidates, boards, evidences, fits, occupied)
     best = int(np.argmax(fits))
     if candidates[best] is not alignment and plane is not None:
         report(progress, 0.8, "alignment: restarting the chosen pose from shifted starts")
@@ -227,10 +228,11 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
             holds = ((restarted_evidence.explains_cloud or not any(explained))
                      and not outweighed([*fits, restarted_fit], [*occupied, restarted_board.n_occupied_voxels])[-1])
             if holds and (restarted_fit > fits[best] or fits_more_precisely(restarted, candidates[best])):
-                candidates[best], boards[best], fits[best] = restarted, restarted_board, restarted_fit
+                candidates[best], boards[best], evidences[best] = restarted, restarted_board, restarted_evidence
+                fits[best] = restarted_fit
     report(progress, 1.0, "alignment: plan order compared")
     precise = _most_precise_rival(candidates, boards, best)
-    notes = _step_rival_warnings(candidates, boards, best if precise is None else precise)
+    notes = _step_rival_warnings(candidates, boards, evidences, best if precise is None else precise)
     if precise is not None:
         notes = (f"chose the pose that fits the plan clearly more closely (RMSE {candidates[precise].rmse * 1000:.1f} "
                  f"mm, reading step {boards[precise].current_step}) over one whose detections follow the plan order "
@@ -315,15 +317,20 @@ def _plan_order_note(alignment: AlignmentResult, geometric_best_passed: bool, fi
 
 
 def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence[ProgressBoard],
-                         best: int) -> tuple[str, ...]:
+                         evidences: Sequence[Evidence], best: int) -> tuple[str, ...]:
     """Warnings about the poses whose boards read another current step than the chosen one's (``best``);
     WorkfaceError when the evidence cannot tell the step.
 
     Such a pose is a rival when its board follows the plan order as well (:data:`RIVAL_FIT_SHORTFALL`) or it
-    fits the plan clearly more closely than the chosen pose (:func:`fits_more_precisely`). Any rival the chosen
-    pose does not fit the plan clearly more closely than refuses the alignment. The others make one warning,
-    which names the one whose board follows the plan order best and counts the rest: a nearly complete
-    corner from 8 photos had 16 of them.
+    fits the plan clearly more closely than the chosen pose (:func:`fits_more_precisely`). A rival the chosen
+    pose does not fit the plan clearly more closely than refuses the alignment, unless its board leaves seen
+    elements of its completed steps undetected where the chosen one's leaves none
+    (:attr:`~workface.core.detection.evidence.Evidence.leaves_built_undetected`, ``evidences`` per pose): a
+    board with a seen hole below its current step contradicts the plan order it was read by. On 4 SfM photos
+    of cmu_corner's lone block of step 1 at morning light, a pose slid one block along reads step 3 with
+    block 1 seen empty, at a fit of 2.29 against 2.40 and an RMSE of 6.6 mm against 6.4. The other rivals
+    make one warning, which names the one whose board follows the plan order best and counts the rest: a
+    nearly complete corner from 8 photos had 16 of them; those with seen holes make another.
     With few photos the fits are close, and built blocks hidden behind later ones read absent under the true
     pose: on group4 SfM sets of cmu_corner, built through step 6 a pose turned half way round reads step 4 at a
     fit of 2.25 against the true pose's 2.06, told apart only by its RMSE (8.4 mm, against 4.0).
@@ -331,8 +338,9 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
     chosen, chosen_board = candidates[best], boards[best]
     chosen_fit = chosen_board.plan_order_fit()
     least_fit = chosen_fit - RIVAL_FIT_SHORTFALL * abs(chosen_fit)
-    rivals = []
-    for candidate, candidate_board in zip(candidates, boards):
+    chosen_holds = not evidences[best].leaves_built_undetected
+    rivals, holed = [], []
+    for candidate, candidate_board, evidence in zip(candidates, boards, evidences):
         fit = candidate_board.plan_order_fit()
         closer = fits_more_precisely(candidate, chosen)
         if candidate_board.current_step == chosen_board.current_step or (fit < least_fit and not closer):
@@ -341,21 +349,34 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
         rival = (f"a pose {angle:.0f} degrees from the chosen one reads step {candidate_board.current_step} "
                  f"(plan-order fit {fit:.2f}, RMSE {candidate.rmse * 1000:.1f} mm) where the chosen one reads step "
                  f"{chosen_board.current_step} (fit {chosen_fit:.2f}, RMSE {chosen.rmse * 1000:.1f} mm)")
+        if chosen_holds and evidence.leaves_built_undetected:
+            holed.append((fit, f"{rival}, but its detections leave {evidence.n_built_seen - evidence.n_built_detected} "
+                               f"of the {evidence.n_built_seen} seen elements of its completed steps undetected",
+                          candidate_board.current_step))
+            continue
         if not fits_more_precisely(chosen, candidate):
             why = ("it fits the plan clearly more closely" if closer
                    else "neither fits the plan clearly more closely")
             raise WorkfaceError(f"the automatic alignment cannot tell the current step: {rival}, and {why}; give "
                                 f"--transform, or add photos from other sides")
         rivals.append((fit, rival, candidate_board.current_step))
+    return (*_rivals_note("the step rests on the fit to the plan", rivals,
+                          "each fitting the plan clearly less closely than the chosen one"),
+            *_rivals_note("the step rests on the plan order", holed,
+                          "each leaving seen elements of its completed steps undetected"))
+
+
+def _rivals_note(opening: str, rivals: Sequence[tuple[float, str, int]], rest: str) -> tuple[str, ...]:
+    """One warning about ``rivals`` (plan-order fit, description, step read): it names the one of best fit,
+    and counts the others, which are ``rest``, with the steps they read; none when there are no rivals."""
     if not rivals:
         return ()
-    rivals.sort(key=lambda entry: -entry[0])
-    note = f"the step rests on the fit to the plan: {rivals[0][1]}"
+    rivals = sorted(rivals, key=lambda entry: -entry[0])
+    note = f"{opening}: {rivals[0][1]}"
     if len(rivals) > 1:
         steps = sorted({step for _, _, step in rivals[1:]})
-        note += (f"; {len(rivals) - 1} more pose{'s' if len(rivals) > 2 else ''}, each fitting the plan clearly "
-                 f"less closely than the chosen one, read step{'s' if len(steps) > 1 else ''} "
-                 f"{', '.join(str(step) for step in steps)}")
+        note += (f"; {len(rivals) - 1} more pose{'s' if len(rivals) > 2 else ''}, {rest}, "
+                 f"read step{'s' if len(steps) > 1 else ''} {', '.join(str(step) for step in steps)}")
     return (note,)
 
 
