@@ -335,6 +335,10 @@ def test_a_state_explains_the_cloud_when_the_points_in_the_box_lie_on_what_it_pl
 
 
 
+def test_the_near_points_are_the_judged_ones_on_what_the_state_places():
+    assert evidence_with(n_judged_points=2_000, near_share=0.95).n_near_points == 1_900
+    assert evidence_with(n_placed=0, near_share=None, residual=None).n_near_points == 0
+
 def test_cells_touching_at_a_corner_are_one_component_and_cells_a_cell_apart_are_not():
     # A staircase of cells meeting only at corners, and one more cell a cell's gap beyond its top.
     points = np.array([[0.5, 0.5, 0.5], [1.5, 1.5, 1.5], [2.5, 2.5, 2.5], [2.6, 2.4, 2.5], [4.5, 4.5, 4.5]])

@@ -216,7 +216,8 @@ def test_a_geometric_best_filling_far_fewer_of_the_plans_voxels_is_passed_over_w
     offered = alignment_offering(thin_corner, cmu_corner_ifc, thin_corner.far, thin_corner.registered.bim_from_cloud)
     chosen = choose(thin_corner.reconstruction, cmu_corner_ifc, offered, thin_corner.elements)
     assert thin_corner.camera_error(chosen.bim_from_cloud) < 0.15
-    assert any("into more than 2 times as many of the plan's element voxels" in warning for warning in chosen.warnings)
+    assert any("lays far more of the cloud onto the plan than the best geometric fit" in warning
+               for warning in chosen.warnings)
 
 
 @pytest.fixture(scope="module")

@@ -194,6 +194,13 @@ class Evidence:
                 and self.n_beside_points > self.thresholds.max_beside_share * self.n_judged_points)
 
     @property
+    def n_near_points(self) -> int:
+        """The judged points near the placed elements' planned surfaces (0 when the near share is not judged):
+        what the state lays onto what it places, which the registration weighs between poses
+        (:func:`~workface.core.registration.plan_order.outweighed`)."""
+        return round(self.near_share * self.n_judged_points) if self.near_share is not None else 0
+
+    @property
     def leaves_built_undetected(self) -> bool:
         """Whether the board leaves seen elements of its completed steps undetected (:func:`built_undetected`)."""
         return built_undetected(self.thresholds, n_built_seen=self.n_built_seen,

@@ -64,16 +64,25 @@ FITNESS_TOLERANCE = 0.01
 #: built through step 1, 3.57 against 3.11 through step 3); on a group4 SfM set built through step 6
 #: the pose taken (step 4 for 7, RMSE 15.8 mm) led a half turn reading step 3 by 2 % (2.57 against 2.52).
 RIVAL_FIT_SHORTFALL = 0.05
-#: A pose is passed over for another that lays the cloud into more than this many times as many of the
-#: plan's element voxels (:attr:`~workface.core.detection.pipeline.ProgressBoard.n_occupied_voxels`) and
-#: whose board follows the plan order nearly as well (:data:`OUTWEIGHING_FIT_SHORTFALL`, :func:`outweighed`).
-#: The plan-order fit credits a block read absent as much as a built one read at P of 0.5, and a thin cloud
-#: leaves built blocks at P of 0.25 to 0.6, so a pose that lays the cloud beside the built part, onto
-#: nothing, can follow the plan order better than the truth: on 8 SfM photos around cmu_corner built
-#: through step 8 at morning light, the true pose reads step 9 at a fit of 1.63 with 1,481 voxels
-#: occupied, and poses 1.9 to 3.8 m off read steps 2 to 5 at fits up to 2.20 with 209 to 316.
+#: A pose is passed over for another whose board follows the plan order nearly as well
+#: (:data:`RIVAL_FIT_SHORTFALL`) and whose state lays more than this many times as many of the cloud's
+#: points onto what it places (:func:`outweighed`). The count depends on the state: a pose reading nothing
+#: built lays none. On 8 SfM photos around cmu_corner built through step 1 at evening light, a pose 9 m off
+#: that lays part of the site onto four blocks reads step 4 at a fit of 2.50, against 2.40 for a pose 9 cm
+#: from the truth, which lays 2.3 times as many points onto its two.
+NEAR_POINTS_RATIO = 2.0
+#: A pose is also passed over for another that lays the cloud into more than this many times as many of the
+#: plan's element voxels (:attr:`~workface.core.detection.pipeline.ProgressBoard.n_occupied_voxels`, counted
+#: whatever the board reads) and whose board follows the plan order less closely but still
+#: :data:`OUTWEIGHING_FIT_SHORTFALL` near (:func:`outweighed`). The plan-order fit credits a block read
+#: absent as much as a built one read at P of 0.5, and a thin cloud leaves built blocks at P of 0.25 to
+#: 0.6, so a pose that lays the cloud beside the built part can follow the plan order better than the
+#: truth: on 8 SfM photos around cmu_corner built through step 8 at morning light, the true pose reads
+#: step 9 at a fit of 1.63 with 1,481 voxels filled, and poses 1.9 to 3.8 m off read steps 2 to 5 at fits
+#: up to 2.20 with 209 to 316; the one reading step 5 still lays 17,767 points near the four elements it
+#: places, against 21,840 for the true pose.
 OCCUPIED_VOXELS_RATIO = 2.0
-#: How far short of a pose's plan-order fit another's may fall and still outweigh it (:func:`outweighed`):
+#: How far short of a pose's plan-order fit another's may fall and still outweigh it by the voxels it fills:
 #: more than the 26 % of the morning set above, less than the 40 % by which poses laying the site's clutter
 #: onto the plan fall short of the true pose on 4 SfM photos of the lone block of step 1 at evening light,
 #: though they fill three times its voxels (803 to 849 against 279).
@@ -212,7 +221,7 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
         candidates, boards, evidences = _kept(explained, candidates, boards, evidences)
     fits = [candidate_board.plan_order_fit() for candidate_board in boards]
     occupied = [candidate_board.n_occupied_voxels for candidate_board in boards]
-    kept = [not weighed for weighed in outweighed(fits, occupied)]
+    kept = [not weighed for weighed in outweighed(fits, evidences, occupied)]
     geometric_outweighed = candidates[0] is alignment and not kept[0]
     candidates, boards, evidences, fits, occupied = _kept(kept, candidates, boards, evidences, fits, occupied)
     best = int(np.argmax(fits))
@@ -226,7 +235,8 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
             # the pose it refines did.
             restarted_evidence = pose_evidence(restarted_board, elements, points, cameras, restarted.bim_from_cloud)
             holds = ((restarted_evidence.explains_cloud or not any(explained))
-                     and not outweighed([*fits, restarted_fit], [*occupied, restarted_board.n_occupied_voxels])[-1])
+                     and not outweighed([*fits, restarted_fit], [*evidences, restarted_evidence],
+                                        [*occupied, restarted_board.n_occupied_voxels])[-1])
             if holds and (restarted_fit > fits[best] or fits_more_precisely(restarted, candidates[best])):
                 candidates[best], boards[best], evidences[best] = restarted, restarted_board, restarted_evidence
                 fits[best] = restarted_fit
@@ -265,22 +275,28 @@ def pose_evidence(board: ProgressBoard, elements: Sequence[PlannedElement], poin
                            [camera.in_frame(bim_from_cloud) for camera in cameras])
 
 
-def outweighed(fits: Sequence[float], occupied_voxels: Sequence[int]) -> list[bool]:
-    """For each pose, of plan-order fit ``fits[i]`` and ``occupied_voxels[i]`` voxels of the plan's elements
-    occupied (:attr:`~workface.core.detection.pipeline.ProgressBoard.n_occupied_voxels`), whether another one
-    outweighs it: that one fills more than :data:`OCCUPIED_VOXELS_RATIO` times as many, and at least
-    :data:`MIN_OUTWEIGHING_VOXELS`, and its board falls short of this one's fit by at most
-    :data:`OUTWEIGHING_FIT_SHORTFALL` of it.
+def outweighed(fits: Sequence[float], evidences: Sequence[Evidence], occupied_voxels: Sequence[int]) -> list[bool]:
+    """For each pose, of plan-order fit ``fits[i]``, evidence ``evidences[i]`` and ``occupied_voxels[i]`` voxels
+    of the plan's elements filled (:attr:`~workface.core.detection.pipeline.ProgressBoard.n_occupied_voxels`),
+    whether another one outweighs it by laying far more of the cloud onto the plan:
 
-    The count is taken over every element, whatever the board reads, so it measures how much of the cloud
-    the pose lays into the plan's volumes, not what its state places. It outweighs only where the fits
-    are near: the site's clutter, laid onto the plan, can fill more than the built part does, but its
-    board reads holes.
+    - its state lays more than :data:`NEAR_POINTS_RATIO` times as many of the cloud's points onto what it
+      places (:attr:`~workface.core.detection.evidence.Evidence.n_near_points`), and at least the evidence's
+      ``min_points``, and its board falls short of this one's fit by at most :data:`RIVAL_FIT_SHORTFALL`;
+    - or it fills more than :data:`OCCUPIED_VOXELS_RATIO` times as many voxels, and at least
+      :data:`MIN_OUTWEIGHING_VOXELS`, and its board falls short by at most :data:`OUTWEIGHING_FIT_SHORTFALL`.
+
+    The points depend on what each state places, so they weigh only between near fits; the voxels do not,
+    and weigh over a wider margin. Neither outweighs a board that follows the plan order clearly better:
+    the site's clutter, laid onto the plan, can fill more than the built part does, but its board reads holes.
     """
-    return [any(other >= MIN_OUTWEIGHING_VOXELS and other > OCCUPIED_VOXELS_RATIO * voxels
-                and other_fit >= fit - OUTWEIGHING_FIT_SHORTFALL * abs(fit)
-                for other_fit, other in zip(fits, occupied_voxels))
-            for fit, voxels in zip(fits, occupied_voxels)]
+    return [any((other.n_near_points > NEAR_POINTS_RATIO * evidence.n_near_points
+                 and other.n_near_points >= other.thresholds.min_points
+                 and other_fit >= fit - RIVAL_FIT_SHORTFALL * abs(fit))
+                or (other_voxels > OCCUPIED_VOXELS_RATIO * voxels and other_voxels >= MIN_OUTWEIGHING_VOXELS
+                    and other_fit >= fit - OUTWEIGHING_FIT_SHORTFALL * abs(fit))
+                for other_fit, other, other_voxels in zip(fits, evidences, occupied_voxels))
+            for fit, evidence, voxels in zip(fits, evidences, occupied_voxels)]
 
 
 def _kept(keep: Sequence[bool], *columns: Sequence) -> tuple[list, ...]:
@@ -302,8 +318,9 @@ def _plan_order_note(alignment: AlignmentResult, geometric_best_passed: bool, fi
                 f"order best (fit {fits[best]:.2f})")
     if geometric_outweighed:
         return (f"chose an alternative pose: another pose whose detections follow the plan order nearly as well "
-                f"lays the cloud into more than {OCCUPIED_VOXELS_RATIO:g} times as many of the plan's element voxels "
-                f"as the best geometric fit to the whole plan; this one's follow it best (fit {fits[best]:.2f})")
+                f"lays far more of the cloud onto the plan than the best geometric fit to the whole plan (more than "
+                f"{NEAR_POINTS_RATIO:g} times the points on what its state places, or {OCCUPIED_VOXELS_RATIO:g} times "
+                f"the plan's element voxels filled); this one's follow it best (fit {fits[best]:.2f})")
     if geometric_best_passed:
         return (f"chose an alternative pose: its detections follow the plan order (fit {fits[best]:.2f}, against "
                 f"{fits[0]:.2f} for the best geometric fit)")
