@@ -171,6 +171,15 @@ def test_seen_holes_below_a_rival_do_not_settle_the_step_where_the_chosen_board_
 
 
 @pytest.mark.slow
+def test_seen_holes_below_a_rival_do_not_settle_the_step_for_a_chosen_board_with_nothing_complete(
+        boards_of_two_steps):
+    chosen, rival = _fit(0.99, 0.0050), _fit(0.99, 0.0052)
+    nothing_complete, holed = evidence_with(n_built_seen=0, n_built_detected=0), evidence_with(n_built_detected=4)
+    with pytest.raises(WorkfaceError, match="cannot tell the current step"):
+        _step_rival_warnings([chosen, rival], boards_of_two_steps, [nothing_complete, holed], 0)
+
+
+@pytest.mark.slow
 def test_poses_reading_the_same_step_are_no_rivals(boards_of_two_steps):
     chosen, rival = _fit(0.99, 0.0050), _fit(0.99, 0.0050)
     same = [boards_of_two_steps[0], replace(boards_of_two_steps[0])]

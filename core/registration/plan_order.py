@@ -341,7 +341,7 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
     Such a pose is a rival when its board follows the plan order as well (:data:`RIVAL_FIT_SHORTFALL`) or it
     fits the plan clearly more closely than the chosen pose (:func:`fits_more_precisely`). A rival the chosen
     pose does not fit the plan clearly more closely than refuses the alignment, unless its board leaves seen
-    elements of its completed steps undetected where the chosen one's leaves none
+    elements of its completed steps undetected where the chosen one's has seen elements there and leaves none
     (:attr:`~workface.core.detection.evidence.Evidence.leaves_built_undetected`, ``evidences`` per pose): a
     board with a seen hole below its current step contradicts the plan order it was read by. On 4 SfM photos
     of cmu_corner's lone block of step 1 at morning light, a pose slid one block along reads step 3 with
@@ -355,7 +355,8 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
     chosen, chosen_board = candidates[best], boards[best]
     chosen_fit = chosen_board.plan_order_fit()
     least_fit = chosen_fit - RIVAL_FIT_SHORTFALL * abs(chosen_fit)
-    chosen_holds = not evidences[best].leaves_built_undetected
+    # A board with nothing complete has no completed steps to hold against the plan order.
+    chosen_holds = evidences[best].n_built_seen > 0 and not evidences[best].leaves_built_undetected
     rivals, holed = [], []
     for candidate, candidate_board, evidence in zip(candidates, boards, evidences):
         fit = candidate_board.plan_order_fit()
