@@ -7,7 +7,7 @@ def figures(**changes):
     """The figures of a sufficient state, with ``changes``."""
     base = dict(n_reach_points=10_000, n_judged_points=2_000, n_ground_points=5_000, near_share=0.95, residual=0.002,
                 ground_offset=0.0, n_placed=6, n_built_seen=6, n_built_detected=6, n_answer=7, n_seen=7,
-                voxel_size=0.0254)
+                current_step=4, threshold=0.25, margin_steps=(4, 4), marginal=(), voxel_size=0.0254)
     return {**base, **changes}
 
 

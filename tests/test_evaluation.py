@@ -228,10 +228,10 @@ def test_sets_without_poses_report_how_far_their_registered_cameras_are_from_the
     assert physical["registration"] == {"sets": 3, "not_registered": 0, "images": None, "registered_images": None,
                                         "in_place": 2, "median_camera_error_m": 0.02, "chosen_by_plan_order": 1,
                                         "checked_for_symmetry": 2, "symmetric": 1, "mistaken_registered": 0,
-                                        "flagged": 0}
+                                        "flagged": 0, "right_flagged": None}
     assert "registration" not in simulation
     text = markdown(rows, margins_by_method([], 0.25), 1.0, [], "workface evaluate")
-    assert "| physical noon | 3 | 0 | – | 2 | 0.02 | 1 | 1 of 2 | 0 (0 flagged) |" in text
+    assert "| physical noon | 3 | 0 | – | 2 | 0.02 | 1 | 1 of 2 | 0 (0 flagged) | – |" in text
 
 
 def test_sets_registered_before_the_symmetry_check_are_not_counted_as_checked():
@@ -240,7 +240,7 @@ def test_sets_registered_before_the_symmetry_check_are_not_counted_as_checked():
     rows = aggregate([record])
     assert rows[0]["registration"]["checked_for_symmetry"] == 0
     text = markdown(rows, margins_by_method([], 0.25), 1.0, [], "x")
-    assert "| physical noon | 1 | 0 | – | 1 | 0.01 | 0 | – | 0 (0 flagged) |" in text
+    assert "| physical noon | 1 | 0 | – | 1 | 0.01 | 0 | – | 0 (0 flagged) | – |" in text
 
 
 def test_sets_without_poses_that_fail_to_register_count_as_not_registered_beside_the_images_registered():
@@ -257,19 +257,20 @@ def test_sets_without_poses_that_fail_to_register_count_as_not_registered_beside
     assert counts == (3, 1, 14, 16)
     assert rows[0]["mistaken_steps"] == 1
     text = markdown(rows, margins_by_method([], 0.25), 1.0, [], "workface evaluate")
-    assert "| unknown poses, around8, noon | 3 | 1 | 14 of 16 | 2 | 0.01 | 0 | 0 of 2 | 0 (0 flagged) |" in text
+    assert "| unknown poses, around8, noon | 3 | 1 | 14 of 16 | 2 | 0.01 | 0 | 0 of 2 | 0 (0 flagged) | – |" in text
 
 
-def test_mistaken_registered_sets_count_those_the_report_flagged_apart_from_confident_ones():
+def test_registered_sets_count_the_mistaken_ones_the_report_flagged_and_the_right_ones_it_flagged_too():
     def registered(mistaken, verdict=None):
         record = _unposed_record("unknown poses, group4, noon", "group4", mistaken=mistaken) | {
             "registration": {"fitness": 0.9, "rmse": 0.01, "warnings": [], "camera_error_m": 0.01}}
         return record | ({} if verdict is None else {"verdict": verdict})
 
     rows = aggregate([registered(True, "insufficient"), registered(True, "sufficient"),
-                      registered(False, "sufficient")])
-    assert (rows[0]["registration"]["mistaken_registered"], rows[0]["registration"]["flagged"]) == (2, 1)
-    assert "| 2 (1 flagged) |" in markdown(rows, margins_by_method([], 0.25), 1.0, [], "x")
+                      registered(False, "sufficient"), registered(False, "insufficient")])
+    summary = rows[0]["registration"]
+    assert (summary["mistaken_registered"], summary["flagged"], summary["right_flagged"]) == (2, 1, 1)
+    assert "| 2 (1 flagged) | 1 |" in markdown(rows, margins_by_method([], 0.25), 1.0, [], "x")
     older = aggregate([registered(True), registered(True, "insufficient")])
     assert older[0]["registration"]["flagged"] is None
     assert "| 2 (–) |" in markdown(older, margins_by_method([], 0.25), 1.0, [], "x")

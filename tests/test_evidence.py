@@ -24,7 +24,7 @@ from workface.core.detection.evidence import (
     cell_components,
     shortfalls,
 )
-from workface.core.detection.pipeline import detect_progress
+from workface.core.detection.pipeline import DetectionParameters, detect_progress
 from workface.core.io.camera_files import read_cameras, write_cameras_json
 from workface.core.io.cloud_files import PointCloud, read_cloud, write_cloud
 from workface.core.planned import plan_bbox
@@ -84,6 +84,7 @@ def test_a_cloud_of_the_built_state_is_sufficient_evidence(corner, options):
     assert evidence.near_share > 0.95 and evidence.residual < 0.003
     assert evidence.n_built_detected == evidence.n_built_seen == 6
     assert abs(evidence.ground_offset) < 0.001
+    assert evidence.margin_steps == (7, 7) and evidence.marginal == ()
     # The degraded cloud's occluder stands at the work face, joined to it beside the box: 0.07 of the judged points.
     assert evidence.explains_cloud and evidence.n_beside_points < 0.2 * evidence.n_judged_points
 
@@ -160,6 +161,8 @@ def test_a_camera_that_sees_a_corner_of_the_model_cannot_tell_its_step(foundatio
     ({"n_built_detected": 4}, "only 4 of the 6 seen elements of the completed steps"),
     ({"n_seen": 0}, "the cameras see only 0 of the 7 elements"),
     ({"ground_offset": -0.052}, "the ground around the model lies 5.2 cm below its base"),
+    ({"margin_steps": (5, 4)}, "the current step 4 rests on the detection threshold 0.25: the board reads at 0.22 "
+                               "step 5"),
 ])
 def test_each_figure_short_of_its_threshold_gives_one_reason(changes, start):
     reasons = shortfalls(EvidenceThresholds(), **figures(**changes))
@@ -172,6 +175,21 @@ def test_figures_on_their_thresholds_are_sufficient():
     assert shortfalls(thresholds, **figures(near_share=0.6, residual=0.6 * 0.0254, n_built_detected=5,
                                             n_built_seen=6, ground_offset=0.0508, n_seen=1, n_answer=10)) == ()
     assert shortfalls(thresholds, **figures(n_placed=0, near_share=None, n_judged_points=1000)) == ()
+
+
+def test_a_step_that_turns_on_an_element_within_the_margin_of_the_threshold_is_insufficient(corner):
+    cloud = corner.cloud(6, DEGRADED)
+    board = detect_progress(corner.elements, corner.cameras, cloud)
+    # The block of step 7 is not built, but the degraded cloud's outliers fill some of its voxels.
+    seventh = int(np.flatnonzero(board.element_steps == 7)[0])
+    threshold = board.own_step_probability()[seventh] - 0.01
+    board = detect_progress(corner.elements, corner.cameras, cloud, DetectionParameters(threshold=threshold))
+    by_id = {element.id: element for element in corner.elements}
+    evidence = assess_evidence(board, [by_id[i] for i in board.element_ids], cloud, corner.cameras)
+    assert board.current_step == 8 and evidence.margin_steps[1] == 7
+    assert board.element_ids[seventh] in dict(evidence.marginal)
+    assert any(f"the current step 8 rests on the detection threshold {threshold:.2f}" in reason
+               for reason in evidence.shortfalls)
 
 
 def shifted(site, cloud, tmp_path, shift):

@@ -34,6 +34,11 @@ beside share
     between poses uses it
     (:attr:`Evidence.explains_cloud`): a cloud slid along a run until most of what was built stands beside
     the box leaves the points still in the box on the plan, where the near share cannot see the slide.
+threshold margin
+    The current step read again with the detection threshold moved ``threshold_margin`` down and up. The
+    traversal turns on each element's P against the threshold, so where an element that decides the
+    step lies that close to it, the step is the threshold's, not the cloud's: a few voxels more or
+    less, from the next reconstruction of the same photos, would read another step.
 ground offset
     The height of the ground within ``GROUND_RING`` metres of the plan's box above its base: the
     most populated height band of the points there. Courses of equal units look alike when the
@@ -113,6 +118,11 @@ class EvidenceThresholds:
         occluder at the work face 0.07; 8 SfM photos around it built through step 8, slid by a block along a
         wall, 1.71, and slid by two (reading step 2 at noon), 2.95. Low enough to catch the slides with a
         margin, high enough to leave the truth a wide one where people or material stand at the work face.
+    threshold_margin : float
+        How far the detection threshold is moved either way to test the current step (see the module
+        docstring). Two SfM reconstructions of the same 8 photos around cmu_corner, each registered
+        within 3 cm, give its elements P a median 0.002 to 0.034 apart (at most 0.03 to 0.17); in one set,
+        built through step 8 at evening light, the block of step 8 reads 0.241 in one and 0.250 in the other.
     min_points : int
         Below this many judged points the near share and residual are not judged (a site with
         nothing standing yet has only ground in the model's box), below this many ground points
@@ -126,6 +136,7 @@ class EvidenceThresholds:
     min_seen_share: float = 0.1
     max_ground_offset_voxels: float = 2.0
     max_beside_share: float = 0.5
+    threshold_margin: float = 0.03
     min_points: int = 200
 
 
@@ -149,6 +160,15 @@ class Evidence:
         Elements of the completed steps seen at the last completed step, and those of them detected.
     n_answer, n_seen : int
         Elements placed by the current step, and those of them seen.
+    current_step : int
+        The board's current step.
+    threshold : float
+        The detection threshold the board was read with.
+    margin_steps : tuple of int
+        The current step read with the threshold ``threshold_margin`` lower, and higher.
+    marginal : tuple of (str, float)
+        The elements the reading turns on, with their P at their own step: those within the margin of the
+        threshold, in the steps between the current steps read at the threshold and at its margin.
     voxel_size : float
     thresholds : EvidenceThresholds
     shortfalls : tuple of str
@@ -168,6 +188,10 @@ class Evidence:
     n_built_detected: int
     n_answer: int
     n_seen: int
+    current_step: int
+    threshold: float
+    margin_steps: tuple[int, int]
+    marginal: tuple[tuple[str, float], ...]
     voxel_size: float
     thresholds: EvidenceThresholds
     shortfalls: tuple[str, ...]
@@ -231,6 +255,9 @@ class Evidence:
                 "n_built_detected": self.n_built_detected, "built_detected_share": self.built_detected_share,
                 "n_answer": self.n_answer, "n_seen": self.n_seen, "seen_share": self.seen_share,
                 "n_ground_points": self.n_ground_points, "ground_offset": self.ground_offset,
+                "current_step": self.current_step, "threshold": self.threshold,
+                "steps_at_threshold_margin": list(self.margin_steps),
+                "marginal_elements": [{"id": element_id, "probability": p} for element_id, p in self.marginal],
                 "n_beside_points": self.n_beside_points,
                 "thresholds": thresholds}
 
@@ -266,10 +293,14 @@ def assess_evidence(board: ProgressBoard, elements: Sequence[PlannedElement], cl
     offset = ground_level(ground, voxel_size) - box[0, 2] if len(ground) >= thresholds.min_points else None
     built_seen, built_detected = built_rows_seen(board)
     answer, seen = answer_rows_seen(board)
+    margin_steps = threshold_margin_steps(board, thresholds.threshold_margin)
     figures = dict(n_reach_points=len(reach), n_judged_points=len(judged), n_ground_points=len(ground),
                    near_share=near_share, residual=residual, ground_offset=offset, n_placed=int(placed.sum()),
                    n_built_seen=int(built_seen.sum()), n_built_detected=int(built_detected.sum()),
-                   n_answer=int(answer.sum()), n_seen=int(seen.sum()), voxel_size=float(voxel_size))
+                   n_answer=int(answer.sum()), n_seen=int(seen.sum()), current_step=board.current_step,
+                   threshold=board.parameters.threshold, margin_steps=margin_steps,
+                   marginal=marginal_elements(board, margin_steps, thresholds.threshold_margin),
+                   voxel_size=float(voxel_size))
     return Evidence(**figures, thresholds=thresholds, shortfalls=shortfalls(thresholds, **figures),
                     n_beside_points=len(beside_points(reach, box, near)))
 
@@ -298,6 +329,23 @@ def answer_rows_seen(board: ProgressBoard) -> tuple[np.ndarray, np.ndarray]:
     column = board.column_of_step(board.current_step)
     answer = board.element_steps <= board.steps[column]
     return answer, answer & ~np.isnan(board.probability[:, column])
+
+
+def threshold_margin_steps(board: ProgressBoard, margin: float) -> tuple[int, int]:
+    """The current step ``board`` reads with its detection threshold ``margin`` lower, and ``margin`` higher."""
+    threshold = board.parameters.threshold
+    return board.current_step_at(max(threshold - margin, 0.0)), board.current_step_at(threshold + margin)
+
+
+def marginal_elements(board: ProgressBoard, margin_steps: tuple[int, int],
+                      margin: float) -> tuple[tuple[str, float], ...]:
+    """The ids and P (at their own step) of the elements within ``margin`` of the threshold whose steps lie
+    between the current steps read at the threshold and at ``margin_steps``: those the reading turns on."""
+    steps = (board.current_step, *margin_steps)
+    probability = board.own_step_probability()
+    rows = np.flatnonzero((board.element_steps >= min(steps) - 1) & (board.element_steps < max(steps))
+                          & (np.abs(probability - board.parameters.threshold) <= margin))
+    return tuple((board.element_ids[row], float(probability[row])) for row in rows)
 
 
 def reach_points(cloud: np.ndarray, camera_centres: np.ndarray, reach: float) -> np.ndarray:
@@ -405,7 +453,8 @@ def surface_fit(points: np.ndarray, placed: Sequence[PlannedElement], near: floa
 
 def shortfalls(thresholds: EvidenceThresholds, *, n_reach_points: int, n_judged_points: int, n_ground_points: int,
                near_share: float | None, residual: float | None, ground_offset: float | None, n_placed: int,
-               n_built_seen: int, n_built_detected: int, n_answer: int, n_seen: int,
+               n_built_seen: int, n_built_detected: int, n_answer: int, n_seen: int, current_step: int,
+               threshold: float, margin_steps: tuple[int, int], marginal: tuple[tuple[str, float], ...],
                voxel_size: float) -> tuple[str, ...]:
     """One sentence per figure short of its threshold (see :class:`Evidence` for the figures)."""
     found = list(cloud_shortfalls(thresholds, n_reach_points=n_reach_points, n_judged_points=n_judged_points,
@@ -417,6 +466,9 @@ def shortfalls(thresholds: EvidenceThresholds, *, n_reach_points: int, n_judged_
     if n_answer and n_seen < thresholds.min_seen_share * n_answer:
         found.append(f"the cameras see only {n_seen} of the {n_answer} elements placed by the current step "
                      f"(need {100 * thresholds.min_seen_share:.0f}%)")
+    if any(step != current_step for step in margin_steps):
+        found.append(margin_shortfall(thresholds.threshold_margin, current_step=current_step, threshold=threshold,
+                                      margin_steps=margin_steps, marginal=marginal))
     max_offset = thresholds.max_ground_offset_voxels * voxel_size
     if ground_offset is not None and abs(ground_offset) > max_offset:
         where = "above" if ground_offset > 0 else "below"
@@ -424,6 +476,18 @@ def shortfalls(thresholds: EvidenceThresholds, *, n_reach_points: int, n_judged_
                      f"{100 * max_offset:.1f} cm, from {n_ground_points} points): the cloud is shifted"
                      + (", or elements are buried where no camera sees them" if ground_offset > 0 else ""))
     return tuple(found)
+
+
+def margin_shortfall(margin: float, *, current_step: int, threshold: float, margin_steps: tuple[int, int],
+                     marginal: tuple[tuple[str, float], ...]) -> str:
+    """The sentence saying that the current step turns on P within ``margin`` of the threshold."""
+    readings = ", ".join(f"at {moved:.2f} step {step}" for moved, step in
+                         zip((max(threshold - margin, 0.0), threshold + margin), margin_steps) if step != current_step)
+    shown = ", ".join(f"{element_id} (P {p:.3f})" for element_id, p in marginal[:3])
+    more = f" and {len(marginal) - 3} more" if len(marginal) > 3 else ""
+    return (f"the current step {current_step} rests on the detection threshold {threshold:.2f}: the board reads "
+            f"{readings}" + (f", turning on {shown}{more}" if marginal else "")
+            + "; more photos of the work face would settle it")
 
 
 def built_undetected(thresholds: EvidenceThresholds, *, n_built_seen: int, n_built_detected: int) -> bool:

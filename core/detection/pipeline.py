@@ -33,10 +33,9 @@ from workface.core.cameras.camera import Camera
 from workface.core.detection.input_checks import check_detection_size
 from workface.core.detection.occlusion import MIN_VIEWS, covered_pixel_ids, unplanned_occlusion_masks
 from workface.core.detection.plan_traversal import (
-    complete_columns,
+    counted_columns,
     detected,
     element_probability,
-    implied_columns,
     own_step_probability,
     plan_order_fit,
     traverse_plan,
@@ -257,6 +256,13 @@ class ProgressBoard:
         """:func:`~workface.core.detection.plan_traversal.plan_order_fit` of this board."""
         return plan_order_fit(self.element_columns, self.probability, self.parameters.threshold)
 
+    def current_step_at(self, threshold: float) -> int:
+        """The current step the traversal reads from this board's P with the detection threshold at
+        ``threshold`` (the board's own is ``parameters.threshold``)."""
+        counted, _ = counted_columns(self.element_columns, self.probability, threshold,
+                                     self.parameters.implied_unseen_steps)
+        return traverse_plan(self.steps, counted)[1]
+
     def column_of_step(self, k: int) -> int:
         """Column of the board evaluating plan step ``k``: the last plan step ``<= k``, -1 if none."""
         return int(np.searchsorted(self.steps, k, side="right")) - 1
@@ -470,11 +476,9 @@ def board_for_steps(scene: PreparedScene, element_steps: np.ndarray,
         occupied, empty = board_counts(owners, visible, segment_until, len(scene.elements), len(steps))
         placed = element_column[:, None] <= np.arange(len(steps))[None, :]
         probability = element_probability(occupied, empty, placed)
-        complete = complete_columns(element_column, probability, parameters.threshold)
-        implied = np.zeros_like(complete)
-        if parameters.implied_unseen_steps:
-            implied = implied_columns(element_column, probability, parameters.threshold)
-        last, current = traverse_plan(steps, complete | implied)
+        counted, implied = counted_columns(element_column, probability, parameters.threshold,
+                                           parameters.implied_unseen_steps)
+        last, current = traverse_plan(steps, counted)
     timings = timer.timings
     timings["total"] = sum(timings.values())
     report(progress, 1.0, "progress board complete")

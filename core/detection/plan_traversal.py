@@ -123,6 +123,19 @@ def _step_evidence(element_column: np.ndarray, probability: np.ndarray,
                  for mask in (visible, visible & ~found, found))
 
 
+def counted_columns(element_column: np.ndarray, probability: np.ndarray, threshold: float,
+                    implied_unseen_steps: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``(K,) bool`` twice: the step columns the traversal counts as complete (complete, or implied with
+    ``implied_unseen_steps``), and the implied ones among them.
+
+    Parameters are those of :func:`complete_columns`.
+    """
+    implied = np.zeros(probability.shape[1], dtype=bool)
+    if implied_unseen_steps:
+        implied = implied_columns(element_column, probability, threshold)
+    return complete_columns(element_column, probability, threshold) | implied, implied
+
+
 def traverse_plan(steps: np.ndarray, complete: np.ndarray) -> tuple[int, int]:
     """The backwards traversal from step N.
 

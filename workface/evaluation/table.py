@@ -117,8 +117,9 @@ def registration_summary(group: Sequence[dict]) -> dict:
 
     ``group``: their case records (``runner.run_case``); those without a ``registration`` failed to
     reconstruct or to register. The image counts cover the records that hold them. ``flagged`` counts
-    the registered sets with a mistaken step whose report's evidence check was insufficient (None where
-    a record predates the verdict).
+    the registered sets with a mistaken step whose report's evidence check was insufficient, and
+    ``right_flagged`` those with the step right whose check was insufficient all the same (None where a
+    record predates the verdict).
     """
     registrations = [r["registration"] for r in group if "registration" in r]
     errors = np.array([r["camera_error_m"] for r in registrations], dtype=np.float64)
@@ -127,6 +128,7 @@ def registration_summary(group: Sequence[dict]) -> dict:
     checked = [r["symmetric_turns_deg"] for r in registrations if "symmetric_turns_deg" in r]
     mistaken = [r for r in group if "registration" in r and r["score"]["mistaken"]]
     judged = [r for r in mistaken if "verdict" in r]
+    right = [r for r in group if "registration" in r and not r["score"]["mistaken"]]
     return {"sets": len(group),
             "not_registered": len(group) - len(registrations),
             "images": sum(r["images"] for r in counted) if counted else None,
@@ -139,7 +141,9 @@ def registration_summary(group: Sequence[dict]) -> dict:
             "symmetric": sum(bool(turns) for turns in checked),
             "mistaken_registered": len(mistaken),
             "flagged": (sum(r["verdict"] == "insufficient" for r in judged)
-                        if len(judged) == len(mistaken) else None)}
+                        if len(judged) == len(mistaken) else None),
+            "right_flagged": (sum(r["verdict"] == "insufficient" for r in right)
+                              if all("verdict" in r for r in right) else None)}
 
 
 def _rounded(value: float) -> float:
@@ -302,11 +306,12 @@ def markdown(rows: Sequence[dict], margin_by_method: dict[str, dict], total_seco
                   "Images: registered of taken, in the registered sets (– where the records predate the count). "
                   "Mistaken: the registered sets whose step was mistaken, and of them those the report flagged "
                   "(its evidence check insufficient, so `workface detect` exits with code 3); the others are "
-                  "confident mistakes.",
+                  "confident mistakes. Right, flagged: the registered sets whose step was right and whose "
+                  "evidence check was insufficient all the same (false alarms).",
                   "",
                   "| setting | sets | not registered | images | in place | median camera error (m) "
-                  "| chosen by plan order | symmetric | mistaken (flagged) |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "| chosen by plan order | symmetric | mistaken (flagged) | right, flagged |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         lines += [_registration_line(row_label(row, rows), row["registration"]) for row in registered]
         lines.append("")
     lines += [f"![{Path(figure).stem}]({figure})" for figure in figures]
@@ -317,7 +322,8 @@ def _registration_line(label: str, summary: dict) -> str:
     images = "–" if summary["images"] is None else f"{summary['registered_images']} of {summary['images']}"
     error = "–" if summary["median_camera_error_m"] is None else f"{summary['median_camera_error_m']:g}"
     return (f"| {label} | {summary['sets']} | {summary['not_registered']} | {images} | {summary['in_place']} "
-            f"| {error} | {summary['chosen_by_plan_order']} | {_symmetric_cell(summary)} | {_mistaken_cell(summary)} |")
+            f"| {error} | {summary['chosen_by_plan_order']} | {_symmetric_cell(summary)} | {_mistaken_cell(summary)} "
+            f"| {'–' if summary['right_flagged'] is None else summary['right_flagged']} |")
 
 
 def _mistaken_cell(summary: dict) -> str:
