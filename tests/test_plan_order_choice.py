@@ -13,6 +13,7 @@ from workface.core.io.camera_files import read_cameras
 from workface.core.io.cloud_files import PointCloud, read_cloud
 from workface.core.registration.alignment import MAX_RMSE, verify_alignment
 from workface.core.registration.plan_order import (
+    OUTWEIGHING_FIT_SHORTFALL,
     RIVAL_FIT_SHORTFALL,
     choose_by_plan_order,
     pose_board,
@@ -276,3 +277,31 @@ def test_a_pose_reading_the_next_step_over_a_seen_hole_does_not_make_the_step_am
     assert any(warning.startswith("the step rests on the plan order") and "reads step 3" in warning
                and "leave 1 of the 2 seen elements of its completed steps undetected" in warning
                for warning in chosen.warnings)
+
+
+@pytest.fixture(scope="module")
+def thin_evening_corner(data_dir, cmu_corner_ifc):
+    """8 SfM photos around cmu_corner built through step 6 at evening light, whose cloud is thin: ``registered``
+    (cameras 2 cm off, step 7 read) and ``beside``, a built prefix's pose laying the cloud beside the built corner
+    (0.42 m off, step 3 read)."""
+    kept = kept_set(data_dir, cmu_corner_ifc, "around8_evening_k06", "registered_bim_from_cloud")
+    kept.beside = kept.pose("beside_bim_from_cloud")
+    return kept
+
+
+@pytest.mark.slow
+def test_a_pose_laying_far_more_of_the_cloud_onto_the_plan_makes_the_step_ambiguous_though_its_fit_is_far_short(
+        thin_evening_corner, cmu_corner_ifc):
+    kept = thin_evening_corner
+    cloud, cameras = kept.reconstruction.cloud.points, kept.reconstruction.cameras
+    assert kept.camera_error(kept.registered.bim_from_cloud) < 0.05 and kept.camera_error(kept.beside) > 0.3
+    registered = pose_board(kept.elements, cloud, cameras, kept.registered.bim_from_cloud)
+    beside = pose_board(kept.elements, cloud, cameras, kept.beside)
+    assert (registered.current_step, beside.current_step) == (7, 3)
+    # Too far short for either count alone to outweigh the pose beside the corner.
+    assert registered.plan_order_fit() < (1 - OUTWEIGHING_FIT_SHORTFALL) * beside.plan_order_fit()
+    assert registered.n_occupied_voxels > 2 * beside.n_occupied_voxels
+    offered = replace(kept.registered, alternatives=(kept.beside,))
+    with pytest.raises(WorkfaceError, match=r"cannot tell the current step: a pose .* reads step 7 .* it lays "
+                                            r"[\d,]+ of the cloud's points onto what its state places"):
+        choose(kept.reconstruction, cmu_corner_ifc, offered, kept.elements)

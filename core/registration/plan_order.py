@@ -90,6 +90,16 @@ OUTWEIGHING_FIT_SHORTFALL = 0.3
 #: The fewest occupied voxels that outweigh another pose: about half of what a lone cmu_corner block fills
 #: under the true pose in these sets (280 to 460), so that a few voxels filled by clutter do not.
 MIN_OUTWEIGHING_VOXELS = 200
+#: A pose reading another step than the chosen one rivals it, however short its plan-order fit falls within
+#: this share, when it outweighs the chosen pose by both counts at once: more than :data:`NEAR_POINTS_RATIO`
+#: times its near points and :data:`OCCUPIED_VOXELS_RATIO` times its voxels (:func:`_step_rival_warnings`).
+#: Clutter laid onto the plan fills voxels but lays few points near what the board places; a thin cloud laid
+#: beside the built part lays few of either. On 8 SfM photos around cmu_corner built through step 6 at evening
+#: light, the true pose reads step 7 at a fit of 1.18, 41 % short of a pose 0.4 m off reading step 3 at 2.00,
+#: which lays 2,669 points near what it places and fills 339 voxels, against 11,087 and 829. Taking the pose
+#: of both counts over a fit that far ahead would take poses of the whole cloud laid turned onto the plan over
+#: ones laying a part of it: in the same set, one 4.5 m off reading every step built.
+BOTH_COUNTS_FIT_SHORTFALL = 0.5
 
 
 def register_by_plan_order(points: np.ndarray, cameras: Sequence[Camera], metric: bool,
@@ -290,13 +300,24 @@ def outweighed(fits: Sequence[float], evidences: Sequence[Evidence], occupied_vo
     and weigh over a wider margin. Neither outweighs a board that follows the plan order clearly better:
     the site's clutter, laid onto the plan, can fill more than the built part does, but its board reads holes.
     """
-    return [any((other.n_near_points > NEAR_POINTS_RATIO * evidence.n_near_points
-                 and other.n_near_points >= other.thresholds.min_points
-                 and other_fit >= fit - RIVAL_FIT_SHORTFALL * abs(fit))
-                or (other_voxels > OCCUPIED_VOXELS_RATIO * voxels and other_voxels >= MIN_OUTWEIGHING_VOXELS
+    return [any((lays_more_points(other, evidence) and other_fit >= fit - RIVAL_FIT_SHORTFALL * abs(fit))
+                or (fills_more_voxels(other_voxels, voxels)
                     and other_fit >= fit - OUTWEIGHING_FIT_SHORTFALL * abs(fit))
                 for other_fit, other, other_voxels in zip(fits, evidences, occupied_voxels))
             for fit, evidence, voxels in zip(fits, evidences, occupied_voxels)]
+
+
+def lays_more_points(other: Evidence, evidence: Evidence) -> bool:
+    """Whether the state of ``other`` lays more than :data:`NEAR_POINTS_RATIO` times as many of the cloud's
+    points onto what it places as that of ``evidence``, and at least the evidence's ``min_points``."""
+    return (other.n_near_points > NEAR_POINTS_RATIO * evidence.n_near_points
+            and other.n_near_points >= other.thresholds.min_points)
+
+
+def fills_more_voxels(other_voxels: int, voxels: int) -> bool:
+    """Whether ``other_voxels`` occupied voxels of the plan's elements are more than :data:`OCCUPIED_VOXELS_RATIO`
+    times ``voxels``, and at least :data:`MIN_OUTWEIGHING_VOXELS`."""
+    return other_voxels > OCCUPIED_VOXELS_RATIO * voxels and other_voxels >= MIN_OUTWEIGHING_VOXELS
 
 
 def _kept(keep: Sequence[bool], *columns: Sequence) -> tuple[list, ...]:
@@ -338,8 +359,10 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
     """Warnings about the poses whose boards read another current step than the chosen one's (``best``);
     WorkfaceError when the evidence cannot tell the step.
 
-    Such a pose is a rival when its board follows the plan order as well (:data:`RIVAL_FIT_SHORTFALL`) or it
-    fits the plan clearly more closely than the chosen pose (:func:`fits_more_precisely`). A rival the chosen
+    Such a pose is a rival when its board follows the plan order as well (:data:`RIVAL_FIT_SHORTFALL`), it
+    fits the plan clearly more closely than the chosen pose (:func:`fits_more_precisely`), or it lays far more
+    of the cloud onto the plan by both counts of :func:`outweighed` and its fit is within
+    :data:`BOTH_COUNTS_FIT_SHORTFALL`. A rival the chosen
     pose does not fit the plan clearly more closely than refuses the alignment, unless its board leaves seen
     elements of its completed steps undetected where the chosen one's has seen elements there and leaves none
     (:attr:`~workface.core.detection.evidence.Evidence.leaves_built_undetected`, ``evidences`` per pose): a
@@ -352,16 +375,20 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
     pose: on group4 SfM sets of cmu_corner, built through step 6 a pose turned half way round reads step 4 at a
     fit of 2.25 against the true pose's 2.06, told apart only by its RMSE (8.4 mm, against 4.0).
     """
-    chosen, chosen_board = candidates[best], boards[best]
+    chosen, chosen_board, chosen_evidence = candidates[best], boards[best], evidences[best]
     chosen_fit = chosen_board.plan_order_fit()
     least_fit = chosen_fit - RIVAL_FIT_SHORTFALL * abs(chosen_fit)
     # A board with nothing complete has no completed steps to hold against the plan order.
-    chosen_holds = evidences[best].n_built_seen > 0 and not evidences[best].leaves_built_undetected
+    chosen_holds = chosen_evidence.n_built_seen > 0 and not chosen_evidence.leaves_built_undetected
     rivals, holed = [], []
     for candidate, candidate_board, evidence in zip(candidates, boards, evidences):
         fit = candidate_board.plan_order_fit()
         closer = fits_more_precisely(candidate, chosen)
-        if candidate_board.current_step == chosen_board.current_step or (fit < least_fit and not closer):
+        heavier = (lays_more_points(evidence, chosen_evidence)
+                   and fills_more_voxels(candidate_board.n_occupied_voxels, chosen_board.n_occupied_voxels)
+                   and fit >= chosen_fit - BOTH_COUNTS_FIT_SHORTFALL * abs(chosen_fit))
+        if candidate_board.current_step == chosen_board.current_step or (fit < least_fit and not closer
+                                                                         and not heavier):
             continue
         angle = (candidate.bim_from_cloud @ chosen.bim_from_cloud.inverse()).rotation_angle_deg()
         rival = (f"a pose {angle:.0f} degrees from the chosen one reads step {candidate_board.current_step} "
@@ -375,6 +402,10 @@ def _step_rival_warnings(candidates: Sequence[AlignmentResult], boards: Sequence
         if not fits_more_precisely(chosen, candidate):
             why = ("it fits the plan clearly more closely" if closer
                    else "neither fits the plan clearly more closely")
+            if heavier and fit < least_fit:
+                why += (f"; it lays {evidence.n_near_points:,} of the cloud's points onto what its state places and "
+                        f"fills {candidate_board.n_occupied_voxels:,} of the plan's voxels, against "
+                        f"{chosen_evidence.n_near_points:,} and {chosen_board.n_occupied_voxels:,}")
             raise WorkfaceError(f"the automatic alignment cannot tell the current step: {rival}, and {why}; give "
                                 f"--transform, or add photos from other sides")
         rivals.append((fit, rival, candidate_board.current_step))
