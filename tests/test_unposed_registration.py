@@ -94,6 +94,10 @@ def _fit(fitness: float, rmse: float) -> AlignmentResult:
     return AlignmentResult(Similarity.identity(), fitness, rmse, "automatic", 0.05)
 
 
+#: Two registrations neither of which fits the plan clearly more closely than the other.
+ALIKE = [_fit(0.99, 0.008)] * 2
+
+
 def test_a_pose_fits_more_precisely_with_a_clearly_smaller_rmse_at_a_fitness_as_high():
     assert fits_more_precisely(_fit(0.999, 0.0040), _fit(0.985, 0.0102))
     assert not fits_more_precisely(_fit(0.985, 0.0102), _fit(0.999, 0.0040))
@@ -228,42 +232,49 @@ def test_a_pose_reading_the_same_step_or_fitting_hardly_more_closely_is_not_take
 
 def test_a_pose_is_outweighed_by_one_following_the_plan_order_nearly_as_well_that_lays_over_twice_its_points():
     few, many = evidence_with(n_judged_points=1_000), evidence_with(n_judged_points=2_200)
-    assert outweighed([2.50, 2.40], [few, many], [400, 400]) == [True, False]
+    assert outweighed([2.50, 2.40], [few, many], [400, 400], ALIKE) == [True, False]
 
 
 def test_a_pose_following_the_plan_order_clearly_better_is_not_outweighed_by_more_points():
     # The site's pallet laid onto the plan with the lone block lays more points than the block alone.
     few, many = evidence_with(n_judged_points=1_000), evidence_with(n_judged_points=2_200)
-    assert outweighed([2.58, 1.60], [few, many], [400, 400]) == [False, False]
+    assert outweighed([2.58, 1.60], [few, many], [400, 400], ALIKE) == [False, False]
 
 
 def test_twice_the_points_or_fewer_than_the_least_judged_outweigh_nothing():
     assert outweighed([2.50, 2.40], [evidence_with(n_judged_points=1_000), evidence_with(n_judged_points=2_000)],
-                      [400, 400]) == [False, False]
+                      [400, 400], ALIKE) == [False, False]
     nothing_placed = evidence_with(n_placed=0, near_share=None, residual=None, n_judged_points=100)
     assert outweighed([2.50, 2.40], [nothing_placed, evidence_with(n_judged_points=200)],
-                      [400, 400]) == [False, False]
+                      [400, 400], ALIKE) == [False, False]
     assert outweighed([2.50, 2.40], [nothing_placed, evidence_with(n_judged_points=220)],
-                      [400, 400]) == [True, False]
+                      [400, 400], ALIKE) == [True, False]
 
 
 def test_a_pose_is_outweighed_by_one_filling_over_twice_its_voxels_that_follows_the_plan_order_less_but_near():
     # A thin cloud laid beside the built part reads blocks absent, which the fit credits.
     alike = [evidence_with()] * 2
-    assert outweighed([2.20, 1.63], alike, [209, 1_481]) == [True, False]
-    assert outweighed([2.50, 2.40], alike, [170, 418]) == [True, False]
+    assert outweighed([2.20, 1.63], alike, [209, 1_481], ALIKE) == [True, False]
+    assert outweighed([2.50, 2.40], alike, [170, 418], ALIKE) == [True, False]
 
 
 def test_a_pose_following_the_plan_order_clearly_better_is_not_outweighed_by_more_voxels():
     # The site's clutter laid onto the plan fills more voxels than the lone block, but its board reads holes.
-    assert outweighed([2.12, 1.27], [evidence_with()] * 2, [279, 849]) == [False, False]
+    assert outweighed([2.12, 1.27], [evidence_with()] * 2, [279, 849], ALIKE) == [False, False]
+
+
+def test_a_pose_fitting_the_plan_clearly_more_closely_is_not_outweighed():
+    # The site's loaded pallet laid onto unbuilt blocks fills them, at a looser fit to the plan's faces.
+    alike = [evidence_with()] * 2
+    assert outweighed([2.60, 3.28], alike, [300, 900], ALIKE) == [True, False]
+    assert outweighed([2.60, 3.28], alike, [300, 900], [_fit(0.99, 0.0080), _fit(0.976, 0.0151)]) == [False, False]
 
 
 def test_twice_the_voxels_or_fewer_than_the_least_outweighing_outweigh_nothing():
     alike = [evidence_with()] * 2
-    assert outweighed([2.50, 2.40], alike, [300, 600]) == [False, False]
-    assert outweighed([2.50, 2.40], alike, [90, 199]) == [False, False]
-    assert outweighed([2.50, 2.40], alike, [90, 200]) == [True, False]
+    assert outweighed([2.50, 2.40], alike, [300, 600], ALIKE) == [False, False]
+    assert outweighed([2.50, 2.40], alike, [90, 199], ALIKE) == [False, False]
+    assert outweighed([2.50, 2.40], alike, [90, 200], ALIKE) == [True, False]
 
 
 def test_implausible_cameras_from_structure_from_motion_are_refused_as_its_failure():

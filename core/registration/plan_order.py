@@ -90,15 +90,15 @@ OUTWEIGHING_FIT_SHORTFALL = 0.3
 #: The fewest occupied voxels that outweigh another pose: about half of what a lone cmu_corner block fills
 #: under the true pose in these sets (280 to 460), so that a few voxels filled by clutter do not.
 MIN_OUTWEIGHING_VOXELS = 200
-#: A pose reading another step than the chosen one rivals it, however short its plan-order fit falls within
+#: A pose reading another step than the chosen one rivals it while its plan-order fit falls short by at most
 #: this share, when it outweighs the chosen pose by both counts at once: more than :data:`NEAR_POINTS_RATIO`
 #: times its near points and :data:`OCCUPIED_VOXELS_RATIO` times its voxels (:func:`_step_rival_warnings`).
 #: Clutter laid onto the plan fills voxels but lays few points near what the board places; a thin cloud laid
 #: beside the built part lays few of either. On 8 SfM photos around cmu_corner built through step 6 at evening
 #: light, the true pose reads step 7 at a fit of 1.18, 41 % short of a pose 0.4 m off reading step 3 at 2.00,
-#: which lays 2,669 points near what it places and fills 339 voxels, against 11,087 and 829. Taking the pose
-#: of both counts over a fit that far ahead would take poses of the whole cloud laid turned onto the plan over
-#: ones laying a part of it: in the same set, one 4.5 m off reading every step built.
+#: which lays 2,669 points near what it places and fills 339 voxels, against 11,087 and 829. Taking such a pose
+#: instead of refusing takes poses laying the whole cloud turned onto the plan over those laying part of it:
+#: in the same set, one 4.5 m off reading every step built.
 BOTH_COUNTS_FIT_SHORTFALL = 0.5
 
 
@@ -231,7 +231,7 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
         candidates, boards, evidences = _kept(explained, candidates, boards, evidences)
     fits = [candidate_board.plan_order_fit() for candidate_board in boards]
     occupied = [candidate_board.n_occupied_voxels for candidate_board in boards]
-    kept = [not weighed for weighed in outweighed(fits, evidences, occupied)]
+    kept = [not weighed for weighed in outweighed(fits, evidences, occupied, candidates)]
     geometric_outweighed = candidates[0] is alignment and not kept[0]
     candidates, boards, evidences, fits, occupied = _kept(kept, candidates, boards, evidences, fits, occupied)
     best = int(np.argmax(fits))
@@ -246,7 +246,7 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
             restarted_evidence = pose_evidence(restarted_board, elements, points, cameras, restarted.bim_from_cloud)
             holds = ((restarted_evidence.explains_cloud or not any(explained))
                      and not outweighed([*fits, restarted_fit], [*evidences, restarted_evidence],
-                                        [*occupied, restarted_board.n_occupied_voxels])[-1])
+                                        [*occupied, restarted_board.n_occupied_voxels], [*candidates, restarted])[-1])
             if holds and (restarted_fit > fits[best] or fits_more_precisely(restarted, candidates[best])):
                 candidates[best], boards[best], evidences[best] = restarted, restarted_board, restarted_evidence
                 fits[best] = restarted_fit
@@ -285,10 +285,12 @@ def pose_evidence(board: ProgressBoard, elements: Sequence[PlannedElement], poin
                            [camera.in_frame(bim_from_cloud) for camera in cameras])
 
 
-def outweighed(fits: Sequence[float], evidences: Sequence[Evidence], occupied_voxels: Sequence[int]) -> list[bool]:
-    """For each pose, of plan-order fit ``fits[i]``, evidence ``evidences[i]`` and ``occupied_voxels[i]`` voxels
-    of the plan's elements filled (:attr:`~workface.core.detection.pipeline.ProgressBoard.n_occupied_voxels`),
-    whether another one outweighs it by laying far more of the cloud onto the plan:
+def outweighed(fits: Sequence[float], evidences: Sequence[Evidence], occupied_voxels: Sequence[int],
+               alignments: Sequence[AlignmentResult]) -> list[bool]:
+    """For each pose, of plan-order fit ``fits[i]``, evidence ``evidences[i]``, ``occupied_voxels[i]`` voxels
+    of the plan's elements filled (:attr:`~workface.core.detection.pipeline.ProgressBoard.n_occupied_voxels`)
+    and verified registration ``alignments[i]``, whether another one outweighs it by laying far more of the
+    cloud onto the plan, among those it does not fit clearly more closely (:func:`fits_more_precisely`):
 
     - its state lays more than :data:`NEAR_POINTS_RATIO` times as many of the cloud's points onto what it
       places (:attr:`~workface.core.detection.evidence.Evidence.n_near_points`), and at least the evidence's
@@ -299,12 +301,18 @@ def outweighed(fits: Sequence[float], evidences: Sequence[Evidence], occupied_vo
     The points depend on what each state places, so they weigh only between near fits; the voxels do not,
     and weigh over a wider margin. Neither outweighs a board that follows the plan order clearly better:
     the site's clutter, laid onto the plan, can fill more than the built part does, but its board reads holes.
+    Nor does either outweigh a pose that fits the plan clearly more closely: on 12 tripod photos of cmu_corner's
+    lone block of step 1 at evening light, a pose laying the loaded pallet onto six unbuilt blocks (P 0.55 to
+    1.0) outweighed the geometric best and read step 10 with an RMSE of 15.1 mm; the poses read
+    right on the morning and noon sets of the same grid fit at 8.8 and 7.1 mm.
     """
-    return [any((lays_more_points(other, evidence) and other_fit >= fit - RIVAL_FIT_SHORTFALL * abs(fit))
-                or (fills_more_voxels(other_voxels, voxels)
-                    and other_fit >= fit - OUTWEIGHING_FIT_SHORTFALL * abs(fit))
-                for other_fit, other, other_voxels in zip(fits, evidences, occupied_voxels))
-            for fit, evidence, voxels in zip(fits, evidences, occupied_voxels)]
+    return [any(not fits_more_precisely(alignment, other_alignment)
+                and ((lays_more_points(other, evidence) and other_fit >= fit - RIVAL_FIT_SHORTFALL * abs(fit))
+                     or (fills_more_voxels(other_voxels, voxels)
+                         and other_fit >= fit - OUTWEIGHING_FIT_SHORTFALL * abs(fit)))
+                for other_fit, other, other_voxels, other_alignment in zip(fits, evidences, occupied_voxels,
+                                                                            alignments))
+            for fit, evidence, voxels, alignment in zip(fits, evidences, occupied_voxels, alignments)]
 
 
 def lays_more_points(other: Evidence, evidence: Evidence) -> bool:
