@@ -4,6 +4,7 @@ The first Ctrl-C asks for a stop, which the next progress report carries out in 
 where no compiled library call runs; a second Ctrl-C stops at once.
 """
 
+import io
 import os
 import signal
 import subprocess
@@ -65,6 +66,28 @@ def test_a_stop_asked_for_in_the_last_step_stops_before_the_results_are_written(
     with pytest.raises(KeyboardInterrupt), ProgressBar("detect") as progress:
         progress(1.0, "done")
         ctrl_c()
+
+
+class CtrlCMidWrite(io.FileIO):
+    """A file whose first write is interrupted by Ctrl-C, as a progress line on its way to stderr can be."""
+
+    def write(self, data):
+        if not stop_was_requested():
+            ctrl_c()
+        return super().write(data)
+
+
+def test_a_ctrl_c_arriving_while_stderr_is_written_asks_for_a_stop_and_says_so(monkeypatch):
+    read_end, write_end = os.pipe()
+    stderr = io.TextIOWrapper(io.BufferedWriter(CtrlCMidWrite(write_end, "w")))
+    monkeypatch.setattr(sys, "stderr", stderr)
+    with pytest.raises(KeyboardInterrupt), ProgressBar("detect"):
+        print("detect: 50% visibility", file=stderr, flush=True)
+        assert stop_was_requested()
+    stderr.close()
+    with os.fdopen(read_end) as written:
+        text = written.read()
+    assert "stopping after the current step" in text and "detect: 50% visibility" in text
 
 
 def test_outside_the_work_ctrl_c_stops_at_once():

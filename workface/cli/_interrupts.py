@@ -11,6 +11,8 @@ library call is running. A second Ctrl-C stops at once, for a step that takes to
 """
 
 import contextlib
+import io
+import os
 import signal
 import sys
 import threading
@@ -18,12 +20,31 @@ from collections.abc import Iterator
 
 _stop_requested = threading.Event()
 
+_STOP_NOTICE = "\nworkface: stopping after the current step (Ctrl-C again to stop now)\n"
+
 
 def _request_stop(signum, frame) -> None:
     if _stop_requested.is_set():
         raise KeyboardInterrupt
     _stop_requested.set()
-    print("\nworkface: stopping after the current step (Ctrl-C again to stop now)", file=sys.stderr, flush=True)
+    _notify(_STOP_NOTICE)
+
+
+def _notify(message: str) -> None:
+    """Write ``message`` to stderr from a signal handler.
+
+    The handler runs between two bytecodes of the main thread, which may be inside a write to
+    ``sys.stderr``, a buffered writer that raises RuntimeError on a reentrant call: the progress log
+    writes there all the time. So the message goes to the file descriptor itself, past the buffer (at
+    worst it lands inside the progress line being written, which it starts on a line of its own); a
+    stderr with no descriptor (one a test captures) takes it as usual.
+    """
+    try:
+        descriptor = sys.stderr.fileno()
+    except (AttributeError, OSError, io.UnsupportedOperation):
+        print(message, end="", file=sys.stderr, flush=True)
+        return
+    os.write(descriptor, message.encode())
 
 
 @contextlib.contextmanager
