@@ -333,8 +333,13 @@ def answer_rows_seen(board: ProgressBoard) -> tuple[np.ndarray, np.ndarray]:
 
 def threshold_margin_steps(board: ProgressBoard, margin: float) -> tuple[int, int]:
     """The current step ``board`` reads with its detection threshold ``margin`` lower, and ``margin`` higher."""
-    threshold = board.parameters.threshold
-    return board.current_step_at(max(threshold - margin, 0.0)), board.current_step_at(threshold + margin)
+    lower, higher = moved_thresholds(board.parameters.threshold, margin)
+    return board.current_step_at(lower), board.current_step_at(higher)
+
+
+def moved_thresholds(threshold: float, margin: float) -> tuple[float, float]:
+    """``threshold`` moved ``margin`` down (not below 0) and up."""
+    return max(threshold - margin, 0.0), threshold + margin
 
 
 def marginal_elements(board: ProgressBoard, margin_steps: tuple[int, int],
@@ -482,7 +487,7 @@ def margin_shortfall(margin: float, *, current_step: int, threshold: float, marg
                      marginal: tuple[tuple[str, float], ...]) -> str:
     """The sentence saying that the current step turns on P within ``margin`` of the threshold."""
     readings = ", ".join(f"at {moved:.2f} step {step}" for moved, step in
-                         zip((max(threshold - margin, 0.0), threshold + margin), margin_steps) if step != current_step)
+                         zip(moved_thresholds(threshold, margin), margin_steps) if step != current_step)
     shown = ", ".join(f"{element_id} (P {p:.3f})" for element_id, p in marginal[:3])
     more = f" and {len(marginal) - 3} more" if len(marginal) > 3 else ""
     return (f"the current step {current_step} rests on the detection threshold {threshold:.2f}: the board reads "
