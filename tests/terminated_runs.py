@@ -1,5 +1,6 @@
 """Run a ``workface`` command and send it SIGTERM once it renders, as a batch scheduler would stop it."""
 
+import ctypes
 import os
 import signal
 import subprocess
@@ -21,11 +22,29 @@ def render_jobs_running(temporary: Path) -> set[str]:
     return jobs
 
 
+def blender_has_begun(temporary: Path) -> bool:
+    """Whether a render worker's Blender has made its temporary folder (``blender_*``) under ``temporary``."""
+    try:
+        return any(path.name.startswith("blender_") for path in temporary.rglob("*"))
+    except OSError:
+        return False
+
+
+def terminate_thread(pid: int, thread_id: int) -> None:
+    """Send SIGTERM to the thread ``thread_id`` of process ``pid``, as the kernel may hand a process's signal."""
+    tgkill = ctypes.CDLL(None, use_errno=True).tgkill
+    if tgkill(pid, thread_id, signal.SIGTERM) != 0:
+        raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
+
+
 def terminated_once_rendering(arguments: list[str], temporary: Path, render_cache: Path,
-                              timeout: float = 60) -> tuple[int, str]:
+                              timeout: float = 60, to_main_thread: bool = True) -> tuple[int, str]:
     """Run ``workface *arguments`` with ``temporary`` as its TMPDIR and an empty ``render_cache`` (so
-    it renders), SIGTERM it as soon as a render worker runs, and return its exit code and stderr;
-    fail if it has not ended ``timeout`` s later."""
+    it renders), SIGTERM it once a render worker's Blender has begun, and return its exit code and
+    stderr; fail if it has not ended ``timeout`` s later.
+
+    ``to_main_thread=False`` sends the signal to the newest of its other threads instead.
+    """
     temporary.mkdir(parents=True, exist_ok=True)
     command = [sys.executable, "-m", "workface", *arguments]
     environment = {**os.environ, "TMPDIR": str(temporary), "WORKFACE_RENDER_CACHE": str(render_cache)}
@@ -33,11 +52,15 @@ def terminated_once_rendering(arguments: list[str], temporary: Path, render_cach
                            start_new_session=True)
     try:
         deadline = time.monotonic() + 180
-        while not render_jobs_running(temporary) and time.monotonic() < deadline:
+        while not (render_jobs_running(temporary) and blender_has_begun(temporary)) and time.monotonic() < deadline:
             assert run.poll() is None, run.communicate()[1]
             time.sleep(0.1)
         assert render_jobs_running(temporary), "no render worker started"
-        run.send_signal(signal.SIGTERM)
+        if to_main_thread:
+            run.send_signal(signal.SIGTERM)
+        else:
+            others = [int(task.name) for task in Path(f"/proc/{run.pid}/task").iterdir() if int(task.name) != run.pid]
+            terminate_thread(run.pid, max(others))
         _, stderr = run.communicate(timeout=timeout)
     finally:
         if run.poll() is None:

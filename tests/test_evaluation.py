@@ -384,6 +384,15 @@ def test_a_terminated_evaluation_stops_its_cases_and_takes_up_no_more(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_sigterm_taken_by_a_thread_other_than_the_main_one_still_stops_the_evaluation(tmp_path):
+    temporary, work = tmp_path / "tmp", tmp_path / "work"
+    returncode, stderr = terminated_once_rendering(
+        ["evaluate", "--quick", "--workers", "2", "--work", str(work), "-o", str(tmp_path / "docs")],
+        temporary, tmp_path / "cache", to_main_thread=False)
+    assert_ended_as_terminated(returncode, stderr, temporary)
+
+
+@pytest.mark.slow
 def test_quick_grid_detects_every_step_and_writes_the_results_file(tmp_path):
     output = tmp_path / "docs"
     status = main(["evaluate", "--quick", "--workers", "2", "--work", str(tmp_path / "work"), "-o", str(output)])

@@ -214,6 +214,15 @@ def test_a_terminated_simulation_stops_its_renders_and_leaves_no_temporary_folde
     assert not (tmp_path / "out").exists()
 
 
+def test_a_sigterm_taken_by_a_thread_other_than_the_main_one_still_stops_the_simulation(cmu_corner_ifc, tmp_path):
+    temporary = tmp_path / "tmp"
+    returncode, stderr = terminated_once_rendering(
+        ["simulate", str(cmu_corner_ifc), "--built-through", "3", "--rig-preset", "group4", "--samples", "20000",
+         "--workers", "2", "--no-cache", "-o", str(tmp_path / "out")], temporary, tmp_path / "cache",
+        to_main_thread=False)
+    assert_ended_as_terminated(returncode, stderr, temporary)
+
+
 def test_built_through_zero_shows_no_elements_and_untagged_never_show(corner_elements, data_dir):
     spec = build_scene_spec(corner_elements, corner_elements.bbox, site_built_ids(corner_elements, 0),
                             lighting_preset("noon"))

@@ -11,12 +11,14 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from workface.errors import WorkfaceError
+from workface.interruptible_wait import first_completed
 
 MAX_WORKERS = 2
 WORKER_SCRIPT = Path(__file__).resolve().with_name("worker.py")
@@ -63,26 +65,33 @@ def run_jobs(job_paths: Sequence[Path], runtime: str, workers: int = MAX_WORKERS
         With the worker's stderr, if a render fails.
     """
     workers = max(1, min(workers, MAX_WORKERS, len(job_paths)))
-    environment = _worker_environment(runtime)
     processes = _WorkerProcesses()
+    # Blender keeps its temporary files in a folder of TMPDIR that only a worker ending normally removes.
+    with tempfile.TemporaryDirectory(prefix="workface-render-workers-") as temporary:
+        environment = _worker_environment(runtime) | {"TMPDIR": temporary}
 
-    def run(job_path: Path) -> Path:
-        returncode, output = processes.run(worker_command(job_path, runtime), environment)
-        if returncode != 0:
-            tail = "\n".join(output.splitlines()[-25:])
-            raise RuntimeError(f"render worker failed for {json.loads(job_path.read_text())['image_name']}:\n{tail}")
-        return job_path
+        def run(job_path: Path) -> Path:
+            returncode, output = processes.run(worker_command(job_path, runtime), environment)
+            if returncode != 0:
+                tail = "\n".join(output.splitlines()[-25:])
+                raise RuntimeError(
+                    f"render worker failed for {json.loads(job_path.read_text())['image_name']}:\n{tail}")
+            return job_path
 
-    pool = ThreadPoolExecutor(max_workers=workers)
-    try:
-        for job_path in pool.map(run, job_paths):
-            if on_done is not None:
-                on_done(job_path)
-    except BaseException:
-        processes.stop()
-        pool.shutdown(cancel_futures=True)
-        raise
-    pool.shutdown()
+        pool = ThreadPoolExecutor(max_workers=workers)
+        try:
+            pending = {pool.submit(run, job_path) for job_path in job_paths}
+            while pending:
+                done = first_completed(pending)
+                pending -= done
+                for future in done:
+                    if on_done is not None:
+                        on_done(future.result())
+        except BaseException:
+            processes.stop()
+            pool.shutdown(cancel_futures=True)
+            raise
+        pool.shutdown()
 
 
 class _WorkerProcesses:

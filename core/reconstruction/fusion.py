@@ -43,6 +43,7 @@ import numpy as np
 from workface.core.cameras.camera import Camera
 from workface.core.progress import ProgressCallback, report
 from workface.core.reconstruction.sgbm import PairCloud
+from workface.interruptible_wait import result_of
 
 #: Depth maps for the consistency check are this many times coarser than the images.
 DEPTH_MAP_STRIDE = 1
@@ -164,7 +165,7 @@ def consistent_points(clouds: list[PairCloud], cameras: list[Camera], relative_t
                   for index in range(len(clouds))]
         results = []
         for check in checks:
-            results.append(check.result())
+            results.append(result_of(check))
             report(progress, len(results) / len(clouds), f"fusion: checked pair {len(results)} of {len(clouds)}")
         return results
     finally:

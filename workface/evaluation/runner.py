@@ -19,7 +19,7 @@ import multiprocessing
 import os
 import signal
 from collections.abc import Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from workface.core.progress import ProgressCallback, report
@@ -27,6 +27,7 @@ from workface.core.stage_timer import StageTimer
 from workface.errors import WorkfaceError
 from workface.evaluation.grid import EvaluationCase, spread_steps
 from workface.evaluation.table import write_json
+from workface.interruptible_wait import first_completed
 
 
 def result_path(work_dir: Path, case: EvaluationCase) -> Path:
@@ -323,8 +324,7 @@ def _run_in_workers(cases: Sequence[EvaluationCase], model_paths: dict[str, Path
         for _ in range(workers):
             hand_out_next()
         while running:
-            finished, _ = wait(running, return_when=FIRST_COMPLETED)
-            for future in finished:
+            for future in first_completed(running):
                 case = running.pop(future)
                 future.result()
                 yield case
