@@ -14,7 +14,7 @@ from workface.core.io.cloud_files import PointCloud, read_cloud, write_cloud
 from workface.core.reconstruction.sfm import sparse_model
 from workface.core.transforms import Rigid3
 from workface.errors import WorkfaceError
-from workface.jobs.reconstruct import ReconstructionResult, write_reconstruction
+from workface.jobs.reconstruct import ReconstructionResult, read_reconstruction, write_reconstruction
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +37,21 @@ def test_reconstruct_writes_the_cloud_and_the_sparse_model_next_to_it(reconstruc
     assert summary["frame"] == "bim" and summary["sfm"]["num_registered"] == 4
     assert len(summary["dense_pairs"]) >= 4
     assert read_cameras(out.parent / "asbuilt_cameras.json")[0].image_name == cameras[0].image_name
+
+
+def test_a_written_reconstruction_reads_back_with_its_cloud_cameras_and_sparse_model(reconstructed):
+    _, out = reconstructed
+    summary = json.loads((out.parent / "asbuilt_reconstruction.json").read_text())
+    read = read_reconstruction(out)
+    written_cloud, written_cameras = read_cloud(out), read_cameras(out.parent / "asbuilt_cameras.json")
+    np.testing.assert_array_equal(read.cloud.points, written_cloud.points)
+    np.testing.assert_array_equal(read.cloud.normals, written_cloud.normals)
+    assert [camera.image_name for camera in read.cameras] == [camera.image_name for camera in written_cameras]
+    np.testing.assert_array_equal([c.centre_world for c in read.cameras], [c.centre_world for c in written_cameras])
+    assert read.sparse.stats.to_dict() == summary["sfm"]
+    assert len(read.sparse.points) == summary["sfm"]["num_points"]
+    assert (read.frame, read.metric) == (summary["frame"], summary["metric"])
+    assert [list(pair) for pair in read.pairs] == summary["dense_pairs"]
 
 
 def test_align_verifies_the_identity_of_a_known_pose_cloud(reconstructed, cmu_corner_ifc, capsys):

@@ -107,6 +107,15 @@ class SfmStats:
                 "track_length_histogram": {str(k): v for k, v in sorted(self.track_length_histogram.items())},
                 "features": self.features, "structure_less_stopped_s": self.structure_less_stopped_s}
 
+    @classmethod
+    def from_dict(cls, record: dict) -> "SfmStats":
+        """The statistics :meth:`to_dict` wrote as ``record``."""
+        return cls(num_images=record["num_images"], registered_images=list(record["registered_images"]),
+                   num_points=record["num_points"], mean_reprojection_error=record["mean_reprojection_error_px"],
+                   mean_track_length=record["mean_track_length"],
+                   track_length_histogram={int(k): v for k, v in record["track_length_histogram"].items()},
+                   features=record["features"], structure_less_stopped_s=record["structure_less_stopped_s"])
+
 
 @dataclass(frozen=True)
 class SparseModel:

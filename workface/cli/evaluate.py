@@ -35,6 +35,14 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--include", type=Path, action="append", metavar="CASES_JSON", default=[],
                         help="add the cases recorded in another run's evaluation-cases.json to the report "
                              "(a subset at another camera preset, say); repeat for several")
+    kept = parser.add_mutually_exclusive_group()
+    kept.add_argument("--keep-reconstructions", action="store_true",
+                      help="keep the reconstruction of each set without poses in --work (up to 30 MB a set)")
+    kept.add_argument("--again-from-reconstructions", action="store_true",
+                      help="register, detect and score again every case without poses whose reconstruction "
+                           "--work keeps, finished or not, instead of reconstructing it (the others are "
+                           "reconstructed and kept): a change to the registration or the detection measured on "
+                           "the same clouds")
     parser.add_argument("--workers", type=int, default=1, help="cases run in parallel (default: 1)")
     parser.add_argument("-o", "--output", type=Path, default=Path("docs"),
                         help="folder for evaluation.json, evaluation.md and figures (default: docs)")
@@ -77,7 +85,9 @@ def run(args) -> int:
         cases = finished_and_next(cases, args.work, args.new)
     timer = StageTimer()
     with timer.stage("grid"), ProgressBar("evaluate", stop_between_steps=False) as progress:
-        results = run_grid(cases, sample_model_paths(), args.work, workers=args.workers, progress=progress)
+        results = run_grid(cases, sample_model_paths(), args.work, workers=args.workers, progress=progress,
+                           reconstructions="reuse" if args.again_from_reconstructions
+                           else "keep" if args.keep_reconstructions else "new")
     results = with_included(results, included)
     command = "workface evaluate " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else "workface evaluate"
     rows, markdown = write_evaluation_report(results, args.work, args.output, command)

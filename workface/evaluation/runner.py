@@ -4,7 +4,9 @@ Each case's record is written to ``<work>/results/<key>.json`` when the case fin
 interrupted run resumes where it stopped. Cases run in parallel worker processes. The
 simulator's render cache makes re-runs of the same photos free. The records of a published
 run (``evaluation-cases.json``) can be put back into a fresh work folder
-(:func:`reuse_records`), so that a later run re-does only the rows it must.
+(:func:`reuse_records`), so that a later run re-does only the rows it must. A set without poses
+may keep its reconstruction in the work folder, and a later run register, detect and score that
+same cloud again (:func:`run_case`).
 
 Only the simulator sees ``built_through``: the reconstruction and the detection get the photos
 and their cameras, and the case's truth is used afterwards, to score. The tripod sets of the
@@ -34,8 +36,25 @@ def result_path(work_dir: Path, case: EvaluationCase) -> Path:
     return Path(work_dir) / "results" / f"{case.key}.json"
 
 
-def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
+#: What becomes of the reconstruction of a set without poses: made and dropped (``new``), made and kept
+#: (``keep``), or taken from an earlier run that kept it, if there is one, instead of made again (``reuse``).
+RECONSTRUCTION_MODES = ("new", "keep", "reuse")
+
+
+def kept_reconstruction_path(work_dir: Path, case: EvaluationCase) -> Path:
+    """The cloud of the reconstruction a case without poses keeps, in its SfM frame, with its sparse model and
+    cameras beside it (:func:`~workface.jobs.reconstruct.write_reconstruction`)."""
+    return Path(work_dir) / "cases" / case.key / "reconstruction" / "asbuilt.ply"
+
+
+def run_case(case: EvaluationCase, model_path: Path, work_dir: Path, reconstructions: str = "new") -> dict:
     """Render, reconstruct, detect and score one case; write and return its record.
+
+    ``reconstructions`` (:data:`RECONSTRUCTION_MODES`): with ``keep`` or ``reuse``, a set reconstructed
+    without poses keeps its reconstruction before registration (:func:`kept_reconstruction_path`); with
+    ``reuse``, one kept already is registered, detected and scored again instead of reconstructing, so
+    that a change to the registration or the detection is measured on the same clouds, apart from
+    structure from motion's variation between runs.
 
     Returns
     -------
@@ -45,7 +64,8 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     ``failed`` (the error message) where the reconstruction, its registration or the detection
     refused the case, and for a set registered automatically ``registration``: fitness, RMSE,
     warnings, ``symmetric_turns_deg`` (the turns of a symmetric built part that fit as well) and
-    ``camera_error_m``, the median distance of the registered cameras from the rendered ones.
+    ``camera_error_m``, the median distance of the registered cameras from the rendered ones;
+    ``reconstruction_reused`` where a kept reconstruction was.
     """
     from workface.addon.simulator.site import render_site
     from workface.core.cameras.sensor_rig import RIG_CONFIG_NAME, write_rig_config
@@ -73,10 +93,14 @@ def run_case(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
     record = {"case": case.to_dict(), "key": case.key, "seconds": timer.timings,
               "report_dir": str((case_dir / "report").relative_to(work_dir))}
 
+    kept = None if reconstructions == "new" else kept_reconstruction_path(work_dir, case)
+    reuse = reconstructions == "reuse" and kept.is_file()
+    if reuse:
+        record["reconstruction_reused"] = True
     with timer.stage("reconstruct"):
         try:
             reconstruction, alignment = _reconstruct_in_plan_frame(photo_dir, rig_config, case.known_poses,
-                                                                   elements, model_path)
+                                                                   elements, model_path, kept, reuse)
         except WorkfaceError as error:
             reconstruction, alignment, record["failed"] = None, None, str(error)
     if alignment is not None:
@@ -124,9 +148,12 @@ def detection_record(case: EvaluationCase, reconstruction, model_path: Path, rep
 
 
 def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, known_poses: bool, elements,
-                               model_path: Path):
+                               model_path: Path, kept: Path | None, reuse_kept: bool):
     """The case's ``ReconstructionResult`` in the plan's frame, and the ``AlignmentResult`` that put it
     there (None for known poses); raises WorkfaceError when that fails.
+
+    A reconstruction that needs registering is written to ``kept`` first (unless None), or, with
+    ``reuse_kept``, read from there instead of made.
 
     A set with ``known_poses`` is in the plan's frame by construction and is not put through the
     quality gate, as the paper's detection was not: the row then measures detection alone. A
@@ -135,9 +162,11 @@ def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, known_p
     without poses is reconstructed as a phone's photos would be: unknown intrinsics, no scale.
     """
     from workface.core.planned import plan_bbox
-    from workface.jobs.reconstruct import run_reconstruction
+    from workface.jobs.reconstruct import read_reconstruction, run_reconstruction, write_reconstruction
     from workface.jobs.run import register_to_plan
 
+    if reuse_kept:
+        return register_to_plan(read_reconstruction(kept), model_path)
     known_poses = known_poses and rig_config is None
     # The model's box bounds the stereo search, as in ``workface run``.
     reconstruction = run_reconstruction(photo_dir, cameras=photo_dir / "cameras.json" if known_poses else None,
@@ -145,6 +174,9 @@ def _reconstruct_in_plan_frame(photo_dir: Path, rig_config: Path | None, known_p
                                         region=plan_bbox(elements), rig_config=rig_config)
     if reconstruction.frame == "bim":
         return reconstruction, None
+    if kept is not None:
+        # Before registering, which moves the sparse model in place.
+        write_reconstruction(reconstruction, kept)
     return register_to_plan(reconstruction, model_path)
 
 
@@ -228,25 +260,33 @@ def sample_model_paths() -> dict[str, Path]:
 
 
 def run_grid(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,
-             workers: int = 1, progress: ProgressCallback | None = None) -> list[dict]:
-    """Run every case not already finished in ``work_dir``; return all records in grid order."""
+             workers: int = 1, progress: ProgressCallback | None = None,
+             reconstructions: str = "new") -> list[dict]:
+    """Run every case not already finished in ``work_dir``; return all records in grid order.
+
+    ``reconstructions`` as in :func:`run_case`; with ``reuse``, every case that keeps its reconstruction in
+    ``work_dir`` runs again from it, finished or not.
+    """
+    if reconstructions not in RECONSTRUCTION_MODES:
+        raise ValueError(f"reconstructions must be one of {RECONSTRUCTION_MODES}, not {reconstructions!r}")
     work_dir = Path(work_dir)
-    pending = [case for case in cases if not result_path(work_dir, case).exists()]
+    pending = [case for case in cases if not result_path(work_dir, case).exists()
+               or (reconstructions == "reuse" and kept_reconstruction_path(work_dir, case).is_file())]
     done = len(cases) - len(pending)
     report(progress, done / max(len(cases), 1), f"{done} of {len(cases)} cases done")
-    finishing = (_run_in_turn(pending, model_paths, work_dir) if workers <= 1
-                 else _run_in_workers(pending, model_paths, work_dir, workers))
+    finishing = (_run_in_turn(pending, model_paths, work_dir, reconstructions) if workers <= 1
+                 else _run_in_workers(pending, model_paths, work_dir, workers, reconstructions))
     for case in finishing:
         done += 1
         report(progress, done / len(cases), case.key)
     return [json.loads(result_path(work_dir, case).read_text()) for case in cases]
 
 
-def _run_in_turn(cases: Sequence[EvaluationCase], model_paths: dict[str, Path],
-                 work_dir: Path) -> Iterator[EvaluationCase]:
+def _run_in_turn(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,
+                 reconstructions: str) -> Iterator[EvaluationCase]:
     """Run the ``cases`` one after another in this process; yield each as it finishes."""
     for case in cases:
-        run_case(case, model_paths[case.model], work_dir)
+        run_case(case, model_paths[case.model], work_dir, reconstructions)
         yield case
 
 
@@ -291,17 +331,18 @@ def _load_colmap_quietly() -> None:
         os.close(saved)
 
 
-def _run_case_in_worker(case: EvaluationCase, model_path: Path, work_dir: Path) -> dict:
+def _run_case_in_worker(case: EvaluationCase, model_path: Path, work_dir: Path,
+                        reconstructions: str) -> dict:
     """:func:`run_case` in a worker of :func:`case_pool`, under the SIGTERM handler the worker inherited."""
     signal.signal(signal.SIGTERM, _case_sigterm_handler)
     try:
-        return run_case(case, model_path, work_dir)
+        return run_case(case, model_path, work_dir, reconstructions)
     finally:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _run_in_workers(cases: Sequence[EvaluationCase], model_paths: dict[str, Path], work_dir: Path,
-                    workers: int) -> Iterator[EvaluationCase]:
+                    workers: int, reconstructions: str) -> Iterator[EvaluationCase]:
     """Run the ``cases`` in ``workers`` processes; yield each as it finishes.
 
     Only as many cases are handed out as there are workers, so a worker stopped by SIGTERM has no
@@ -318,7 +359,8 @@ def _run_in_workers(cases: Sequence[EvaluationCase], model_paths: dict[str, Path
     def hand_out_next() -> None:
         case = next(queue, None)
         if case is not None:
-            running[pool.submit(_run_case_in_worker, case, model_paths[case.model], work_dir)] = case
+            running[pool.submit(_run_case_in_worker, case, model_paths[case.model], work_dir,
+                                reconstructions)] = case
 
     try:
         for _ in range(workers):

@@ -13,7 +13,7 @@ import json
 import os
 import tempfile
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -319,11 +319,18 @@ def check_reconstruction_output(output: str | os.PathLike) -> dict[str, Path]:
     if output.suffix.lower() != ".ply":
         raise WorkfaceError(f"the as-built cloud is written as PLY; {output} does not end in .ply")
     check_output_folder(output.parent)
-    stem = output.parent / output.stem
-    paths = {"sparse": Path(f"{stem}_sparse"), "cameras": Path(f"{stem}_cameras.json"),
-             "summary": Path(f"{stem}_reconstruction.json"), "cloud": output}
+    paths = reconstruction_paths(output)
     check_replaceable_folder(paths["sparse"], COLMAP_MODEL_FILES, SPARSE_FOLDER)
     return paths
+
+
+def reconstruction_paths(cloud_path: str | os.PathLike) -> dict[str, Path]:
+    """The files of the reconstruction whose cloud is ``cloud_path``: ``cloud``, ``sparse`` (the model folder),
+    ``cameras`` and ``summary``."""
+    cloud_path = Path(cloud_path)
+    stem = cloud_path.parent / cloud_path.stem
+    return {"sparse": Path(f"{stem}_sparse"), "cameras": Path(f"{stem}_cameras.json"),
+            "summary": Path(f"{stem}_reconstruction.json"), "cloud": cloud_path}
 
 
 def write_reconstruction(result: ReconstructionResult, output: str | os.PathLike) -> dict[str, Path]:
@@ -345,6 +352,24 @@ def write_reconstruction(result: ReconstructionResult, output: str | os.PathLike
         temporary.write_text(json.dumps(result.summary(), indent=1))
     write_cloud(paths["cloud"], result.cloud)
     return paths
+
+
+def read_reconstruction(cloud_path: str | os.PathLike) -> ReconstructionResult:
+    """The reconstruction :func:`write_reconstruction` wrote for ``cloud_path``, read back in its frame."""
+    import pycolmap
+
+    from workface.core.io.camera_files import read_cameras
+    from workface.core.io.cloud_files import read_cloud
+    from workface.core.reconstruction.sfm import SfmStats, sparse_model
+
+    paths = reconstruction_paths(cloud_path)
+    summary = json.loads(paths["summary"].read_text())
+    stats = SfmStats.from_dict(summary["sfm"])
+    cameras = read_cameras(paths["cameras"])
+    sparse = replace(sparse_model(pycolmap.Reconstruction(str(paths["sparse"])), stats.num_images, cameras),
+                     stats=stats)
+    return ReconstructionResult(read_cloud(paths["cloud"]), cameras, sparse, summary["frame"], summary["metric"],
+                                [tuple(pair) for pair in summary["dense_pairs"]], summary["timings"])
 
 
 def apply_similarity(result: ReconstructionResult, bim_from_cloud: Similarity) -> ReconstructionResult:
