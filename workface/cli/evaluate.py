@@ -37,7 +37,7 @@ def add_parser(subparsers) -> None:
                              "(a subset at another camera preset, say); repeat for several")
     kept = parser.add_mutually_exclusive_group()
     kept.add_argument("--keep-reconstructions", action="store_true",
-                      help="keep the reconstruction of each set without poses in --work (up to 30 MB a set)")
+                      help="keep the reconstruction of each set without poses in --work (5 to 50 MB a set)")
     kept.add_argument("--again-from-reconstructions", action="store_true",
                       help="register, detect and score again every case without poses whose reconstruction "
                            "--work keeps, finished or not, instead of reconstructing it (the others are "
