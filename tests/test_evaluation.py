@@ -17,6 +17,7 @@ from workface.core.io.camera_files import read_cameras, reconstruction_from_came
 from workface.core.io.cloud_files import read_cloud
 from workface.core.reconstruction.sfm import sparse_model
 from workface.core.synthetic.cloud import synthesize_cloud
+from workface.core.transforms import Similarity
 from workface.evaluation import grid
 from workface.evaluation.capture import case_cameras, work_face
 from workface.evaluation.runner import (
@@ -31,7 +32,7 @@ from workface.evaluation.scoring import material_class, score_case, score_failed
 from workface.evaluation.table import ROW_KEYS, aggregate, histogram_name, margins, margins_by_method, markdown
 from workface.ifc_tools.elements import load_elements
 from workface.jobs.detect import planned_elements
-from workface.jobs.reconstruct import ReconstructionResult, write_reconstruction
+from workface.jobs.reconstruct import ReconstructionResult, apply_similarity, write_reconstruction
 
 
 @pytest.fixture(scope="module")
@@ -486,14 +487,18 @@ def test_reusing_a_file_that_is_not_case_records_is_refused(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_a_case_run_again_from_its_kept_reconstruction_registers_that_cloud(data_dir, cmu_corner_ifc, tmp_path):
+def test_a_case_run_again_from_its_kept_reconstruction_detects_that_cloud(data_dir, cmu_corner_ifc, tmp_path):
     case = next(case for case in grid.unknown_pose_cases("test")
                 if (case.rig, case.lighting, case.built_through) == ("around8", "morning", 8))
-    # The kept set of that case: its 8 photos' cloud, which the registration puts 3 cm from the truth.
+    # The kept set of that case: its 8 photos' cloud, put in the plan's frame by the pose its registration chose,
+    # so that the replay verifies that pose instead of spending a minute and a half finding it again.
     cameras = read_cameras(data_dir / "cmu_corner_around8_morning_k08_cameras.json")
     cloud = read_cloud(data_dir / "cmu_corner_around8_morning_k08_cloud.ply")
-    write_reconstruction(ReconstructionResult(cloud, cameras, sparse_model(reconstruction_from_cameras(cameras), 8),
-                                              "sfm", metric=False), kept_reconstruction_path(tmp_path, case))
+    registration = json.loads((data_dir / "cmu_corner_around8_morning_k08_registration.json").read_text())
+    kept = ReconstructionResult(cloud, cameras, sparse_model(reconstruction_from_cameras(cameras), 8), "sfm",
+                                metric=False)
+    write_reconstruction(apply_similarity(kept, Similarity.from_matrix(np.array(
+        registration["registered_bim_from_cloud"]))), kept_reconstruction_path(tmp_path, case))
     record = run_case(case, cmu_corner_ifc, tmp_path, reconstructions="reuse")
     report = json.loads((tmp_path / record["report_dir"] / "report.json").read_text())
     assert record["reconstruction_reused"] is True
