@@ -385,12 +385,14 @@ def _pid_and_whether_colmap_is_loaded() -> tuple[int, bool]:
     return os.getpid(), "pycolmap" in sys.modules
 
 
+def _quick_evaluation(work, tmp_path) -> list[str]:
+    return ["evaluate", "--quick", "--workers", "2", "--work", str(work), "-o", str(tmp_path / "docs")]
+
+
 @pytest.mark.slow
 def test_a_terminated_evaluation_stops_its_cases_and_takes_up_no_more(tmp_path):
     temporary, work = tmp_path / "tmp", tmp_path / "work"
-    returncode, stderr = terminated_once_rendering(
-        ["evaluate", "--quick", "--workers", "2", "--work", str(work), "-o", str(tmp_path / "docs")],
-        temporary, tmp_path / "cache")
+    returncode, stderr = terminated_once_rendering(_quick_evaluation(work, tmp_path), temporary, tmp_path / "cache")
     assert_ended_as_terminated(returncode, stderr, temporary)
     assert not (work / "results").exists()
 
@@ -398,9 +400,8 @@ def test_a_terminated_evaluation_stops_its_cases_and_takes_up_no_more(tmp_path):
 @pytest.mark.slow
 def test_a_sigterm_taken_by_a_thread_other_than_the_main_one_still_stops_the_evaluation(tmp_path):
     temporary, work = tmp_path / "tmp", tmp_path / "work"
-    returncode, stderr = terminated_once_rendering(
-        ["evaluate", "--quick", "--workers", "2", "--work", str(work), "-o", str(tmp_path / "docs")],
-        temporary, tmp_path / "cache", to_main_thread=False)
+    returncode, stderr = terminated_once_rendering(_quick_evaluation(work, tmp_path), temporary, tmp_path / "cache",
+                                                   to_main_thread=False)
     assert_ended_as_terminated(returncode, stderr, temporary)
 
 

@@ -204,22 +204,24 @@ def test_cli_reports_a_missing_model_in_one_line(tmp_path):
     assert "Traceback" not in completed.stderr
 
 
+def _long_simulation(model, tmp_path) -> list[str]:
+    """``workface simulate`` arguments for renders of minutes each: it ends soon after SIGTERM only if it stops them."""
+    return ["simulate", str(model), "--built-through", "3", "--rig-preset", "group4", "--samples", "20000",
+            "--workers", "2", "--no-cache", "-o", str(tmp_path / "out")]
+
+
 def test_a_terminated_simulation_stops_its_renders_and_leaves_no_temporary_folder(cmu_corner_ifc, tmp_path):
     temporary = tmp_path / "tmp"
-    # Renders of minutes each: the simulation ends within the timeout only if it stops them.
-    returncode, stderr = terminated_once_rendering(
-        ["simulate", str(cmu_corner_ifc), "--built-through", "3", "--rig-preset", "group4", "--samples", "20000",
-         "--workers", "2", "--no-cache", "-o", str(tmp_path / "out")], temporary, tmp_path / "cache")
+    returncode, stderr = terminated_once_rendering(_long_simulation(cmu_corner_ifc, tmp_path), temporary,
+                                                   tmp_path / "cache")
     assert_ended_as_terminated(returncode, stderr, temporary)
     assert not (tmp_path / "out").exists()
 
 
 def test_a_sigterm_taken_by_a_thread_other_than_the_main_one_still_stops_the_simulation(cmu_corner_ifc, tmp_path):
     temporary = tmp_path / "tmp"
-    returncode, stderr = terminated_once_rendering(
-        ["simulate", str(cmu_corner_ifc), "--built-through", "3", "--rig-preset", "group4", "--samples", "20000",
-         "--workers", "2", "--no-cache", "-o", str(tmp_path / "out")], temporary, tmp_path / "cache",
-        to_main_thread=False)
+    returncode, stderr = terminated_once_rendering(_long_simulation(cmu_corner_ifc, tmp_path), temporary,
+                                                   tmp_path / "cache", to_main_thread=False)
     assert_ended_as_terminated(returncode, stderr, temporary)
 
 

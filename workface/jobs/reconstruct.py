@@ -20,7 +20,7 @@ import numpy as np
 
 from workface.core.cameras.camera import Camera
 from workface.core.io.atomic_files import staged_folder, staged_path
-from workface.core.io.cloud_files import PointCloud, write_cloud
+from workface.core.io.cloud_files import PointCloud, read_cloud, write_cloud
 from workface.core.io.output_folders import check_output_folder, check_replaceable_folder
 from workface.core.progress import ProgressCallback, report, subrange
 from workface.core.stage_timer import StageTimer
@@ -359,7 +359,6 @@ def read_reconstruction(cloud_path: str | os.PathLike) -> ReconstructionResult:
     import pycolmap
 
     from workface.core.io.camera_files import read_cameras
-    from workface.core.io.cloud_files import read_cloud
     from workface.core.reconstruction.sfm import SfmStats, sparse_model
 
     paths = reconstruction_paths(cloud_path)
