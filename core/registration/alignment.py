@@ -21,7 +21,7 @@ translation``; its 4 x 4 matrix is ``[[scale * rotation, translation], [0, 0, 0,
 import json
 import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -71,9 +71,6 @@ class AlignmentResult:
         How well a built prefix of the plan explains the progress board under ``bim_from_cloud``
         (:meth:`~workface.core.detection.pipeline.ProgressBoard.plan_order_fit`), when the pose was chosen
         by the plan order; None otherwise.
-    judged_distances : (j,) float32 or None
-        The distances to the surface of the points the fit was measured over, ascending, when it was
-        measured (:func:`verify_alignment`): for :meth:`fit_of_closest`.
     """
 
     bim_from_cloud: Similarity
@@ -85,24 +82,6 @@ class AlignmentResult:
     alternatives: tuple[Similarity, ...] = ()
     symmetric: tuple[Similarity, ...] = ()
     plan_order_fit: float | None = None
-    judged_distances: np.ndarray | None = field(default=None, compare=False, repr=False)
-
-    @property
-    def n_judged(self) -> int | None:
-        """How many points the fit was measured over; None when their distances were not kept."""
-        return None if self.judged_distances is None else len(self.judged_distances)
-
-    def fit_of_closest(self, count: int | None) -> tuple[float, float]:
-        """Fitness and RMSE over the ``count`` points nearest the surface of those the fit was measured over;
-        the whole fit when ``count`` is None or the distances were not kept.
-
-        Poses that put different numbers of points over the plan are compared over as many points: a pose
-        laying a small part of the cloud onto one block fits those points closely, and the true pose, judged
-        over the whole built part, includes the rougher ones.
-        """
-        if count is None or self.judged_distances is None:
-            return self.fitness, self.rmse
-        return fit_of_distances(self.judged_distances[:count], self.max_distance)
 
     def to_dict(self) -> dict:
         return {"method": self.method, "fitness": self.fitness, "rmse": self.rmse,
@@ -219,15 +198,11 @@ def measure_fit(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
     rmse : float
         RMS distance of those points (NaN when there are none).
     """
-    return fit_of_distances(mesh_distances(points, vertices, faces), max_distance)
-
-
-def fit_of_distances(distances: np.ndarray, max_distance: float) -> tuple[float, float]:
-    """Fitness and RMSE (as :func:`measure_fit`) of points at these ``(n,)`` distances from a surface."""
+    distances = mesh_distances(points, vertices, faces)
     inliers = distances <= max_distance
     if not inliers.any():
         return 0.0, float("nan")
-    return float(inliers.mean()), float(np.sqrt(np.mean(np.square(distances[inliers], dtype=np.float64))))
+    return float(inliers.mean()), float(np.sqrt(np.mean(distances[inliers] ** 2)))
 
 
 def mesh_distances(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -261,10 +236,8 @@ def verify_alignment(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
     inside = over_footprint(moved, vertices, faces, max_distance)
     if inside.sum() < MIN_POINTS_NEAR_PLAN:
         return AlignmentResult(transform, 0.0, float("nan"), method, max_distance)
-    distances = np.sort(mesh_distances(moved[inside], vertices, faces))
-    fitness, rmse = fit_of_distances(distances, max_distance)
-    return AlignmentResult(transform, fitness, rmse, method, max_distance,
-                           judged_distances=distances.astype(np.float32))
+    fitness, rmse = measure_fit(moved[inside], vertices, faces, max_distance)
+    return AlignmentResult(transform, fitness, rmse, method, max_distance)
 
 
 def over_footprint(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, margin: float) -> np.ndarray:
