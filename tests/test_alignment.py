@@ -88,6 +88,31 @@ def test_the_ground_at_a_lone_blocks_feet_is_not_judged():
     assert result.fitness > 0.99 and result.rmse < 0.004
 
 
+
+def test_ground_laid_under_the_lowest_elements_is_not_judged():
+    """A pose shrinking an SfM cloud packs the site's ground under the blocks, onto their undersides."""
+    vertices, faces = boxes_mesh(*(((0.4 * block, 0, 0), (0.4 * block + 0.39, 0.2, 0.2)) for block in range(3)))
+    rng = np.random.default_rng(4)
+    blocks = surface_samples(vertices, faces, spacing=0.01)
+    blocks = blocks[blocks[:, 2] > 0.001]
+    blocks += rng.normal(0, 0.004, blocks.shape)
+    grid = np.stack(np.meshgrid(np.arange(0.0, 1.19, 0.005), np.arange(0.0, 0.2, 0.005)), axis=-1).reshape(-1, 2)
+    under = np.column_stack([grid, rng.normal(0, 0.0005, len(grid))])
+    assert len(under) > len(blocks)
+    alone = verify_alignment(blocks, vertices, faces)
+    with_ground = verify_alignment(np.vstack([blocks, under]), vertices, faces)
+    assert with_ground.n_judged == alone.n_judged
+    assert with_ground.rmse == pytest.approx(alone.rmse)
+
+
+def test_a_plan_no_taller_than_twice_the_fits_distance_is_judged_to_its_base():
+    vertices, faces = boxes_mesh(((0, 0, 0), (2.0, 1.0, 0.08)))
+    slab = surface_samples(vertices, faces, spacing=0.01)
+    slab = slab[slab[:, 2] > 0.001]
+    result = verify_alignment(slab, vertices, faces, max_distance=0.05)
+    assert result.n_judged == len(slab)
+    assert result.fitness > 0.99
+
 @pytest.mark.slow
 def test_a_registration_settled_in_the_next_basin_is_restarted_into_the_true_one(data_dir, sample_dir):
     # A 12-image tripod set of cmu_corner built through step 10 (the evaluation's physical morning set at

@@ -13,7 +13,9 @@ from workface.core.io.camera_files import read_cameras
 from workface.core.io.cloud_files import PointCloud, read_cloud
 from workface.core.registration.alignment import MAX_RMSE, verify_alignment
 from workface.core.registration.plan_order import (
+    JUDGED_POINTS_RATIO,
     OUTWEIGHING_FIT_SHORTFALL,
+    REFINED_RMSE_RATIO,
     RIVAL_FIT_SHORTFALL,
     choose_by_plan_order,
     pose_board,
@@ -290,7 +292,7 @@ def thin_evening_corner(data_dir, cmu_corner_ifc):
 
 
 @pytest.mark.slow
-def test_a_pose_laying_far_more_of_the_cloud_onto_the_plan_makes_the_step_ambiguous_though_its_fit_is_far_short(
+def test_a_pose_laying_far_more_of_the_cloud_onto_the_plan_is_taken_for_its_closer_fit_over_as_many_points(
         thin_evening_corner, cmu_corner_ifc):
     kept = thin_evening_corner
     cloud, cameras = kept.reconstruction.cloud.points, kept.reconstruction.cameras
@@ -301,7 +303,14 @@ def test_a_pose_laying_far_more_of_the_cloud_onto_the_plan_makes_the_step_ambigu
     # Too far short for either count alone to outweigh the pose beside the corner.
     assert registered.plan_order_fit() < (1 - OUTWEIGHING_FIT_SHORTFALL) * beside.plan_order_fit()
     assert registered.n_occupied_voxels > 2 * beside.n_occupied_voxels
+    # Over all the points each judges, the two fit the plan alike.
+    vertices, faces = plan_surface(cmu_corner_ifc)
+    beside_fit = verify_alignment(cloud, vertices, faces, kept.beside, "automatic", 0.05)
+    assert kept.registered.rmse > REFINED_RMSE_RATIO * beside_fit.rmse
+    assert kept.registered.n_judged > JUDGED_POINTS_RATIO * beside_fit.n_judged
     offered = replace(kept.registered, alternatives=(kept.beside,))
-    with pytest.raises(WorkfaceError, match=r"cannot tell the current step: a pose .* reads step 7 .* it lays "
-                                            r"[\d,]+ of the cloud's points onto what its state places"):
-        choose(kept.reconstruction, cmu_corner_ifc, offered, kept.elements)
+    chosen = choose(kept.reconstruction, cmu_corner_ifc, offered, kept.elements)
+    assert kept.camera_error(chosen.bim_from_cloud) < 0.05
+    assert any(warning.startswith("chose the pose that fits the plan clearly more closely")
+               and f"each over its {beside_fit.n_judged:,} points closest to the plan" in warning
+               and "reading step 7" in warning for warning in chosen.warnings)

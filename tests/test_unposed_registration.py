@@ -8,9 +8,10 @@ import pycolmap
 import pytest
 from detection_scenes import group4_at_the_work_face
 from evidence_states import evidence_with
+from plan_meshes import boxes_mesh
 
 from workface.core.reconstruction.sfm import map_unknown_poses, sparse_model, unmapped_error
-from workface.core.registration.alignment import AlignmentResult
+from workface.core.registration.alignment import AlignmentResult, surface_samples, verify_alignment
 from workface.core.registration.plan_order import (
     REFINED_RMSE_RATIO,
     RIVAL_FIT_SHORTFALL,
@@ -106,6 +107,37 @@ def test_a_pose_fits_more_precisely_with_a_clearly_smaller_rmse_at_a_fitness_as_
 def test_a_few_per_cent_smaller_rmse_or_a_lost_share_of_points_is_no_closer_fit():
     assert not fits_more_precisely(_fit(0.99, 0.0050 * REFINED_RMSE_RATIO * 1.05), _fit(0.99, 0.0050))
     assert not fits_more_precisely(_fit(0.95, 0.0030), _fit(0.99, 0.0060))
+
+
+def _scaled_fit(scale: float, fitness: float, rmse: float) -> AlignmentResult:
+    return AlignmentResult(Similarity(scale, np.eye(3), np.zeros(3)), fitness, rmse, "automatic", 0.05)
+
+
+def test_a_pose_fits_more_precisely_only_when_closer_on_the_plan_and_in_the_clouds_units_alike():
+    true = _scaled_fit(0.95, 0.99, 0.0068)
+    # Magnified, it fits closer in the cloud's units only; shrunk, on the plan only.
+    magnified, shrunk = _scaled_fit(1.9, 0.99, 0.0100), _scaled_fit(0.43, 0.99, 0.0050)
+    assert magnified.rmse / 1.9 < REFINED_RMSE_RATIO * true.rmse / 0.95
+    assert shrunk.rmse < REFINED_RMSE_RATIO * true.rmse
+    assert not fits_more_precisely(magnified, true) and not fits_more_precisely(shrunk, true)
+    assert fits_more_precisely(_scaled_fit(1.05, 0.99, 0.0050), true)
+
+
+def test_a_pose_laying_a_few_points_closely_onto_one_block_fits_no_more_precisely_than_the_whole_built_row():
+    vertices, faces = boxes_mesh(*(((0.4 * block, 0, 0), (0.4 * block + 0.39, 0.2, 0.2)) for block in range(10)))
+    rng = np.random.default_rng(5)
+    row = surface_samples(vertices, faces, spacing=0.01)
+    row = row[row[:, 2] > 0.001]
+    # Most of the row is reconstructed sharply, its edges and shadows roughly.
+    rough = rng.random(len(row)) < 0.15
+    row += rng.normal(0, 1, row.shape) * np.where(rough, 0.018, 0.002)[:, None]
+    one_block = surface_samples(*boxes_mesh(((0, 0, 0.2), (0.39, 0.2, 0.2))), spacing=0.01)
+    one_block[:, 2] += rng.normal(0, 0.005, len(one_block))
+    whole, few = (verify_alignment(cloud, vertices, faces, method="automatic") for cloud in (row, one_block))
+    assert few.n_judged < whole.n_judged / 5
+    assert few.fitness >= whole.fitness and few.rmse < REFINED_RMSE_RATIO * whole.rmse
+    assert not fits_more_precisely(few, whole)
+    assert fits_more_precisely(whole, few)
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ translation``; its 4 x 4 matrix is ``[[scale * rotation, translation], [0, 0, 0,
 import json
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +71,9 @@ class AlignmentResult:
         How well a built prefix of the plan explains the progress board under ``bim_from_cloud``
         (:meth:`~workface.core.detection.pipeline.ProgressBoard.plan_order_fit`), when the pose was chosen
         by the plan order; None otherwise.
+    judged_distances : (j,) float32 or None
+        The distances to the surface of the points the fit was measured over, ascending, when it was
+        measured (:func:`verify_alignment`): for :meth:`fit_of_closest`.
     """
 
     bim_from_cloud: Similarity
@@ -82,6 +85,24 @@ class AlignmentResult:
     alternatives: tuple[Similarity, ...] = ()
     symmetric: tuple[Similarity, ...] = ()
     plan_order_fit: float | None = None
+    judged_distances: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+    @property
+    def n_judged(self) -> int | None:
+        """How many points the fit was measured over; None when their distances were not kept."""
+        return None if self.judged_distances is None else len(self.judged_distances)
+
+    def fit_of_closest(self, count: int | None) -> tuple[float, float]:
+        """Fitness and RMSE over the ``count`` points nearest the surface of those the fit was measured over;
+        the whole fit when ``count`` is None or the distances were not kept.
+
+        Poses that put different numbers of points over the plan are compared over as many points: a pose
+        laying a small part of the cloud onto one block fits those points closely, and the true pose, judged
+        over the whole built part, includes the rougher ones.
+        """
+        if count is None or self.judged_distances is None:
+            return self.fitness, self.rmse
+        return fit_of_distances(self.judged_distances[:count], self.max_distance)
 
     def to_dict(self) -> dict:
         return {"method": self.method, "fitness": self.fitness, "rmse": self.rmse,
@@ -198,11 +219,15 @@ def measure_fit(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
     rmse : float
         RMS distance of those points (NaN when there are none).
     """
-    distances = mesh_distances(points, vertices, faces)
+    return fit_of_distances(mesh_distances(points, vertices, faces), max_distance)
+
+
+def fit_of_distances(distances: np.ndarray, max_distance: float) -> tuple[float, float]:
+    """Fitness and RMSE (as :func:`measure_fit`) of points at these ``(n,)`` distances from a surface."""
     inliers = distances <= max_distance
     if not inliers.any():
         return 0.0, float("nan")
-    return float(inliers.mean()), float(np.sqrt(np.mean(distances[inliers] ** 2)))
+    return float(inliers.mean()), float(np.sqrt(np.mean(np.square(distances[inliers], dtype=np.float64))))
 
 
 def mesh_distances(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -229,15 +254,36 @@ def verify_alignment(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
 
     Only points over the plan's footprint (:func:`over_footprint`) are judged: a site cloud
     reaches beyond the model (ground, neighbours, the open ground inside an L-shaped plan's box),
-    and those points say nothing about the fit.
+    and those points say nothing about the fit. Nor are those at the plan's base
+    (:func:`above_base`): the site's ground lies there.
     """
     transform = transform or Similarity.identity()
     moved = transform.apply(points)
-    inside = over_footprint(moved, vertices, faces, max_distance)
+    inside = over_footprint(moved, vertices, faces, max_distance) & above_base(moved, vertices, max_distance)
     if inside.sum() < MIN_POINTS_NEAR_PLAN:
         return AlignmentResult(transform, 0.0, float("nan"), method, max_distance)
-    fitness, rmse = measure_fit(moved[inside], vertices, faces, max_distance)
-    return AlignmentResult(transform, fitness, rmse, method, max_distance)
+    distances = np.sort(mesh_distances(moved[inside], vertices, faces))
+    fitness, rmse = fit_of_distances(distances, max_distance)
+    return AlignmentResult(transform, fitness, rmse, method, max_distance,
+                           judged_distances=distances.astype(np.float32))
+
+
+def above_base(points: np.ndarray, vertices: np.ndarray, margin: float) -> np.ndarray:
+    """``(n,) bool``: the ``(n, 3)`` points higher than ``margin`` above the plan's base (its lowest vertex
+    of the ``(v, 3)`` ``vertices``); all of them for a plan no taller than twice ``margin`` (a slab, a
+    pavement), whose faces all lie within reach of the ground.
+
+    The lowest elements rest on the ground, and the undersides no camera sees fit the ground closely
+    wherever a pose lays it under them. A pose that shrinks an SfM cloud packs the site's ground under
+    the blocks: on 4 SfM photos of cmu_corner built through step 10 at evening light, a pose 1.2 m off at
+    half the true scale puts 225,645 points over the plan, against 104,064 for the true pose, and two thirds
+    of its closest 104,064 lie on the ground, fitting at 0.9 mm against the true pose's 6.4 mm.
+    """
+    heights = np.asarray(vertices, dtype=np.float64)[:, 2]
+    low, high = heights.min(), heights.max()
+    if high - low <= 2 * margin:
+        return np.ones(len(points), dtype=bool)
+    return points[:, 2] > low + margin
 
 
 def over_footprint(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, margin: float) -> np.ndarray:

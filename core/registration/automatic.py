@@ -13,6 +13,7 @@ different pose fits almost as well (a symmetric built part, or too little of the
 
 import hashlib
 from collections.abc import Sequence
+from dataclasses import replace
 from functools import cached_property
 
 import numpy as np
@@ -188,8 +189,8 @@ def align_automatically(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     report(progress, 0.97, "alignment: measuring fit")
     result = verify_alignment(points, vertices, faces, ranked[0][0], "automatic", max_distance)
     report(progress, 1.0, "alignment: done")
-    return AlignmentResult(result.bim_from_cloud, result.fitness, result.rmse, result.method, result.max_distance,
-                           ambiguity_warnings(ranked), _alternatives(ranked, registered, voxel_size))
+    return replace(result, warnings=ambiguity_warnings(ranked),
+                   alternatives=_alternatives(ranked, registered, voxel_size))
 
 
 def feature_voxel_size(vertices: np.ndarray, faces: np.ndarray) -> float:

@@ -55,6 +55,13 @@ SYMMETRIC_FIT_SHORTFALL = 0.2
 #: (a built block hidden behind later ones reads absent there), while its restart reaches the truth
 #: (4.0 mm, 0.999; cameras 5 mm off).
 REFINED_RMSE_RATIO = 0.8
+#: Two poses judged over numbers of points within this factor of each other are compared over all of them
+#: (:func:`fits_more_precisely`); beyond it, over as many points, which trims the roughest points of the pose
+#: judging more: so trimming poses judged over much the same points would favour the one judging a few more.
+#: On 4 SfM photos of cmu_corner's lone block of step 1 at morning light, a pose slid one block along the wall
+#: puts 6,544 points over the plan and the true pose 5,872; the closest 5,872 of the slid pose's fit at 4.8 mm,
+#: against 7.2 mm for all of the true pose's.
+JUDGED_POINTS_RATIO = 2.0
 #: Fitnesses this close are alike (a pose laid on the plan's faces a few millimetres more loosely keeps
 #: nearly every point within the fitness's distance).
 FITNESS_TOLERANCE = 0.01
@@ -254,10 +261,10 @@ def choose_by_plan_order(alignment: AlignmentResult, points: np.ndarray, cameras
     precise = _most_precise_rival(candidates, boards, best)
     notes = _step_rival_warnings(candidates, boards, evidences, best if precise is None else precise)
     if precise is not None:
-        notes = (f"chose the pose that fits the plan clearly more closely (RMSE {candidates[precise].rmse * 1000:.1f} "
-                 f"mm, reading step {boards[precise].current_step}) over one whose detections follow the plan order "
-                 f"better (fit {fits[best]:.2f} against {fits[precise]:.2f}, RMSE {candidates[best].rmse * 1000:.1f} "
-                 f"mm, reading step {boards[best].current_step})", *notes)
+        notes = (f"chose the pose that fits the plan clearly more closely ("
+                 f"{_closeness_note(candidates[precise], candidates[best])}), reading step "
+                 f"{boards[precise].current_step}, over one whose detections follow the plan order better (fit "
+                 f"{fits[best]:.2f} against {fits[precise]:.2f}), reading step {boards[best].current_step}", *notes)
         best = precise
     elif candidates[best] is not alignment:
         notes = (_plan_order_note(alignment, candidates[0] is alignment, fits, best, geometric_tilt,
@@ -457,8 +464,45 @@ def _most_precise_rival(candidates: Sequence[AlignmentResult], boards: Sequence[
 
 def fits_more_precisely(first: AlignmentResult, second: AlignmentResult) -> bool:
     """Whether ``first`` fits the plan clearly more closely than ``second``: an RMSE at most
-    :data:`REFINED_RMSE_RATIO` of its, at a fitness at most :data:`FITNESS_TOLERANCE` lower."""
-    return first.fitness >= second.fitness - FITNESS_TOLERANCE and first.rmse <= REFINED_RMSE_RATIO * second.rmse
+    :data:`REFINED_RMSE_RATIO` of its, on the plan and in the cloud's own units alike, at a fitness at most
+    :data:`FITNESS_TOLERANCE` lower, both measured over as many points when one pose judges more than
+    :data:`JUDGED_POINTS_RATIO` times as many as the other (:func:`compared_fits`).
+
+    The scale of an SfM cloud's pose is free, and each unit favours one way of using it: a pose that shrinks
+    the cloud shrinks its residuals on the plan, and one that magnifies it shrinks them in the cloud's units
+    (its inliers are those within ``max_distance`` on the plan). On 8 SfM photos around cmu_corner built
+    through step 1 at morning light, a pose 10.2 m off at twice the true scale fits at 10.0 mm on the plan
+    against the true pose's 6.8 mm, but at 5.2 mm against 7.3 in the cloud's units.
+
+    A pose that lays a small part of the cloud onto one block fits those few points closely: on 8 SfM photos
+    around cmu_corner built through step 10 at noon, a pose 3.9 m off at 0.19 of the true scale put 5,280 points
+    over the plan at an RMSE of 5.7 mm, against 7.6 mm for the true pose, which put 29,081 there, the closest
+    5,280 of them at 0.8 mm.
+    """
+    (first_fitness, first_rmse), (second_fitness, second_rmse), _ = compared_fits(first, second)
+    return (first_fitness >= second_fitness - FITNESS_TOLERANCE
+            and first_rmse <= REFINED_RMSE_RATIO * second_rmse
+            and first_rmse / first.bim_from_cloud.scale
+            <= REFINED_RMSE_RATIO * second_rmse / second.bim_from_cloud.scale)
+
+
+def compared_fits(first: AlignmentResult, second: AlignmentResult
+                  ) -> tuple[tuple[float, float], tuple[float, float], int | None]:
+    """The fitness and RMSE of ``first`` and of ``second`` as :func:`fits_more_precisely` compares them, and
+    the number of closest points each was measured over (None: all it judges)."""
+    count = None
+    if first.n_judged is not None and second.n_judged is not None:
+        fewer, more = sorted((first.n_judged, second.n_judged))
+        if more > JUDGED_POINTS_RATIO * fewer:
+            count = fewer
+    return first.fit_of_closest(count), second.fit_of_closest(count), count
+
+
+def _closeness_note(first: AlignmentResult, second: AlignmentResult) -> str:
+    """How much more closely ``first`` fits the plan than ``second``, in the figures compared."""
+    (_, first_rmse), (_, second_rmse), count = compared_fits(first, second)
+    over = "" if count is None else f", each over its {count:,} points closest to the plan"
+    return f"RMSE {first_rmse * 1000:.1f} mm against {second_rmse * 1000:.1f} mm{over}"
 
 
 def _restarted(points: np.ndarray, cameras: Sequence[Camera], metric: bool, vertices: np.ndarray,
