@@ -11,8 +11,15 @@ from evidence_states import evidence_with
 from plan_meshes import boxes_mesh
 
 from workface.core.reconstruction.sfm import map_unknown_poses, sparse_model, unmapped_error
-from workface.core.registration.alignment import AlignmentResult, surface_samples, verify_alignment
+from workface.core.registration.alignment import (
+    AlignmentResult,
+    fit_of_distances,
+    surface_samples,
+    verify_alignment,
+)
 from workface.core.registration.plan_order import (
+    FITNESS_TOLERANCE,
+    JUDGED_POINTS_RATIO,
     REFINED_RMSE_RATIO,
     RIVAL_FIT_SHORTFALL,
     _most_precise_rival,
@@ -122,6 +129,26 @@ def test_a_pose_fits_more_precisely_only_when_closer_on_the_plan_and_in_the_clou
     assert not fits_more_precisely(magnified, true) and not fits_more_precisely(shrunk, true)
     assert fits_more_precisely(_scaled_fit(1.05, 0.99, 0.0050), true)
 
+
+
+def _judged_fit(distances: np.ndarray) -> AlignmentResult:
+    distances = np.sort(np.abs(distances))
+    fitness, rmse = fit_of_distances(distances, 0.05)
+    return AlignmentResult(Similarity.identity(), fitness, rmse, "automatic", 0.05, judged_distances=distances)
+
+
+def test_over_as_many_points_the_fitness_stays_each_poses_own():
+    """A pose laying the loaded pallet onto unbuilt blocks judges far more points, its closest ones tight."""
+    rng = np.random.default_rng(7)
+    laid = _judged_fit(np.concatenate([rng.normal(0, 0.004, 30_000), rng.normal(0, 0.02, 40_000),
+                                       rng.uniform(0.06, 0.2, 1_500)]))
+    true = _judged_fit(rng.normal(0, 0.006, 30_000))
+    assert laid.n_judged > JUDGED_POINTS_RATIO * true.n_judged
+    assert laid.rmse_of_closest(true.n_judged) < REFINED_RMSE_RATIO * true.rmse
+    assert laid.fitness < true.fitness - FITNESS_TOLERANCE
+    assert not fits_more_precisely(laid, true)
+    tight = _judged_fit(np.concatenate([rng.normal(0, 0.004, 30_000), rng.normal(0, 0.02, 40_000)]))
+    assert fits_more_precisely(tight, true)
 
 def test_a_pose_laying_a_few_points_closely_onto_one_block_fits_no_more_precisely_than_the_whole_built_row():
     vertices, faces = boxes_mesh(*(((0.4 * block, 0, 0), (0.4 * block + 0.39, 0.2, 0.2)) for block in range(10)))

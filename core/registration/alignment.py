@@ -73,7 +73,7 @@ class AlignmentResult:
         by the plan order; None otherwise.
     judged_distances : (j,) float32 or None
         The distances to the surface of the points the fit was measured over, ascending, when it was
-        measured (:func:`verify_alignment`): for :meth:`fit_of_closest`.
+        measured (:func:`verify_alignment`): for :meth:`rmse_of_closest`.
     """
 
     bim_from_cloud: Similarity
@@ -92,17 +92,17 @@ class AlignmentResult:
         """How many points the fit was measured over; None when their distances were not kept."""
         return None if self.judged_distances is None else len(self.judged_distances)
 
-    def fit_of_closest(self, count: int | None) -> tuple[float, float]:
-        """Fitness and RMSE over the ``count`` points nearest the surface of those the fit was measured over;
-        the whole fit when ``count`` is None or the distances were not kept.
+    def rmse_of_closest(self, count: int | None) -> float:
+        """The RMSE over the ``count`` points nearest the surface of those the fit was measured over (its inliers
+        among them); the whole fit's when ``count`` is None or the distances were not kept.
 
         Poses that put different numbers of points over the plan are compared over as many points: a pose
         laying a small part of the cloud onto one block fits those points closely, and the true pose, judged
         over the whole built part, includes the rougher ones.
         """
         if count is None or self.judged_distances is None:
-            return self.fitness, self.rmse
-        return fit_of_distances(self.judged_distances[:count], self.max_distance)
+            return self.rmse
+        return fit_of_distances(self.judged_distances[:count], self.max_distance)[1]
 
     def to_dict(self) -> dict:
         return {"method": self.method, "fitness": self.fitness, "rmse": self.rmse,

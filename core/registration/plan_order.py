@@ -464,9 +464,9 @@ def _most_precise_rival(candidates: Sequence[AlignmentResult], boards: Sequence[
 
 def fits_more_precisely(first: AlignmentResult, second: AlignmentResult) -> bool:
     """Whether ``first`` fits the plan clearly more closely than ``second``: an RMSE at most
-    :data:`REFINED_RMSE_RATIO` of its, on the plan and in the cloud's own units alike, at a fitness at most
-    :data:`FITNESS_TOLERANCE` lower, both measured over as many points when one pose judges more than
-    :data:`JUDGED_POINTS_RATIO` times as many as the other (:func:`compared_fits`).
+    :data:`REFINED_RMSE_RATIO` of its, on the plan and in the cloud's own units alike, measured over as many
+    points when one pose judges more than :data:`JUDGED_POINTS_RATIO` times as many as the other
+    (:func:`compared_rmses`), at a fitness at most :data:`FITNESS_TOLERANCE` lower over all the points each judges.
 
     The scale of an SfM cloud's pose is free, and each unit favours one way of using it: a pose that shrinks
     the cloud shrinks its residuals on the plan, and one that magnifies it shrinks them in the cloud's units
@@ -475,32 +475,34 @@ def fits_more_precisely(first: AlignmentResult, second: AlignmentResult) -> bool
     against the true pose's 6.8 mm, but at 5.2 mm against 7.3 in the cloud's units.
 
     A pose that lays a small part of the cloud onto one block fits those few points closely: on 8 SfM photos
-    around cmu_corner built through step 10 at noon, a pose 3.9 m off at 0.19 of the true scale put 5,280 points
-    over the plan at an RMSE of 5.7 mm, against 7.6 mm for the true pose, which put 29,081 there, the closest
-    5,280 of them at 0.8 mm.
+    around cmu_corner built through step 10 at noon, a pose 3.9 m off at 0.19 of the true scale puts 4,158 points
+    over the plan at an RMSE of 5.7 mm, against 7.4 mm for the true pose, which puts 24,738 there, the closest
+    4,158 of them at 0.6 mm. The fitness stays each pose's own: the closest points of the larger are all inliers.
+    On 12 tripod photos of the lone block of step 1 at evening light, a pose laying the loaded pallet onto unbuilt
+    blocks puts 74,672 points over the plan at a fitness of 0.982 (RMSE 15.7 mm, its closest 27,467 at 3.8 mm),
+    against 27,467 at 0.999 and 6.2 mm for a pose reading the true step, and is no closer fit.
     """
-    (first_fitness, first_rmse), (second_fitness, second_rmse), _ = compared_fits(first, second)
-    return (first_fitness >= second_fitness - FITNESS_TOLERANCE
+    first_rmse, second_rmse, _ = compared_rmses(first, second)
+    return (first.fitness >= second.fitness - FITNESS_TOLERANCE
             and first_rmse <= REFINED_RMSE_RATIO * second_rmse
             and first_rmse / first.bim_from_cloud.scale
             <= REFINED_RMSE_RATIO * second_rmse / second.bim_from_cloud.scale)
 
 
-def compared_fits(first: AlignmentResult, second: AlignmentResult
-                  ) -> tuple[tuple[float, float], tuple[float, float], int | None]:
-    """The fitness and RMSE of ``first`` and of ``second`` as :func:`fits_more_precisely` compares them, and
-    the number of closest points each was measured over (None: all it judges)."""
+def compared_rmses(first: AlignmentResult, second: AlignmentResult) -> tuple[float, float, int | None]:
+    """The RMSEs of ``first`` and of ``second`` as :func:`fits_more_precisely` compares them, and the number of
+    closest points each was measured over (None: all it judges)."""
     count = None
     if first.n_judged is not None and second.n_judged is not None:
         fewer, more = sorted((first.n_judged, second.n_judged))
         if more > JUDGED_POINTS_RATIO * fewer:
             count = fewer
-    return first.fit_of_closest(count), second.fit_of_closest(count), count
+    return first.rmse_of_closest(count), second.rmse_of_closest(count), count
 
 
 def _closeness_note(first: AlignmentResult, second: AlignmentResult) -> str:
     """How much more closely ``first`` fits the plan than ``second``, in the figures compared."""
-    (_, first_rmse), (_, second_rmse), count = compared_fits(first, second)
+    first_rmse, second_rmse, count = compared_rmses(first, second)
     over = "" if count is None else f", each over its {count:,} points closest to the plan"
     return f"RMSE {first_rmse * 1000:.1f} mm against {second_rmse * 1000:.1f} mm{over}"
 
