@@ -208,22 +208,16 @@ def surface_sample_density(vertices: np.ndarray, faces: np.ndarray, spacing: flo
     return min(1.0 / spacing ** 2, max_points / max(area, 1e-12))
 
 
-def measure_fit(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
-                max_distance: float = 0.05) -> tuple[float, float]:
-    """Fitness and RMSE of ``(n, 3)`` points against a triangle mesh (exact point-to-triangle distances).
+def fit_of_distances(distances: np.ndarray, max_distance: float) -> tuple[float, float]:
+    """Fitness and RMSE of points at these ``(n,)`` distances from the plan's surface.
 
     Returns
     -------
     fitness : float
-        Fraction of points within ``max_distance`` of the mesh.
+        Fraction of points within ``max_distance`` of the surface.
     rmse : float
         RMS distance of those points (NaN when there are none).
     """
-    return fit_of_distances(mesh_distances(points, vertices, faces), max_distance)
-
-
-def fit_of_distances(distances: np.ndarray, max_distance: float) -> tuple[float, float]:
-    """Fitness and RMSE (as :func:`measure_fit`) of points at these ``(n,)`` distances from a surface."""
     inliers = distances <= max_distance
     if not inliers.any():
         return 0.0, float("nan")

@@ -58,9 +58,9 @@ REFINED_RMSE_RATIO = 0.8
 #: Two poses judged over numbers of points within this factor of each other are compared over all of them
 #: (:func:`fits_more_precisely`); beyond it, over as many points, which trims the roughest points of the pose
 #: judging more: so trimming poses judged over much the same points would favour the one judging a few more.
-#: On 4 SfM photos of cmu_corner's lone block of step 1 at morning light, a pose slid one block along the wall
-#: puts 6,544 points over the plan and the true pose 5,872; the closest 5,872 of the slid pose's fit at 4.8 mm,
-#: against 7.2 mm for all of the true pose's.
+#: Trimmed at any ratio, the 45 kept clouds of the unknown-pose grid of cmu_corner read 2 sets refused that
+#: this ratio reads right (8 SfM photos around it built through step 1 at noon, 12 tripod photos built through
+#: step 3 at evening light).
 JUDGED_POINTS_RATIO = 2.0
 #: Fitnesses this close are alike (a pose laid on the plan's faces a few millimetres more loosely keeps
 #: nearly every point within the fitness's distance).
