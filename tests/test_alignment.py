@@ -88,7 +88,6 @@ def test_the_ground_at_a_lone_blocks_feet_is_not_judged():
     assert result.fitness > 0.99 and result.rmse < 0.004
 
 
-
 def test_ground_laid_under_the_lowest_elements_is_not_judged():
     """A pose shrinking an SfM cloud packs the site's ground under the blocks, onto their undersides."""
     vertices, faces = boxes_mesh(*(((0.4 * block, 0, 0), (0.4 * block + 0.39, 0.2, 0.2)) for block in range(3)))
@@ -112,6 +111,7 @@ def test_a_plan_no_taller_than_twice_the_fits_distance_is_judged_to_its_base():
     result = verify_alignment(slab, vertices, faces, max_distance=0.05)
     assert result.n_judged == len(slab)
     assert result.fitness > 0.99
+
 
 @pytest.mark.slow
 def test_a_registration_settled_in_the_next_basin_is_restarted_into_the_true_one(data_dir, sample_dir):

@@ -130,7 +130,6 @@ def test_a_pose_fits_more_precisely_only_when_closer_on_the_plan_and_in_the_clou
     assert fits_more_precisely(_scaled_fit(1.05, 0.99, 0.0050), true)
 
 
-
 def _judged_fit(distances: np.ndarray) -> AlignmentResult:
     distances = np.sort(np.abs(distances))
     fitness, rmse = fit_of_distances(distances, 0.05)
@@ -149,6 +148,7 @@ def test_over_as_many_points_the_fitness_stays_each_poses_own():
     assert not fits_more_precisely(laid, true)
     tight = _judged_fit(np.concatenate([rng.normal(0, 0.004, 30_000), rng.normal(0, 0.02, 40_000)]))
     assert fits_more_precisely(tight, true)
+
 
 def test_a_pose_laying_a_few_points_closely_onto_one_block_fits_no_more_precisely_than_the_whole_built_row():
     vertices, faces = boxes_mesh(*(((0.4 * block, 0, 0), (0.4 * block + 0.39, 0.2, 0.2)) for block in range(10)))

@@ -253,7 +253,8 @@ def verify_alignment(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray
     """
     transform = transform or Similarity.identity()
     moved = transform.apply(points)
-    inside = over_footprint(moved, vertices, faces, max_distance) & above_base(moved, vertices, max_distance)
+    inside = above_base(moved, vertices, max_distance)
+    inside[inside] = over_footprint(moved[inside], vertices, faces, max_distance)
     if inside.sum() < MIN_POINTS_NEAR_PLAN:
         return AlignmentResult(transform, 0.0, float("nan"), method, max_distance)
     distances = np.sort(mesh_distances(moved[inside], vertices, faces))
@@ -302,7 +303,9 @@ def over_footprint(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
     at_base = points[:, 2] < vertices[:, 2].min() + margin
     beside = inside & ~at_base
     inside[beside] = _raster_footprint(plan_xy, low[:2], high[:2], margin, points[beside, :2])
-    inside[inside & at_base] = _raster_footprint(plan_xy, low[:2], high[:2], fine, points[inside & at_base, :2])
+    if (inside & at_base).any():
+        inside[inside & at_base] = _raster_footprint(plan_xy, low[:2], high[:2], fine,
+                                                     points[inside & at_base, :2])
     return inside
 
 
